@@ -1,0 +1,98 @@
+// traverse rehearse SCENARIO [--model M.json | --no-slip] [--step-m 0.01] [--out DIR]
+#include "app/verbs.hpp"
+#include "app/world.hpp"
+
+#include "assets/trajectory_io.hpp"
+#include "sim/rehearsal.hpp"
+
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+
+namespace traverse {
+
+namespace {
+
+struct RehearseArgs {
+    std::string scenario;
+    std::string model;
+    bool no_slip = false;
+    double step_m = 0.01;
+    double step_deg = 0.5;
+    std::string out = "out";
+    std::string frame = "site";
+    bool quiet = false;
+};
+
+int run_rehearse(const RehearseArgs& a) {
+    WorldOptions wo;
+    wo.frame = a.frame == "mer" ? FrameConvention::Mer : FrameConvention::Site;
+    wo.quiet = a.quiet;
+    std::optional<World> w = load_world(a.scenario, wo);
+    if (!w) return 2;
+    std::error_code ec;
+    std::filesystem::create_directories(a.out, ec);
+    if (ec) {
+        std::fprintf(stderr, "%s: cannot create the output folder: %s\n", a.out.c_str(), ec.message().c_str());
+        return 2;
+    }
+    RehearsalOptions opt;
+    opt.step_m = a.step_m;
+    opt.step_rad = deg_to_rad(a.step_deg);
+    opt.keepout = &w->keepout;
+    Progress progress("rehearsing", a.quiet);
+    opt.progress = [&](double f) { progress.update(f); };
+    Rehearsal r = rehearse(w->rover, *w->terrain, w->sequence.commands, w->scenario.start, opt);
+    progress.done();
+
+    const std::string traj = a.out + "/trajectory.csv";
+    const std::string summ = a.out + "/summary.json";
+    std::string err = write_trajectory_csv(traj, r, wo.frame);
+    Json s = summary_json(r, wo.frame);
+    s["scenario"] = a.scenario;
+    s["rover"] = w->rover.name;
+    s["terrain_triangles"] = w->terrain->triangle_count();
+    s["step_m"] = a.step_m;
+    s["slip"] = false;
+    if (err.empty()) err = write_text_file(summ, s.dump(2) + "\n");
+    if (!err.empty()) {
+        std::fprintf(stderr, "%s\n", err.c_str());
+        return 2;
+    }
+    for (const Event& e : r.events)
+        if (e.kind != Event::Kind::Info)
+            std::fprintf(stderr, "%s: command %d (%s): %s\n", e.kind == Event::Kind::Warning ? "warning" : "violation",
+                         e.command, e.command >= 0 && e.command < int(w->sequence.text.size())
+                                        ? w->sequence.text[e.command].c_str() : "start",
+                         e.message.c_str());
+    if (!a.quiet) {
+        const auto& end = s["end"];
+        std::printf("%s: %zu poses, %.2f m, end (%.3f, %.3f, %.3f) yaw %.1f deg, max tilt %.1f deg, %s in %.3f s\n",
+                    a.scenario.c_str(), r.samples.size(), s["distance_m"].get<double>(), end["x"].get<double>(),
+                    end["y"].get<double>(), end["z"].get<double>(), end["yaw_deg"].get<double>(),
+                    s["max_tilt_deg"].get<double>(), r.completed ? "completed" : "STOPPED", r.wall_s);
+        std::printf("wrote %s and %s\n", traj.c_str(), summ.c_str());
+    }
+    return s["violations"].empty() ? 0 : 1;
+}
+
+}  // namespace
+
+Verb add_rehearse_verb(CLI::App& app) {
+    auto args = std::make_shared<RehearseArgs>();
+    CLI::App* sub = app.add_subcommand("rehearse", "drive the scenario's sequence over its terrain; "
+                                                   "writes DIR/trajectory.csv and DIR/summary.json");
+    sub->add_option("scenario", args->scenario, "scenario.json")->required()->check(CLI::ExistingFile);
+    auto* model = sub->add_option("--model", args->model, "effects model (slip) JSON");
+    sub->add_flag("--no-slip", args->no_slip, "rigid no-slip kinematics (ignore the scenario's model)")->excludes(model);
+    sub->add_option("--step-m", args->step_m, "drive step along the surface, metres")->check(CLI::Range(1e-4, 1.0));
+    sub->add_option("--step-deg", args->step_deg, "turn step, degrees")->check(CLI::Range(0.01, 10.0));
+    sub->add_option("--out", args->out, "output folder (created)");
+    sub->add_option("--frame", args->frame, "pose convention in and out: site (x east, y north, z up) or mer "
+                                            "(x north, y east, z down, heading clockwise from north)")
+        ->check(CLI::IsMember({"site", "mer"}));
+    sub->add_flag("--quiet,-q", args->quiet, "no progress or summary line");
+    return {sub, [args] { return run_rehearse(*args); }};
+}
+
+}  // namespace traverse

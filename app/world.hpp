@@ -1,0 +1,48 @@
+// Wiring: loads everything a scenario names (terrain, rover, sequence, zones)
+// through the readers in assets/ and sequence/, and reports every problem.
+#pragma once
+
+#include "assets/scenario_io.hpp"
+#include "sequence/parser.hpp"
+#include "sim/rover_model.hpp"
+#include "sim/terrain.hpp"
+
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace traverse {
+
+struct World {
+    Scenario scenario;
+    std::optional<Terrain> terrain;
+    RoverModel rover;
+    Sequence sequence;
+    std::vector<Zone> keepout;
+};
+
+struct WorldOptions {
+    FrameConvention frame = FrameConvention::Site;
+    bool quiet = false;
+};
+
+// Loads the world; on failure prints the diagnostics to stderr and returns nullopt.
+std::optional<World> load_world(const std::string& scenario_path, const WorldOptions& options);
+
+void print_diagnostics(const std::vector<Diagnostic>& diags, const char* prefix = "error");
+
+// A terminal progress line on stderr (nothing when quiet or not a terminal).
+class Progress {
+public:
+    Progress(std::string label, bool quiet);
+    ~Progress();
+    void update(double fraction);
+    void done();
+
+private:
+    std::string label_;
+    bool enabled_;
+    int last_percent_ = -1;
+};
+
+}  // namespace traverse

@@ -1,0 +1,13 @@
+# Everything about files: readers and writers of every format, bundled assets.
+add_library(traverse_diagnostics STATIC diagnostics.cpp)
+target_include_directories(traverse_diagnostics PUBLIC ${CMAKE_SOURCE_DIR})
+
+add_library(traverse_assets STATIC
+  json_util.cpp rover_io.cpp scenario_io.cpp trajectory_io.cpp)
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/terrain_io.cpp)
+  target_sources(traverse_assets PRIVATE terrain_io.cpp)
+endif()
+target_include_directories(traverse_assets PUBLIC ${CMAKE_SOURCE_DIR})
+target_link_libraries(traverse_assets PUBLIC traverse_sim traverse_diagnostics nlohmann_json::nlohmann_json
+  PRIVATE assimp::assimp GDAL::GDAL PkgConfig::STB)
+target_compile_definitions(traverse_assets PUBLIC TRAVERSE_ASSETS_DIR="${TRAVERSE_ASSETS_DIR}")

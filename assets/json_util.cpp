@@ -1,0 +1,149 @@
+#include "assets/json_util.hpp"
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+namespace traverse {
+
+namespace {
+
+void line_col(const std::string& text, size_t byte, int& line, int& col) {
+    line = 1;
+    col = 1;
+    for (size_t i = 0; i < byte && i < text.size(); ++i) {
+        if (text[i] == '\n') {
+            ++line;
+            col = 1;
+        } else {
+            ++col;
+        }
+    }
+}
+
+}  // namespace
+
+Loaded<Json> parse_json_text(const std::string& text, const std::string& file) {
+    Loaded<Json> out;
+    try {
+        out.value = Json::parse(text);
+    } catch (const Json::parse_error& e) {
+        Diagnostic d;
+        d.file = file;
+        line_col(text, e.byte > 0 ? e.byte - 1 : 0, d.line, d.column);
+        std::string what = e.what();
+        const size_t p = what.find("syntax error");
+        d.message = "invalid JSON: " + (p == std::string::npos ? what : what.substr(p));
+        out.errors.push_back(d);
+    } catch (const std::exception& e) {
+        out.errors.push_back({file, 0, 0, "", std::string("invalid JSON: ") + e.what()});
+    }
+    return out;
+}
+
+Loaded<Json> read_json_file(const std::string& path, size_t max_bytes) {
+    Loaded<Json> out;
+    std::error_code ec;
+    if (!std::filesystem::is_regular_file(path, ec)) {
+        out.errors.push_back({path, 0, 0, "", "file not found (or not a regular file)"});
+        return out;
+    }
+    const auto size = std::filesystem::file_size(path, ec);
+    if (ec || size > max_bytes) {
+        out.errors.push_back({path, 0, 0, "",
+                              "file is too large for a JSON input (" + std::to_string(size) + " bytes, limit " +
+                                  std::to_string(max_bytes) + ")"});
+        return out;
+    }
+    std::ifstream in(path, std::ios::binary);
+    std::stringstream ss;
+    ss << in.rdbuf();
+    return parse_json_text(ss.str(), path);
+}
+
+void JsonReader::error(const std::string& path, const std::string& message) {
+    errors_.push_back({file_, 0, 0, path.empty() ? "/" : path, message});
+}
+
+const Json* JsonReader::member(const Json& obj, const std::string& path, const char* key, bool required) {
+    if (!obj.is_object()) {
+        error(path, "expected a JSON object");
+        return nullptr;
+    }
+    auto it = obj.find(key);
+    if (it == obj.end()) {
+        if (required) error(path + "/" + key, std::string("missing required field \"") + key + "\"");
+        return nullptr;
+    }
+    return &*it;
+}
+
+std::optional<double> JsonReader::number(const Json& obj, const std::string& path, const char* key, bool required) {
+    const Json* v = member(obj, path, key, required);
+    if (!v) return std::nullopt;
+    if (!v->is_number()) {
+        error(path + "/" + key, "expected a number, found " + std::string(v->type_name()));
+        return std::nullopt;
+    }
+    const double d = v->get<double>();
+    if (!std::isfinite(d)) {
+        error(path + "/" + key, "expected a finite number");
+        return std::nullopt;
+    }
+    return d;
+}
+
+std::optional<std::string> JsonReader::string(const Json& obj, const std::string& path, const char* key,
+                                              bool required) {
+    const Json* v = member(obj, path, key, required);
+    if (!v) return std::nullopt;
+    if (!v->is_string()) {
+        error(path + "/" + key, "expected a string, found " + std::string(v->type_name()));
+        return std::nullopt;
+    }
+    return v->get<std::string>();
+}
+
+std::optional<Vec3> JsonReader::vec3(const Json& obj, const std::string& path, const char* key, bool required) {
+    const Json* v = member(obj, path, key, required);
+    if (!v) return std::nullopt;
+    if (!v->is_array() || v->size() != 3 || !(*v)[0].is_number() || !(*v)[1].is_number() || !(*v)[2].is_number()) {
+        error(path + "/" + key, "expected an array of three numbers [x, y, z]");
+        return std::nullopt;
+    }
+    Vec3 out((*v)[0].get<double>(), (*v)[1].get<double>(), (*v)[2].get<double>());
+    if (!out.allFinite()) {
+        error(path + "/" + key, "expected finite numbers");
+        return std::nullopt;
+    }
+    return out;
+}
+
+std::optional<Vec2> JsonReader::vec2(const Json& obj, const std::string& path, const char* key, bool required) {
+    const Json* v = member(obj, path, key, required);
+    if (!v) return std::nullopt;
+    if (!v->is_array() || v->size() != 2 || !(*v)[0].is_number() || !(*v)[1].is_number()) {
+        error(path + "/" + key, "expected an array of two numbers");
+        return std::nullopt;
+    }
+    Vec2 out((*v)[0].get<double>(), (*v)[1].get<double>());
+    if (!out.allFinite()) {
+        error(path + "/" + key, "expected finite numbers");
+        return std::nullopt;
+    }
+    return out;
+}
+
+std::string directory_of(const std::string& path) {
+    const std::filesystem::path p(path);
+    const auto parent = p.parent_path();
+    return parent.empty() ? std::string() : parent.string() + "/";
+}
+
+std::string resolve_path(const std::string& dir, const std::string& rel) {
+    if (rel.empty() || std::filesystem::path(rel).is_absolute()) return rel;
+    return dir + rel;
+}
+
+}  // namespace traverse

@@ -1,0 +1,191 @@
+#include "assets/rover_io.hpp"
+
+#include <filesystem>
+
+namespace traverse {
+
+// MER-class geometry. Sources (public):
+//  - NASA/JPL MER fact sheet and mission pages: wheel diameter 26 cm (radius
+//    0.13 m), top speed 5 cm/s, 174 kg, rover about 1.6 m long, 1.5 m tall.
+//  - R. Lindemann, C. Voorhees, "Mars Exploration Rover Mobility Assembly
+//    Design, Test and Performance", IEEE SMC 2005: rocker-bogie with a
+//    differential through the body, front wheels on the rockers, middle and
+//    rear wheels on the bogies, about 30 cm ground clearance; the rover is
+//    designed statically stable to 45 degrees, operated to 30.
+//  - The seed paper (Slip Validation and Prediction for MER, 2008): max
+//    static-stable tilt 35 degrees, slip tables over 0-30 degrees.
+// Lengths not published exactly (pivot heights, wheelbase split) are
+// approximations read off the published drawings to about 2 cm.
+RoverModel builtin_mer() {
+    RoverModel m;
+    m.name = "mer";
+    m.wheel_radius_m = 0.13;
+    m.wheel_width_m = 0.16;
+    const double half_track = 0.53;  // wheel centre to the rover's centre line
+    m.rocker_pivot_m = {Vec3(0.10, 0.45, 0.28), Vec3(0.10, -0.45, 0.28)};
+    m.bogie_pivot_m = {Vec3(-0.30, half_track, 0.12), Vec3(-0.30, -half_track, 0.12)};
+    m.wheels = {{
+        {Side::Left, Link::Rocker, Vec3(0.66, half_track, 0.0)},
+        {Side::Left, Link::Bogie, Vec3(0.0, half_track, 0.0)},
+        {Side::Left, Link::Bogie, Vec3(-0.60, half_track, 0.0)},
+        {Side::Right, Link::Rocker, Vec3(0.66, -half_track, 0.0)},
+        {Side::Right, Link::Bogie, Vec3(0.0, -half_track, 0.0)},
+        {Side::Right, Link::Bogie, Vec3(-0.60, -half_track, 0.0)},
+    }};
+    m.rocker_min_rad = deg_to_rad(-25.0);
+    m.rocker_max_rad = deg_to_rad(25.0);
+    m.bogie_min_rad = deg_to_rad(-40.0);
+    m.bogie_max_rad = deg_to_rad(40.0);
+    m.max_tilt_rad = deg_to_rad(30.0);
+    m.drive_speed_mps = 0.0375;              // nominal commanded ARC speed (top speed 0.05)
+    m.turn_rate_radps = deg_to_rad(2.1);     // turn in place
+    m.chassis_centre_m = Vec3(0.0, 0.0, 0.30);
+    m.chassis_size_m = Vec3(1.05, 0.75, 0.26);
+    m.centre_of_mass_m = Vec3(0.02, 0.0, 0.28);
+    return m;
+}
+
+namespace {
+
+std::optional<Side> parse_side(const std::string& s) {
+    if (s == "left") return Side::Left;
+    if (s == "right") return Side::Right;
+    return std::nullopt;
+}
+
+Json v3(const Vec3& v) { return Json::array({v.x(), v.y(), v.z()}); }
+
+}  // namespace
+
+Loaded<RoverModel> rover_from_json(const Json& j, const std::string& file) {
+    Loaded<RoverModel> out;
+    JsonReader r(file, out.errors);
+    if (!j.is_object()) {
+        r.error("", "a rover model must be a JSON object");
+        return out;
+    }
+    RoverModel m = builtin_mer();  // documented defaults for what is optional
+    m.visuals.clear();
+    if (auto s = r.string(j, "", "name", false)) m.name = *s;
+    if (auto v = r.number(j, "", "wheel_radius_m", true)) m.wheel_radius_m = *v;
+    if (auto v = r.number(j, "", "wheel_width_m", false)) m.wheel_width_m = *v;
+    if (auto v = r.vec3(j, "", "joint_axis", false)) m.joint_axis = v->normalized();
+
+    auto pair = [&](const char* key, std::array<Vec3, 2>& dst) {
+        const Json* p = r.member(j, "", key, true);
+        if (!p) return;
+        const std::string path = std::string("/") + key;
+        if (p->is_array()) {  // left side given, right mirrored
+            if (auto v = r.vec3(j, "", key, true)) dst = {*v, Vec3(v->x(), -v->y(), v->z())};
+        } else if (p->is_object()) {
+            auto l = r.vec3(*p, path, "left", true);
+            auto rr = r.vec3(*p, path, "right", false);
+            if (l) dst = {*l, rr ? *rr : Vec3(l->x(), -l->y(), l->z())};
+        } else {
+            r.error(path, "expected [x, y, z] (left side, right mirrored) or {\"left\": [...], \"right\": [...]}");
+        }
+    };
+    pair("rocker_pivot_m", m.rocker_pivot_m);
+    pair("bogie_pivot_m", m.bogie_pivot_m);
+
+    if (const Json* w = r.member(j, "", "wheels", true)) {
+        if (!w->is_array() || w->size() != kWheels) {
+            r.error("/wheels", "expected an array of six wheels (lf, lm, lr, rf, rm, rr)");
+        } else {
+            for (int i = 0; i < kWheels; ++i) {
+                const Json& e = (*w)[i];
+                const std::string path = "/wheels/" + std::to_string(i);
+                auto name = r.string(e, path, "name", false);
+                if (name && *name != kWheelNames[i])
+                    r.error(path + "/name", std::string("wheel ") + std::to_string(i) + " must be \"" +
+                                                kWheelNames[i] + "\" (order lf, lm, lr, rf, rm, rr)");
+                WheelMount mount;
+                mount.side = i < 3 ? Side::Left : Side::Right;
+                if (auto s = r.string(e, path, "side", false)) {
+                    auto side = parse_side(*s);
+                    if (!side) r.error(path + "/side", "expected \"left\" or \"right\"");
+                    else if (*side != mount.side) r.error(path + "/side", "side does not match the wheel order");
+                }
+                if (auto l = r.string(e, path, "link", true)) {
+                    if (*l == "rocker") mount.link = Link::Rocker;
+                    else if (*l == "bogie") mount.link = Link::Bogie;
+                    else r.error(path + "/link", "expected \"rocker\" or \"bogie\"");
+                }
+                if (auto c = r.vec3(e, path, "centre_m", true)) mount.centre_rover_m = *c;
+                m.wheels[i] = mount;
+            }
+        }
+    }
+    if (const Json* lim = r.member(j, "", "limits_deg", false)) {
+        for (const char* key : {"rocker", "bogie"}) {
+            if (auto v = r.vec2(*lim, "/limits_deg", key, false)) {
+                (std::string(key) == "rocker" ? m.rocker_min_rad : m.bogie_min_rad) = deg_to_rad(v->x());
+                (std::string(key) == "rocker" ? m.rocker_max_rad : m.bogie_max_rad) = deg_to_rad(v->y());
+            }
+        }
+    }
+    if (auto v = r.number(j, "", "max_tilt_deg", false)) m.max_tilt_rad = deg_to_rad(*v);
+    if (auto v = r.number(j, "", "drive_speed_mps", false)) m.drive_speed_mps = *v;
+    if (auto v = r.number(j, "", "turn_rate_deg_s", false)) m.turn_rate_radps = deg_to_rad(*v);
+    if (auto v = r.vec3(j, "", "centre_of_mass_m", false)) m.centre_of_mass_m = *v;
+    if (const Json* c = r.member(j, "", "chassis", false)) {
+        if (auto v = r.vec3(*c, "/chassis", "centre_m", false)) m.chassis_centre_m = *v;
+        if (auto v = r.vec3(*c, "/chassis", "size_m", false)) m.chassis_size_m = *v;
+    }
+    if (!out.errors.empty()) return out;
+    for (const std::string& p : validate(m)) r.error("", p);
+    if (out.errors.empty()) out.value = std::move(m);
+    return out;
+}
+
+Loaded<RoverModel> load_rover(const std::string& spec, const std::string& base_dir) {
+    if (spec == "mer") {
+        Loaded<RoverModel> out;
+        out.value = builtin_mer();
+        return out;
+    }
+    const std::string path = resolve_path(base_dir, spec);
+    if (!std::filesystem::exists(path)) {
+        Loaded<RoverModel> out;
+        out.errors.push_back({path, 0, 0, "",
+                              "rover model not found: give a built-in name (mer) or a rover-model JSON file"});
+        return out;
+    }
+    Loaded<Json> j = read_json_file(path);
+    if (!j.ok()) {
+        Loaded<RoverModel> out;
+        out.errors = j.errors;
+        return out;
+    }
+    return rover_from_json(*j.value, path);
+}
+
+Json rover_to_json(const RoverModel& m) {
+    Json j;
+    j["format"] = "traverse-rover/1";
+    j["name"] = m.name;
+    j["wheel_radius_m"] = m.wheel_radius_m;
+    j["wheel_width_m"] = m.wheel_width_m;
+    j["joint_axis"] = v3(m.joint_axis);
+    j["rocker_pivot_m"] = {{"left", v3(m.rocker_pivot_m[0])}, {"right", v3(m.rocker_pivot_m[1])}};
+    j["bogie_pivot_m"] = {{"left", v3(m.bogie_pivot_m[0])}, {"right", v3(m.bogie_pivot_m[1])}};
+    Json wheels = Json::array();
+    for (int i = 0; i < kWheels; ++i) {
+        const WheelMount& w = m.wheels[i];
+        wheels.push_back({{"name", kWheelNames[i]},
+                          {"side", w.side == Side::Left ? "left" : "right"},
+                          {"link", w.link == Link::Rocker ? "rocker" : "bogie"},
+                          {"centre_m", v3(w.centre_rover_m)}});
+    }
+    j["wheels"] = wheels;
+    j["limits_deg"] = {{"rocker", {rad_to_deg(m.rocker_min_rad), rad_to_deg(m.rocker_max_rad)}},
+                       {"bogie", {rad_to_deg(m.bogie_min_rad), rad_to_deg(m.bogie_max_rad)}}};
+    j["max_tilt_deg"] = rad_to_deg(m.max_tilt_rad);
+    j["drive_speed_mps"] = m.drive_speed_mps;
+    j["turn_rate_deg_s"] = rad_to_deg(m.turn_rate_radps);
+    j["centre_of_mass_m"] = v3(m.centre_of_mass_m);
+    j["chassis"] = {{"centre_m", v3(m.chassis_centre_m)}, {"size_m", v3(m.chassis_size_m)}};
+    return j;
+}
+
+}  // namespace traverse

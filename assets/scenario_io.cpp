@@ -1,0 +1,215 @@
+#include "assets/scenario_io.hpp"
+
+#include "assets/json_util.hpp"
+
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+namespace traverse {
+
+Vec3 to_convention(const Vec3& p, FrameConvention f) {
+    return f == FrameConvention::Mer ? Vec3(p.y(), p.x(), -p.z()) : p;
+}
+Vec3 from_convention(const Vec3& p, FrameConvention f) {
+    return f == FrameConvention::Mer ? Vec3(p.y(), p.x(), -p.z()) : p;
+}
+double yaw_to_convention_deg(double yaw_rad, FrameConvention f) {
+    const double deg = rad_to_deg(yaw_rad);
+    if (f != FrameConvention::Mer) return deg;
+    double h = std::fmod(90.0 - deg, 360.0);
+    return h < 0 ? h + 360.0 : h;
+}
+double yaw_from_convention_rad(double yaw_deg, FrameConvention f) {
+    return wrap_angle_rad(deg_to_rad(f == FrameConvention::Mer ? 90.0 - yaw_deg : yaw_deg));
+}
+
+Loaded<std::string> read_text_file(const std::string& path, size_t max_bytes) {
+    Loaded<std::string> out;
+    std::error_code ec;
+    if (!std::filesystem::is_regular_file(path, ec)) {
+        out.errors.push_back({path, 0, 0, "", "file not found (or not a regular file)"});
+        return out;
+    }
+    const auto size = std::filesystem::file_size(path, ec);
+    if (ec || size > max_bytes) {
+        out.errors.push_back({path, 0, 0, "", "file is too large (" + std::to_string(size) + " bytes, limit " +
+                                                  std::to_string(max_bytes) + ")"});
+        return out;
+    }
+    std::ifstream in(path, std::ios::binary);
+    std::stringstream ss;
+    ss << in.rdbuf();
+    out.value = ss.str();
+    return out;
+}
+
+Loaded<Scenario> load_scenario(const std::string& path, FrameConvention frame) {
+    Loaded<Scenario> out;
+    Loaded<Json> j = read_json_file(path);
+    if (!j.ok()) {
+        out.errors = j.errors;
+        return out;
+    }
+    JsonReader r(path, out.errors);
+    const Json& root = *j.value;
+    if (!root.is_object()) {
+        r.error("", "a scenario must be a JSON object with terrain, rover, start and sequence");
+        return out;
+    }
+    const std::string dir = directory_of(path);
+    Scenario s;
+    s.file = path;
+    auto file_field = [&](const char* key, bool required, std::string& dst) {
+        if (auto v = r.string(root, "", key, required)) {
+            if (v->empty()) {
+                r.error(std::string("/") + key, "must not be empty");
+                return;
+            }
+            dst = resolve_path(dir, *v);
+            std::error_code ec;
+            if (!std::filesystem::exists(dst, ec))
+                r.error(std::string("/") + key, "file not found: " + dst);
+        }
+    };
+    file_field("terrain", true, s.terrain_path);
+    file_field("sequence", true, s.sequence_path);
+    file_field("keepout", false, s.keepout_path);
+    file_field("materials", false, s.materials_path);
+    file_field("model", false, s.model_path);
+    if (auto v = r.string(root, "", "rover", true)) {
+        if (v->find('/') == std::string::npos && v->find('.') == std::string::npos) s.rover = *v;
+        else s.rover = resolve_path(dir, *v);
+    }
+    if (const Json* st = r.member(root, "", "start", true)) {
+        auto x = r.number(*st, "/start", "x", true);
+        auto y = r.number(*st, "/start", "y", true);
+        auto yaw = r.number(*st, "/start", "yaw_deg", false);
+        if (x && y) {
+            const Vec3 p = from_convention(Vec3(*x, *y, 0.0), frame);
+            s.start.x_m = p.x();
+            s.start.y_m = p.y();
+            s.start.yaw_rad = yaw_from_convention_rad(yaw.value_or(frame == FrameConvention::Mer ? 90.0 : 0.0), frame);
+        }
+    }
+    if (out.errors.empty()) out.value = s;
+    return out;
+}
+
+namespace {
+
+bool read_ring(JsonReader& r, const Json& j, const std::string& path, Ring& ring) {
+    if (!j.is_array()) {
+        r.error(path, "expected a ring: an array of [x, y] positions");
+        return false;
+    }
+    if (j.size() > 5'000'000) {
+        r.error(path, "ring has more than 5,000,000 positions");
+        return false;
+    }
+    for (size_t i = 0; i < j.size(); ++i) {
+        const Json& p = j[i];
+        if (!p.is_array() || p.size() < 2 || !p[0].is_number() || !p[1].is_number()) {
+            r.error(path + "/" + std::to_string(i), "expected a position [x, y] of numbers (site-frame metres)");
+            return false;
+        }
+        Vec2 v(p[0].get<double>(), p[1].get<double>());
+        if (!v.allFinite()) {
+            r.error(path + "/" + std::to_string(i), "position must be finite");
+            return false;
+        }
+        ring.push_back(v);
+    }
+    if (ring.size() >= 2 && ring.front() == ring.back()) ring.pop_back();
+    if (ring.size() < 3) {
+        r.error(path, "a ring needs at least three distinct positions");
+        return false;
+    }
+    return true;
+}
+
+bool read_polygon(JsonReader& r, const Json& j, const std::string& path, PolygonPart& part) {
+    if (!j.is_array() || j.empty()) {
+        r.error(path, "expected a Polygon's coordinates: an array of rings (outer first)");
+        return false;
+    }
+    if (!read_ring(r, j[0], path + "/0", part.outer)) return false;
+    for (size_t i = 1; i < j.size(); ++i) {
+        Ring hole;
+        if (!read_ring(r, j[i], path + "/" + std::to_string(i), hole)) return false;
+        part.holes.push_back(std::move(hole));
+    }
+    return true;
+}
+
+}  // namespace
+
+Loaded<std::vector<Zone>> load_zones(const std::string& path, const char* name_property) {
+    Loaded<std::vector<Zone>> out;
+    Loaded<Json> j = read_json_file(path, 256u << 20);
+    if (!j.ok()) {
+        out.errors = j.errors;
+        return out;
+    }
+    JsonReader r(path, out.errors);
+    const Json& root = *j.value;
+    auto type = r.string(root, "", "type", true);
+    if (!type) return out;
+    if (*type != "FeatureCollection") {
+        r.error("/type", "expected \"FeatureCollection\", found \"" + *type + "\"");
+        return out;
+    }
+    const Json* features = r.member(root, "", "features", true);
+    if (!features) return out;
+    if (!features->is_array()) {
+        r.error("/features", "expected an array of features");
+        return out;
+    }
+    std::vector<Zone> zones;
+    for (size_t i = 0; i < features->size(); ++i) {
+        const Json& f = (*features)[i];
+        const std::string fp = "/features/" + std::to_string(i);
+        const Json* geom = r.member(f, fp, "geometry", true);
+        if (!geom) continue;
+        Zone z;
+        if (const Json* props = f.is_object() && f.contains("properties") ? &f["properties"] : nullptr;
+            props && props->is_object() && props->contains(name_property) && (*props)[name_property].is_string())
+            z.name = (*props)[name_property].get<std::string>();
+        else
+            z.name = std::string(std::strcmp(name_property, "material") == 0 ? "" : "zone ") + std::to_string(i);
+        if (std::strcmp(name_property, "material") == 0 && z.name.empty()) {
+            r.error(fp + "/properties/material", "a materials feature needs properties.material (e.g. \"sand\")");
+            continue;
+        }
+        auto gtype = r.string(*geom, fp + "/geometry", "type", true);
+        const Json* coords = r.member(*geom, fp + "/geometry", "coordinates", true);
+        if (!gtype || !coords) continue;
+        const std::string cp = fp + "/geometry/coordinates";
+        if (*gtype == "Polygon") {
+            PolygonPart part;
+            if (read_polygon(r, *coords, cp, part)) z.parts.push_back(std::move(part));
+        } else if (*gtype == "MultiPolygon") {
+            if (!coords->is_array()) {
+                r.error(cp, "expected an array of polygons");
+                continue;
+            }
+            for (size_t k = 0; k < coords->size(); ++k) {
+                PolygonPart part;
+                if (read_polygon(r, (*coords)[k], cp + "/" + std::to_string(k), part)) z.parts.push_back(std::move(part));
+            }
+        } else {
+            r.error(fp + "/geometry/type", "expected Polygon or MultiPolygon, found \"" + *gtype + "\"");
+            continue;
+        }
+        if (!z.parts.empty()) {
+            update_bounds(z);
+            zones.push_back(std::move(z));
+        }
+    }
+    if (out.errors.empty()) out.value = std::move(zones);
+    return out;
+}
+
+}  // namespace traverse

@@ -1,0 +1,1 @@
+# GL-free scene and the GL renderer (see issue 4).

@@ -1,0 +1,4 @@
+# The command language: parsing .seq text, validation and export records.
+add_library(traverse_sequence STATIC parser.cpp)
+target_include_directories(traverse_sequence PUBLIC ${CMAKE_SOURCE_DIR})
+target_link_libraries(traverse_sequence PUBLIC traverse_sim traverse_diagnostics)

@@ -1,0 +1,287 @@
+#include "sequence/parser.hpp"
+
+#include <algorithm>
+#include <cctype>
+#include <charconv>
+#include <cmath>
+#include <cstdio>
+#include <deque>
+#include <optional>
+
+namespace traverse {
+namespace {
+
+std::string lower(std::string_view s) {
+    std::string out(s);
+    for (char& c : out) c = char(std::tolower(static_cast<unsigned char>(c)));
+    return out;
+}
+
+struct Token {
+    std::string_view text;
+    int column = 0;  // 1-based
+};
+
+class LineParser {
+public:
+    LineParser(std::string_view line, int line_no, const std::string& file, const SequenceLimits& limits,
+               std::vector<Diagnostic>& errors)
+        : line_(line), line_no_(line_no), file_(file), limits_(limits), errors_(errors) {}
+
+    std::optional<Command> parse() {
+        std::vector<Token> tokens = tokenize();
+        if (tokens.empty()) return std::nullopt;
+        const std::string keyword = lower(tokens[0].text);
+        struct Arg {
+            std::string key;
+            double value = 0;
+            int column = 0;
+        };
+        std::vector<Arg> args;
+        bool ok = true;
+        for (size_t i = 1; i < tokens.size(); ++i) {
+            const Token& t = tokens[i];
+            const size_t eq = t.text.find('=');
+            if (eq == std::string_view::npos || eq == 0) {
+                error(t.column, "expected key=value, found '" + std::string(t.text) + "'");
+                ok = false;
+                continue;
+            }
+            const std::string key = lower(t.text.substr(0, eq));
+            const std::string_view val = t.text.substr(eq + 1);
+            const int vcol = t.column + int(eq) + 1;
+            double v = 0;
+            if (val.empty()) {
+                error(vcol, "missing value for '" + key + "'");
+                ok = false;
+                continue;
+            }
+            const char* b = val.data();
+            const char* e = val.data() + val.size();
+            if (*b == '+') ++b;
+            auto [ptr, ec] = std::from_chars(b, e, v);
+            if (ec == std::errc::result_out_of_range) {
+                error(vcol, "value '" + std::string(val) + "' for '" + key + "' is out of range");
+                ok = false;
+                continue;
+            }
+            if (ec != std::errc() || ptr != e) {
+                error(vcol, "expected a number for '" + key + "', found '" + std::string(val) + "'");
+                ok = false;
+                continue;
+            }
+            if (!std::isfinite(v)) {
+                error(vcol, "value for '" + key + "' must be finite, found '" + std::string(val) + "'");
+                ok = false;
+                continue;
+            }
+            for (const Arg& a : args)
+                if (a.key == key) {
+                    error(t.column, "'" + key + "' given twice");
+                    ok = false;
+                }
+            args.push_back({key, v, t.column});
+        }
+        auto find = [&](const char* k) -> const Arg* {
+            for (const Arg& a : args)
+                if (a.key == k) return &a;
+            return nullptr;
+        };
+        auto reject_unknown = [&](std::initializer_list<const char*> known, const char* cmd) {
+            for (const Arg& a : args) {
+                if (std::none_of(known.begin(), known.end(), [&](const char* k) { return a.key == k; })) {
+                    std::string list;
+                    for (const char* k : known) list += (list.empty() ? "" : ", ") + std::string(k);
+                    error(a.column, "unknown parameter '" + a.key + "' for " + cmd + " (expected " + list + ")");
+                    ok = false;
+                }
+            }
+        };
+        Command c;
+        if (keyword == "arc") {
+            reject_unknown({"length", "radius"}, "ARC");
+            const Arg* length = find("length");
+            const Arg* radius = find("radius");
+            if (!length) {
+                error(tokens[0].column, "ARC needs length=<metres>");
+                return std::nullopt;
+            }
+            c.kind = Command::Kind::Arc;
+            c.length_m = length->value;
+            if (std::abs(c.length_m) > limits_.max_arc_m) {
+                error(length->column, "ARC length " + num(c.length_m) + " m is beyond the " +
+                                          num(limits_.max_arc_m) + " m limit of one command; split the drive");
+                ok = false;
+            }
+            if (radius) {
+                if (radius->value == 0.0) {
+                    error(radius->column, "radius must not be zero (use TURN to turn in place, omit radius to drive straight)");
+                    ok = false;
+                } else if (std::abs(radius->value) < limits_.min_radius_m) {
+                    error(radius->column, "radius " + num(radius->value) + " m is below the minimum of " +
+                                              num(limits_.min_radius_m) + " m; use TURN to turn in place");
+                    ok = false;
+                }
+                c.radius_m = radius->value;
+            }
+        } else if (keyword == "turn") {
+            reject_unknown({"heading", "by"}, "TURN");
+            const Arg* heading = find("heading");
+            const Arg* by = find("by");
+            if (heading && by) {
+                error(by->column, "TURN takes heading= or by=, not both");
+                return std::nullopt;
+            }
+            if (!heading && !by) {
+                error(tokens[0].column, "TURN needs heading=<degrees> or by=<degrees>");
+                return std::nullopt;
+            }
+            const Arg* a = heading ? heading : by;
+            if (std::abs(a->value) > limits_.max_turn_deg) {
+                error(a->column, "turn of " + num(a->value) + " degrees is beyond the " +
+                                     num(limits_.max_turn_deg) + " degree limit");
+                ok = false;
+            }
+            c.kind = Command::Kind::Turn;
+            c.turn_absolute = heading != nullptr;
+            c.turn_rad = a->value * kPi / 180.0;
+        } else {
+            error(tokens[0].column, "unknown command '" + std::string(tokens[0].text) + "' (expected ARC or TURN)");
+            return std::nullopt;
+        }
+        if (!ok) return std::nullopt;
+        return c;
+    }
+
+private:
+    static constexpr double kPi = 3.14159265358979323846;
+
+    static std::string num(double v) {
+        char buf[64];
+        std::snprintf(buf, sizeof buf, "%g", v);
+        return buf;
+    }
+
+    std::vector<Token> tokenize() {
+        std::vector<Token> out;
+        size_t i = 0;
+        const size_t n = line_.size();
+        while (i < n) {
+            const char ch = line_[i];
+            if (ch == '#') break;
+            if (std::isspace(static_cast<unsigned char>(ch))) {
+                ++i;
+                continue;
+            }
+            size_t j = i;
+            while (j < n && line_[j] != '#' && !std::isspace(static_cast<unsigned char>(line_[j]))) ++j;
+            // Allow "key = value" with spaces around '=' by joining the pieces.
+            Token t{line_.substr(i, j - i), int(i) + 1};
+            out.push_back(t);
+            i = j;
+        }
+        // Join "key", "=", "value" / "key=", "value" / "key", "=value".
+        std::vector<Token> joined;
+        for (size_t k = 0; k < out.size(); ++k) {
+            Token t = out[k];
+            auto glue = [&](size_t next) {
+                const size_t start = size_t(t.column - 1);
+                const size_t end = size_t(out[next].column - 1) + out[next].text.size();
+                joined_storage_.push_back(std::string());
+                std::string& s = joined_storage_.back();
+                for (size_t p = start; p < end; ++p)
+                    if (!std::isspace(static_cast<unsigned char>(line_[p]))) s += line_[p];
+                t.text = s;
+            };
+            if (k + 1 < out.size() && (out[k + 1].text.front() == '=' || t.text.back() == '=') && k > 0) {
+                size_t last = k + 1;
+                if (out[k + 1].text == "=" && k + 2 < out.size()) last = k + 2;
+                glue(last);
+                k = last;
+            }
+            joined.push_back(t);
+        }
+        return joined;
+    }
+
+    void error(int column, std::string message) {
+        errors_.push_back({file_, line_no_, column, "", std::move(message)});
+    }
+
+    std::string_view line_;
+    int line_no_;
+    const std::string& file_;
+    const SequenceLimits& limits_;
+    std::vector<Diagnostic>& errors_;
+    std::deque<std::string> joined_storage_;  // stable addresses for string_views
+};
+
+}  // namespace
+
+Loaded<Sequence> parse_sequence(std::string_view text, const std::string& file, const SequenceLimits& limits) {
+    Loaded<Sequence> out;
+    Sequence seq;
+    int line_no = 0;
+    size_t pos = 0;
+    // A UTF-8 byte-order mark is tolerated.
+    if (text.substr(0, 3) == "\xEF\xBB\xBF") pos = 3;
+    while (pos <= text.size()) {
+        size_t end = text.find('\n', pos);
+        if (end == std::string_view::npos) end = text.size();
+        std::string_view line = text.substr(pos, end - pos);
+        if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
+        ++line_no;
+        if (line.find('\0') != std::string_view::npos) {
+            out.errors.push_back({file, line_no, int(line.find('\0')) + 1, "",
+                                  "unexpected NUL byte: is this a text .seq file?"});
+            break;
+        }
+        LineParser lp(line, line_no, file, limits, out.errors);
+        if (auto c = lp.parse()) {
+            if (seq.commands.size() >= limits.max_commands) {
+                out.errors.push_back({file, line_no, 1, "",
+                                      "more than " + std::to_string(limits.max_commands) +
+                                          " commands; split the sequence"});
+                break;
+            }
+            seq.commands.push_back(*c);
+            int col = 1;
+            while (col <= int(line.size()) && std::isspace(static_cast<unsigned char>(line[col - 1]))) ++col;
+            seq.locations.push_back({line_no, col});
+            std::string_view body = line.substr(0, line.find('#'));
+            while (!body.empty() && std::isspace(static_cast<unsigned char>(body.back()))) body.remove_suffix(1);
+            body.remove_prefix(std::min(body.size(), size_t(col - 1)));
+            seq.text.emplace_back(body);
+        }
+        if (out.errors.size() > 50) {
+            out.errors.push_back({file, line_no, 0, "", "too many errors; stopping"});
+            break;
+        }
+        if (end == text.size()) break;
+        pos = end + 1;
+    }
+    if (out.errors.empty() && seq.commands.empty())
+        out.errors.push_back({file, 0, 0, "", "the sequence holds no ARC or TURN command"});
+    if (out.errors.empty()) out.value = std::move(seq);
+    return out;
+}
+
+std::string to_seq_text(const std::vector<Command>& commands) {
+    std::string out;
+    char buf[128];
+    for (const Command& c : commands) {
+        if (c.kind == Command::Kind::Arc) {
+            if (std::isfinite(c.radius_m))
+                std::snprintf(buf, sizeof buf, "ARC length=%.17g radius=%.17g\n", c.length_m, c.radius_m);
+            else
+                std::snprintf(buf, sizeof buf, "ARC length=%.17g\n", c.length_m);
+        } else {
+            std::snprintf(buf, sizeof buf, "TURN %s=%.17g\n", c.turn_absolute ? "heading" : "by",
+                          c.turn_rad * 180.0 / 3.14159265358979323846);
+        }
+        out += buf;
+    }
+    return out;
+}
+
+}  // namespace traverse

@@ -1,0 +1,44 @@
+// The command language of `.seq` files (../shared/spec/formats.md): one
+// command a line, `#` comments, case-insensitive keywords.
+//
+//   ARC length=3.0 [radius=5.0]     TURN heading=90 | TURN by=-45
+//
+// Parsed from text the app hands in; errors carry line and column.
+#pragma once
+
+#include "assets/diagnostics.hpp"
+#include "sim/motion.hpp"
+
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace traverse {
+
+struct SourceLocation {
+    int line = 0;
+    int column = 0;
+};
+
+struct Sequence {
+    std::vector<Command> commands;
+    std::vector<SourceLocation> locations;  // where each command was written
+    std::vector<std::string> text;          // each command's source line, trimmed
+};
+
+// Limits that keep a sequence within what a rover could be asked to do.
+struct SequenceLimits {
+    size_t max_commands = 100'000;
+    double max_arc_m = 1000.0;        // one ARC; a MER sol drive is tens of metres
+    double min_radius_m = 0.05;
+    double max_turn_deg = 3600.0;
+};
+
+// `file` names the source in diagnostics.
+Loaded<Sequence> parse_sequence(std::string_view text, const std::string& file,
+                                const SequenceLimits& limits = {});
+
+// Writes commands back as `.seq` text (round-trips through parse_sequence).
+std::string to_seq_text(const std::vector<Command>& commands);
+
+}  // namespace traverse

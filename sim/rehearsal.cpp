@@ -1,0 +1,316 @@
+#include "sim/rehearsal.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+
+namespace traverse {
+namespace {
+
+std::string fmt_xy(const Vec3& p) {
+    char buf[96];
+    std::snprintf(buf, sizeof buf, "(%.2f, %.2f)", p.x(), p.y());
+    return buf;
+}
+
+bool state_finite(const RoverState& s) {
+    return std::isfinite(s.pose.x_m) && std::isfinite(s.pose.y_m) && std::isfinite(s.pose.yaw_rad) &&
+           std::isfinite(s.z_m) && std::isfinite(s.roll_rad) && std::isfinite(s.pitch_rad) &&
+           std::isfinite(s.rocker_rad) && std::isfinite(s.bogie_left_rad) && std::isfinite(s.bogie_right_rad);
+}
+
+class Driver {
+public:
+    Driver(const RoverModel& rover, const Terrain& terrain, const std::vector<Command>& commands,
+           const RehearsalOptions& opt, Rehearsal& out)
+        : rover_(rover), terrain_(terrain), commands_(commands), opt_(opt), out_(out) {
+        for (const Command& c : commands)
+            total_motion_ += c.kind == Command::Kind::Arc ? std::abs(c.length_m) / opt.step_m
+                                                          : std::abs(c.turn_rad) / opt.step_rad;
+    }
+
+    // Settles the start and records sample 0. False when the start is unusable.
+    bool start(Pose2 pose) {
+        state_ = initial_guess(rover_, terrain_, pose);
+        last_ = settle(rover_, terrain_, pose, state_, scratch_, opt_.settle);
+        // A cold start may need a second pass from the settled guess.
+        if (!last_.converged) last_ = settle(rover_, terrain_, pose, state_, scratch_, opt_.settle);
+        record(0, 0.0, 0.0, 0.0);
+        return check(0, true);
+    }
+
+    // Continues from a recorded command start (rehearse_from).
+    void resume(const Sample& s) {
+        state_ = s.state;
+        time_s_ = s.time_s;
+        distance_m_ = s.distance_m;
+        wheel_distance_m = s.wheel_distance_m;
+        last_ = settle(rover_, terrain_, state_.pose, state_, scratch_, opt_.settle);
+    }
+
+    // Drives command i. False when the drive must stop.
+    bool drive(int i) {
+        const Command& c = commands_[i];
+        out_.command_first_sample.push_back(out_.samples.size() - 1);
+        out_.command_start.push_back(state_);
+        entered_.fill(false);
+        return c.kind == Command::Kind::Arc ? arc(i, c) : turn(i, c);
+    }
+
+    double wheel_distance_m = 0.0;
+
+private:
+    bool arc(int i, const Command& c) {
+        const double L = std::abs(c.length_m);
+        const double dir = c.length_m < 0 ? -1.0 : 1.0;
+        const int n = std::max(1, int(std::ceil(L / opt_.step_m - 1e-9)));
+        const double curvature = std::isfinite(c.radius_m) ? 1.0 / c.radius_m : 0.0;
+        double prev_pitch = state_.pitch_rad;
+        for (int k = 1; k <= n; ++k) {
+            const double done = L * (k - 1) / n;
+            const double ds = L * k / n - done;  // wheel distance this step
+            // Horizontal advance for a surface distance ds: the origin moves
+            // along the chassis x axis, so use the pitch extrapolated to mid-step.
+            const double pitch_mid = state_.pitch_rad + 0.5 * (state_.pitch_rad - prev_pitch);
+            StepMotion m;
+            m.dyaw_rad = dir * ds * curvature;
+            const double h = ds * std::cos(pitch_mid);
+            // A chord of the circle (exact on flat ground) in the mid-step heading.
+            const double chord = std::abs(m.dyaw_rad) > 1e-12 ? h * std::sin(0.5 * m.dyaw_rad) / (0.5 * m.dyaw_rad) : h;
+            m.along_m = dir * chord;
+            StepContext ctx = context(i, c, dir * ds, 0.0, curvature, done);
+            if (opt_.effects) opt_.effects->apply(ctx, m);
+            prev_pitch = state_.pitch_rad;
+            if (!step(m, ds / rover_.drive_speed_mps)) return false;
+            wheel_distance_m += ds;
+            record(i, double(k) / n, ds / rover_.drive_speed_mps, 0.0);
+            if (!check(i, false)) return false;
+        }
+        return true;
+    }
+
+    bool turn(int i, const Command& c) {
+        double total = c.turn_rad;
+        if (c.turn_absolute) total = wrap_angle_rad(c.turn_rad - state_.pose.yaw_rad);
+        const double A = std::abs(total);
+        const int n = A < 1e-12 ? 0 : std::max(1, int(std::ceil(A / opt_.step_rad - 1e-9)));
+        for (int k = 1; k <= n; ++k) {
+            const double da = total * (double(k) / n) - total * (double(k - 1) / n);
+            StepMotion m;
+            m.dyaw_rad = da;
+            StepContext ctx = context(i, c, 0.0, da, 0.0, 0.0);
+            if (opt_.effects) opt_.effects->apply(ctx, m);
+            const double dt = std::abs(da) / rover_.turn_rate_radps;
+            if (!step(m, dt)) return false;
+            record(i, double(k) / n, dt, std::abs(da));
+            if (!check(i, false)) return false;
+        }
+        if (n == 0) record(i, 1.0, 0.0, 0.0);
+        return true;
+    }
+
+    StepContext context(int i, const Command& c, double ds, double da, double curvature, double done) const {
+        StepContext ctx;
+        ctx.command = &c;
+        ctx.command_index = i;
+        ctx.wheel_step_m = ds;
+        ctx.turn_step_rad = da;
+        ctx.curvature_1pm = curvature;
+        ctx.speed_mps = rover_.drive_speed_mps;
+        ctx.command_distance_m = done;
+        ctx.total_distance_m = wheel_distance_m;
+        ctx.state = &state_;
+        ctx.contacts = &last_;
+        ctx.terrain = &terrain_;
+        ctx.rover = &rover_;
+        return ctx;
+    }
+
+    // Applies a horizontal motion in the mid-step heading frame and settles.
+    bool step(const StepMotion& m, double /*dt*/) {
+        const double yaw_mid = state_.pose.yaw_rad + 0.5 * m.dyaw_rad;
+        const double c = std::cos(yaw_mid), s = std::sin(yaw_mid);
+        Pose2 p = state_.pose;
+        p.x_m += c * m.along_m - s * m.left_m;
+        p.y_m += s * m.along_m + c * m.left_m;
+        p.yaw_rad = wrap_angle_rad(p.yaw_rad + m.dyaw_rad);
+        prev_origin_ = p_site_rover(state_);
+        last_ = settle(rover_, terrain_, p, state_, scratch_, opt_.settle);
+        return true;
+    }
+
+    void record(int command, double progress, double dt, double /*turned*/) {
+        Sample s;
+        time_s_ += dt;
+        if (!out_.samples.empty()) distance_m_ += (p_site_rover(state_) - prev_origin_).norm();
+        s.time_s = time_s_;
+        s.command = command;
+        s.progress = progress;
+        s.distance_m = distance_m_;
+        s.wheel_distance_m = wheel_distance_m;
+        s.state = state_;
+        for (int w = 0; w < kWheels; ++w) {
+            const WheelContact& wc = last_.wheels[w];
+            s.contact_m[w] = wc.has_surface ? wc.point_m : Vec3(wc.centre_m - Vec3(0, 0, rover_.wheel_radius_m));
+            if (wc.in_contact) s.contact_mask |= uint8_t(1u << w);
+        }
+        s.flags = last_.flags;
+        out_.samples.push_back(s);
+        ++steps_;
+        if (opt_.progress && total_motion_ > 0 && steps_ % 256 == 0)
+            opt_.progress(std::min(1.0, steps_ / total_motion_));
+    }
+
+    void event(Event::Kind kind, int command, std::string code, std::string message) {
+        out_.events.push_back({kind, command, out_.samples.size() - 1, std::move(code), std::move(message)});
+    }
+
+    // Checks the last sample; records events. False when the drive must stop.
+    bool check(int command, bool at_start) {
+        Sample& s = out_.samples.back();
+        const std::string where = (at_start ? std::string("at the start ") : std::string("")) + "at " +
+                                  fmt_xy(p_site_rover(state_));
+        if (!state_finite(state_)) {
+            event(Event::Kind::Stop, command, "nan",
+                  "the rover state became non-finite (NaN) at step " + std::to_string(out_.samples.size() - 1) +
+                      "; rehearsal stopped");
+            return false;
+        }
+        if (!terrain_.height_at(state_.pose.x_m, state_.pose.y_m)) {
+            s.flags |= kFlagOffTerrain;
+            event(Event::Kind::Stop, command, "off_terrain",
+                  "the rover drove off the terrain " + where + "; rehearsal stopped");
+            return false;
+        }
+        for (int w = 0; w < kWheels; ++w) {
+            const WheelContact& wc = last_.wheels[w];
+            if (!wc.has_surface && !terrain_.height_at(wc.centre_m.x(), wc.centre_m.y())) {
+                s.flags |= kFlagOffTerrain;
+                event(Event::Kind::Stop, command, "hole",
+                      std::string("wheel ") + kWheelNames[w] + " is over a hole or off the terrain (no surface under it) at " +
+                          fmt_xy(wc.centre_m) + "; rehearsal stopped");
+                return false;
+            }
+        }
+        if (last_.contacts < 3) {
+            event(Event::Kind::Stop, command, "no_support",
+                  "fewer than three wheels touch the ground " + where + "; rehearsal stopped");
+            return false;
+        }
+        if (opt_.keepout) {
+            for (const Zone& z : *opt_.keepout) {
+                if (contains(z, Vec2(state_.pose.x_m, state_.pose.y_m))) {
+                    s.flags |= kFlagKeepOut;
+                    event(Event::Kind::Violation, command, "keepout",
+                          "the rover centre entered keep-out zone '" + z.name + "' " + where +
+                              "; the rover would halt here");
+                    return false;
+                }
+            }
+        }
+        if (!last_.converged) {
+            ++out_.not_converged;
+            if (!entered_[0])
+                event(Event::Kind::Warning, command, "not_converged",
+                      "the wheel-terrain contacts could not all be met " + where +
+                          " (rough terrain or joint limits); the pose is the best compromise");
+            entered_[0] = true;
+        }
+        auto once = [&](int slot, uint32_t flag, Event::Kind kind, const char* code, std::string msg) {
+            if ((s.flags & flag) && !entered_[slot]) {
+                entered_[slot] = true;
+                event(kind, command, code, std::move(msg));
+            }
+        };
+        once(1, kFlagTiltLimit, Event::Kind::Violation, "tilt",
+             "tilt " + std::to_string(int(std::round(rad_to_deg(tilt_rad(state_))))) +
+                 " deg exceeds the rover's " + std::to_string(int(std::round(rad_to_deg(rover_.max_tilt_rad)))) +
+                 " deg limit " + where);
+        once(2, kFlagUnstable, Event::Kind::Violation, "unstable",
+             "the centre of mass is outside the wheels' support polygon " + where + " (tip-over risk)");
+        once(3, kFlagJointLimit, Event::Kind::Warning, "joint_limit", "a suspension joint reached its limit " + where);
+        once(4, kFlagLiftOff, Event::Kind::Info, "lift_off", "a wheel lifted off the ground " + where);
+        return true;
+    }
+
+    const RoverModel& rover_;
+    const Terrain& terrain_;
+    const std::vector<Command>& commands_;
+    const RehearsalOptions& opt_;
+    Rehearsal& out_;
+    RoverState state_;
+    SettleResult last_;
+    SettleScratch scratch_;
+    Vec3 prev_origin_{0, 0, 0};
+    double time_s_ = 0.0, distance_m_ = 0.0;
+    double total_motion_ = 0.0;
+    size_t steps_ = 0;
+    std::array<bool, 5> entered_{};
+};
+
+void finish(Rehearsal& out, std::chrono::steady_clock::time_point t0, const RehearsalOptions& opt) {
+    out.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    if (opt.progress) opt.progress(1.0);
+}
+
+}  // namespace
+
+Rehearsal rehearse(const RoverModel& rover, const Terrain& terrain, const std::vector<Command>& commands,
+                   Pose2 start, const RehearsalOptions& options) {
+    const auto t0 = std::chrono::steady_clock::now();
+    Rehearsal out;
+    out.commands = int(commands.size());
+    Driver d(rover, terrain, commands, options, out);
+    if (d.start(start)) {
+        int i = 0;
+        for (; i < int(commands.size()); ++i)
+            if (!d.drive(i)) break;
+        out.completed = i == int(commands.size());
+    }
+    finish(out, t0, options);
+    return out;
+}
+
+Rehearsal rehearse_from(const RoverModel& rover, const Terrain& terrain, const std::vector<Command>& commands,
+                        const Rehearsal& previous, int first_changed, Pose2 start,
+                        const RehearsalOptions& options) {
+    if (first_changed <= 0 || first_changed >= int(previous.command_first_sample.size()))
+        return rehearse(rover, terrain, commands, start, options);
+    const auto t0 = std::chrono::steady_clock::now();
+    Rehearsal out;
+    out.commands = int(commands.size());
+    const size_t keep = previous.command_first_sample[first_changed] + 1;
+    out.samples.assign(previous.samples.begin(), previous.samples.begin() + keep);
+    out.command_first_sample.assign(previous.command_first_sample.begin(),
+                                    previous.command_first_sample.begin() + first_changed);
+    out.command_start.assign(previous.command_start.begin(), previous.command_start.begin() + first_changed);
+    for (const Event& e : previous.events)
+        if (e.command < first_changed && e.sample < keep) out.events.push_back(e);
+    for (size_t k = 0; k < keep; ++k)
+        if (out.samples[k].flags & kFlagNotConverged) ++out.not_converged;
+    Driver d(rover, terrain, commands, options, out);
+    d.resume(out.samples.back());
+    int i = first_changed;
+    for (; i < int(commands.size()); ++i)
+        if (!d.drive(i)) break;
+    out.completed = i == int(commands.size());
+    finish(out, t0, options);
+    return out;
+}
+
+std::string flag_names(uint32_t flags) {
+    static const std::pair<uint32_t, const char*> kNames[] = {
+        {kFlagLiftOff, "lift-off"},     {kFlagJointLimit, "joint-limit"}, {kFlagTiltLimit, "tilt-limit"},
+        {kFlagKeepOut, "keep-out"},     {kFlagOffTerrain, "off-terrain"}, {kFlagNotConverged, "not-converged"},
+        {kFlagUnstable, "unstable"}};
+    std::string out;
+    for (const auto& [bit, name] : kNames)
+        if (flags & bit) {
+            if (!out.empty()) out += '|';
+            out += name;
+        }
+    return out;
+}
+
+}  // namespace traverse

@@ -1,0 +1,105 @@
+// Rehearsal: drive a command sequence over a terrain, settling the rover at
+// every step (configuration kinematics), optionally with physical effects
+// (slip) that change how far and which way each step really goes.
+//
+// Built to be re-run: the models are const and shared, a run is a pure
+// function of (models, commands, start, options), and every command's start
+// state is kept so that rehearse_from() re-runs only from an edited command.
+#pragma once
+
+#include "sim/motion.hpp"
+#include "sim/settle.hpp"
+#include "sim/zones.hpp"
+
+#include <functional>
+#include <string>
+#include <vector>
+
+namespace traverse {
+
+// What one step asks of the effects: the nominal (no-slip) motion and the
+// local situation. Effects change `motion` in place.
+struct StepMotion {
+    double along_m = 0.0;  // horizontal displacement along the heading
+    double left_m = 0.0;   // horizontal displacement to the left of the heading
+    double dyaw_rad = 0.0; // heading change
+};
+
+struct StepContext {
+    const Command* command = nullptr;
+    int command_index = 0;
+    double wheel_step_m = 0.0;    // commanded wheel distance this step (signed); 0 for TURN
+    double turn_step_rad = 0.0;   // commanded heading change this step (TURN)
+    double curvature_1pm = 0.0;   // 1/radius for ARC, 0 straight
+    double speed_mps = 0.0;       // nominal drive speed
+    double command_distance_m = 0.0;  // wheel distance done so far in this command
+    double total_distance_m = 0.0;    // wheel distance done so far in the drive
+    const RoverState* state = nullptr;  // settled state at the start of the step
+    const SettleResult* contacts = nullptr;
+    const Terrain* terrain = nullptr;
+    const RoverModel* rover = nullptr;
+};
+
+// The interface the effects model implements (sim/effects.hpp).
+class MotionEffects {
+public:
+    virtual ~MotionEffects() = default;
+    virtual void apply(const StepContext& ctx, StepMotion& motion) const = 0;
+};
+
+struct RehearsalOptions {
+    double step_m = 0.01;
+    double step_rad = 0.5 * kPi / 180.0;
+    SettleOptions settle;
+    const MotionEffects* effects = nullptr;      // null: rigid no-slip kinematics
+    const std::vector<Zone>* keepout = nullptr;  // null: none
+    // Called now and then with the fraction of the commanded motion done.
+    std::function<void(double)> progress;
+};
+
+struct Sample {
+    double time_s = 0.0;
+    int command = 0;
+    double progress = 0.0;     // fraction of the command's commanded motion done
+    double distance_m = 0.0;   // path length of the rover origin since the start
+    double wheel_distance_m = 0.0;  // commanded wheel distance driven since the start
+    RoverState state;
+    std::array<Vec3, kWheels> contact_m{};  // contact point (or wheel centre minus radius when airborne)
+    uint8_t contact_mask = 0;               // bit i: wheel i touches
+    uint32_t flags = 0;                     // PoseFlag bits
+};
+
+struct Event {
+    enum class Kind { Info, Warning, Violation, Stop };
+    Kind kind = Kind::Info;
+    int command = -1;
+    size_t sample = 0;
+    std::string code;     // stable id: off_terrain, hole, keepout, tilt, unstable, not_converged, nan, joint_limit, lift_off
+    std::string message;  // for a rover driver
+};
+
+struct Rehearsal {
+    std::vector<Sample> samples;
+    std::vector<Event> events;
+    std::vector<size_t> command_first_sample;  // index of the sample each command starts from
+    std::vector<RoverState> command_start;     // state at each command's start
+    bool completed = false;  // all commands done
+    int commands = 0;
+    double wall_s = 0.0;
+    int not_converged = 0;   // poses whose contacts could not be solved
+};
+
+// Rehearses commands from a start pose; the first sample is the settled start.
+Rehearsal rehearse(const RoverModel& rover, const Terrain& terrain, const std::vector<Command>& commands,
+                   Pose2 start, const RehearsalOptions& options = {});
+
+// Re-runs from command `first_changed` on, reusing `previous` before it. The
+// result equals a full rehearse() of the same inputs.
+Rehearsal rehearse_from(const RoverModel& rover, const Terrain& terrain,
+                        const std::vector<Command>& commands, const Rehearsal& previous,
+                        int first_changed, Pose2 start, const RehearsalOptions& options = {});
+
+// Short names of the flags set in `flags`, joined with '|', e.g. "lift-off|joint-limit".
+std::string flag_names(uint32_t flags);
+
+}  // namespace traverse

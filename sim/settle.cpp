@@ -1,0 +1,414 @@
+#include "sim/settle.hpp"
+
+#include <Eigen/Cholesky>
+#include <algorithm>
+#include <cmath>
+
+namespace traverse {
+namespace {
+
+using Vec6 = Eigen::Matrix<double, 6, 1>;
+using Mat6 = Eigen::Matrix<double, 6, 6>;
+
+// Unknowns of the contact equations.
+enum Q { kZ = 0, kRoll, kPitch, kRocker, kBogieL, kBogieR };
+
+Vec6 to_q(const RoverState& s) {
+    Vec6 q;
+    q << s.z_m, s.roll_rad, s.pitch_rad, s.rocker_rad, s.bogie_left_rad, s.bogie_right_rad;
+    return q;
+}
+
+void from_q(const Vec6& q, RoverState& s) {
+    s.z_m = q[kZ];
+    s.roll_rad = q[kRoll];
+    s.pitch_rad = q[kPitch];
+    s.rocker_rad = q[kRocker];
+    s.bogie_left_rad = q[kBogieL];
+    s.bogie_right_rad = q[kBogieR];
+}
+
+Mat3 rot(const Vec3& axis, double angle) { return Eigen::AngleAxisd(angle, axis).toRotationMatrix(); }
+
+// Wheel centres in the rover frame and their derivatives with respect to the
+// rocker and the bogie of their side.
+struct RoverFrameKinematics {
+    std::array<Vec3, kWheels> centre;
+    std::array<Vec3, kWheels> d_rocker;  // d centre / d rocker (with the differential sign)
+    std::array<Vec3, kWheels> d_bogie;   // d centre / d own-side bogie
+};
+
+RoverFrameKinematics rover_frame_kinematics(const RoverModel& m, double rocker, double bogie_l,
+                                            double bogie_r) {
+    RoverFrameKinematics k;
+    const Vec3& a = m.joint_axis;
+    std::array<Mat3, 2> R_rocker{rot(a, rocker), rot(a, -rocker)};
+    std::array<Mat3, 2> R_rb{rot(a, rocker + bogie_l), rot(a, -rocker + bogie_r)};
+    std::array<Vec3, 2> bogie_pivot;
+    for (int s = 0; s < 2; ++s)
+        bogie_pivot[s] = m.rocker_pivot_m[s] + R_rocker[s] * (m.bogie_pivot_m[s] - m.rocker_pivot_m[s]);
+    for (int i = 0; i < kWheels; ++i) {
+        const WheelMount& w = m.wheels[i];
+        const int s = static_cast<int>(w.side);
+        const double sign = s == 0 ? 1.0 : -1.0;
+        Vec3 c;
+        if (w.link == Link::Rocker) {
+            c = m.rocker_pivot_m[s] + R_rocker[s] * (w.centre_rover_m - m.rocker_pivot_m[s]);
+            k.d_bogie[i].setZero();
+        } else {
+            c = bogie_pivot[s] + R_rb[s] * (w.centre_rover_m - m.bogie_pivot_m[s]);
+            k.d_bogie[i] = a.cross(c - bogie_pivot[s]);
+        }
+        k.centre[i] = c;
+        k.d_rocker[i] = sign * a.cross(c - m.rocker_pivot_m[s]);
+    }
+    return k;
+}
+
+// One evaluation of the contact equations at q.
+struct Evaluation {
+    std::array<double, kWheels> residual{};   // distance - radius
+    std::array<Vec6, kWheels> gradient{};     // d residual / d q
+    std::array<WheelContact, kWheels> wheel{};
+};
+
+class ContactSystem {
+public:
+    ContactSystem(const RoverModel& m, const Terrain& t, Pose2 pose, SettleScratch& scratch,
+                  const SettleOptions& opt)
+        : m_(m), t_(t), pose_(pose), scratch_(scratch), opt_(opt) {
+        lo_ << -1e300, -kPi, -kPi, m.rocker_min_rad, m.bogie_min_rad, m.bogie_min_rad;
+        hi_ << 1e300, kPi, kPi, m.rocker_max_rad, m.bogie_max_rad, m.bogie_max_rad;
+    }
+
+    void evaluate(const Vec6& q, Evaluation& ev) {
+        const RoverFrameKinematics k = rover_frame_kinematics(m_, q[kRocker], q[kBogieL], q[kBogieR]);
+        const Mat3 Rz = rot(Vec3::UnitZ(), pose_.yaw_rad);
+        const Mat3 Ry = rot(Vec3::UnitY(), -q[kPitch]);
+        const Mat3 Rx = rot(Vec3::UnitX(), q[kRoll]);
+        const Mat3 R = Rz * Ry * Rx;
+        const Vec3 p(pose_.x_m, pose_.y_m, q[kZ]);
+        const double reach = m_.wheel_radius_m + opt_.search_m;
+        for (int i = 0; i < kWheels; ++i) {
+            const Vec3 c = p + R * k.centre[i];
+            WheelContact& wc = ev.wheel[i];
+            wc.centre_m = c;
+            if (over_hole_[i]) {  // unknown terrain: never lean on it
+                wc.has_surface = false;
+                ev.residual[i] = opt_.search_m;
+                ev.gradient[i].setZero();
+                wc.gap_m = opt_.search_m;
+                continue;
+            }
+            const SurfacePoint sp = t_.closest_point(c, reach, scratch_.caches[i]);
+            wc.has_surface = true;
+            if (!sp.found) {
+                // Far above the surface (a cold start): fall towards the ground below.
+                wc.point_m = Vec3(c.x(), c.y(), ground_below_[i]);
+                wc.normal = Vec3::UnitZ();
+                wc.gap_m = c.z() - ground_below_[i] - m_.wheel_radius_m;
+                ev.residual[i] = wc.gap_m;
+            }
+            if (sp.found) {
+                wc.point_m = sp.point_m;
+                wc.normal = sp.direction;
+                double distance = sp.distance_m;
+                // Signed distance: a centre under the surface (sunk into a
+                // rock) must be pushed out, not held at one radius below it.
+                if ((c - sp.point_m).dot(sp.face_normal) < 0.0) {
+                    const auto h = t_.height_at(c.x(), c.y());
+                    if (h && *h > c.z()) {
+                        distance = -distance;
+                        wc.normal = -sp.direction;
+                    }
+                }
+                wc.gap_m = distance - m_.wheel_radius_m;
+                ev.residual[i] = wc.gap_m;
+            }
+            // d c / d q, then project on the contact direction.
+            const Vec3 rx = Rx * k.centre[i];
+            const Vec3 d_roll = Rz * Ry * Vec3::UnitX().cross(rx);
+            const Vec3 d_pitch = Rz * (-Vec3::UnitY()).cross(Ry * rx);
+            const Vec3& n = wc.normal;
+            Vec6& g = ev.gradient[i];
+            g[kZ] = n.z();
+            g[kRoll] = n.dot(d_roll);
+            g[kPitch] = n.dot(d_pitch);
+            g[kRocker] = n.dot(R * k.d_rocker[i]);
+            g[kBogieL] = m_.wheels[i].side == Side::Left ? n.dot(R * k.d_bogie[i]) : 0.0;
+            g[kBogieR] = m_.wheels[i].side == Side::Right ? n.dot(R * k.d_bogie[i]) : 0.0;
+        }
+    }
+
+    static double merit(const Evaluation& ev, const std::array<bool, kWheels>& enabled) {
+        double f = 0.0;
+        for (int i = 0; i < kWheels; ++i)
+            if (enabled[i]) f += ev.residual[i] * ev.residual[i];
+        return f;
+    }
+
+    static double max_abs_residual(const Evaluation& ev, const std::array<bool, kWheels>& enabled) {
+        double r = 0.0;
+        for (int i = 0; i < kWheels; ++i)
+            if (enabled[i]) r = std::max(r, std::abs(ev.residual[i]));
+        return r;
+    }
+
+    // Gauss-Newton with line search and joint limits until the enabled
+    // contacts are met or no progress is possible. Returns iterations used.
+    int solve(Vec6& q, Evaluation& ev, const std::array<bool, kWheels>& enabled, int budget) {
+        int it = 0;
+        for (; it < budget; ++it) {
+            const double f0 = merit(ev, enabled);
+            if (max_abs_residual(ev, enabled) <= opt_.tolerance_m) break;
+            Mat6 H = Mat6::Zero();
+            Vec6 g = Vec6::Zero();
+            for (int i = 0; i < kWheels; ++i) {
+                if (!enabled[i]) continue;
+                H.noalias() += ev.gradient[i] * ev.gradient[i].transpose();
+                g.noalias() += ev.residual[i] * ev.gradient[i];
+            }
+            // Active set: a coordinate at a bound, pushed outward, is frozen.
+            std::array<bool, 6> frozen{};
+            Vec6 step;
+            for (int pass = 0; pass < 4; ++pass) {
+                Mat6 A = H;
+                Vec6 b = -g;
+                for (int j = 0; j < 6; ++j) {
+                    A(j, j) += 1e-9 + 1e-7 * H(j, j);
+                    if (frozen[j]) {
+                        A.row(j).setZero();
+                        A.col(j).setZero();
+                        A(j, j) = 1.0;
+                        b[j] = 0.0;
+                    }
+                }
+                step = A.ldlt().solve(b);
+                bool changed = false;
+                for (int j = kRoll; j < 6; ++j) {
+                    if (frozen[j]) continue;
+                    if ((q[j] <= lo_[j] && step[j] < 0) || (q[j] >= hi_[j] && step[j] > 0)) {
+                        frozen[j] = true;
+                        changed = true;
+                    }
+                }
+                if (!changed) break;
+            }
+            if (!step.allFinite()) break;
+            // Backtracking line search on the weighted squared residual.
+            double t = 1.0;
+            bool accepted = false;
+            Vec6 q_try;
+            for (int ls = 0; ls < 12; ++ls, t *= 0.5) {
+                q_try = (q + t * step).cwiseMax(lo_).cwiseMin(hi_);
+                evaluate(q_try, trial_);
+                if (merit(trial_, enabled) < f0 * (1.0 - 1e-4 * t) || merit(trial_, enabled) == 0.0) {
+                    accepted = true;
+                    break;
+                }
+            }
+            if (!accepted) break;  // a least-squares minimum: the contacts conflict
+            const double moved = (q_try - q).cwiseAbs().maxCoeff();
+            q = q_try;
+            ev = trial_;
+            if (moved < 1e-12) break;
+        }
+        return it;
+    }
+
+    // Which wheels have no terrain under them at the commanded pose (holes,
+    // off the map), and the ground height under the others.
+    void probe_ground(const Vec6& q) {
+        RoverState s;
+        s.pose = pose_;
+        from_q(q, s);
+        const auto centres = wheel_centres(m_, s);
+        for (int i = 0; i < kWheels; ++i) {
+            const auto h = t_.height_at(centres[i].x(), centres[i].y());
+            over_hole_[i] = !h.has_value();
+            ground_below_[i] = h.value_or(0.0);
+        }
+    }
+    bool over_hole(int i) const { return over_hole_[i]; }
+
+    const Vec6& lo() const { return lo_; }
+    const Vec6& hi() const { return hi_; }
+
+private:
+    const RoverModel& m_;
+    const Terrain& t_;
+    Pose2 pose_;
+    SettleScratch& scratch_;
+    const SettleOptions& opt_;
+    Vec6 lo_, hi_;
+    Evaluation trial_;
+    std::array<bool, kWheels> over_hole_{};
+    std::array<double, kWheels> ground_below_{};
+};
+
+// Is p inside the convex hull of pts (2-D)? Monotone-chain hull, then side tests.
+bool inside_support(std::vector<Vec2> pts, Vec2 p) {
+    if (pts.size() < 3) return false;
+    std::sort(pts.begin(), pts.end(), [](const Vec2& a, const Vec2& b) {
+        return a.x() < b.x() || (a.x() == b.x() && a.y() < b.y());
+    });
+    auto cross = [](const Vec2& o, const Vec2& a, const Vec2& b) {
+        return (a.x() - o.x()) * (b.y() - o.y()) - (a.y() - o.y()) * (b.x() - o.x());
+    };
+    std::vector<Vec2> hull(2 * pts.size());
+    size_t k = 0;
+    for (size_t i = 0; i < pts.size(); ++i) {
+        while (k >= 2 && cross(hull[k - 2], hull[k - 1], pts[i]) <= 0) --k;
+        hull[k++] = pts[i];
+    }
+    for (size_t i = pts.size() - 1, t = k + 1; i-- > 0;) {
+        while (k >= t && cross(hull[k - 2], hull[k - 1], pts[i]) <= 0) --k;
+        hull[k++] = pts[i];
+    }
+    hull.resize(k - 1);
+    if (hull.size() < 3) return false;
+    for (size_t i = 0; i < hull.size(); ++i)
+        if (cross(hull[i], hull[(i + 1) % hull.size()], p) < 0) return false;
+    return true;
+}
+
+}  // namespace
+
+std::array<Vec3, kWheels> wheel_centres(const RoverModel& model, const RoverState& s) {
+    const RoverFrameKinematics k =
+        rover_frame_kinematics(model, s.rocker_rad, s.bogie_left_rad, s.bogie_right_rad);
+    const Mat3 R = R_site_rover(s);
+    const Vec3 p = p_site_rover(s);
+    std::array<Vec3, kWheels> out;
+    for (int i = 0; i < kWheels; ++i) out[i] = p + R * k.centre[i];
+    return out;
+}
+
+RoverState initial_guess(const RoverModel& model, const Terrain& terrain, Pose2 pose) {
+    RoverState s;
+    s.pose = pose;
+    const Mat3 Rz = rot(Vec3::UnitZ(), pose.yaw_rad);
+    // Least-squares plane z = a + b*u + c*v in the heading frame (u forward, v left).
+    Eigen::Matrix3d A = Eigen::Matrix3d::Zero();
+    Eigen::Vector3d rhs = Eigen::Vector3d::Zero();
+    int found = 0;
+    double rest_height = 0.0;
+    for (const WheelMount& w : model.wheels) {
+        const Vec3 c = Vec3(pose.x_m, pose.y_m, 0) + Rz * Vec3(w.centre_rover_m.x(), w.centre_rover_m.y(), 0);
+        const auto h = terrain.height_at(c.x(), c.y());
+        rest_height += w.centre_rover_m.z();
+        if (!h) continue;
+        const Eigen::Vector3d row(1.0, w.centre_rover_m.x(), w.centre_rover_m.y());
+        A += row * row.transpose();
+        rhs += row * *h;
+        ++found;
+    }
+    rest_height /= kWheels;
+    double ground = 0.0, slope_u = 0.0, slope_v = 0.0;
+    if (found >= 3) {
+        const Eigen::Vector3d abc = (A + 1e-9 * Eigen::Matrix3d::Identity()).ldlt().solve(rhs);
+        ground = abc[0];
+        slope_u = abc[1];
+        slope_v = abc[2];
+    } else if (const auto h = terrain.height_at(pose.x_m, pose.y_m)) {
+        ground = *h;
+    } else if (found > 0) {
+        ground = rhs[0] / A(0, 0);
+    } else {
+        ground = terrain.origin_m().z();
+    }
+    s.pitch_rad = std::atan(slope_u);
+    s.roll_rad = std::atan(slope_v * std::cos(s.pitch_rad));  // left side higher = right side down
+    s.z_m = ground + (model.wheel_radius_m - rest_height) / (std::cos(s.pitch_rad) * std::cos(s.roll_rad));
+    return s;
+}
+
+SettleResult settle(const RoverModel& model, const Terrain& terrain, Pose2 commanded,
+                    RoverState& state, SettleScratch& scratch, const SettleOptions& options) {
+    state.pose = commanded;
+    ContactSystem sys(model, terrain, commanded, scratch, options);
+    Vec6 q = to_q(state).cwiseMax(sys.lo()).cwiseMin(sys.hi());
+    sys.probe_ground(q);
+    Evaluation ev;
+    sys.evaluate(q, ev);
+
+    std::array<bool, kWheels> enabled{};
+    for (int i = 0; i < kWheels; ++i) enabled[i] = ev.wheel[i].has_surface;
+
+    SettleResult result;
+    int budget = options.max_iterations;
+    bool feasible = false;
+    for (int round = 0; round < 2 * kWheels && budget > 0; ++round) {
+        const int used = sys.solve(q, ev, enabled, budget);
+        result.iterations += used;
+        budget -= std::max(used, 1);
+        // Wheels that lost or found the surface during the solve.
+        bool changed = false;
+        for (int i = 0; i < kWheels; ++i) {
+            if (enabled[i] && !ev.wheel[i].has_surface) {
+                enabled[i] = false;
+                changed = true;
+            }
+        }
+        if (changed) continue;
+        feasible = ContactSystem::max_abs_residual(ev, enabled) <= 10 * options.tolerance_m;
+        if (feasible) {
+            // Probe the relaxed wheels: one that would penetrate must carry load.
+            int worst = -1;
+            double worst_gap = -options.contact_gap_m;
+            for (int i = 0; i < kWheels; ++i)
+                if (!enabled[i] && ev.wheel[i].has_surface && ev.wheel[i].gap_m < worst_gap) {
+                    worst = i;
+                    worst_gap = ev.wheel[i].gap_m;
+                }
+            if (worst < 0) break;
+            enabled[worst] = true;
+            feasible = false;
+        } else {
+            // The contacts conflict (a joint at its limit): the wheel that sits
+            // highest above the ground is the one that lifts off.
+            int lift = -1;
+            double lift_gap = 10 * options.tolerance_m;
+            for (int i = 0; i < kWheels; ++i)
+                if (enabled[i] && ev.residual[i] > lift_gap) {
+                    lift = i;
+                    lift_gap = ev.residual[i];
+                }
+            if (lift < 0) break;  // all conflicting wheels penetrate: no consistent support
+            enabled[lift] = false;
+        }
+    }
+
+    from_q(q, state);
+    result.wheels = ev.wheel;
+    bool off_terrain = false;
+    for (int i = 0; i < kWheels; ++i) {
+        WheelContact& w = result.wheels[i];
+        w.in_contact = w.has_surface && (enabled[i] ? std::abs(w.gap_m) <= 10 * options.tolerance_m
+                                                    : w.gap_m <= options.contact_gap_m);
+        if (w.in_contact) {
+            ++result.contacts;
+            result.max_residual_m = std::max(result.max_residual_m, std::abs(w.gap_m));
+        }
+        if (sys.over_hole(i)) off_terrain = true;
+    }
+    if (!terrain.height_at(commanded.x_m, commanded.y_m)) off_terrain = true;
+
+    result.converged = feasible && result.contacts >= 3 && q.allFinite();
+    if (result.contacts < kWheels) result.flags |= kFlagLiftOff;
+    for (int j = kRocker; j <= kBogieR; ++j)
+        if (q[j] <= sys.lo()[j] + 1e-9 || q[j] >= sys.hi()[j] - 1e-9) result.flags |= kFlagJointLimit;
+    if (tilt_rad(state) > model.max_tilt_rad) result.flags |= kFlagTiltLimit;
+    if (off_terrain) result.flags |= kFlagOffTerrain;
+    if (!result.converged) result.flags |= kFlagNotConverged;
+
+    // Static stability: the centre of mass over the support polygon of the contacts.
+    std::vector<Vec2> support;
+    for (const WheelContact& w : result.wheels)
+        if (w.in_contact) support.emplace_back(w.point_m.x(), w.point_m.y());
+    const Vec3 com = p_site_rover(state) + R_site_rover(state) * model.centre_of_mass_m;
+    if (!inside_support(support, com.head<2>())) result.flags |= kFlagUnstable;
+    return result;
+}
+
+}  // namespace traverse

@@ -1,0 +1,334 @@
+#include "sim/terrain.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numeric>
+
+namespace traverse {
+namespace {
+
+// Closest point on triangle abc to p (Ericson, Real-Time Collision Detection 5.1.5).
+Vec3 closest_point_triangle(const Vec3& p, const Vec3& a, const Vec3& b, const Vec3& c) {
+    const Vec3 ab = b - a, ac = c - a, ap = p - a;
+    const double d1 = ab.dot(ap), d2 = ac.dot(ap);
+    if (d1 <= 0 && d2 <= 0) return a;
+    const Vec3 bp = p - b;
+    const double d3 = ab.dot(bp), d4 = ac.dot(bp);
+    if (d3 >= 0 && d4 <= d3) return b;
+    const double vc = d1 * d4 - d3 * d2;
+    if (vc <= 0 && d1 >= 0 && d3 <= 0) return a + ab * (d1 / (d1 - d3));
+    const Vec3 cp = p - c;
+    const double d5 = ab.dot(cp), d6 = ac.dot(cp);
+    if (d6 >= 0 && d5 <= d6) return c;
+    const double vb = d5 * d2 - d1 * d6;
+    if (vb <= 0 && d2 >= 0 && d6 <= 0) return a + ac * (d2 / (d2 - d6));
+    const double va = d3 * d6 - d5 * d4;
+    if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0)
+        return b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6)));
+    const double denom = 1.0 / (va + vb + vc);
+    return a + ab * (vb * denom) + ac * (vc * denom);
+}
+
+constexpr size_t kMaxCellEntries = 200'000'000;
+
+}  // namespace
+
+std::optional<Terrain> Terrain::build(const TerrainMesh& mesh, std::string* error) {
+    auto fail = [&](std::string msg) -> std::optional<Terrain> {
+        if (error) *error = std::move(msg);
+        return std::nullopt;
+    };
+    if (mesh.vertices_m.empty() || mesh.triangles.empty())
+        return fail("no triangles: the file holds no surface to drive on");
+    Vec3 lo = Vec3::Constant(std::numeric_limits<double>::infinity());
+    Vec3 hi = -lo;
+    for (size_t i = 0; i < mesh.vertices_m.size(); ++i) {
+        const Vec3& v = mesh.vertices_m[i];
+        if (!v.allFinite())
+            return fail("vertex " + std::to_string(i) + " has a non-finite coordinate");
+        lo = lo.cwiseMin(v);
+        hi = hi.cwiseMax(v);
+    }
+    if ((hi - lo).maxCoeff() > 1e7)
+        return fail("terrain spans more than 10,000 km: are the units metres?");
+
+    Terrain t;
+    t.origin_ = 0.5 * (lo + hi);
+    t.vertices_.reserve(mesh.vertices_m.size());
+    for (const Vec3& v : mesh.vertices_m) t.vertices_.push_back((v - t.origin_).cast<float>());
+
+    // Keep non-degenerate triangles with valid indices.
+    const auto nv = static_cast<uint32_t>(mesh.vertices_m.size());
+    t.indices_.reserve(mesh.triangles.size());
+    size_t bad_index = 0;
+    for (const auto& tri : mesh.triangles) {
+        if (tri[0] >= nv || tri[1] >= nv || tri[2] >= nv) {
+            ++bad_index;
+            continue;
+        }
+        const Eigen::Vector3f& a = t.vertices_[tri[0]];
+        const Eigen::Vector3f& b = t.vertices_[tri[1]];
+        const Eigen::Vector3f& c = t.vertices_[tri[2]];
+        if ((b - a).cross(c - a).squaredNorm() <= 1e-20f) continue;
+        t.indices_.push_back(tri);
+    }
+    if (bad_index > 0)
+        return fail(std::to_string(bad_index) + " triangle(s) refer to vertices that do not exist");
+    if (t.indices_.empty()) return fail("no triangles: every triangle is degenerate (zero area)");
+
+    const size_t n = t.indices_.size();
+    t.tri_.resize(n);
+    t.sphere_.resize(n);
+    Eigen::Vector3f flo = Eigen::Vector3f::Constant(std::numeric_limits<float>::max());
+    Eigen::Vector3f fhi = -flo;
+    for (size_t i = 0; i < n; ++i) {
+        const auto& idx = t.indices_[i];
+        Corners& k = t.tri_[i];
+        k = {t.vertices_[idx[0]], t.vertices_[idx[1]], t.vertices_[idx[2]]};
+        const Eigen::Vector3f centre = (k.a + k.b + k.c) / 3.0f;
+        const float r = std::sqrt(std::max({(k.a - centre).squaredNorm(), (k.b - centre).squaredNorm(),
+                                            (k.c - centre).squaredNorm()}));
+        t.sphere_[i] << centre, r * 1.0001f + 1e-6f;
+        flo = flo.cwiseMin(k.a).cwiseMin(k.b).cwiseMin(k.c);
+        fhi = fhi.cwiseMax(k.a).cwiseMax(k.b).cwiseMax(k.c);
+    }
+    t.min_local_ = flo;
+    t.max_local_ = fhi;
+
+    // Grid: about two triangles per cell for an evenly meshed surface.
+    const double ext_x = std::max(1e-3, double(fhi.x() - flo.x()));
+    const double ext_y = std::max(1e-3, double(fhi.y() - flo.y()));
+    double cell = std::sqrt(ext_x * ext_y / double(n)) * 1.5;
+    cell = std::max(cell, 1e-3);
+    for (int attempt = 0;; ++attempt) {
+        t.cell_ = cell;
+        t.grid_x0_ = flo.x();
+        t.grid_y0_ = flo.y();
+        t.nx_ = std::max(1, int(std::ceil(ext_x / cell)) + 1);
+        t.ny_ = std::max(1, int(std::ceil(ext_y / cell)) + 1);
+        if (double(t.nx_) * double(t.ny_) > 4.0 * double(n) + 64.0) {
+            cell *= 1.5;
+            continue;
+        }
+        // Count pass.
+        std::vector<uint32_t> count(size_t(t.nx_) * t.ny_ + 1, 0);
+        size_t entries = 0;
+        bool too_many = false;
+        for (size_t i = 0; i < n && !too_many; ++i) {
+            const Corners& k = t.tri_[i];
+            const float x0 = std::min({k.a.x(), k.b.x(), k.c.x()}), x1 = std::max({k.a.x(), k.b.x(), k.c.x()});
+            const float y0 = std::min({k.a.y(), k.b.y(), k.c.y()}), y1 = std::max({k.a.y(), k.b.y(), k.c.y()});
+            t.for_cells(x0, y0, x1, y1, [&](size_t c) {
+                ++count[c];
+                ++entries;
+            });
+            too_many = entries > kMaxCellEntries;
+        }
+        if (too_many || (entries > 16 * n + 1024 && attempt < 20)) {
+            cell *= 2.0;
+            continue;
+        }
+        t.cell_start_.assign(count.size(), 0);
+        uint32_t run = 0;
+        for (size_t c = 0; c + 1 < count.size(); ++c) {
+            t.cell_start_[c] = run;
+            run += count[c];
+        }
+        t.cell_start_.back() = run;
+        t.cell_tris_.resize(run);
+        std::vector<uint32_t> fill(t.cell_start_.begin(), t.cell_start_.end() - 1);
+        for (size_t i = 0; i < n; ++i) {
+            const Corners& k = t.tri_[i];
+            const float x0 = std::min({k.a.x(), k.b.x(), k.c.x()}), x1 = std::max({k.a.x(), k.b.x(), k.c.x()});
+            const float y0 = std::min({k.a.y(), k.b.y(), k.c.y()}), y1 = std::max({k.a.y(), k.b.y(), k.c.y()});
+            t.for_cells(x0, y0, x1, y1, [&](size_t c) { t.cell_tris_[fill[c]++] = uint32_t(i); });
+        }
+        break;
+    }
+    return t;
+}
+
+template <typename F>
+void Terrain::for_cells(double x0, double y0, double x1, double y1, F&& f) const {
+    const int i0 = std::clamp(int(std::floor((x0 - grid_x0_) / cell_)), 0, nx_ - 1);
+    const int i1 = std::clamp(int(std::floor((x1 - grid_x0_) / cell_)), 0, nx_ - 1);
+    const int j0 = std::clamp(int(std::floor((y0 - grid_y0_) / cell_)), 0, ny_ - 1);
+    const int j1 = std::clamp(int(std::floor((y1 - grid_y0_) / cell_)), 0, ny_ - 1);
+    for (int j = j0; j <= j1; ++j)
+        for (int i = i0; i <= i1; ++i) f(size_t(j) * nx_ + i);
+}
+
+Vec3 Terrain::face_normal(uint32_t t) const {
+    const Corners& k = tri_[t];
+    Vec3 nrm = (k.b - k.a).cast<double>().cross((k.c - k.a).cast<double>()).normalized();
+    return nrm.z() < 0 ? -nrm : nrm;
+}
+
+std::optional<double> Terrain::height_at(double x_m, double y_m) const {
+    return height_at(x_m, y_m, nullptr);
+}
+
+std::optional<double> Terrain::height_at(double x_m, double y_m, Vec3* normal) const {
+    const double x = x_m - origin_.x(), y = y_m - origin_.y();
+    if (!(x >= min_local_.x() && x <= max_local_.x() && y >= min_local_.y() && y <= max_local_.y()))
+        return std::nullopt;
+    const int i = std::clamp(int(std::floor((x - grid_x0_) / cell_)), 0, nx_ - 1);
+    const int j = std::clamp(int(std::floor((y - grid_y0_) / cell_)), 0, ny_ - 1);
+    const size_t c = size_t(j) * nx_ + i;
+    double best = -std::numeric_limits<double>::infinity();
+    uint32_t best_t = UINT32_MAX;
+    for (uint32_t e = cell_start_[c]; e < cell_start_[c + 1]; ++e) {
+        const uint32_t t = cell_tris_[e];
+        const Corners& k = tri_[t];
+        const double ax = k.a.x(), ay = k.a.y(), bx = k.b.x(), by = k.b.y(), cx = k.c.x(), cy = k.c.y();
+        const double det = (by - cy) * (ax - cx) + (cx - bx) * (ay - cy);
+        if (std::abs(det) < 1e-14) continue;  // vertical triangle
+        const double l0 = ((by - cy) * (x - cx) + (cx - bx) * (y - cy)) / det;
+        const double l1 = ((cy - ay) * (x - cx) + (ax - cx) * (y - cy)) / det;
+        const double l2 = 1.0 - l0 - l1;
+        constexpr double eps = -1e-9;
+        if (l0 < eps || l1 < eps || l2 < eps) continue;
+        const double z = l0 * k.a.z() + l1 * k.b.z() + l2 * k.c.z();
+        if (z > best) {
+            best = z;
+            best_t = t;
+        }
+    }
+    if (best_t == UINT32_MAX) return std::nullopt;
+    if (normal) *normal = face_normal(best_t);
+    return best + origin_.z();
+}
+
+double Terrain::closest_on_triangle(uint32_t t, const Vec3& p, Vec3* q) const {
+    const Corners& k = tri_[t];
+    *q = closest_point_triangle(p, k.a.cast<double>(), k.b.cast<double>(), k.c.cast<double>());
+    return (p - *q).norm();
+}
+
+void Terrain::gather(const Vec3& p, double radius, ContactCache& cache) const {
+    cache.triangles.clear();
+    cache.lower_bound_m.clear();
+    cache.gather_centre_local = p;
+    cache.gather_radius_m = radius;
+    thread_local std::vector<std::pair<float, uint32_t>> found;
+    found.clear();
+    for_cells(p.x() - radius, p.y() - radius, p.x() + radius, p.y() + radius, [&](size_t c) {
+        for (uint32_t e = cell_start_[c]; e < cell_start_[c + 1]; ++e) {
+            const uint32_t t = cell_tris_[e];
+            const Eigen::Vector4f& s = sphere_[t];
+            const float lb = float((p - s.head<3>().cast<double>()).norm() - s.w());
+            if (lb <= radius) found.emplace_back(std::max(lb, 0.0f), t);
+        }
+    });
+    std::sort(found.begin(), found.end(), [](const auto& l, const auto& r) {
+        return l.first < r.first || (l.first == r.first && l.second < r.second);
+    });
+    uint32_t prev = UINT32_MAX;
+    for (const auto& [lb, t] : found) {
+        if (t == prev) continue;  // a triangle listed in several cells has the same bound: adjacent
+        prev = t;
+        cache.triangles.push_back(t);
+        cache.lower_bound_m.push_back(lb);
+    }
+}
+
+SurfacePoint Terrain::closest_point(const Vec3& p_m, double max_distance_m) const {
+    ContactCache cache;
+    return closest_point(p_m, max_distance_m, cache);
+}
+
+SurfacePoint Terrain::closest_point(const Vec3& p_m, double max_distance_m, ContactCache& cache) const {
+    const Vec3 p = p_m - origin_;
+    const double shift =
+        cache.gather_radius_m < 0 ? 1e300 : (p - cache.gather_centre_local).norm();
+    // The cache holds every triangle within gather_radius of the gather centre,
+    // so it holds every triangle within (gather_radius - shift) of p.
+    if (shift + max_distance_m > cache.gather_radius_m) {
+        gather(p, max_distance_m + std::max(0.05, 0.5 * max_distance_m), cache);
+    }
+    const double reach = cache.gather_radius_m - (p - cache.gather_centre_local).norm();
+    double best = std::min(max_distance_m, reach);
+    Vec3 best_q(0, 0, 0);
+    uint32_t best_t = UINT32_MAX;
+    Vec3 q;
+    if (cache.last_triangle != UINT32_MAX && cache.last_triangle < tri_.size()) {
+        const double d = closest_on_triangle(cache.last_triangle, p, &q);
+        if (d <= best) {
+            best = d;
+            best_q = q;
+            best_t = cache.last_triangle;
+        }
+    }
+    const double shift_now = (p - cache.gather_centre_local).norm();
+    const size_t m = cache.triangles.size();
+    for (size_t i = 0; i < m; ++i) {
+        // distance(p, tri) >= distance(g, tri) - |p - g| >= lower_bound - shift
+        if (double(cache.lower_bound_m[i]) - shift_now > best) break;
+        const uint32_t t = cache.triangles[i];
+        if (t == best_t) continue;
+        const Eigen::Vector4f& s = sphere_[t];
+        if ((p - s.head<3>().cast<double>()).norm() - s.w() > best) continue;
+        const double d = closest_on_triangle(t, p, &q);
+        if (d < best || (d == best && t < best_t)) {
+            best = d;
+            best_q = q;
+            best_t = t;
+        }
+    }
+    SurfacePoint r;
+    if (best_t == UINT32_MAX) return r;
+    cache.last_triangle = best_t;
+    r.found = true;
+    r.distance_m = best;
+    r.point_m = best_q + origin_;
+    r.face_normal = face_normal(best_t);
+    r.direction = best > 1e-12 ? Vec3((p - best_q) / best) : r.face_normal;
+    r.triangle = best_t;
+    return r;
+}
+
+std::optional<Vec3> Terrain::raycast(const Vec3& origin_m, const Vec3& direction, double max_t) const {
+    // March the grid cells along the ray's x-y footprint; exact Moller-Trumbore per triangle.
+    const Vec3 o = origin_m - origin_;
+    const Vec3 d = direction;
+    if (!d.allFinite() || d.squaredNorm() == 0) return std::nullopt;
+    double best_t = max_t;
+    bool hit = false;
+    const double horiz = std::hypot(d.x(), d.y());
+    const double step = cell_ * 0.5;
+    const double t_step = horiz > 1e-12 ? step / horiz : max_t;
+    std::vector<uint32_t> seen;
+    for (double t0 = 0.0; t0 <= best_t; t0 += t_step) {
+        const double t1 = std::min(best_t, t0 + t_step);
+        const Vec3 a = o + d * t0, b = o + d * t1;
+        for_cells(std::min(a.x(), b.x()), std::min(a.y(), b.y()), std::max(a.x(), b.x()),
+                  std::max(a.y(), b.y()), [&](size_t c) {
+                      for (uint32_t e = cell_start_[c]; e < cell_start_[c + 1]; ++e) {
+                          const Corners& k = tri_[cell_tris_[e]];
+                          const Vec3 v0 = k.a.cast<double>(), e1 = k.b.cast<double>() - v0,
+                                     e2 = k.c.cast<double>() - v0;
+                          const Vec3 pv = d.cross(e2);
+                          const double det = e1.dot(pv);
+                          if (std::abs(det) < 1e-15) continue;
+                          const Vec3 tv = o - v0;
+                          const double u = tv.dot(pv) / det;
+                          if (u < 0 || u > 1) continue;
+                          const Vec3 qv = tv.cross(e1);
+                          const double v = d.dot(qv) / det;
+                          if (v < 0 || u + v > 1) continue;
+                          const double th = e2.dot(qv) / det;
+                          if (th >= 0 && th < best_t) {
+                              best_t = th;
+                              hit = true;
+                          }
+                      }
+                  });
+        if (hit && best_t <= t1) break;
+        if (horiz <= 1e-12) break;
+    }
+    if (!hit) return std::nullopt;
+    return origin_m + d * best_t;
+}
+
+}  // namespace traverse

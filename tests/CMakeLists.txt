@@ -1,0 +1,11 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+file(GLOB TRAVERSE_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp)
+add_executable(traverse_tests ${TRAVERSE_TEST_SOURCES})
+target_link_libraries(traverse_tests PRIVATE traverse_app GTest::gtest_main)
+target_compile_definitions(traverse_tests PRIVATE
+  TRAVERSE_SHARED_DIR="${TRAVERSE_SHARED_DIR}"
+  TRAVERSE_BINARY="$<TARGET_FILE:traverse>")
+add_dependencies(traverse_tests traverse)
+gtest_discover_tests(traverse_tests DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 600)

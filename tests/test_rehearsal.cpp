@@ -1,0 +1,207 @@
+// Driving laws: ARCs end on their circle, TURNs undo each other, a ramp is
+// covered along its surface, refinement converges, runs are deterministic.
+#include "assets/rover_io.hpp"
+#include "sim/rehearsal.hpp"
+#include "sim/synthetic_terrain.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cstring>
+#include <functional>
+
+using namespace traverse;
+
+namespace {
+
+Command arc(double length, double radius = std::numeric_limits<double>::infinity()) {
+    Command c;
+    c.kind = Command::Kind::Arc;
+    c.length_m = length;
+    c.radius_m = radius;
+    return c;
+}
+
+Command turn_by(double deg) {
+    Command c;
+    c.kind = Command::Kind::Turn;
+    c.turn_rad = deg_to_rad(deg);
+    return c;
+}
+
+const Terrain& flat() {
+    static const Terrain t = build_or_die(tilted_plane(0.0, 0.0, 12.0, 0.5));
+    return t;
+}
+
+uint64_t hash_samples(const Rehearsal& r) {
+    uint64_t h = 1469598103934665603ull;
+    auto mix = [&](double v) {
+        uint64_t b;
+        std::memcpy(&b, &v, sizeof b);
+        h = (h ^ b) * 1099511628211ull;
+    };
+    for (const Sample& s : r.samples) {
+        mix(s.state.pose.x_m);
+        mix(s.state.pose.y_m);
+        mix(s.state.pose.yaw_rad);
+        mix(s.state.z_m);
+        mix(s.state.roll_rad);
+        mix(s.state.pitch_rad);
+        mix(s.state.rocker_rad);
+        mix(s.state.bogie_left_rad);
+        mix(s.state.bogie_right_rad);
+    }
+    return h;
+}
+
+}  // namespace
+
+TEST(Rehearsal, ArcOnFlatGroundEndsOnItsCircle) {
+    const RoverModel m = builtin_mer();
+    for (double R : {2.0, -3.5, 8.0}) {
+        const double L = 4.0;
+        const Pose2 start{1.0, -2.0, deg_to_rad(30.0)};
+        const Rehearsal r = rehearse(m, flat(), {arc(L, R)}, start);
+        ASSERT_TRUE(r.completed);
+        const Pose2 end = r.samples.back().state.pose;
+        // Centre of the circle: R to the left of the start heading.
+        const Vec2 centre(start.x_m - R * std::sin(start.yaw_rad), start.y_m + R * std::cos(start.yaw_rad));
+        EXPECT_NEAR((Vec2(end.x_m, end.y_m) - centre).norm(), std::abs(R), 1e-6) << R;
+        EXPECT_NEAR(wrap_angle_rad(end.yaw_rad - start.yaw_rad), wrap_angle_rad(L / R), 1e-9) << R;
+        // The swept angle around the centre matches the heading change.
+        const double a0 = std::atan2(start.y_m - centre.y(), start.x_m - centre.x());
+        const double a1 = std::atan2(end.y_m - centre.y(), end.x_m - centre.x());
+        EXPECT_NEAR(wrap_angle_rad(a1 - a0), wrap_angle_rad(L / R), 1e-6) << R;
+        EXPECT_NEAR(r.samples.back().wheel_distance_m, L, 1e-9);
+    }
+}
+
+TEST(Rehearsal, TurnThereAndBackReturns) {
+    const RoverModel m = builtin_mer();
+    const Terrain t = build_or_die(grid_mesh(-5, -5, 100, 100, 0.1, [](double x, double y) {
+        return 0.1 * std::sin(1.3 * x) * std::cos(0.7 * y);
+    }));
+    const Rehearsal r = rehearse(m, t, {turn_by(73.0), turn_by(-73.0)}, {0.5, 0.2, 0.3});
+    ASSERT_TRUE(r.completed);
+    const RoverState& a = r.samples.front().state;
+    const RoverState& b = r.samples.back().state;
+    EXPECT_NEAR(b.pose.x_m, a.pose.x_m, 1e-12);
+    EXPECT_NEAR(b.pose.y_m, a.pose.y_m, 1e-12);
+    EXPECT_NEAR(wrap_angle_rad(b.pose.yaw_rad - a.pose.yaw_rad), 0.0, 1e-12);
+    EXPECT_NEAR(b.z_m, a.z_m, 1e-6);
+    EXPECT_NEAR(b.roll_rad, a.roll_rad, 1e-6);
+    EXPECT_NEAR(b.pitch_rad, a.pitch_rad, 1e-6);
+    EXPECT_NEAR(b.rocker_rad, a.rocker_rad, 1e-6);
+    // Halfway the rover faced 73 degrees further round.
+    const RoverState& mid = r.samples[r.command_first_sample[1]].state;
+    EXPECT_NEAR(wrap_angle_rad(mid.pose.yaw_rad - a.pose.yaw_rad), deg_to_rad(73.0), 1e-12);
+}
+
+TEST(Rehearsal, TurnToHeadingTakesTheShortWay) {
+    const RoverModel m = builtin_mer();
+    Command c;
+    c.kind = Command::Kind::Turn;
+    c.turn_absolute = true;
+    c.turn_rad = deg_to_rad(-170.0);
+    const Rehearsal r = rehearse(m, flat(), {c}, {0, 0, deg_to_rad(170.0)});
+    ASSERT_TRUE(r.completed);
+    EXPECT_NEAR(wrap_angle_rad(r.samples.back().state.pose.yaw_rad - deg_to_rad(-170.0)), 0.0, 1e-12);
+    // 20 degrees through 180, not 340 the long way: 40 steps of 0.5 degrees.
+    EXPECT_EQ(r.samples.size(), 1u + 40u);
+}
+
+TEST(Rehearsal, StraightArcOnARampCoversItsLengthAlongTheSurface) {
+    const RoverModel m = builtin_mer();
+    const double slope = deg_to_rad(20.0);
+    const Terrain t = build_or_die(tilted_plane(slope, 0.0, 10.0, 0.25));
+    const double L = 5.0;
+    const Rehearsal r = rehearse(m, t, {arc(L)}, {-2.5, 0.0, 0.0});  // straight uphill
+    ASSERT_TRUE(r.completed);
+    const Vec3 a = p_site_rover(r.samples.front().state), b = p_site_rover(r.samples.back().state);
+    EXPECT_NEAR((b - a).norm(), L, 1e-6);
+    EXPECT_NEAR(b.x() - a.x(), L * std::cos(slope), 1e-6);
+    EXPECT_NEAR(r.samples.back().distance_m, L, 1e-6);
+}
+
+TEST(Rehearsal, HalvingTheStepConvergesOnRoughTerrain) {
+    const RoverModel m = builtin_mer();
+    const Terrain t = build_or_die(grid_mesh(-8, -8, 320, 320, 0.05, [](double x, double y) {
+        return 0.3 * std::sin(0.9 * x) + 0.2 * std::cos(0.6 * y + 0.3 * x);
+    }));
+    const std::vector<Command> cmds = {arc(3.0, 6.0), arc(2.0)};
+    std::vector<Vec3> ends;
+    for (double step : {0.08, 0.04, 0.02, 0.01}) {
+        RehearsalOptions o;
+        o.step_m = step;
+        const Rehearsal r = rehearse(m, t, cmds, {-2, -1, 0.2}, o);
+        ASSERT_TRUE(r.completed);
+        ends.push_back(p_site_rover(r.samples.back().state));
+    }
+    const double d1 = (ends[1] - ends[0]).norm(), d2 = (ends[2] - ends[1]).norm(), d3 = (ends[3] - ends[2]).norm();
+    EXPECT_LT(d2, d1);
+    EXPECT_LT(d3, d2);
+    EXPECT_LT(d3, 2e-3);
+}
+
+TEST(Rehearsal, SameInputGivesBitIdenticalTrajectory) {
+    const RoverModel m = builtin_mer();
+    const Terrain t = build_or_die(grid_mesh(-6, -6, 240, 240, 0.05, [](double x, double y) {
+        return 0.15 * std::sin(2.1 * x) * std::sin(1.7 * y);
+    }));
+    const std::vector<Command> cmds = {arc(2.0, 3.0), turn_by(-40), arc(-1.5)};
+    const uint64_t a = hash_samples(rehearse(m, t, cmds, {0, 0, 0}));
+    const uint64_t b = hash_samples(rehearse(m, t, cmds, {0, 0, 0}));
+    EXPECT_EQ(a, b);
+}
+
+TEST(Rehearsal, RerunFromAnEditedCommandMatchesAFullRun) {
+    const RoverModel m = builtin_mer();
+    const Terrain t = build_or_die(grid_mesh(-6, -6, 240, 240, 0.05, [](double x, double y) {
+        return 0.1 * std::sin(1.1 * x + 0.5 * y);
+    }));
+    std::vector<Command> cmds = {arc(1.5), turn_by(30), arc(2.0, 4.0)};
+    const Rehearsal first = rehearse(m, t, cmds, {0, 0, 0});
+    cmds[2] = arc(1.0, -3.0);  // the driver edits the last command
+    const Rehearsal full = rehearse(m, t, cmds, {0, 0, 0});
+    const Rehearsal part = rehearse_from(m, t, cmds, first, 2, {0, 0, 0});
+    ASSERT_EQ(full.samples.size(), part.samples.size());
+    for (size_t i = 0; i < full.samples.size(); ++i) {
+        EXPECT_NEAR(full.samples[i].state.pose.x_m, part.samples[i].state.pose.x_m, 1e-9);
+        EXPECT_NEAR(full.samples[i].state.z_m, part.samples[i].state.z_m, 1e-9);
+        EXPECT_NEAR(full.samples[i].state.pitch_rad, part.samples[i].state.pitch_rad, 1e-9);
+        EXPECT_EQ(full.samples[i].command, part.samples[i].command);
+    }
+}
+
+TEST(Rehearsal, DrivingOffTheTerrainStopsAndKeepsThePath) {
+    const RoverModel m = builtin_mer();
+    const Terrain t = build_or_die(tilted_plane(0.0, 0.0, 3.0, 0.25));  // 6 x 6 m
+    const Rehearsal r = rehearse(m, t, {arc(10.0), arc(1.0)}, {0, 0, 0});
+    EXPECT_FALSE(r.completed);
+    ASSERT_FALSE(r.events.empty());
+    EXPECT_EQ(r.events.back().kind, Event::Kind::Stop);
+    EXPECT_TRUE(r.events.back().code == "hole" || r.events.back().code == "off_terrain");
+    // Stopped when the front wheels left the map (front wheel 0.66 m ahead, map edge at x = 3).
+    const double x_end = r.samples.back().state.pose.x_m;
+    EXPECT_GT(x_end, 3.0 - 0.66 - 0.2);
+    EXPECT_LT(x_end, 3.0);
+    EXPECT_GT(r.samples.size(), 200u);
+}
+
+TEST(Rehearsal, EnteringAKeepOutZoneIsAViolationAndHalts) {
+    const RoverModel m = builtin_mer();
+    Zone z;
+    z.name = "crater rim";
+    z.parts.push_back({{{2, -1}, {3, -1}, {3, 1}, {2, 1}}, {}});
+    update_bounds(z);
+    std::vector<Zone> zones = {z};
+    RehearsalOptions o;
+    o.keepout = &zones;
+    const Rehearsal r = rehearse(m, flat(), {arc(5.0)}, {0, 0, 0}, o);
+    EXPECT_FALSE(r.completed);
+    ASSERT_FALSE(r.events.empty());
+    EXPECT_EQ(r.events.back().code, "keepout");
+    EXPECT_NE(r.events.back().message.find("crater rim"), std::string::npos);
+    EXPECT_NEAR(r.samples.back().state.pose.x_m, 2.0, 0.011);
+    EXPECT_TRUE(r.samples.back().flags & kFlagKeepOut);
+}

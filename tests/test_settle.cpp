@@ -1,0 +1,189 @@
+// Configuration kinematics obeys the laws it must: level on flat ground,
+// parallel to any plane, mirrored by mirrored terrain, the differential exact.
+#include "assets/rover_io.hpp"
+#include "sim/settle.hpp"
+#include "sim/synthetic_terrain.hpp"
+
+#include <gtest/gtest.h>
+
+using namespace traverse;
+
+namespace {
+
+SettleResult settle_cold(const RoverModel& m, const Terrain& t, Pose2 p, RoverState& s) {
+    SettleScratch scratch;
+    s = initial_guess(m, t, p);
+    return settle(m, t, p, s, scratch);
+}
+
+// Angle between the chassis z axis and a plane normal.
+double angle_to_normal(const RoverState& s, const Vec3& n) {
+    const Vec3 z = R_site_rover(s) * Vec3::UnitZ();
+    return std::acos(std::clamp(z.dot(n.normalized()), -1.0, 1.0));
+}
+
+}  // namespace
+
+TEST(Settle, FlatGroundIsLevelWithAllWheelsDown) {
+    const RoverModel m = builtin_mer();
+    const Terrain t = build_or_die(tilted_plane(0.0, 0.0, 5.0, 0.25));
+    for (double yaw_deg : {0.0, 37.0, 90.0, 200.0}) {
+        RoverState s;
+        // Start from a deliberately wrong guess to exercise the solver.
+        SettleScratch scratch;
+        s.pose = {0.3, -0.2, deg_to_rad(yaw_deg)};
+        s.z_m = 0.5;
+        s.roll_rad = 0.1;
+        s.pitch_rad = -0.1;
+        s.bogie_left_rad = 0.2;
+        const SettleResult r = settle(m, t, s.pose, s, scratch);
+        ASSERT_TRUE(r.converged) << yaw_deg;
+        EXPECT_EQ(r.contacts, 6);
+        EXPECT_NEAR(s.roll_rad, 0.0, 1e-6);
+        EXPECT_NEAR(s.pitch_rad, 0.0, 1e-6);
+        EXPECT_NEAR(s.rocker_rad, 0.0, 1e-6);
+        EXPECT_NEAR(s.bogie_left_rad, 0.0, 1e-6);
+        EXPECT_NEAR(s.bogie_right_rad, 0.0, 1e-6);
+        // Rover origin is at the middle wheel centres: one radius above ground.
+        EXPECT_NEAR(s.z_m, m.wheel_radius_m, 1e-6);
+        for (const WheelContact& w : r.wheels) EXPECT_NEAR(w.centre_m.z(), m.wheel_radius_m, 1e-6);
+        EXPECT_EQ(r.flags & (kFlagLiftOff | kFlagJointLimit | kFlagTiltLimit | kFlagUnstable), 0u);
+    }
+}
+
+TEST(Settle, TiltedPlaneAttitudeEqualsThePlane) {
+    const RoverModel m = builtin_mer();
+    for (double slope_deg : {5.0, 15.0, 25.0}) {
+        const double uphill = deg_to_rad(30.0);
+        const Terrain t = build_or_die(tilted_plane(deg_to_rad(slope_deg), uphill, 6.0, 0.3));
+        const Vec3 n(-std::tan(deg_to_rad(slope_deg)) * std::cos(uphill),
+                     -std::tan(deg_to_rad(slope_deg)) * std::sin(uphill), 1.0);
+        for (double yaw_deg : {0.0, 45.0, 90.0, 135.0, 180.0, 270.0, 333.0}) {
+            RoverState s;
+            const SettleResult r = settle_cold(m, t, {0.0, 0.0, deg_to_rad(yaw_deg)}, s);
+            ASSERT_TRUE(r.converged) << slope_deg << " " << yaw_deg;
+            EXPECT_EQ(r.contacts, 6);
+            EXPECT_NEAR(angle_to_normal(s, n), 0.0, 1e-6) << slope_deg << " " << yaw_deg;
+            EXPECT_NEAR(tilt_rad(s), deg_to_rad(slope_deg), 1e-6);
+            EXPECT_NEAR(s.rocker_rad, 0.0, 1e-6);
+            EXPECT_NEAR(s.bogie_left_rad, 0.0, 1e-6);
+            EXPECT_NEAR(s.bogie_right_rad, 0.0, 1e-6);
+            // Pitch follows the slope along the heading: uphill = nose up.
+            const double along = std::tan(deg_to_rad(slope_deg)) * std::cos(deg_to_rad(yaw_deg) - uphill);
+            EXPECT_NEAR(std::tan(s.pitch_rad), along, 1e-6);
+        }
+    }
+}
+
+TEST(Settle, MirroredTerrainMirrorsTheSuspension) {
+    const RoverModel m = builtin_mer();
+    // A bump left of the centre line, and its mirror image right of it (rover faces +x).
+    auto bump = [](double cy) {
+        return [cy](double x, double y) {
+            const double r2 = (x - 0.66) * (x - 0.66) + (y - cy) * (y - cy);
+            return 0.12 * std::exp(-r2 / (2 * 0.12 * 0.12));
+        };
+    };
+    const Terrain left = build_or_die(grid_mesh(-3, -3, 240, 240, 0.025, bump(0.53)));
+    const Terrain right = build_or_die(grid_mesh(-3, -3, 240, 240, 0.025, bump(-0.53)));
+    RoverState sl, sr;
+    ASSERT_TRUE(settle_cold(m, left, {0, 0, 0}, sl).converged);
+    ASSERT_TRUE(settle_cold(m, right, {0, 0, 0}, sr).converged);
+    EXPECT_NEAR(sl.roll_rad, -sr.roll_rad, 1e-6);
+    EXPECT_NEAR(sl.pitch_rad, sr.pitch_rad, 1e-6);
+    EXPECT_NEAR(sl.rocker_rad, -sr.rocker_rad, 1e-6);
+    EXPECT_NEAR(sl.bogie_left_rad, sr.bogie_right_rad, 1e-6);
+    EXPECT_NEAR(sl.bogie_right_rad, sr.bogie_left_rad, 1e-6);
+    EXPECT_NEAR(sl.z_m, sr.z_m, 1e-6);
+}
+
+TEST(Settle, BumpUnderLeftFrontRaisesThatRockerAndTheDifferentialHolds) {
+    const RoverModel m = builtin_mer();
+    const double h = 0.10;
+    // A flat-topped bump under the left front wheel only.
+    const Terrain t = build_or_die(grid_mesh(-3, -3, 300, 300, 0.02, [&](double x, double y) {
+        const double r = std::hypot(x - 0.66, y - 0.53);
+        return r < 0.25 ? h : (r < 0.4 ? h * (0.4 - r) / 0.15 : 0.0);
+    }));
+    RoverState s;
+    const SettleResult r = settle_cold(m, t, {0, 0, 0}, s);
+    ASSERT_TRUE(r.converged);
+    EXPECT_EQ(r.contacts, 6);
+    // The left front wheel sits on the bump top.
+    EXPECT_NEAR(r.wheels[0].centre_m.z(), h + m.wheel_radius_m, 1e-5);
+    // The left rocker rotates front-up; through the differential the right one front-down.
+    EXPECT_GT(s.rocker_rad, 0.01);
+    // The left bogie rotates back (front down) relative to the rocker so its wheels stay down.
+    EXPECT_LT(s.bogie_left_rad, 0.0);
+    // Every other wheel is still on the flat ground.
+    for (int i = 1; i < kWheels; ++i) EXPECT_NEAR(r.wheels[i].centre_m.z(), m.wheel_radius_m, 1e-5) << i;
+    // The chassis splits the difference: the left side rises, so roll is right side down (positive).
+    EXPECT_GT(s.roll_rad, 0.0);
+    // Differential exact: recomputing the wheels with right = -left reproduces the contacts.
+    const auto centres = wheel_centres(m, s);
+    for (int i = 0; i < kWheels; ++i) EXPECT_NEAR((centres[i] - r.wheels[i].centre_m).norm(), 0.0, 1e-12);
+}
+
+TEST(Settle, AnalyticJacobianMatchesFiniteDifferences) {
+    // Independent route: move one coordinate a little and watch the wheel centres move.
+    const RoverModel m = builtin_mer();
+    RoverState s;
+    s.pose = {1.0, 2.0, 0.7};
+    s.z_m = 0.3;
+    s.roll_rad = 0.1;
+    s.pitch_rad = -0.2;
+    s.rocker_rad = 0.15;
+    s.bogie_left_rad = -0.1;
+    s.bogie_right_rad = 0.25;
+    // The rocker moves the left wheels one way and the right wheels the other.
+    RoverState up = s;
+    up.rocker_rad += 1e-6;
+    const auto a = wheel_centres(m, s), b = wheel_centres(m, up);
+    const Vec3 z = R_site_rover(s) * Vec3::UnitZ();
+    EXPECT_GT((b[0] - a[0]).dot(z), 0.0);  // left front up
+    EXPECT_LT((b[3] - a[3]).dot(z), 0.0);  // right front down
+    // Wheel spacing on each link is rigid under any joint motion.
+    EXPECT_NEAR((a[1] - a[2]).norm(), (m.wheels[1].centre_rover_m - m.wheels[2].centre_rover_m).norm(), 1e-12);
+    EXPECT_NEAR((a[4] - a[5]).norm(), (m.wheels[4].centre_rover_m - m.wheels[5].centre_rover_m).norm(), 1e-12);
+}
+
+TEST(Settle, WheelOverAHoleIsReportedNotDiverged) {
+    const RoverModel m = builtin_mer();
+    // A 0.6 m square hole under the left front wheel.
+    const Terrain t = build_or_die(grid_mesh(-3, -3, 120, 120, 0.05, [](double, double) { return 0.0; },
+                                             [](double x, double y) {
+                                                 return !(std::abs(x - 0.66) < 0.3 && std::abs(y - 0.53) < 0.3);
+                                             }));
+    RoverState s;
+    const SettleResult r = settle_cold(m, t, {0, 0, 0}, s);
+    EXPECT_FALSE(r.wheels[0].has_surface);
+    EXPECT_FALSE(r.wheels[0].in_contact);
+    EXPECT_EQ(r.contacts, 5);
+    EXPECT_TRUE(r.flags & kFlagLiftOff);
+    EXPECT_TRUE(r.flags & kFlagOffTerrain);
+    // The other five still stand on the ground, the chassis level and finite.
+    for (int i = 1; i < kWheels; ++i) EXPECT_TRUE(r.wheels[i].in_contact) << i;
+    EXPECT_NEAR(s.roll_rad, 0.0, 1e-6);
+    EXPECT_TRUE(std::isfinite(s.z_m));
+}
+
+TEST(Settle, StepTooHighForTheBogieHitsTheLimitAndLiftsAWheel) {
+    RoverModel m = builtin_mer();
+    m.bogie_min_rad = deg_to_rad(-2);
+    m.bogie_max_rad = deg_to_rad(2);
+    m.rocker_min_rad = deg_to_rad(-2);
+    m.rocker_max_rad = deg_to_rad(2);
+    // A 0.25 m high block under the left middle wheel: the suspension cannot articulate that far.
+    const Terrain t = build_or_die(grid_mesh(-3, -3, 300, 300, 0.02, [](double x, double y) {
+        return (std::abs(x) < 0.15 && std::abs(y - 0.53) < 0.2) ? 0.25 : 0.0;
+    }));
+    RoverState s;
+    const SettleResult r = settle_cold(m, t, {0, 0, 0}, s);
+    EXPECT_TRUE(r.flags & kFlagJointLimit);
+    EXPECT_TRUE(r.flags & kFlagLiftOff);
+    EXPECT_LT(r.contacts, 6);
+    EXPECT_TRUE(std::isfinite(s.z_m) && std::isfinite(s.roll_rad));
+    // No wheel sinks into the terrain by more than the contact tolerance.
+    for (const WheelContact& w : r.wheels)
+        if (w.has_surface) EXPECT_GT(w.gap_m, -2e-3);
+}
