@@ -111,7 +111,7 @@ bool write_dem(const std::string& prefix, const DemGrid& grid, std::string* erro
     if (!write_png16_grey(png_path, grid.width, grid.height, raw, error)) return false;
 
     std::ostringstream json;
-    json.precision(17);
+    json.precision(15);
     json << "{\n  \"dem\": \"" << std::filesystem::path(png_path).filename().string() << "\",\n"
          << "  \"cell_m\": " << grid.cell_m << ",\n"
          << "  \"origin\": [" << grid.origin_m[0] << ", " << grid.origin_m[1] << "],\n"

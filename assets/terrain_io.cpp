@@ -34,6 +34,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <limits>
 #include <memory>
 #include <mutex>
@@ -78,8 +79,12 @@ bool ends_with(const std::string& s, const std::string& suffix) {
 }
 
 std::string with_commas(uint64_t n) {
-    std::string s = std::to_string(n);
-    for (int i = int(s.size()) - 3; i > 0; i -= 3) s.insert(size_t(i), ",");
+    const std::string digits = std::to_string(n);
+    std::string s;
+    for (size_t i = 0; i < digits.size(); ++i) {
+        if (i > 0 && (digits.size() - i) % 3 == 0) s += ',';
+        s += digits[i];
+    }
     return s;
 }
 
@@ -358,12 +363,65 @@ std::string preflight_off(std::ifstream& in, const std::string& first_token, std
     return {};
 }
 
+// Collada: assimp 5.2 trusts <accessor count= stride=> and reads past a
+// shorter <float_array> (invalid/box_nested_animation_4286.dae): out-of-bounds
+// reads and garbage vertices. A plain text scan pairs each accessor with its
+// array and checks count * stride <= the array's count.
+std::string xml_attribute(const std::string& tag, const char* name) {
+    const std::string key = std::string(" ") + name + "=\"";
+    const size_t at = tag.find(key);
+    if (at == std::string::npos) return {};
+    const size_t start = at + key.size();
+    const size_t end = tag.find('"', start);
+    return end == std::string::npos ? std::string() : tag.substr(start, end - start);
+}
+
+std::string preflight_collada(const std::string& path, uintmax_t size) {
+    if (size > (uintmax_t(512) << 20)) return {};  // too large to scan; left to assimp
+    std::ifstream in(path, std::ios::binary);
+    std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    std::vector<std::pair<std::string, uint64_t>> arrays;  // id, count
+    auto to_count = [](const std::string& v) -> std::optional<uint64_t> {
+        if (v.empty() || v.size() > 18 || v.find_first_not_of("0123456789") != std::string::npos) return std::nullopt;
+        return std::stoull(v);
+    };
+    for (const char* kind : {"<float_array", "<int_array", "<Name_array", "<bool_array", "<IDREF_array"}) {
+        for (size_t at = text.find(kind); at != std::string::npos; at = text.find(kind, at + 1)) {
+            const size_t close = text.find('>', at);
+            if (close == std::string::npos) break;
+            const std::string tag = text.substr(at, close - at);
+            if (const auto c = to_count(xml_attribute(tag, "count"))) arrays.emplace_back(xml_attribute(tag, "id"), *c);
+        }
+    }
+    for (size_t at = text.find("<accessor"); at != std::string::npos; at = text.find("<accessor", at + 1)) {
+        const size_t close = text.find('>', at);
+        if (close == std::string::npos) break;
+        const std::string tag = text.substr(at, close - at);
+        std::string source = xml_attribute(tag, "source");
+        if (!source.empty() && source[0] == '#') source.erase(0, 1);
+        const auto count = to_count(xml_attribute(tag, "count"));
+        const std::string stride_text = xml_attribute(tag, "stride");
+        const auto stride = stride_text.empty() ? std::optional<uint64_t>(1) : to_count(stride_text);
+        const std::string offset_text = xml_attribute(tag, "offset");
+        const auto offset = offset_text.empty() ? std::optional<uint64_t>(0) : to_count(offset_text);
+        if (!count || !stride || !offset) return "Collada <accessor source=\"#" + source + "\"> has a bad count, stride or offset";
+        for (const auto& [id, n] : arrays) {
+            if (id != source) continue;
+            if (*count * *stride + *offset > n)
+                return "Collada array \"" + id + "\" holds " + std::to_string(n) + " values but its accessor reads " +
+                       std::to_string(*count) + " x " + std::to_string(*stride) + " (corrupt file)";
+        }
+    }
+    return {};
+}
+
 std::string preflight(const std::string& path) {
     std::error_code ec;
     const uintmax_t size = fs::file_size(path, ec);
     if (ec) return {};
     std::ifstream in(path, std::ios::binary);
     if (!in) return {};
+    if (ends_with(lower(path), ".dae")) return preflight_collada(path, size);
     char magic[4] = {0, 0, 0, 0};
     in.read(magic, 4);
     if (in.gcount() == 4 && std::string(magic, 3) == "ply" && (magic[3] == '\n' || magic[3] == '\r'))

@@ -80,6 +80,7 @@ std::optional<Terrain> Terrain::build(const TerrainMesh& mesh, std::string* erro
     const size_t n = t.indices_.size();
     t.tri_.resize(n);
     t.sphere_.resize(n);
+    t.planes_.resize(n);
     Eigen::Vector3f flo = Eigen::Vector3f::Constant(std::numeric_limits<float>::max());
     Eigen::Vector3f fhi = -flo;
     for (size_t i = 0; i < n; ++i) {
@@ -90,6 +91,18 @@ std::optional<Terrain> Terrain::build(const TerrainMesh& mesh, std::string* erro
         const float r = std::sqrt(std::max({(k.a - centre).squaredNorm(), (k.b - centre).squaredNorm(),
                                             (k.c - centre).squaredNorm()}));
         t.sphere_[i] << centre, r * 1.0001f + 1e-6f;
+        {
+            const Vec3 a = k.a.cast<double>(), b = k.b.cast<double>(), c = k.c.cast<double>();
+            const Vec3 nrm = (b - a).cross(c - a).normalized();
+            Planes& pl = t.planes_[i];
+            pl.face << nrm.cast<float>(), float(-nrm.dot(a));
+            const std::array<std::pair<Vec3, Vec3>, 3> edges = {{{a, b}, {b, c}, {c, a}}};
+            for (int e = 0; e < 3; ++e) {
+                const auto& [u, v] = edges[e];
+                const Vec3 m = (v - u).cross(nrm).normalized();  // outward for a CCW triangle about nrm
+                pl.edge[e] << m.cast<float>(), float(-m.dot(u));
+            }
+        }
         flo = flo.cwiseMin(k.a).cwiseMin(k.b).cwiseMin(k.c);
         fhi = fhi.cwiseMax(k.a).cwiseMax(k.b).cwiseMax(k.c);
     }
@@ -200,6 +213,18 @@ std::optional<double> Terrain::height_at(double x_m, double y_m, Vec3* normal) c
     return best + origin_.z();
 }
 
+// Lower bound of the distance from p to triangle t: the plane distance combined
+// with the largest outward in-plane edge distance (exact when p projects inside).
+double Terrain::lower_bound(uint32_t t, const Vec3& p) const {
+    const Planes& pl = planes_[t];
+    const Eigen::Vector4d ph(p.x(), p.y(), p.z(), 1.0);
+    const double pd = pl.face.cast<double>().dot(ph);
+    double out = 0.0;
+    for (int e = 0; e < 3; ++e) out = std::max(out, pl.edge[e].cast<double>().dot(ph));
+    // Float-stored planes: take off a margin so the bound stays a bound.
+    return std::sqrt(pd * pd + out * out) - 1e-5 * (1.0 + p.norm() * 1e-3);
+}
+
 double Terrain::closest_on_triangle(uint32_t t, const Vec3& p, Vec3* q) const {
     const Corners& k = tri_[t];
     *q = closest_point_triangle(p, k.a.cast<double>(), k.b.cast<double>(), k.c.cast<double>());
@@ -269,6 +294,7 @@ SurfacePoint Terrain::closest_point(const Vec3& p_m, double max_distance_m, Cont
         if (t == best_t) continue;
         const Eigen::Vector4f& s = sphere_[t];
         if ((p - s.head<3>().cast<double>()).norm() - s.w() > best) continue;
+        if (lower_bound(t, p) > best) continue;
         const double d = closest_on_triangle(t, p, &q);
         if (d < best || (d == best && t < best_t)) {
             best = d;

@@ -99,6 +99,14 @@ private:
     std::vector<std::array<uint32_t, 3>> indices_;
     std::vector<Corners> tri_;
     std::vector<Eigen::Vector4f> sphere_;  // bounding sphere (centre, radius), local frame
+    // For a tight, cheap lower bound on point-triangle distance: the unit
+    // plane (n, -n.a) and the three in-plane outward edge planes (m, -m.v).
+    struct Planes {
+        Eigen::Vector4f face;
+        std::array<Eigen::Vector4f, 3> edge;
+    };
+    std::vector<Planes> planes_;
+    double lower_bound(uint32_t t, const Vec3& p_local) const;
     // Grid over x-y in the local frame.
     double cell_ = 1.0;
     double grid_x0_ = 0.0, grid_y0_ = 0.0;
