@@ -2,6 +2,7 @@
 #include "app/verbs.hpp"
 #include "app/world.hpp"
 
+#include "assets/model_io.hpp"
 #include "assets/trajectory_io.hpp"
 #include "sim/rehearsal.hpp"
 
@@ -36,7 +37,23 @@ int run_rehearse(const RehearseArgs& a) {
         std::fprintf(stderr, "%s: cannot create the output folder: %s\n", a.out.c_str(), ec.message().c_str());
         return 2;
     }
+    // The effects model: --model, else the scenario's "model", unless --no-slip.
+    std::optional<LoadedModel> model;
+    const std::string model_path = a.no_slip ? std::string() : !a.model.empty() ? a.model : w->scenario.model_path;
+    if (!model_path.empty()) {
+        Loaded<LoadedModel> lm = load_model(model_path);
+        print_diagnostics(lm.warnings, "warning");
+        if (!lm.ok()) {
+            print_diagnostics(lm.errors);
+            return 2;
+        }
+        model = std::move(*lm.value);
+        model->model->bind(w->terrain->materials);
+    }
+    const bool slip = model && !model->model->empty();
+
     RehearsalOptions opt;
+    if (slip) opt.effects = model->model.get();
     opt.step_m = a.step_m;
     opt.step_rad = deg_to_rad(a.step_deg);
     opt.keepout = &w->keepout;
@@ -53,7 +70,9 @@ int run_rehearse(const RehearseArgs& a) {
     s["rover"] = w->rover.name;
     s["terrain_triangles"] = w->terrain->triangle_count();
     s["step_m"] = a.step_m;
-    s["slip"] = false;
+    s["slip"] = slip;
+    s["model"] = slip ? model_path : std::string();
+    s["effects"] = slip ? model_to_json(model->model->spec())["effects"] : Json::array();
     if (err.empty()) err = write_text_file(summ, s.dump(2) + "\n");
     if (!err.empty()) {
         std::fprintf(stderr, "%s\n", err.c_str());

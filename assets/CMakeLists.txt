@@ -11,3 +11,4 @@ target_include_directories(traverse_assets PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(traverse_assets PUBLIC traverse_sim traverse_diagnostics nlohmann_json::nlohmann_json
   PRIVATE assimp::assimp GDAL::GDAL PkgConfig::STB)
 target_compile_definitions(traverse_assets PUBLIC TRAVERSE_ASSETS_DIR="${TRAVERSE_ASSETS_DIR}")
+target_sources(traverse_assets PRIVATE model_io.cpp)  # effects model files (issue 3)

@@ -1,5 +1,6 @@
 # Physics: terrain queries, settling, effects, rehearsal. No files, no GL.
+pkg_check_modules(MUPARSER REQUIRED IMPORTED_TARGET muparser)
 add_library(traverse_sim STATIC
-  terrain.cpp settle.cpp rehearsal.cpp rover_model.cpp zones.cpp synthetic_terrain.cpp)
+  terrain.cpp settle.cpp rehearsal.cpp rover_model.cpp zones.cpp synthetic_terrain.cpp effects.cpp)
 target_include_directories(traverse_sim PUBLIC ${CMAKE_SOURCE_DIR})
-target_link_libraries(traverse_sim PUBLIC Eigen3::Eigen)
+target_link_libraries(traverse_sim PUBLIC Eigen3::Eigen PRIVATE PkgConfig::MUPARSER)

@@ -1,0 +1,227 @@
+#include "assets/model_io.hpp"
+
+#include "assets/scenario_io.hpp"
+#include "assets/trajectory_io.hpp"
+
+#include <cmath>
+#include <fstream>
+#include <sstream>
+
+namespace traverse {
+
+namespace {
+
+const char* const kEffectKeys[] = {"effect", "name", "target", "formula", "params", "table", "std"};
+
+std::optional<ParamList> read_params(JsonReader& r, const Json& e, const std::string& path, const char* key) {
+    const Json* p = r.member(e, path, key, false);
+    if (!p) return ParamList{};
+    if (!p->is_object()) {
+        r.error(path + "/" + key, std::string("expected an object of named numbers, e.g. {\"alpha\": 0.23}, found ") +
+                                      p->type_name());
+        return std::nullopt;
+    }
+    ParamList out;
+    bool ok = true;
+    for (auto it = p->begin(); it != p->end(); ++it) {
+        if (auto v = r.number(*p, path + "/" + key, it.key().c_str(), true)) out.push_back({it.key(), *v});
+        else ok = false;
+    }
+    if (!ok) return std::nullopt;
+    return out;
+}
+
+std::optional<std::vector<double>> number_list(JsonReader& r, const Json& t, const std::string& path, const char* key) {
+    const Json* v = r.member(t, path, key, true);
+    if (!v) return std::nullopt;
+    if (!v->is_array() || v->empty()) {
+        r.error(path + "/" + key, "expected a non-empty array of numbers");
+        return std::nullopt;
+    }
+    std::vector<double> out;
+    for (size_t i = 0; i < v->size(); ++i) {
+        const Json& x = (*v)[i];
+        if (!x.is_number() || !std::isfinite(x.get<double>())) {
+            r.error(path + "/" + key + "/" + std::to_string(i), "expected a finite number");
+            return std::nullopt;
+        }
+        out.push_back(x.get<double>());
+    }
+    return out;
+}
+
+// Byte offset in `text` of character `pos` of the k-th "formula" string value.
+std::optional<size_t> formula_offset(const std::string& text, int k, int pos) {
+    size_t at = 0;
+    for (int seen = 0;; ++seen) {
+        at = text.find("\"formula\"", at);
+        if (at == std::string::npos) return std::nullopt;
+        at += 9;
+        size_t q = text.find_first_not_of(" \t\r\n", at);
+        if (q == std::string::npos || text[q] != ':') continue;
+        q = text.find_first_not_of(" \t\r\n", q + 1);
+        if (q == std::string::npos || text[q] != '"') continue;
+        if (seen < k) continue;
+        size_t b = q + 1;  // walk the string, one decoded character at a time
+        for (int c = 0; c < pos && b < text.size() && text[b] != '"'; ++c) b += text[b] == '\\' ? (text[b + 1] == 'u' ? 6 : 2) : 1;
+        return b;
+    }
+}
+
+void line_col(const std::string& text, size_t byte, int& line, int& col) {
+    line = 1;
+    col = 1;
+    for (size_t i = 0; i < byte && i < text.size(); ++i) {
+        if (text[i] == '\n') {
+            ++line;
+            col = 1;
+        } else {
+            ++col;
+        }
+    }
+}
+
+}  // namespace
+
+Loaded<ModelFile> model_from_json(const Json& j, const std::string& file) {
+    Loaded<ModelFile> out;
+    JsonReader r(file, out.errors);
+    if (!j.is_object()) {
+        r.error("", "a model file must be a JSON object with an \"effects\" list");
+        return out;
+    }
+    ModelFile mf;
+    const Json* effects = r.member(j, "", "effects", true);
+    if (effects && !effects->is_array()) {
+        r.error("/effects", std::string("expected an array of effects, found ") + effects->type_name());
+        effects = nullptr;
+    }
+    for (auto it = j.begin(); it != j.end(); ++it)
+        if (it.key() != "effects" && it.key() != "fit")
+            out.warnings.push_back({file, 0, 0, "/" + it.key(), "unknown field \"" + it.key() + "\" ignored"});
+    if (const Json* fit = r.member(j, "", "fit", false)) mf.fit = *fit;
+    if (effects) {
+        for (size_t i = 0; i < effects->size(); ++i) {
+            const Json& e = (*effects)[i];
+            const std::string path = "/effects/" + std::to_string(i);
+            if (!e.is_object()) {
+                r.error(path, "expected an effect object, e.g. {\"effect\": \"wheel_slip\", \"params\": {\"alpha\": 0.23}}");
+                continue;
+            }
+            EffectSpec s;
+            if (auto v = r.string(e, path, "effect", true)) s.effect = *v;
+            if (auto v = r.string(e, path, "name", false)) s.name = *v;
+            if (auto v = r.string(e, path, "target", s.effect == "custom")) s.target = *v;
+            if (auto v = r.string(e, path, "formula", s.effect == "custom")) s.formula = *v;
+            if (auto p = read_params(r, e, path, "params")) s.params = *p;
+            ParamList sd;
+            if (auto p = read_params(r, e, path, "std")) sd = *p;
+            if (const Json* t = r.member(e, path, "table", false)) {
+                s.has_table = true;
+                if (!t->is_object()) {
+                    r.error(path + "/table", "expected {\"tilt_deg\": [...], \"slip\": [...]}");
+                } else {
+                    auto a = number_list(r, *t, path + "/table", "tilt_deg");
+                    auto b = number_list(r, *t, path + "/table", "slip");
+                    if (a && b) s.table = {*a, *b};
+                }
+            }
+            for (auto it = e.begin(); it != e.end(); ++it) {
+                bool known = false;
+                for (const char* k : kEffectKeys) known |= it.key() == k;
+                if (!known)
+                    out.warnings.push_back({file, 0, 0, path + "/" + it.key(), "unknown field \"" + it.key() + "\" ignored"});
+            }
+            mf.spec.effects.push_back(std::move(s));
+            mf.std.push_back(std::move(sd));
+        }
+    }
+    if (out.errors.empty()) out.value = std::move(mf);
+    return out;
+}
+
+std::shared_ptr<EffectsModel> build_model(const ModelFile& mf, const std::string& file, const std::string* text,
+                                          std::vector<Diagnostic>& errors) {
+    std::vector<EffectsError> errs;
+    std::unique_ptr<EffectsModel> m = EffectsModel::build(mf.spec, &errs);
+    for (const EffectsError& e : errs) {
+        Diagnostic d;
+        d.file = file;
+        d.where = "/effects/" + std::to_string(e.effect) + "/" + e.field;
+        d.message = e.message;
+        if (e.field == "formula" && e.position >= 0 && e.effect >= 0) {
+            d.message += " (at character " + std::to_string(e.position + 1) + " of the formula \"" +
+                         mf.spec.effects[size_t(e.effect)].formula + "\")";
+            if (text) {
+                int k = 0;  // how many formulas come before this one in the file
+                for (int i = 0; i < e.effect; ++i) k += !mf.spec.effects[size_t(i)].formula.empty();
+                if (auto b = formula_offset(*text, k, e.position)) line_col(*text, *b, d.line, d.column);
+            }
+        }
+        errors.push_back(d);
+    }
+    return std::shared_ptr<EffectsModel>(std::move(m));
+}
+
+Loaded<LoadedModel> load_model_text(const std::string& text, const std::string& file) {
+    Loaded<LoadedModel> out;
+    Loaded<Json> j = parse_json_text(text, file);
+    if (!j.ok()) {
+        out.errors = j.errors;
+        return out;
+    }
+    Loaded<ModelFile> mf = model_from_json(*j.value, file);
+    out.warnings = mf.warnings;
+    if (!mf.ok()) {
+        out.errors = mf.errors;
+        return out;
+    }
+    LoadedModel lm;
+    lm.model = build_model(*mf.value, file, &text, out.errors);
+    lm.file = std::move(*mf.value);
+    if (out.errors.empty() && lm.model) out.value = std::move(lm);
+    return out;
+}
+
+Loaded<LoadedModel> load_model(const std::string& path) {
+    Loaded<std::string> text = read_text_file(path);
+    if (!text.ok()) {
+        Loaded<LoadedModel> out;
+        out.errors = text.errors;
+        return out;
+    }
+    return load_model_text(*text.value, path);
+}
+
+Json model_to_json(const ModelSpec& spec, const std::vector<ParamList>* std, const Json* fit) {
+    Json effects = Json::array();
+    for (size_t i = 0; i < spec.effects.size(); ++i) {
+        const EffectSpec& s = spec.effects[i];
+        Json e;
+        e["effect"] = s.effect;
+        if (!s.name.empty()) e["name"] = s.name;
+        if (!s.target.empty()) e["target"] = s.target;
+        if (!s.formula.empty()) e["formula"] = s.formula;
+        Json p = Json::object();
+        for (const auto& [k, v] : s.params) p[k] = v;
+        e["params"] = p;
+        if (s.has_table) e["table"] = {{"tilt_deg", s.table.tilt_deg}, {"slip", s.table.slip}};
+        if (std && i < std->size() && !(*std)[i].empty()) {
+            Json sd = Json::object();
+            for (const auto& [k, v] : (*std)[i]) sd[k] = v;
+            e["std"] = sd;
+        }
+        effects.push_back(e);
+    }
+    Json j;
+    j["effects"] = effects;
+    if (fit && !fit->is_null()) j["fit"] = *fit;
+    return j;
+}
+
+std::string write_model_file(const std::string& path, const ModelSpec& spec, const std::vector<ParamList>* std,
+                             const Json* fit) {
+    return write_text_file(path, model_to_json(spec, std, fit).dump(2) + "\n");
+}
+
+}  // namespace traverse
