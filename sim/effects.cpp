@@ -267,7 +267,7 @@ std::unique_ptr<EffectsModel> EffectsModel::build(const ModelSpec& spec, std::ve
                   : nm == "odometry_scale" ? Kind::OdometryScale
                                            : Kind::Custom;
         std::string label = !e.name.empty() ? e.name : e.effect;
-        if (int n = ++label_count[label]; n > 1) label += "#" + std::to_string(n);
+        if (int n = ++label_count[label]; n > 1) label.append("#").append(std::to_string(n));
         c->p0 = m->params_.size();
         for (const auto& [k, v] : e.params)
             if (!std::isfinite(v)) err("params/" + k, "parameter '" + k + "' must be a finite number");
@@ -359,6 +359,7 @@ std::unique_ptr<EffectsModel> EffectsModel::build(const ModelSpec& spec, std::ve
             // Undefined names: material indicators are created, anything else is an error.
             const mu::varmap_type used = p.GetUsedVar();
             std::vector<std::string> mats;
+            const size_t errors_before = errs.size();
             for (const auto& [name, ptr] : used) {
                 (void)ptr;
                 if (name == "material") c.uses_material = true;
@@ -385,6 +386,7 @@ std::unique_ptr<EffectsModel> EffectsModel::build(const ModelSpec& spec, std::ve
                 p.DefineVar(mats[k], &c.mat_vars[k]);
             }
             c.mat_var_material.assign(mats.size(), -2);
+            if (errs.size() > errors_before) continue;  // muparser would repeat the unknown name
             c.vars[kDirection] = 1.0;
             c.vars[kIsArc] = 1.0;
             p.Eval();
