@@ -3,5 +3,5 @@ add_library(traverse_app STATIC world.cpp)
 target_include_directories(traverse_app PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(traverse_app PUBLIC traverse_assets traverse_sequence traverse_sim CLI11::CLI11)
 
-add_executable(traverse main.cpp verb_rehearse.cpp)
-target_link_libraries(traverse PRIVATE traverse_app)
+add_executable(traverse main.cpp verb_rehearse.cpp verb_render.cpp)
+target_link_libraries(traverse PRIVATE traverse_app traverse_render)

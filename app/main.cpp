@@ -11,6 +11,7 @@ int main(int argc, char** argv) {
     app.set_version_flag("--version", "traverse 0.1");
     const std::vector<traverse::Verb> verbs = {
         traverse::add_rehearse_verb(app),
+        traverse::add_render_verb(app),
     };
     try {
         app.parse(argc, argv);

@@ -13,5 +13,6 @@ struct Verb {
     std::function<int()> run;  // returns the exit code
 };
 Verb add_rehearse_verb(CLI::App& app);
+Verb add_render_verb(CLI::App& app);
 
 }  // namespace traverse

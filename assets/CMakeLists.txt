@@ -3,7 +3,8 @@ add_library(traverse_diagnostics STATIC diagnostics.cpp)
 target_include_directories(traverse_diagnostics PUBLIC ${CMAKE_SOURCE_DIR})
 
 add_library(traverse_assets STATIC
-  json_util.cpp rover_io.cpp scenario_io.cpp trajectory_io.cpp)
+  json_util.cpp rover_io.cpp scenario_io.cpp trajectory_io.cpp
+  mesh_io.cpp telemetry_io.cpp)
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/terrain_io.cpp)
   target_sources(traverse_assets PRIVATE terrain_io.cpp)
 endif()

@@ -1,0 +1,284 @@
+// traverse render SCENARIO [--model M.json] [--telemetry T.csv] [--compare-slip]
+//                 [--view top|oblique|chase] [--camera ex,ey,ez,tx,ty,tz,fov] [--size WxH] --out FILE.png
+#include "app/verbs.hpp"
+#include "app/world.hpp"
+
+#include "assets/mesh_io.hpp"
+#if __has_include("assets/model_io.hpp")
+#include "assets/model_io.hpp"  // effects model files (issue 3)
+#define TRAVERSE_RENDER_HAS_MODELS 1
+#endif
+#include "assets/telemetry_io.hpp"
+#include "render/offscreen.hpp"
+#include "render/scene.hpp"
+#include "sim/rehearsal.hpp"
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <sstream>
+
+namespace traverse {
+
+namespace {
+
+struct RenderArgs {
+    std::string scenario;
+    std::string model;
+    std::string telemetry;
+    bool compare_slip = false;
+    std::string view = "top";
+    std::string camera;
+    std::string size = "1920x1080";
+    std::string colour = "shaded";
+    int samples = 4;
+    std::string out;
+    std::string frame = "site";
+    bool no_labels = false;
+    bool quiet = false;
+};
+
+// The effects model for the with-slip drive (assets/model_io.hpp); null when
+// no model is named or it has no effects. `ok` is false on a bad model file.
+struct EffectsHandle {
+    std::shared_ptr<MotionEffects> effects;
+    bool ok = true;
+};
+
+EffectsHandle load_effects(const std::string& path, const MaterialMap& materials) {
+    EffectsHandle h;
+    if (path.empty()) return h;
+#ifdef TRAVERSE_RENDER_HAS_MODELS
+    Loaded<LoadedModel> lm = load_model(path);
+    print_diagnostics(lm.warnings, "warning");
+    if (!lm.ok()) {
+        print_diagnostics(lm.errors);
+        h.ok = false;
+        return h;
+    }
+    if (lm.value->model && !lm.value->model->empty()) {
+        lm.value->model->bind(materials);
+        h.effects = lm.value->model;
+    }
+#else
+    (void)materials;
+    std::fprintf(stderr, "warning: %s: this build cannot read effects models; drawing the no-slip rehearsal\n",
+                 path.c_str());
+#endif
+    return h;
+}
+
+bool parse_size(const std::string& s, int& w, int& h) {
+    char x = 0;
+    std::istringstream in(s);
+    if (!(in >> w >> x >> h) || (x != 'x' && x != 'X') || !in.eof()) return false;
+    return w >= 16 && h >= 16 && w <= 8192 && h <= 8192;
+}
+
+bool parse_camera(const std::string& s, Vec3& eye, Vec3& target, double& fov) {
+    std::vector<double> v;
+    std::stringstream in(s);
+    std::string item;
+    while (std::getline(in, item, ',')) {
+        try {
+            size_t used = 0;
+            v.push_back(std::stod(item, &used));
+            if (used != item.size()) return false;
+        } catch (...) {
+            return false;
+        }
+    }
+    if (v.size() != 7) return false;
+    eye = Vec3(v[0], v[1], v[2]);
+    target = Vec3(v[3], v[4], v[5]);
+    fov = v[6];
+    return fov > 1.0 && fov < 170.0 && (eye - target).norm() > 1e-6;
+}
+
+// The rover's visual meshes, or empty (the built-in box geometry) when any is missing.
+std::vector<VisualMesh> load_visuals(const RoverModel& rover, const std::string& base_dir) {
+    std::vector<VisualMesh> out;
+    for (const RoverVisual& v : rover.visuals) {
+        std::filesystem::path p(v.mesh_path);
+        if (p.is_relative() && !base_dir.empty()) p = std::filesystem::path(base_dir) / p;
+        Loaded<MeshData> m = load_mesh(p.string());
+        if (!m.ok()) {
+            for (const Diagnostic& d : m.errors) std::fprintf(stderr, "warning: %s\n", format(d).c_str());
+            std::fprintf(stderr, "warning: %s: rover mesh missing, drawing the built-in rover geometry instead\n",
+                         p.string().c_str());
+            return {};
+        }
+        VisualMesh vm;
+        vm.visual = v;
+        vm.positions = std::move(m.value->positions);
+        vm.normals = std::move(m.value->normals);
+        vm.indices = std::move(m.value->indices);
+        out.push_back(std::move(vm));
+    }
+    return out;
+}
+
+int run_render(const RenderArgs& a) {
+    const auto t0 = std::chrono::steady_clock::now();
+    int width = 0, height = 0;
+    if (!parse_size(a.size, width, height)) {
+        std::fprintf(stderr, "--size %s: expected WIDTHxHEIGHT, e.g. 1920x1080 (16 to 8192 pixels each)\n",
+                     a.size.c_str());
+        return 2;
+    }
+    SceneOptions so;
+    so.width_px = width;
+    so.height_px = height;
+    so.labels = !a.no_labels;
+    so.view = a.view == "oblique" ? ViewKind::Oblique : a.view == "chase" ? ViewKind::Chase : ViewKind::Top;
+    if (!a.camera.empty()) {
+        if (!parse_camera(a.camera, so.eye_m, so.target_m, so.fov_deg)) {
+            std::fprintf(stderr, "--camera %s: expected seven numbers ex,ey,ez,tx,ty,tz,fov_deg (site frame, "
+                                 "metres; eye and target apart; fov between 1 and 170 degrees)\n",
+                         a.camera.c_str());
+            return 2;
+        }
+        so.view = ViewKind::Explicit;
+    }
+    so.colouring = a.colour == "slope" ? TerrainColouring::Slope
+                   : a.colour == "material" ? TerrainColouring::Material : TerrainColouring::Shaded;
+
+    WorldOptions wo;
+    wo.frame = a.frame == "mer" ? FrameConvention::Mer : FrameConvention::Site;
+    wo.quiet = a.quiet;
+    std::optional<World> w = load_world(a.scenario, wo);
+    if (!w) return 2;
+
+    std::optional<Telemetry> telemetry;
+    if (!a.telemetry.empty()) {
+        Loaded<Telemetry> t = load_telemetry(a.telemetry, wo.frame);
+        if (!t.ok()) {
+            print_diagnostics(t.errors);
+            return 2;
+        }
+        telemetry = std::move(*t.value);
+    }
+
+    RehearsalOptions opt;
+    opt.keepout = &w->keepout;
+    Rehearsal no_slip = rehearse(w->rover, *w->terrain, w->sequence.commands, w->scenario.start, opt);
+    const std::string model_path = !a.model.empty() ? a.model : w->scenario.model_path;
+    EffectsHandle effects = load_effects(model_path, w->terrain->materials);
+    if (!effects.ok) return 2;
+    std::optional<Rehearsal> with_slip;
+    if (effects.effects) {
+        RehearsalOptions so2 = opt;
+        so2.effects = effects.effects.get();
+        with_slip = rehearse(w->rover, *w->terrain, w->sequence.commands, w->scenario.start, so2);
+    } else if (a.compare_slip) {
+        std::fprintf(stderr, "warning: --compare-slip needs an effects model (--model or the scenario's \"model\"); "
+                             "drawing the no-slip rehearsal only\n");
+    }
+
+    SceneInputs in;
+    in.terrain = &*w->terrain;
+    in.rover = &w->rover;
+    in.keepout = &w->keepout;
+    const std::vector<VisualMesh> visuals =
+        load_visuals(w->rover, std::filesystem::path(w->scenario.rover).parent_path().string());
+    in.visual_meshes = &visuals;
+    if (with_slip && a.compare_slip) {
+        in.drives.push_back({&no_slip, "no slip", palette::kCentrePath, palette::kWheelTrack, false, false});
+        in.drives.push_back({&*with_slip, "with slip", palette::kSlipPath, palette::kSlipTrack, true, true});
+    } else if (with_slip) {
+        in.drives.push_back({&*with_slip, "with slip"});
+    } else {
+        in.drives.push_back({&no_slip, "no slip"});
+    }
+    MeasuredPath measured;
+    if (telemetry) {
+        for (const TelemetryRow& r : telemetry->rows) {
+            measured.points_m.push_back(r.p_m);
+            measured.command.push_back(r.command);
+            measured.progress.push_back(r.progress);
+        }
+        in.measured = &measured;
+    }
+    const Rehearsal& shown = with_slip ? *with_slip : no_slip;
+    {
+        char title[256];
+        const double dist = shown.samples.empty() ? 0.0 : shown.samples.back().distance_m;
+        std::snprintf(title, sizeof title, "%s: %d commands, %.2f m%s",
+                      std::filesystem::path(a.scenario).parent_path().filename().string().c_str(),
+                      int(w->sequence.commands.size()), dist, shown.completed ? "" : " (STOPPED)");
+        so.title = title;
+    }
+    Scene scene = build_scene(in, so);
+
+    std::string err;
+    auto ctx = OffscreenContext::create(width, height, &err);
+    if (!ctx) {
+        std::fprintf(stderr, "error: %s\n", err.c_str());
+        return 2;
+    }
+    GlRenderer renderer;
+    if (!renderer.init(&err)) {
+        std::fprintf(stderr, "error: %s\n", err.c_str());
+        return 2;
+    }
+    RenderOptions ro;
+    ro.width_px = width;
+    ro.height_px = height;
+    ro.samples = a.samples;
+    Image img = render_image(renderer, scene, ro, &err);
+    renderer.release();
+    if (img.rgba.empty()) {
+        std::fprintf(stderr, "error: %s\n", err.c_str());
+        return 2;
+    }
+    const std::filesystem::path out(a.out);
+    if (out.has_parent_path()) {
+        std::error_code ec;
+        std::filesystem::create_directories(out.parent_path(), ec);
+    }
+    err = write_png(a.out, img);
+    if (!err.empty()) {
+        std::fprintf(stderr, "error: %s\n", err.c_str());
+        return 2;
+    }
+    for (const Event& e : shown.events)
+        if (e.kind == Event::Kind::Violation || e.kind == Event::Kind::Stop)
+            std::fprintf(stderr, "violation: command %d: %s\n", e.command, e.message.c_str());
+    if (!a.quiet) {
+        const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        std::printf("wrote %s (%dx%d, %s view) in %.2f s\n", a.out.c_str(), width, height,
+                    so.view == ViewKind::Explicit ? "camera" : a.view.c_str(), s);
+    }
+    return 0;
+}
+
+}  // namespace
+
+Verb add_render_verb(CLI::App& app) {
+    auto args = std::make_shared<RenderArgs>();
+    CLI::App* sub = app.add_subcommand(
+        "render", "rehearse the scenario and draw a planning snapshot off-screen (no display needed): terrain, rover, "
+                  "centre path (blue), middle-wheel tracks (green), keep-out zones (red), ghost rovers and command "
+                  "numbers, legend, scale bar and north arrow; writes a PNG");
+    sub->add_option("scenario", args->scenario, "scenario.json")->required()->check(CLI::ExistingFile);
+    sub->add_option("--model", args->model, "effects model (slip) JSON; default: the scenario's model");
+    sub->add_option("--telemetry", args->telemetry, "telemetry CSV: draw the measured path and error whiskers")
+        ->check(CLI::ExistingFile);
+    sub->add_flag("--compare-slip", args->compare_slip, "draw the no-slip and the with-slip predictions together");
+    sub->add_option("--view", args->view, "top (orthographic, north up), oblique or chase")
+        ->check(CLI::IsMember({"top", "oblique", "chase"}));
+    sub->add_option("--camera", args->camera, "explicit camera ex,ey,ez,tx,ty,tz,fov_deg (site frame); overrides --view");
+    sub->add_option("--size", args->size, "image size WIDTHxHEIGHT");
+    sub->add_option("--colour,--color", args->colour, "terrain colouring: shaded, slope or material")
+        ->check(CLI::IsMember({"shaded", "slope", "material"}));
+    sub->add_option("--samples", args->samples, "anti-aliasing samples per pixel (1 = none)")->check(CLI::Range(1, 16));
+    sub->add_flag("--no-labels", args->no_labels, "leave out the command numbers");
+    sub->add_option("--frame", args->frame, "pose convention of the inputs: site or mer")
+        ->check(CLI::IsMember({"site", "mer"}));
+    sub->add_option("--out", args->out, "the PNG to write")->required();
+    sub->add_flag("--quiet,-q", args->quiet, "no progress or summary line");
+    return {sub, [args] { return run_render(*args); }};
+}
+
+}  // namespace traverse

@@ -1,0 +1,183 @@
+// The render scene: a plain, GL-free description of one picture of a drive --
+// coloured triangle meshes, wide polylines, world-anchored labels, a legend,
+// scale bar, north arrow and a camera -- built from the rehearsal (MuJoCo's
+// mjv_ layer). Tests inspect it without GL; render/gl_renderer.hpp draws it.
+//
+// Precision: every position is float, relative to Scene::origin_m (the
+// terrain's local origin, kept in double), so UTM-sized coordinates keep
+// millimetre precision on the GPU.
+#pragma once
+
+#include "sim/rehearsal.hpp"
+#include "sim/rover_model.hpp"
+#include "sim/terrain.hpp"
+#include "sim/zones.hpp"
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace traverse {
+
+using Vec3f = Eigen::Vector3f;
+using Mat4f = Eigen::Matrix4f;
+
+struct Rgba {
+    float r = 1, g = 1, b = 1, a = 1;  // 0..1, straight (not premultiplied) alpha
+};
+
+// Colours of the seed paper's Figure 6, and the rest of the palette.
+namespace palette {
+constexpr Rgba kCentrePath{0.10f, 0.35f, 1.00f, 1.0f};   // rover centre path: blue
+constexpr Rgba kWheelTrack{0.05f, 0.80f, 0.15f, 1.0f};   // middle-wheel tracks: green
+constexpr Rgba kKeepOut{0.95f, 0.05f, 0.05f, 1.0f};      // keep-out outlines: red
+constexpr Rgba kSlipPath{1.00f, 0.55f, 0.00f, 1.0f};     // with-slip prediction: orange
+constexpr Rgba kSlipTrack{0.95f, 0.85f, 0.10f, 1.0f};    // with-slip wheel tracks: yellow
+constexpr Rgba kMeasured{0.85f, 0.10f, 0.85f, 1.0f};     // telemetry (VisOdom): magenta
+constexpr Rgba kWhisker{0.20f, 0.20f, 0.20f, 1.0f};      // model-vs-measured error whiskers
+}  // namespace palette
+
+// An indexed triangle mesh; one entry per vertex in positions/normals/colours.
+struct SceneMesh {
+    std::string name;                   // "terrain", "rover", "ghost 2", ...
+    std::vector<Vec3f> positions;       // relative to Scene::origin_m, metres
+    std::vector<Vec3f> normals;         // unit, per vertex
+    std::vector<uint32_t> colours;      // per vertex, packed RGBA8 (r in the low byte)
+    std::vector<uint32_t> indices;      // 3 per triangle
+    float alpha = 1.0f;                 // < 1: drawn translucent, after opaque meshes
+    bool lit = true;
+    uint64_t revision = 0;              // changes whenever the content changes (GPU cache key)
+};
+
+// A polyline drawn as a band of constant width in pixels.
+struct ScenePolyline {
+    std::string name;                   // "centre path", "track lm", "keep-out: crater rim", ...
+    std::vector<Vec3f> points;          // relative to Scene::origin_m
+    Rgba colour;
+    float width_px = 3.0f;              // at 1080 pixels image height; scaled with the image
+    bool closed = false;
+    bool on_top = false;                // ignore depth (always visible)
+    bool dashed = false;
+};
+
+// Text anchored at a world point (drawn in screen space, centred above it).
+struct SceneLabel {
+    std::string text;
+    Vec3f anchor;                       // relative to Scene::origin_m
+    Rgba colour{0, 0, 0, 1};
+};
+
+struct LegendEntry {
+    std::string text;
+    Rgba colour;
+    bool swatch_is_line = true;         // a line sample, else a filled square
+};
+
+struct Camera {
+    enum class Projection { Orthographic, Perspective };
+    Projection projection = Projection::Perspective;
+    Vec3f eye{0, -10, 10};              // relative to Scene::origin_m
+    Vec3f target{0, 0, 0};
+    Vec3f up{0, 0, 1};
+    float fov_y_deg = 40.0f;            // perspective
+    float ortho_half_height_m = 10.0f;  // orthographic: half the visible height
+    float near_m = 0.1f, far_m = 1000.0f;
+};
+
+struct Scene {
+    Vec3 origin_m{0, 0, 0};             // site frame of the local origin
+    std::vector<SceneMesh> meshes;
+    std::vector<ScenePolyline> polylines;
+    std::vector<SceneLabel> labels;
+    std::vector<LegendEntry> legend;
+    std::string title;                  // first legend line
+    double scale_bar_m = 0.0;           // 0: none
+    bool north_arrow = true;
+    Camera camera;
+    Rgba background{0.08f, 0.08f, 0.10f, 1.0f};
+    Vec3f light_dir{-0.45f, 0.55f, 0.70f};  // towards the sun (NW, cartographic hillshade)
+};
+
+// The camera matrices (column vectors, OpenGL clip conventions).
+Mat4f view_matrix(const Camera& c);
+Mat4f projection_matrix(const Camera& c, float aspect);
+// Normalised device coordinates of a scene-local point; nullopt behind the camera.
+std::optional<Vec3f> project_ndc(const Camera& c, float aspect, const Vec3f& p_local);
+
+// ---- Building a scene from a rehearsal --------------------------------------
+
+// A rover mesh loaded by assets/ (the scene opens no files), with the model
+// visual it belongs to.
+struct VisualMesh {
+    RoverVisual visual;
+    std::vector<Vec3f> positions;       // mesh frame
+    std::vector<Vec3f> normals;
+    std::vector<uint32_t> indices;
+    Rgba colour{0.75f, 0.75f, 0.72f, 1.0f};
+};
+
+// One rehearsed drive to draw.
+struct DriveLayer {
+    const Rehearsal* rehearsal = nullptr;
+    std::string label = "rehearsal";    // legend text prefix
+    Rgba centre_colour = palette::kCentrePath;
+    Rgba track_colour = palette::kWheelTrack;
+    bool ghosts = true;                 // ghost rovers and numbers at each command's end
+    bool rover = true;                  // the rover at the final pose
+};
+
+// A measured path (telemetry), compared with the first drive at equal (command, progress).
+struct MeasuredPath {
+    std::vector<Vec3> points_m;         // site frame
+    std::vector<int> command;           // per point
+    std::vector<double> progress;       // per point
+    std::string label = "measured (telemetry)";
+};
+
+enum class ViewKind { Top, Oblique, Chase, Explicit };
+enum class TerrainColouring { Shaded, Slope, Material };
+
+struct SceneOptions {
+    ViewKind view = ViewKind::Top;
+    Vec3 eye_m{0, 0, 0}, target_m{0, 0, 0};  // site frame, ViewKind::Explicit
+    double fov_deg = 40.0;
+    int width_px = 1920, height_px = 1080;   // for framing (aspect) and the scale bar
+    TerrainColouring colouring = TerrainColouring::Shaded;
+    double slope_red_deg = 30.0;             // slope colouring saturates here
+    bool labels = true;
+    std::string title;
+    double margin_m = 1.5;                   // around the drive when framing
+};
+
+struct SceneInputs {
+    const Terrain* terrain = nullptr;
+    const RoverModel* rover = nullptr;
+    std::vector<DriveLayer> drives;
+    const std::vector<Zone>* keepout = nullptr;
+    const std::vector<VisualMesh>* visual_meshes = nullptr;  // empty/null: built-in box geometry
+    const MeasuredPath* measured = nullptr;
+};
+
+Scene build_scene(const SceneInputs& in, const SceneOptions& options);
+
+// Pieces of build_scene, exposed for tests and the editor.
+SceneMesh terrain_mesh(const Terrain& terrain, TerrainColouring colouring, double slope_red_deg);
+// The rover posed at `state` (links by the same forward kinematics as sim's wheel_centres()).
+SceneMesh rover_mesh(const RoverModel& rover, const RoverState& state, const Vec3& origin_m,
+                     const std::vector<VisualMesh>* visual_meshes, float alpha);
+// Rover-frame transforms of the links at a state: [rocker L, rocker R, bogie L, bogie R].
+std::array<Eigen::Affine3d, 4> link_transforms(const RoverModel& rover, const RoverState& state);
+// A ring densified to at most step_m per edge and draped on the terrain (z + lift_m).
+std::vector<Vec3f> drape(const Terrain& terrain, const Ring& ring, bool closed, double step_m, double lift_m,
+                         const Vec3& origin_m);
+// The camera fitted to the drive for a view.
+Camera fit_camera(const std::vector<Vec3>& drive_points_m, const Terrain& terrain, const SceneOptions& o,
+                  const Vec3& origin_m, const RoverState* last_state);
+// A round length (1, 2, 5 x 10^k metres) of about a fifth of the visible width.
+double nice_scale_bar_m(double visible_width_m);
+
+uint32_t pack_rgba(const Rgba& c);
+
+}  // namespace traverse

@@ -1,0 +1,192 @@
+// The render scene, without GL: the path and tracks follow the rehearsal, the
+// keep-out outlines lie on the GeoJSON rings and on the ground, the camera
+// frames the whole drive, and the drawn rover agrees with the kinematics.
+#include "render_scenario.hpp"
+
+#include "sim/settle.hpp"
+
+#include <gtest/gtest.h>
+
+using namespace traverse;
+using namespace traverse::render_test;
+
+namespace {
+
+const Fixture& fixture() {
+    static const Fixture f(hills());
+    return f;
+}
+
+const ScenePolyline* find_line(const Scene& s, const std::string& name) {
+    for (const ScenePolyline& p : s.polylines)
+        if (p.name == name) return &p;
+    return nullptr;
+}
+
+double distance_to_ring(const Ring& r, const Vec2& p) {
+    double best = 1e300;
+    for (size_t i = 0; i < r.size(); ++i) {
+        const Vec2 a = r[i], b = r[(i + 1) % r.size()];
+        const double t = std::clamp((p - a).dot(b - a) / (b - a).squaredNorm(), 0.0, 1.0);
+        best = std::min(best, (a + t * (b - a) - p).norm());
+    }
+    return best;
+}
+
+}  // namespace
+
+TEST(RenderScene, CentrePathFollowsTheTrajectoryOnTheGround) {
+    const Fixture& f = fixture();
+    ASSERT_TRUE(f.rehearsal.completed);
+    const Scene s = f.scene({});
+    const ScenePolyline* c = find_line(s, "no slip: rover centre path");
+    ASSERT_NE(c, nullptr);
+    EXPECT_NEAR(c->colour.b, 1.0f, 1e-6f);  // blue
+    ASSERT_EQ(c->points.size(), f.rehearsal.samples.size());
+    for (size_t i = 0; i < c->points.size(); ++i) {
+        const Vec3 p = s.origin_m + c->points[i].cast<double>();
+        const Vec3 q = p_site_rover(f.rehearsal.samples[i].state);
+        ASSERT_NEAR(p.x(), q.x(), 1e-4) << i;
+        ASSERT_NEAR(p.y(), q.y(), 1e-4) << i;
+        ASSERT_NEAR(p.z(), *f.terrain.height_at(q.x(), q.y()) + 0.02, 1e-3) << i;  // draped, 2 cm up
+    }
+}
+
+TEST(RenderScene, GreenTracksAreTheMiddleWheelContacts) {
+    const Fixture& f = fixture();
+    const Scene s = f.scene({});
+    const ScenePolyline* lm = find_line(s, "no slip: track lm");
+    const ScenePolyline* rm = find_line(s, "no slip: track rm");
+    ASSERT_TRUE(lm && rm);
+    EXPECT_GT(lm->colour.g, 0.5f);
+    ASSERT_EQ(lm->points.size(), f.rehearsal.samples.size());
+    for (size_t i = 0; i < lm->points.size(); i += 7) {
+        const Sample& smp = f.rehearsal.samples[i];
+        EXPECT_LT((s.origin_m + lm->points[i].cast<double>() - smp.contact_m[1] - Vec3(0, 0, 0.02)).norm(), 1e-3);
+        EXPECT_LT((s.origin_m + rm->points[i].cast<double>() - smp.contact_m[4] - Vec3(0, 0, 0.02)).norm(), 1e-3);
+        // lm is on the rover's left, rm on its right.
+        const Vec3 left(-std::sin(smp.state.pose.yaw_rad), std::cos(smp.state.pose.yaw_rad), 0);
+        EXPECT_GT((smp.contact_m[1] - smp.contact_m[4]).dot(left), 0.8);
+    }
+}
+
+TEST(RenderScene, KeepOutOutlineMatchesTheZoneAndIsDraped) {
+    const Fixture& f = fixture();
+    const Scene s = f.scene({});
+    const ScenePolyline* k = find_line(s, "keep-out: rock field");
+    ASSERT_NE(k, nullptr);
+    EXPECT_TRUE(k->closed);
+    EXPECT_GT(k->colour.r, 0.9f);
+    EXPECT_LT(k->colour.g, 0.1f);
+    const Ring& ring = f.zones[0].parts[0].outer;
+    for (const Vec3f& pf : k->points) {
+        const Vec3 p = s.origin_m + pf.cast<double>();
+        EXPECT_LT(distance_to_ring(ring, p.head<2>()), 1e-4);
+        EXPECT_NEAR(p.z(), *f.terrain.height_at(p.x(), p.y()) + 0.02, 1e-3);
+    }
+    // Every corner of the GeoJSON ring is on the outline, and no gap is wider than a cell.
+    for (const Vec2& corner : ring) {
+        double best = 1e300;
+        for (const Vec3f& pf : k->points)
+            best = std::min(best, (Vec2((s.origin_m + pf.cast<double>()).head<2>()) - corner).norm());
+        EXPECT_LT(best, 1e-4);
+    }
+    for (size_t i = 0; i < k->points.size(); ++i)
+        EXPECT_LE((k->points[i] - k->points[(i + 1) % k->points.size()]).head<2>().norm(), f.terrain.cell_size_m());
+}
+
+TEST(RenderScene, CameraFramesTheWholeDriveInEveryFittedView) {
+    const Fixture& f = fixture();
+    for (ViewKind v : {ViewKind::Top, ViewKind::Oblique}) {
+        for (auto [w, h] : {std::pair{1920, 1080}, std::pair{600, 900}}) {
+            SceneOptions o;
+            o.view = v;
+            o.width_px = w;
+            o.height_px = h;
+            const Scene s = f.scene(o);
+            const float aspect = float(w) / float(h);
+            double max_extent = 0.0;
+            for (const Sample& smp : f.rehearsal.samples)
+                for (const Vec3& q : {p_site_rover(smp.state), smp.contact_m[0], smp.contact_m[5]}) {
+                    const auto n = project_ndc(s.camera, aspect, (q - s.origin_m).cast<float>());
+                    ASSERT_TRUE(n.has_value());
+                    EXPECT_LE(std::abs(n->x()), 1.0f);
+                    EXPECT_LE(std::abs(n->y()), 1.0f);
+                    EXPECT_GT(n->z(), -1.0f);
+                    EXPECT_LT(n->z(), 1.0f);
+                    max_extent = std::max({max_extent, double(std::abs(n->x())), double(std::abs(n->y()))});
+                }
+            // ... and the drive fills a good part of the picture (margins and the nearby zone aside).
+            EXPECT_GT(max_extent, 0.4) << int(v) << " " << w << "x" << h;
+        }
+    }
+}
+
+TEST(RenderScene, TopViewIsNorthUpOrthographic) {
+    const Scene s = fixture().scene({});
+    EXPECT_EQ(s.camera.projection, Camera::Projection::Orthographic);
+    const auto a = project_ndc(s.camera, 16.0f / 9.0f, Vec3f(0, 0, 0));
+    const auto n = project_ndc(s.camera, 16.0f / 9.0f, Vec3f(0, 1, 0));
+    const auto e = project_ndc(s.camera, 16.0f / 9.0f, Vec3f(1, 0, 0));
+    EXPECT_GT(n->y(), a->y());
+    EXPECT_NEAR(n->x(), a->x(), 1e-5);
+    EXPECT_GT(e->x(), a->x());
+}
+
+TEST(RenderScene, DrawnLinksAgreeWithTheKinematics) {
+    // The wheel axles of the drawn links must be where sim puts the wheels.
+    const RoverModel m = builtin_mer();
+    RoverState st;
+    st.pose = {1.0, 2.0, 0.6};
+    st.z_m = 0.3;
+    st.roll_rad = 0.1;
+    st.pitch_rad = -0.15;
+    st.rocker_rad = 0.2;
+    st.bogie_left_rad = -0.3;
+    st.bogie_right_rad = 0.25;
+    const auto centres = wheel_centres(m, st);
+    const auto T = link_transforms(m, st);
+    const Mat3 R = R_site_rover(st);
+    for (int i = 0; i < kWheels; ++i) {
+        const WheelMount& w = m.wheels[i];
+        const int side = int(w.side);
+        const Vec3 c = p_site_rover(st) + R * (T[w.link == Link::Rocker ? side : 2 + side] * w.centre_rover_m);
+        EXPECT_LT((c - centres[i]).norm(), 1e-12) << kWheelNames[i];
+    }
+}
+
+TEST(RenderScene, GhostsLabelsLegendAndScaleBar) {
+    const Fixture& f = fixture();
+    const Scene s = f.scene({});
+    int ghosts = 0, rovers = 0;
+    for (const SceneMesh& m : s.meshes) {
+        ghosts += m.name.find("ghost") != std::string::npos;
+        rovers += m.name == "no slip: rover";
+        ASSERT_EQ(m.positions.size(), m.normals.size());
+        ASSERT_EQ(m.positions.size(), m.colours.size());
+        ASSERT_EQ(m.indices.size() % 3, 0u);
+        for (uint32_t i : m.indices) ASSERT_LT(i, m.positions.size());
+    }
+    EXPECT_EQ(ghosts, 2);  // three commands: ghosts at the ends of the first two, the rover at the last
+    EXPECT_EQ(rovers, 1);
+    ASSERT_EQ(s.labels.size(), 2u);  // the ARC and the TURN in place end at one spot: one tag
+    EXPECT_EQ(s.labels[0].text, "1,2");
+    EXPECT_EQ(s.labels[1].text, "3");
+    EXPECT_GE(s.legend.size(), 3u);
+    EXPECT_GT(s.scale_bar_m, 0.0);
+    EXPECT_EQ(nice_scale_bar_m(12.0), 2.0);
+    EXPECT_EQ(nice_scale_bar_m(30.0), 5.0);
+    EXPECT_EQ(nice_scale_bar_m(0.7), 0.1);
+}
+
+TEST(RenderScene, SlopeColouringFollowsTheSlope) {
+    // A 20-degree plane coloured by slope is one colour, redder than a flat plane's.
+    const Terrain flat = build_or_die(tilted_plane(0.0, 0.0, 3.0, 0.5));
+    const Terrain steep = build_or_die(tilted_plane(deg_to_rad(20.0), 0.3, 3.0, 0.5));
+    const SceneMesh a = terrain_mesh(flat, TerrainColouring::Slope, 30.0);
+    const SceneMesh b = terrain_mesh(steep, TerrainColouring::Slope, 30.0);
+    auto red = [](uint32_t c) { return int(c & 0xff); };
+    auto green = [](uint32_t c) { return int((c >> 8) & 0xff); };
+    EXPECT_GT(red(b.colours[0]) - green(b.colours[0]), red(a.colours[0]) - green(a.colours[0]) + 40);
+    for (const Vec3f& n : b.normals) EXPECT_NEAR(std::acos(n.z()), deg_to_rad(20.0), 1e-3);
+}
