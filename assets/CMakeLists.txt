@@ -2,14 +2,17 @@
 add_library(traverse_diagnostics STATIC diagnostics.cpp)
 target_include_directories(traverse_diagnostics PUBLIC ${CMAKE_SOURCE_DIR})
 
+find_package(PNG REQUIRED)
+add_library(traverse_dem_write STATIC dem_write.cpp)
+target_include_directories(traverse_dem_write PUBLIC ${CMAKE_SOURCE_DIR})
+target_link_libraries(traverse_dem_write PUBLIC PNG::PNG)
+
 add_library(traverse_assets STATIC
-  json_util.cpp rover_io.cpp scenario_io.cpp trajectory_io.cpp
+  json_util.cpp rover_io.cpp scenario_io.cpp trajectory_io.cpp terrain_io.cpp
   mesh_io.cpp telemetry_io.cpp)
-if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/terrain_io.cpp)
-  target_sources(traverse_assets PRIVATE terrain_io.cpp)
-endif()
 target_include_directories(traverse_assets PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(traverse_assets PUBLIC traverse_sim traverse_diagnostics nlohmann_json::nlohmann_json
+  traverse_dem_write
   PRIVATE assimp::assimp GDAL::GDAL PkgConfig::STB)
 target_compile_definitions(traverse_assets PUBLIC TRAVERSE_ASSETS_DIR="${TRAVERSE_ASSETS_DIR}")
 target_sources(traverse_assets PRIVATE model_io.cpp)  # effects model files (issue 3)

@@ -28,7 +28,16 @@ void from_q(const Vec6& q, RoverState& s) {
     s.bogie_right_rad = q[kBogieR];
 }
 
-Mat3 rot(const Vec3& axis, double angle) { return Eigen::AngleAxisd(angle, axis).toRotationMatrix(); }
+// Rodrigues' rotation about a unit axis.
+Mat3 rot(const Vec3& axis, double angle) {
+    const double c = std::cos(angle), s = std::sin(angle), t = 1.0 - c;
+    const double x = axis.x(), y = axis.y(), z = axis.z();
+    Mat3 R;
+    R << t * x * x + c, t * x * y - s * z, t * x * z + s * y,  //
+        t * x * y + s * z, t * y * y + c, t * y * z - s * x,     //
+        t * x * z - s * y, t * y * z + s * x, t * z * z + c;
+    return R;
+}
 
 // Wheel centres in the rover frame and their derivatives with respect to the
 // rocker and the bogie of their side.
@@ -93,6 +102,11 @@ public:
             const Vec3 c = p + R * k.centre[i];
             WheelContact& wc = ev.wheel[i];
             wc.centre_m = c;
+            SurfacePoint sp;
+            if (!over_hole_[i]) {
+                sp = t_.closest_point(c, reach, scratch_.caches[i]);
+                if (!probed_[i]) probe(i, c, sp);
+            }
             if (over_hole_[i]) {  // unknown terrain: never lean on it
                 wc.has_surface = false;
                 ev.residual[i] = opt_.search_m;
@@ -100,7 +114,6 @@ public:
                 wc.gap_m = opt_.search_m;
                 continue;
             }
-            const SurfacePoint sp = t_.closest_point(c, reach, scratch_.caches[i]);
             wc.has_surface = true;
             if (!sp.found) {
                 // Far above the surface (a cold start): fall towards the ground below.
@@ -216,20 +229,20 @@ public:
         return it;
     }
 
-    // Which wheels have no terrain under them at the commanded pose (holes,
-    // off the map), and the ground height under the others.
-    void probe_ground(const Vec6& q) {
-        RoverState s;
-        s.pose = pose_;
-        from_q(q, s);
-        const auto centres = wheel_centres(m_, s);
-        for (int i = 0; i < kWheels; ++i) {
-            const auto h = t_.height_at(centres[i].x(), centres[i].y());
-            over_hole_[i] = !h.has_value();
-            ground_below_[i] = h.value_or(0.0);
-        }
-    }
     bool over_hole(int i) const { return over_hole_[i]; }
+
+    // Once a settle per wheel: is there terrain right under it? Free when the
+    // closest triangle lies below the wheel, a height query otherwise.
+    void probe(int i, const Vec3& c, const SurfacePoint& sp) {
+        probed_[i] = true;
+        if (sp.found && sp.projects_inside) {
+            ground_below_[i] = sp.point_m.z();
+            return;
+        }
+        const auto h = t_.height_at(c.x(), c.y());
+        over_hole_[i] = !h.has_value();
+        ground_below_[i] = h.value_or(0.0);
+    }
 
     const Vec6& lo() const { return lo_; }
     const Vec6& hi() const { return hi_; }
@@ -242,33 +255,34 @@ private:
     const SettleOptions& opt_;
     Vec6 lo_, hi_;
     Evaluation trial_;
-    std::array<bool, kWheels> over_hole_{};
+    std::array<bool, kWheels> over_hole_{};  // no terrain under the wheel at this pose
+    std::array<bool, kWheels> probed_{};
     std::array<double, kWheels> ground_below_{};
 };
 
-// Is p inside the convex hull of pts (2-D)? Monotone-chain hull, then side tests.
-bool inside_support(std::vector<Vec2> pts, Vec2 p) {
-    if (pts.size() < 3) return false;
-    std::sort(pts.begin(), pts.end(), [](const Vec2& a, const Vec2& b) {
+// Is p inside the convex hull of the n <= 6 points (2-D)? Monotone-chain hull, then side tests.
+bool inside_support(std::array<Vec2, kWheels> pts, size_t n, Vec2 p) {
+    if (n < 3) return false;
+    std::sort(pts.begin(), pts.begin() + n, [](const Vec2& a, const Vec2& b) {
         return a.x() < b.x() || (a.x() == b.x() && a.y() < b.y());
     });
     auto cross = [](const Vec2& o, const Vec2& a, const Vec2& b) {
         return (a.x() - o.x()) * (b.y() - o.y()) - (a.y() - o.y()) * (b.x() - o.x());
     };
-    std::vector<Vec2> hull(2 * pts.size());
+    std::array<Vec2, 2 * kWheels> hull;
     size_t k = 0;
-    for (size_t i = 0; i < pts.size(); ++i) {
+    for (size_t i = 0; i < n; ++i) {
         while (k >= 2 && cross(hull[k - 2], hull[k - 1], pts[i]) <= 0) --k;
         hull[k++] = pts[i];
     }
-    for (size_t i = pts.size() - 1, t = k + 1; i-- > 0;) {
+    for (size_t i = n - 1, t = k + 1; i-- > 0;) {
         while (k >= t && cross(hull[k - 2], hull[k - 1], pts[i]) <= 0) --k;
         hull[k++] = pts[i];
     }
-    hull.resize(k - 1);
-    if (hull.size() < 3) return false;
-    for (size_t i = 0; i < hull.size(); ++i)
-        if (cross(hull[i], hull[(i + 1) % hull.size()], p) < 0) return false;
+    const size_t h = k - 1;
+    if (h < 3) return false;
+    for (size_t i = 0; i < h; ++i)
+        if (cross(hull[i], hull[(i + 1) % h], p) < 0) return false;
     return true;
 }
 
@@ -328,7 +342,6 @@ SettleResult settle(const RoverModel& model, const Terrain& terrain, Pose2 comma
     state.pose = commanded;
     ContactSystem sys(model, terrain, commanded, scratch, options);
     Vec6 q = to_q(state).cwiseMax(sys.lo()).cwiseMin(sys.hi());
-    sys.probe_ground(q);
     Evaluation ev;
     sys.evaluate(q, ev);
 
@@ -403,11 +416,12 @@ SettleResult settle(const RoverModel& model, const Terrain& terrain, Pose2 comma
     if (!result.converged) result.flags |= kFlagNotConverged;
 
     // Static stability: the centre of mass over the support polygon of the contacts.
-    std::vector<Vec2> support;
+    std::array<Vec2, kWheels> support;
+    size_t n_support = 0;
     for (const WheelContact& w : result.wheels)
-        if (w.in_contact) support.emplace_back(w.point_m.x(), w.point_m.y());
+        if (w.in_contact) support[n_support++] = Vec2(w.point_m.x(), w.point_m.y());
     const Vec3 com = p_site_rover(state) + R_site_rover(state) * model.centre_of_mass_m;
-    if (!inside_support(support, com.head<2>())) result.flags |= kFlagUnstable;
+    if (!inside_support(support, n_support, com.head<2>())) result.flags |= kFlagUnstable;
     return result;
 }
 

@@ -37,7 +37,8 @@ enum PoseFlag : uint32_t {
 struct SettleOptions {
     double tolerance_m = 1e-6;     // contact residual accepted as touching
     double contact_gap_m = 1e-3;   // a relaxed wheel closer than this counts as touching
-    double search_m = 0.3;         // how far above the surface a wheel can still find it
+    double search_m = 0.05;        // exact wheel-surface distance within radius + this; beyond, the
+                                   // wheel falls towards the ground below it (cold starts)
     int max_iterations = 40;
 };
 

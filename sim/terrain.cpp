@@ -157,6 +157,13 @@ std::optional<Terrain> Terrain::build(const TerrainMesh& mesh, std::string* erro
             const float y0 = std::min({k.a.y(), k.b.y(), k.c.y()}), y1 = std::max({k.a.y(), k.b.y(), k.c.y()});
             t.for_cells(x0, y0, x1, y1, [&](size_t c) { t.cell_tris_[fill[c]++] = uint32_t(i); });
         }
+        t.home_cell_.resize(n);
+        for (size_t i = 0; i < n; ++i) {
+            const Corners& k = t.tri_[i];
+            t.home_cell_[i] = {
+                std::clamp(int(std::floor((std::min({k.a.x(), k.b.x(), k.c.x()}) - t.grid_x0_) / t.cell_)), 0, t.nx_ - 1),
+                std::clamp(int(std::floor((std::min({k.a.y(), k.b.y(), k.c.y()}) - t.grid_y0_) / t.cell_)), 0, t.ny_ - 1)};
+        }
         break;
     }
     return t;
@@ -173,9 +180,8 @@ void Terrain::for_cells(double x0, double y0, double x1, double y1, F&& f) const
 }
 
 Vec3 Terrain::face_normal(uint32_t t) const {
-    const Corners& k = tri_[t];
-    Vec3 nrm = (k.b - k.a).cast<double>().cross((k.c - k.a).cast<double>()).normalized();
-    return nrm.z() < 0 ? -nrm : nrm;
+    const Vec3 nrm = planes_[t].face.head<3>().cast<double>();
+    return nrm.z() < 0 ? Vec3(-nrm) : nrm;
 }
 
 std::optional<double> Terrain::height_at(double x_m, double y_m) const {
@@ -215,14 +221,11 @@ std::optional<double> Terrain::height_at(double x_m, double y_m, Vec3* normal) c
 
 // Lower bound of the distance from p to triangle t: the plane distance combined
 // with the largest outward in-plane edge distance (exact when p projects inside).
-double Terrain::lower_bound(uint32_t t, const Vec3& p) const {
+double Terrain::lower_bound(uint32_t t, const Eigen::Vector4f& ph) const {
     const Planes& pl = planes_[t];
-    const Eigen::Vector4d ph(p.x(), p.y(), p.z(), 1.0);
-    const double pd = pl.face.cast<double>().dot(ph);
-    double out = 0.0;
-    for (int e = 0; e < 3; ++e) out = std::max(out, pl.edge[e].cast<double>().dot(ph));
-    // Float-stored planes: take off a margin so the bound stays a bound.
-    return std::sqrt(pd * pd + out * out) - 1e-5 * (1.0 + p.norm() * 1e-3);
+    const float pd = pl.face.dot(ph);
+    const float out = std::max({0.0f, pl.edge[0].dot(ph), pl.edge[1].dot(ph), pl.edge[2].dot(ph)});
+    return double(std::sqrt(pd * pd + out * out));
 }
 
 double Terrain::closest_on_triangle(uint32_t t, const Vec3& p, Vec3* q) const {
@@ -236,26 +239,25 @@ void Terrain::gather(const Vec3& p, double radius, ContactCache& cache) const {
     cache.lower_bound_m.clear();
     cache.gather_centre_local = p;
     cache.gather_radius_m = radius;
-    thread_local std::vector<std::pair<float, uint32_t>> found;
-    found.clear();
-    for_cells(p.x() - radius, p.y() - radius, p.x() + radius, p.y() + radius, [&](size_t c) {
+    const double x0 = p.x() - radius, y0 = p.y() - radius;
+    const int qi0 = std::clamp(int(std::floor((x0 - grid_x0_) / cell_)), 0, nx_ - 1);
+    const int qj0 = std::clamp(int(std::floor((y0 - grid_y0_) / cell_)), 0, ny_ - 1);
+    for_cells(x0, y0, p.x() + radius, p.y() + radius, [&](size_t c) {
+        const int ci = int(c % size_t(nx_)), cj = int(c / size_t(nx_));
         for (uint32_t e = cell_start_[c]; e < cell_start_[c + 1]; ++e) {
             const uint32_t t = cell_tris_[e];
+            // A triangle listed in several cells is taken once: from the first
+            // cell where its box and the query box overlap.
+            const auto [ti, tj] = home_cell_[t];
+            if (std::max(ti, qi0) != ci || std::max(tj, qj0) != cj) continue;
             const Eigen::Vector4f& s = sphere_[t];
             const float lb = float((p - s.head<3>().cast<double>()).norm() - s.w());
-            if (lb <= radius) found.emplace_back(std::max(lb, 0.0f), t);
+            if (lb <= radius) {
+                cache.triangles.push_back(t);
+                cache.lower_bound_m.push_back(std::max(lb, 0.0f));
+            }
         }
     });
-    std::sort(found.begin(), found.end(), [](const auto& l, const auto& r) {
-        return l.first < r.first || (l.first == r.first && l.second < r.second);
-    });
-    uint32_t prev = UINT32_MAX;
-    for (const auto& [lb, t] : found) {
-        if (t == prev) continue;  // a triangle listed in several cells has the same bound: adjacent
-        prev = t;
-        cache.triangles.push_back(t);
-        cache.lower_bound_m.push_back(lb);
-    }
 }
 
 SurfacePoint Terrain::closest_point(const Vec3& p_m, double max_distance_m) const {
@@ -286,15 +288,19 @@ SurfacePoint Terrain::closest_point(const Vec3& p_m, double max_distance_m, Cont
         }
     }
     const double shift_now = (p - cache.gather_centre_local).norm();
+    // Float culling (planes and spheres are stored in float): allow for its
+    // rounding so the bounds stay bounds.
+    const Eigen::Vector4f ph(float(p.x()), float(p.y()), float(p.z()), 1.0f);
+    const double slack = 1e-4 * (1.0 + p.norm() / 100.0);
     const size_t m = cache.triangles.size();
     for (size_t i = 0; i < m; ++i) {
         // distance(p, tri) >= distance(g, tri) - |p - g| >= lower_bound - shift
-        if (double(cache.lower_bound_m[i]) - shift_now > best) break;
+        if (double(cache.lower_bound_m[i]) - shift_now > best) continue;
         const uint32_t t = cache.triangles[i];
         if (t == best_t) continue;
         const Eigen::Vector4f& s = sphere_[t];
-        if ((p - s.head<3>().cast<double>()).norm() - s.w() > best) continue;
-        if (lower_bound(t, p) > best) continue;
+        if (double((ph.head<3>() - s.head<3>()).norm() - s.w()) - slack > best) continue;
+        if (lower_bound(t, ph) - slack > best) continue;
         const double d = closest_on_triangle(t, p, &q);
         if (d < best || (d == best && t < best_t)) {
             best = d;
@@ -311,6 +317,11 @@ SurfacePoint Terrain::closest_point(const Vec3& p_m, double max_distance_m, Cont
     r.face_normal = face_normal(best_t);
     r.direction = best > 1e-12 ? Vec3((p - best_q) / best) : r.face_normal;
     r.triangle = best_t;
+    // Does p project onto the triangle's interior (so there is surface right under it)?
+    const Planes& pl = planes_[best_t];
+    const Eigen::Vector4d pd(p.x(), p.y(), p.z(), 1.0);
+    r.projects_inside = pl.edge[0].cast<double>().dot(pd) <= 0 && pl.edge[1].cast<double>().dot(pd) <= 0 &&
+                        pl.edge[2].cast<double>().dot(pd) <= 0 && std::abs(pl.face.z()) > 0.2f;
     return r;
 }
 

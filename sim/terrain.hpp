@@ -8,9 +8,9 @@
 // Overhangs and walls still work (a cell lists every triangle whose x-y box
 // overlaps it; queries test them in 3-D). Wheel distance queries are made
 // cheap across the small steps of a drive by a per-wheel candidate cache (see
-// ContactCache): the set of triangles within a radius is gathered once,
-// sorted by a lower bound on distance, and reused exactly while the wheel
-// stays inside it.
+// ContactCache): the set of triangles within a radius is gathered once and
+// reused exactly while the wheel stays inside it; each candidate is culled by
+// a bounding sphere, then by its plane and edge planes, before an exact test.
 //
 // Precision: vertices are stored as float relative to a local origin (the
 // centre of the bounds, kept in double), so a DTM at z = -3,900 m or UTM-sized
@@ -35,12 +35,12 @@ struct TerrainMesh {
 
 // Per-wheel scratch that makes repeated nearby closest-point queries cheap.
 // Holds every triangle whose distance from gather_centre is at most
-// gather_radius, sorted by a lower bound of that distance.
+// gather_radius, with a lower bound of that distance.
 struct ContactCache {
     Vec3 gather_centre_local{0, 0, 0};
     double gather_radius_m = -1.0;  // < 0: empty
     std::vector<uint32_t> triangles;
-    std::vector<float> lower_bound_m;  // distance lower bound from gather_centre, ascending
+    std::vector<float> lower_bound_m;  // distance lower bound from gather_centre
     uint32_t last_triangle = UINT32_MAX;
 };
 
@@ -51,6 +51,7 @@ struct SurfacePoint {
     Vec3 direction{0, 0, 1};      // unit, from surface point towards the query point
     Vec3 face_normal{0, 0, 1};    // unit normal of the triangle hit (upward-facing)
     uint32_t triangle = UINT32_MAX;
+    bool projects_inside = false;  // the query point projects onto the triangle (surface right below)
 };
 
 class Terrain {
@@ -106,7 +107,8 @@ private:
         std::array<Eigen::Vector4f, 3> edge;
     };
     std::vector<Planes> planes_;
-    double lower_bound(uint32_t t, const Vec3& p_local) const;
+    std::vector<std::array<int32_t, 2>> home_cell_;  // grid cell of each triangle's x-y box minimum
+    double lower_bound(uint32_t t, const Eigen::Vector4f& p_local_h) const;
     // Grid over x-y in the local frame.
     double cell_ = 1.0;
     double grid_x0_ = 0.0, grid_y0_ = 0.0;

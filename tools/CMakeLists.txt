@@ -8,3 +8,6 @@ if(TRAVERSE_BENCH)
   add_executable(bench_effects bench_effects.cpp)
   target_link_libraries(bench_effects PRIVATE traverse_assets traverse_sim benchmark::benchmark)
 endif()
+
+add_executable(make_dem make_dem.cpp)
+target_link_libraries(make_dem PRIVATE traverse_dem_write)
