@@ -140,6 +140,7 @@ std::string write_png(const std::string& path, const Image& img) {
         for (int c = 0; c < 3; ++c) rgb[i * 3 + c] = img.rgba[i * 4 + c];
     // Our rows are already top-first, so no stbi_flip_vertically_on_write here.
     stbi_flip_vertically_on_write(0);
+    stbi_write_png_compression_level = 2;  // 1080p at level 8 costs ~0.5 s; level 2 is ~4x faster, ~20 % larger
     if (!stbi_write_png(path.c_str(), img.width, img.height, 3, rgb.data(), img.width * 3))
         return path + ": cannot write the PNG file (does the folder exist and is it writable?)";
     return "";

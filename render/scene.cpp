@@ -8,6 +8,7 @@
 #include <cassert>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 
 namespace traverse {
 
@@ -393,7 +394,7 @@ Camera fit_camera(const std::vector<Vec3>& pts, const Terrain& t, const SceneOpt
             cam.target = local(centre, origin);
             cam.near_m = float(std::max(0.05, dist - r - zspan) * 0.5);
             cam.far_m = float(dist + terrain_diag);
-            // The sphere is loose: pull in until the drive's box corners fill about 90 % of the frame.
+            // The sphere is loose: pull in until the box (drive + margin) fills about 95 % of the frame.
             double d = dist;
             for (int it = 0; it < 12; ++it) {
                 double extent = 0.0;
@@ -403,7 +404,7 @@ Camera fit_camera(const std::vector<Vec3>& pts, const Terrain& t, const SceneOpt
                     extent = n ? std::max({extent, double(std::abs(n->x())), double(std::abs(n->y()))}) : 2.0;
                 }
                 if (extent <= 0.0) break;
-                const double nd = std::clamp(d * extent / 0.9, 0.3 * d, 3.0 * d);
+                const double nd = std::clamp(d * extent / 0.95, 0.3 * d, 3.0 * d);
                 if (std::abs(nd - d) < 1e-3 * d) break;
                 d = nd;
                 cam.eye = local(centre + d * dir, origin);
