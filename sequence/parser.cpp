@@ -38,6 +38,7 @@ public:
             int column = 0;
         };
         std::vector<Arg> args;
+        std::vector<std::string> present;  // keys written, even with a bad value
         bool ok = true;
         for (size_t i = 1; i < tokens.size(); ++i) {
             const Token& t = tokens[i];
@@ -48,6 +49,7 @@ public:
                 continue;
             }
             const std::string key = lower(t.text.substr(0, eq));
+            present.push_back(key);
             const std::string_view val = t.text.substr(eq + 1);
             const int vcol = t.column + int(eq) + 1;
             double v = 0;
@@ -103,7 +105,8 @@ public:
             const Arg* length = find("length");
             const Arg* radius = find("radius");
             if (!length) {
-                error(tokens[0].column, "ARC needs length=<metres>");
+                if (ok && std::find(present.begin(), present.end(), "length") == present.end())
+                    error(tokens[0].column, "ARC needs length=<metres>");
                 return std::nullopt;
             }
             c.kind = Command::Kind::Arc;
@@ -133,7 +136,9 @@ public:
                 return std::nullopt;
             }
             if (!heading && !by) {
-                error(tokens[0].column, "TURN needs heading=<degrees> or by=<degrees>");
+                if (ok && std::find(present.begin(), present.end(), "heading") == present.end() &&
+                    std::find(present.begin(), present.end(), "by") == present.end())
+                    error(tokens[0].column, "TURN needs heading=<degrees> or by=<degrees>");
                 return std::nullopt;
             }
             const Arg* a = heading ? heading : by;

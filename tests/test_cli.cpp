@@ -1,0 +1,141 @@
+// The traverse command line as a user meets it: exit codes (0 ok, 1 problem
+// found, 2 bad input), file:line:col errors, the output files of rehearse.
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+namespace fs = std::filesystem;
+
+namespace {
+
+struct CliRun {
+    int code = -1;
+    std::string output;  // stdout + stderr
+};
+
+CliRun run(const std::string& args) {
+    const std::string cmd = std::string(TRAVERSE_BINARY) + " " + args + " 2>&1";
+    CliRun r;
+    FILE* p = popen(cmd.c_str(), "r");
+    char buf[4096];
+    size_t n;
+    while ((n = fread(buf, 1, sizeof buf, p)) > 0) r.output.append(buf, n);
+    const int status = pclose(p);
+    r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+    return r;
+}
+
+std::string slurp(const fs::path& p) {
+    std::ifstream f(p);
+    std::stringstream ss;
+    ss << f.rdbuf();
+    return ss.str();
+}
+
+class Cli : public ::testing::Test {
+protected:
+    void SetUp() override {
+        dir_ = fs::temp_directory_path() / ("traverse_cli_" + std::to_string(::getpid()) + "_" +
+                                            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+        fs::remove_all(dir_);
+        fs::create_directories(dir_);
+        // A 20 x 20 m flat OBJ terrain.
+        std::ofstream(dir_ / "flat.obj") << "v -10 -10 0\nv 10 -10 0\nv 10 10 0\nv -10 10 0\nf 1 2 3\nf 1 3 4\n";
+    }
+    void TearDown() override { fs::remove_all(dir_); }
+
+    std::string scenario(const std::string& seq, const std::string& extra = "") {
+        std::ofstream(dir_ / "drive.seq") << seq;
+        std::ofstream(dir_ / "scenario.json") << R"({"terrain": "flat.obj", "rover": "mer", "sequence": "drive.seq",)"
+                                              << extra << R"( "start": {"x": -5, "y": 1, "yaw_deg": 0}})";
+        return (dir_ / "scenario.json").string();
+    }
+    fs::path dir_;
+};
+
+}  // namespace
+
+TEST_F(Cli, RehearseWritesTrajectoryAndSummary) {
+    const std::string sc = scenario("ARC length=2\nTURN by=90\nARC length=1\n");
+    const CliRun r = run("rehearse " + sc + " --out " + (dir_ / "out").string());
+    ASSERT_EQ(r.code, 0) << r.output;
+    const std::string csv = slurp(dir_ / "out/trajectory.csv");
+    for (const char* col : {"time_s", "command", "progress", "x", "y", "z", "roll_deg", "pitch_deg", "yaw_deg",
+                            "rocker_deg", "bogie_left_deg", "bogie_right_deg", "contact_lf_x", "contact_rr_z", "flags"})
+        EXPECT_NE(csv.find(col), std::string::npos) << col;
+    const auto s = nlohmann::json::parse(slurp(dir_ / "out/summary.json"));
+    EXPECT_NEAR(s["end"]["x"].get<double>(), -3.0, 1e-6);
+    EXPECT_NEAR(s["end"]["y"].get<double>(), 2.0, 1e-6);
+    EXPECT_NEAR(s["end"]["yaw_deg"].get<double>(), 90.0, 1e-9);
+    EXPECT_NEAR(s["distance_m"].get<double>(), 3.0, 1e-6);
+    EXPECT_NEAR(s["max_tilt_deg"].get<double>(), 0.0, 1e-6);
+    EXPECT_TRUE(s["violations"].empty());
+    EXPECT_EQ(s["poses"].get<int>(), 1 + 200 + 180 + 100);
+    EXPECT_TRUE(s.contains("wall_s"));
+}
+
+TEST_F(Cli, MerFrameSwapsAxesAndHeading) {
+    const std::string sc = scenario("ARC length=2\n");
+    ASSERT_EQ(run("rehearse " + sc + " --out " + (dir_ / "site").string()).code, 0);
+    // The same start given in MER's frame: x north, y east, heading clockwise from north.
+    std::ofstream(dir_ / "mer.json") << R"({"terrain": "flat.obj", "rover": "mer", "sequence": "drive.seq",)"
+                                     << R"( "start": {"x": 1, "y": -5, "yaw_deg": 90}})";
+    const CliRun r = run("rehearse " + (dir_ / "mer.json").string() + " --frame mer --out " + (dir_ / "mer").string());
+    ASSERT_EQ(r.code, 0) << r.output;
+    const auto a = nlohmann::json::parse(slurp(dir_ / "site/summary.json"))["end"];
+    const auto b = nlohmann::json::parse(slurp(dir_ / "mer/summary.json"))["end"];
+    EXPECT_NEAR(b["x"].get<double>(), a["y"].get<double>(), 1e-9);
+    EXPECT_NEAR(b["y"].get<double>(), a["x"].get<double>(), 1e-9);
+    EXPECT_NEAR(b["z"].get<double>(), -a["z"].get<double>(), 1e-9);
+    EXPECT_NEAR(b["yaw_deg"].get<double>(), 90.0 - a["yaw_deg"].get<double>(), 1e-9);
+}
+
+TEST_F(Cli, BadSequenceIsExit2WithFileLineColumn) {
+    const std::string sc = scenario("ARC length=1\nARC lenght=2\n");
+    const CliRun r = run("rehearse " + sc + " --out " + (dir_ / "out").string());
+    EXPECT_EQ(r.code, 2);
+    EXPECT_NE(r.output.find("drive.seq:2:5: unknown parameter 'lenght'"), std::string::npos) << r.output;
+}
+
+TEST_F(Cli, BadScenarioNamesTheField) {
+    std::ofstream(dir_ / "s.json") << R"({"terrain": "flat.obj", "rover": "mer", "sequence": "missing.seq", "start": {"x": "a", "y": 0}})";
+    const CliRun r = run("rehearse " + (dir_ / "s.json").string());
+    EXPECT_EQ(r.code, 2);
+    EXPECT_NE(r.output.find("/sequence"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("/start/x"), std::string::npos) << r.output;
+}
+
+TEST_F(Cli, KeepOutViolationIsExit1AndKeepsThePath) {
+    std::ofstream(dir_ / "zones.geojson")
+        << R"({"type": "FeatureCollection", "features": [{"type": "Feature", "properties": {"name": "dune"},)"
+        << R"( "geometry": {"type": "Polygon", "coordinates": [[[-2, 0], [0, 0], [0, 2], [-2, 2], [-2, 0]]]}}]})";
+    const std::string sc = scenario("ARC length=6\n", R"( "keepout": "zones.geojson",)");
+    const CliRun r = run("rehearse " + sc + " --out " + (dir_ / "out").string());
+    EXPECT_EQ(r.code, 1) << r.output;
+    EXPECT_NE(r.output.find("keep-out zone 'dune'"), std::string::npos) << r.output;
+    const auto s = nlohmann::json::parse(slurp(dir_ / "out/summary.json"));
+    ASSERT_EQ(s["violations"].size(), 1u);
+    EXPECT_EQ(s["violations"][0]["code"], "keepout");
+    EXPECT_NEAR(s["end"]["x"].get<double>(), -2.0, 0.011);
+    EXPECT_FALSE(s["completed"].get<bool>());
+}
+
+TEST_F(Cli, MissingFileAndBadUsageAreExit2) {
+    EXPECT_EQ(run("rehearse " + (dir_ / "nope.json").string()).code, 2);
+    EXPECT_EQ(run("rehearse").code, 2);
+    EXPECT_EQ(run("fly").code, 2);
+    EXPECT_EQ(run("rehearse --help").code, 0);
+}
+
+TEST_F(Cli, TheDefaultScenarioRehearsesCleanly) {
+    const std::string sc = std::string(TRAVERSE_ASSETS_DIR) + "/scenarios/default/scenario.json";
+    const CliRun r = run("rehearse " + sc + " --quiet --out " + (dir_ / "out").string());
+    EXPECT_EQ(r.code, 0) << r.output;
+    const auto s = nlohmann::json::parse(slurp(dir_ / "out/summary.json"));
+    EXPECT_TRUE(s["completed"].get<bool>());
+    EXPECT_GT(s["distance_m"].get<double>(), 20.0);
+}

@@ -1,0 +1,88 @@
+// Rover models: the built-in MER is a valid rocker-bogie with the published
+// numbers, its JSON form reads back identically, and bad files say what is wrong.
+#include "assets/rover_io.hpp"
+#include "sim/settle.hpp"
+#include "sim/synthetic_terrain.hpp"
+
+#include <gtest/gtest.h>
+
+using namespace traverse;
+
+TEST(RoverModel, BuiltInMerIsAValidRockerBogie) {
+    const RoverModel m = builtin_mer();
+    EXPECT_TRUE(validate(m).empty());
+    EXPECT_DOUBLE_EQ(m.wheel_radius_m, 0.13);
+    EXPECT_NEAR(rad_to_deg(m.max_tilt_rad), 30.0, 1e-12);
+    // The rover frame origin is midway between the middle wheel centres.
+    const Vec3 mid = 0.5 * (m.wheels[1].centre_rover_m + m.wheels[4].centre_rover_m);
+    EXPECT_NEAR(mid.norm(), 0.0, 1e-12);
+    // Left and right are mirror images.
+    for (int i = 0; i < 3; ++i) {
+        const Vec3 l = m.wheels[i].centre_rover_m, r = m.wheels[i + 3].centre_rover_m;
+        EXPECT_NEAR(l.x(), r.x(), 1e-12);
+        EXPECT_NEAR(l.y(), -r.y(), 1e-12);
+    }
+}
+
+TEST(RoverModel, BundledJsonEqualsTheBuiltIn) {
+    const Loaded<RoverModel> r = load_rover(std::string(TRAVERSE_ASSETS_DIR) + "/rovers/mer.json", "");
+    ASSERT_TRUE(r.ok()) << (r.errors.empty() ? "" : format(r.errors[0]));
+    const RoverModel a = builtin_mer(), &b = *r.value;
+    EXPECT_NEAR(a.wheel_radius_m, b.wheel_radius_m, 1e-12);
+    for (int i = 0; i < kWheels; ++i) {
+        EXPECT_NEAR((a.wheels[i].centre_rover_m - b.wheels[i].centre_rover_m).norm(), 0.0, 1e-12);
+        EXPECT_EQ(a.wheels[i].link, b.wheels[i].link);
+    }
+    EXPECT_NEAR(a.bogie_max_rad, b.bogie_max_rad, 1e-12);
+}
+
+TEST(RoverModel, AnMslClassRoverFromJsonStandsOnATiltedPlane) {
+    const Loaded<RoverModel> r = load_rover(std::string(TRAVERSE_ASSETS_DIR) + "/rovers/msl-like.json", "");
+    ASSERT_TRUE(r.ok()) << (r.errors.empty() ? "" : format(r.errors[0]));
+    EXPECT_DOUBLE_EQ(r.value->wheel_radius_m, 0.25);
+    const Terrain t = build_or_die(tilted_plane(deg_to_rad(12.0), 1.0, 8.0, 0.4));
+    SettleScratch scratch;
+    RoverState s = initial_guess(*r.value, t, {0, 0, 2.0});
+    const SettleResult res = settle(*r.value, t, s.pose, s, scratch);
+    ASSERT_TRUE(res.converged);
+    EXPECT_EQ(res.contacts, 6);
+    EXPECT_NEAR(tilt_rad(s), deg_to_rad(12.0), 1e-6);
+    for (const WheelContact& w : res.wheels) EXPECT_NEAR(w.gap_m, 0.0, 1e-5);
+}
+
+TEST(RoverModel, BadFilesNameTheFieldAndTheProblem) {
+    auto error_of = [](const std::string& text) {
+        Loaded<Json> j = parse_json_text(text, "rover.json");
+        if (!j.ok()) return format(j.errors[0]);
+        const Loaded<RoverModel> r = rover_from_json(*j.value, "rover.json");
+        EXPECT_FALSE(r.ok()) << text;
+        return r.errors.empty() ? std::string() : format(r.errors[0]);
+    };
+    const std::string wheels =
+        R"("wheels": [{"link":"rocker","centre_m":[1,1,0]},{"link":"bogie","centre_m":[0,1,0]},)"
+        R"({"link":"bogie","centre_m":[-1,1,0]},{"link":"rocker","centre_m":[1,-1,0]},)"
+        R"({"link":"bogie","centre_m":[0,-1,0]},{"link":"bogie","centre_m":[-1,-1,0]}])";
+    const std::string pivots = R"("rocker_pivot_m": [0.1, 0.9, 0.4], "bogie_pivot_m": [-0.5, 1, 0.2])";
+    EXPECT_NE(error_of("{\"wheel_radius_m\": 0.2, " + pivots + "}").find("/wheels"), std::string::npos);
+    EXPECT_NE(error_of("{" + pivots + ", " + wheels + "}").find("/wheel_radius_m"), std::string::npos);
+    EXPECT_NE(error_of("{\"wheel_radius_m\": -1, " + pivots + ", " + wheels + "}").find("wheel_radius_m must be"),
+              std::string::npos);
+    EXPECT_NE(error_of("{\"wheel_radius_m\": 0.2, \"limits_deg\": {\"bogie\": [30, -30]}, " + pivots + ", " + wheels + "}")
+                  .find("bogie limits"),
+              std::string::npos);
+    EXPECT_NE(error_of("{\"wheel_radius_m\": \"big\", " + pivots + ", " + wheels + "}").find("expected a number"),
+              std::string::npos);
+    EXPECT_NE(error_of("{\"wheel_radius_m\": 0.2,\n  " + pivots + ", }").find("rover.json:2:"), std::string::npos);
+    EXPECT_NE(error_of("[1, 2]").find("JSON object"), std::string::npos);
+    // All wheels on the rocker: not a rocker-bogie.
+    std::string all_rocker = wheels;
+    for (size_t p; (p = all_rocker.find("bogie")) != std::string::npos;) all_rocker.replace(p, 5, "rocker");
+    EXPECT_NE(error_of("{\"wheel_radius_m\": 0.2, " + pivots + ", " + all_rocker + "}").find("both the rocker and the bogie"),
+              std::string::npos);
+}
+
+TEST(RoverModel, UnknownBuiltInNameOrMissingFileIsAClearError) {
+    const Loaded<RoverModel> r = load_rover("curiosity.json", "/nonexistent/");
+    ASSERT_FALSE(r.ok());
+    EXPECT_NE(r.errors[0].message.find("not found"), std::string::npos);
+}

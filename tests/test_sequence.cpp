@@ -1,0 +1,116 @@
+// The .seq command language: what the spec allows parses to the right
+// commands; every kind of mistake gets file:line:col and what was expected.
+#include "sequence/parser.hpp"
+#include "sim/types.hpp"
+
+#include <cmath>
+
+#include <gtest/gtest.h>
+
+using namespace traverse;
+
+namespace {
+
+Loaded<Sequence> parse(const std::string& text) { return parse_sequence(text, "drive.seq"); }
+
+// The single error of a bad one-command text.
+Diagnostic only_error(const std::string& text) {
+    const Loaded<Sequence> r = parse(text);
+    EXPECT_FALSE(r.ok()) << text;
+    EXPECT_EQ(r.errors.size(), 1u) << text;
+    return r.errors.empty() ? Diagnostic{} : r.errors.front();
+}
+
+}  // namespace
+
+TEST(Sequence, TheSpecExampleParses) {
+    const auto r = parse(
+        "ARC length=3.0                 # straight ahead 3 m\n"
+        "ARC length=-3.0                # straight back 3 m\n"
+        "ARC length=2.0 radius=5.0      # arc to the left\n"
+        "ARC length=2.0 radius=-5.0     # arc to the right\n"
+        "TURN heading=90                # absolute\n"
+        "TURN by=-45                    # relative\n");
+    ASSERT_TRUE(r.ok());
+    const auto& c = r.value->commands;
+    ASSERT_EQ(c.size(), 6u);
+    EXPECT_EQ(c[0].kind, Command::Kind::Arc);
+    EXPECT_DOUBLE_EQ(c[0].length_m, 3.0);
+    EXPECT_FALSE(std::isfinite(c[0].radius_m));
+    EXPECT_DOUBLE_EQ(c[1].length_m, -3.0);
+    EXPECT_DOUBLE_EQ(c[2].radius_m, 5.0);
+    EXPECT_DOUBLE_EQ(c[3].radius_m, -5.0);
+    EXPECT_EQ(c[4].kind, Command::Kind::Turn);
+    EXPECT_TRUE(c[4].turn_absolute);
+    EXPECT_NEAR(c[4].turn_rad, kPi / 2, 1e-15);
+    EXPECT_FALSE(c[5].turn_absolute);
+    EXPECT_NEAR(c[5].turn_rad, -kPi / 4, 1e-15);
+    EXPECT_EQ(r.value->locations[4].line, 5);
+}
+
+TEST(Sequence, KeywordsAreCaseInsensitiveAndSpacingIsFree) {
+    const auto r = parse("\xEF\xBB\xBF  arc Length = 1.5   RADIUS=+2e1\r\n\n# only a comment\nTurn BY=10\n");
+    ASSERT_TRUE(r.ok()) << (r.errors.empty() ? "" : format(r.errors[0]));
+    ASSERT_EQ(r.value->commands.size(), 2u);
+    EXPECT_DOUBLE_EQ(r.value->commands[0].length_m, 1.5);
+    EXPECT_DOUBLE_EQ(r.value->commands[0].radius_m, 20.0);
+    EXPECT_EQ(r.value->locations[1].line, 4);
+}
+
+TEST(Sequence, RoundTripsThroughText) {
+    const auto a = parse("ARC length=1.25 radius=-3\nTURN heading=-170\nTURN by=33.3\nARC length=-2\n");
+    ASSERT_TRUE(a.ok());
+    const auto b = parse(to_seq_text(a.value->commands));
+    ASSERT_TRUE(b.ok());
+    ASSERT_EQ(a.value->commands.size(), b.value->commands.size());
+    for (size_t i = 0; i < a.value->commands.size(); ++i) {
+        EXPECT_EQ(a.value->commands[i].length_m, b.value->commands[i].length_m);
+        EXPECT_EQ(a.value->commands[i].turn_rad, b.value->commands[i].turn_rad);
+        EXPECT_EQ(a.value->commands[i].turn_absolute, b.value->commands[i].turn_absolute);
+    }
+}
+
+TEST(Sequence, EveryMistakeIsLocatedAndExplained) {
+    struct Case {
+        std::string text;
+        int line, column;
+        std::string says;
+    };
+    const std::vector<Case> cases = {
+        {"ARC length=1\nDRIVE length=2\n", 2, 1, "unknown command 'DRIVE'"},
+        {"ARC radius=2\n", 1, 1, "ARC needs length"},
+        {"ARC length=abc\n", 1, 12, "expected a number"},
+        {"ARC length=1 radius=0\n", 1, 14, "radius must not be zero"},
+        {"ARC length=nan\n", 1, 12, "must be finite"},
+        {"ARC length=inf\n", 1, 12, "must be finite"},
+        {"ARC length=1e999\n", 1, 12, "out of range"},
+        {"ARC length=1 speed=3\n", 1, 14, "unknown parameter 'speed'"},
+        {"ARC length=1 length=2\n", 1, 14, "given twice"},
+        {"TURN\n", 1, 1, "TURN needs heading"},
+        {"TURN heading=10 by=5\n", 1, 17, "not both"},
+        {"ARC length=\n", 1, 12, "missing value"},
+        {"ARC 3.0\n", 1, 5, "expected key=value"},
+        {"ARC length=1e9\n", 1, 5, "limit of one command"},
+        {"TURN by=1e6\n", 1, 6, "degree limit"},
+    };
+    for (const Case& c : cases) {
+        const Diagnostic d = only_error(c.text);
+        EXPECT_EQ(d.file, "drive.seq");
+        EXPECT_EQ(d.line, c.line) << c.text;
+        EXPECT_EQ(d.column, c.column) << c.text;
+        EXPECT_NE(d.message.find(c.says), std::string::npos) << c.text << " -> " << d.message;
+    }
+}
+
+TEST(Sequence, EmptyAndBinaryInputsAreRefused) {
+    EXPECT_NE(only_error("# nothing here\n\n").message.find("no ARC or TURN"), std::string::npos);
+    EXPECT_NE(only_error(std::string("ARC length=1\n\0\x01\x02", 17)).message.find("NUL"), std::string::npos);
+}
+
+TEST(Sequence, AMillionCommandsAreRefusedBeforeWork) {
+    std::string text;
+    for (int i = 0; i < 100'001; ++i) text += "TURN by=1\n";
+    const auto r = parse(text);
+    ASSERT_FALSE(r.ok());
+    EXPECT_NE(r.errors.back().message.find("more than 100000 commands"), std::string::npos);
+}
