@@ -177,20 +177,21 @@ private:
                       "; rehearsal stopped");
             return false;
         }
-        if (!terrain_.height_at(state_.pose.x_m, state_.pose.y_m)) {
-            s.flags |= kFlagOffTerrain;
-            event(Event::Kind::Stop, command, "off_terrain",
-                  "the rover drove off the terrain " + where + "; rehearsal stopped");
-            return false;
-        }
-        for (int w = 0; w < kWheels; ++w) {
-            const WheelContact& wc = last_.wheels[w];
-            if (!wc.has_surface && !terrain_.height_at(wc.centre_m.x(), wc.centre_m.y())) {
-                s.flags |= kFlagOffTerrain;
-                event(Event::Kind::Stop, command, "hole",
-                      std::string("wheel ") + kWheelNames[w] + " is over a hole or off the terrain (no surface under it) at " +
-                          fmt_xy(wc.centre_m) + "; rehearsal stopped");
+        if (last_.flags & kFlagOffTerrain) {  // settle found no terrain under the rover or a wheel
+            if (!terrain_.height_at(state_.pose.x_m, state_.pose.y_m)) {
+                event(Event::Kind::Stop, command, "off_terrain",
+                      "the rover drove off the terrain " + where + "; rehearsal stopped");
                 return false;
+            }
+            for (int w = 0; w < kWheels; ++w) {
+                const WheelContact& wc = last_.wheels[w];
+                if (!wc.has_surface && !terrain_.height_at(wc.centre_m.x(), wc.centre_m.y())) {
+                    event(Event::Kind::Stop, command, "hole",
+                          std::string("wheel ") + kWheelNames[w] +
+                              " is over a hole or off the terrain (no surface under it) at " + fmt_xy(wc.centre_m) +
+                              "; rehearsal stopped");
+                    return false;
+                }
             }
         }
         if (last_.contacts < 3) {

@@ -3,13 +3,16 @@
 //  - a 100 m drive at 1 cm steps on a 1M-triangle terrain    (target <= 50 ms)
 //  - building the spatial index of a 1M-triangle terrain     (part of the 3 s load target)
 // tools/bench prints the medians with the command line; results go in tests/bench/README.md.
+#include "assets/dem_write.hpp"
 #include "assets/rover_io.hpp"
+#include "assets/terrain_io.hpp"
 #include "sim/rehearsal.hpp"
 #include "sim/synthetic_terrain.hpp"
 
 #include <benchmark/benchmark.h>
 
 #include <cmath>
+#include <filesystem>
 
 using namespace traverse;
 
@@ -77,6 +80,40 @@ void BM_BuildIndex1M(benchmark::State& state) {
     }
 }
 BENCHMARK(BM_BuildIndex1M)->Unit(benchmark::kMillisecond)->Repetitions(3)->ReportAggregatesOnly(true);
+
+// The whole load of a 1M-triangle terrain from disk: PNG16 DEM decode,
+// triangulation and index build (target <= 3 s).
+void BM_LoadDem1M(benchmark::State& state) {
+    const std::string prefix = (std::filesystem::temp_directory_path() / "traverse_bench_dem1m").string();
+    DemGrid g;
+    g.width = g.height = 709;  // 708 x 708 quads = 1.0M triangles
+    g.cell_m = 0.2;
+    g.origin_m = {-70.8, -70.8};
+    g.heights_m.resize(size_t(g.width) * g.height);
+    for (int r = 0; r < g.height; ++r)
+        for (int c = 0; c < g.width; ++c) {
+            const double x = g.origin_m[0] + c * g.cell_m, y = g.origin_m[1] + (g.height - 1 - r) * g.cell_m;
+            g.heights_m[size_t(r) * g.width + c] = 0.8 * std::sin(0.05 * x) * std::cos(0.04 * y) + 0.05 * std::sin(1.7 * x);
+        }
+    std::string err;
+    if (!write_dem(prefix, g, &err)) {
+        state.SkipWithError(err.c_str());
+        return;
+    }
+    size_t triangles = 0;
+    for (auto _ : state) {
+        Loaded<Terrain> t = load_terrain(prefix + ".dem.json");
+        if (!t.ok()) {
+            state.SkipWithError("load failed");
+            break;
+        }
+        triangles = t.value->triangle_count();
+    }
+    state.SetLabel(std::to_string(triangles) + " triangles");
+    std::filesystem::remove(prefix + ".png");
+    std::filesystem::remove(prefix + ".dem.json");
+}
+BENCHMARK(BM_LoadDem1M)->Unit(benchmark::kMillisecond)->Repetitions(3)->ReportAggregatesOnly(true);
 
 }  // namespace
 
