@@ -8,6 +8,11 @@
 namespace traverse {
 namespace {
 
+// How far a wheel may sink into an obstacle before the drive counts as blocked.
+constexpr double kBlockedDepthM = 0.005;
+// The largest wheel-centre move in one step that still counts as climbing.
+constexpr double kMaxWheelJumpM = 0.05;
+
 std::string fmt_xy(const Vec3& p) {
     char buf[96];
     std::snprintf(buf, sizeof buf, "(%.2f, %.2f)", p.x(), p.y());
@@ -136,7 +141,21 @@ private:
         p.y_m += s * m.along_m + c * m.left_m;
         p.yaw_rad = wrap_angle_rad(p.yaw_rad + m.dyaw_rad);
         prev_origin_ = p_site_rover(state_);
+        std::array<Vec3, kWheels> before;
+        for (int w = 0; w < kWheels; ++w) before[w] = last_.wheels[w].centre_m;
         last_ = settle(rover_, terrain_, p, state_, scratch_, opt_.settle);
+        // Configuration kinematics can "solve" a wheel onto the top of a wall
+        // it could never climb; continuity catches it: no wheel may jump much
+        // further than the step itself.
+        const double step_m = std::hypot(m.along_m, m.left_m) + std::abs(m.dyaw_rad) * 1.5;
+        jumped_wheel_ = -1;
+        for (int w = 0; w < kWheels; ++w) {
+            const double moved = (last_.wheels[w].centre_m - before[w]).norm();
+            if (moved > std::max(kMaxWheelJumpM, 4.0 * step_m)) {
+                jumped_wheel_ = w;
+                jump_m_ = moved;
+            }
+        }
         return true;
     }
 
@@ -190,6 +209,32 @@ private:
                           std::string("wheel ") + kWheelNames[w] +
                               " is over a hole or off the terrain (no surface under it) at " + fmt_xy(wc.centre_m) +
                               "; rehearsal stopped");
+                    return false;
+                }
+            }
+        }
+        if (jumped_wheel_ >= 0) {
+            char buf[200];
+            std::snprintf(buf, sizeof buf,
+                          "wheel %s is blocked by an obstacle at (%.2f, %.2f): it would have to jump %.2f m in one "
+                          "step, higher than the suspension can climb; rehearsal stopped",
+                          kWheelNames[jumped_wheel_], last_.wheels[jumped_wheel_].point_m.x(),
+                          last_.wheels[jumped_wheel_].point_m.y(), jump_m_);
+            event(Event::Kind::Stop, command, "blocked", buf);
+            return false;
+        }
+        if (!last_.converged) {
+            // A wheel pressed into the terrain that no suspension motion can
+            // lift out: a step or wall higher than the wheel can climb.
+            for (int w = 0; w < kWheels; ++w) {
+                const WheelContact& wc = last_.wheels[w];
+                if (wc.has_surface && wc.gap_m < -kBlockedDepthM) {
+                    char buf[160];
+                    std::snprintf(buf, sizeof buf,
+                                  "wheel %s is blocked by an obstacle at (%.2f, %.2f): a step or wall higher than the "
+                                  "suspension can climb; rehearsal stopped",
+                                  kWheelNames[w], wc.point_m.x(), wc.point_m.y());
+                    event(Event::Kind::Stop, command, "blocked", buf);
                     return false;
                 }
             }
@@ -248,6 +293,8 @@ private:
     double total_motion_ = 0.0;
     size_t steps_ = 0;
     std::array<bool, 5> entered_{};
+    int jumped_wheel_ = -1;  // wheel whose centre jumped in the last step
+    double jump_m_ = 0.0;
 };
 
 void finish(Rehearsal& out, std::chrono::steady_clock::time_point t0, const RehearsalOptions& opt) {

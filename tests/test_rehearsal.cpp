@@ -205,3 +205,43 @@ TEST(Rehearsal, EnteringAKeepOutZoneIsAViolationAndHalts) {
     EXPECT_NEAR(r.samples.back().state.pose.x_m, 2.0, 0.011);
     EXPECT_TRUE(r.samples.back().flags & kFlagKeepOut);
 }
+
+TEST(Rehearsal, RoughTerrainWithStepsStaysOnTheSurfaceAndReports) {
+    const RoverModel m = builtin_mer();
+    // Blocky rocks: 10 cm steps on a 0.4 m checker pattern, plus an 8 cm ledge.
+    const Terrain t = build_or_die(grid_mesh(-6, -6, 600, 600, 0.02, [](double x, double y) {
+        const int cx = int(std::floor(x / 0.4)), cy = int(std::floor(y / 0.4));
+        const double rock = ((cx * 7 + cy * 13) % 5 == 0) ? 0.10 : 0.0;
+        return rock + (x > 2.0 ? 0.08 : 0.0);
+    }));
+    const Rehearsal r = rehearse(m, t, {arc(6.0), turn_by(45), arc(2.0, 3.0)}, {-4, 0.1, 0.0});
+    ASSERT_TRUE(r.completed);
+    size_t converged = 0;
+    for (const Sample& s : r.samples) {
+        ASSERT_TRUE(std::isfinite(s.state.z_m) && std::isfinite(s.state.roll_rad) && std::isfinite(s.state.pitch_rad));
+        if (!(s.flags & kFlagNotConverged)) ++converged;
+        // No wheel sinks into the ground: every wheel centre is at least (almost) a radius above the surface.
+        const auto centres = wheel_centres(m, s.state);
+        for (const Vec3& c : centres) {
+            const SurfacePoint sp = t.closest_point(c, m.wheel_radius_m);
+            if (sp.found) EXPECT_GT(sp.distance_m, m.wheel_radius_m - 5e-3);
+        }
+    }
+    EXPECT_GT(converged, r.samples.size() * 9 / 10);
+    // The rover ends up on the ledge: higher than it started.
+    EXPECT_GT(r.samples.back().state.z_m, r.samples.front().state.z_m + 0.05);
+}
+
+TEST(Rehearsal, AWallHigherThanTheWheelsCanClimbBlocksTheDrive) {
+    const RoverModel m = builtin_mer();
+    const Terrain t = build_or_die(grid_mesh(-4, -4, 400, 400, 0.02, [](double x, double) { return x > 2.0 ? 0.4 : 0.0; }));
+    const Rehearsal r = rehearse(m, t, {arc(5.0)}, {0, 0, 0});
+    EXPECT_FALSE(r.completed);
+    ASSERT_FALSE(r.events.empty());
+    EXPECT_EQ(r.events.back().kind, Event::Kind::Stop);
+    EXPECT_EQ(r.events.back().code, "blocked") << r.events.back().message;
+    // Stopped with the front wheels at the foot of the wall, not through it.
+    const auto centres = wheel_centres(m, r.samples.back().state);
+    EXPECT_LT(centres[0].x(), 2.0);
+    EXPECT_GT(centres[0].x(), 2.0 - m.wheel_radius_m - 0.05);
+}
