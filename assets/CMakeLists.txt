@@ -16,3 +16,7 @@ target_link_libraries(traverse_assets PUBLIC traverse_sim traverse_diagnostics n
   PRIVATE assimp::assimp GDAL::GDAL PkgConfig::STB)
 target_compile_definitions(traverse_assets PUBLIC TRAVERSE_ASSETS_DIR="${TRAVERSE_ASSETS_DIR}")
 target_sources(traverse_assets PRIVATE model_io.cpp)  # effects model files (issue 3)
+# URDF rover models (issue 6), read with urdfdom.
+pkg_check_modules(URDFDOM REQUIRED IMPORTED_TARGET urdfdom)
+target_sources(traverse_assets PRIVATE urdf_io.cpp)
+target_link_libraries(traverse_assets PRIVATE PkgConfig::URDFDOM)

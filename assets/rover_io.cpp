@@ -1,5 +1,8 @@
 #include "assets/rover_io.hpp"
 
+#include "assets/urdf_io.hpp"
+
+#include <cctype>
 #include <filesystem>
 
 namespace traverse {
@@ -148,15 +151,19 @@ Loaded<RoverModel> load_rover(const std::string& spec, const std::string& base_d
     if (!std::filesystem::exists(path)) {
         Loaded<RoverModel> out;
         out.errors.push_back({path, 0, 0, "",
-                              "rover model not found: give a built-in name (mer) or a rover-model JSON file"});
+                              "rover model not found: give a built-in name (mer), a rover-model JSON file or a URDF"});
         return out;
     }
+    std::string ext = std::filesystem::path(path).extension().string();
+    for (char& c : ext) c = char(std::tolower(static_cast<unsigned char>(c)));
+    if (ext == ".urdf") return load_urdf_rover(path);
     Loaded<Json> j = read_json_file(path);
     if (!j.ok()) {
         Loaded<RoverModel> out;
         out.errors = j.errors;
         return out;
     }
+    if (is_urdf_sidecar(*j.value)) return load_urdf_sidecar(*j.value, path);  // {"urdf": ..., sidecar fields}
     return rover_from_json(*j.value, path);
 }
 
