@@ -58,6 +58,65 @@ std::optional<Side> parse_side(const std::string& s) {
 
 Json v3(const Vec3& v) { return Json::array({v.x(), v.y(), v.z()}); }
 
+constexpr std::array<std::pair<const char*, VisualLink>, 6> kVisualLinks = {{
+    {"chassis", VisualLink::Chassis},         {"rocker_left", VisualLink::RockerLeft},
+    {"rocker_right", VisualLink::RockerRight}, {"bogie_left", VisualLink::BogieLeft},
+    {"bogie_right", VisualLink::BogieRight},  {"wheel", VisualLink::Wheel},
+}};
+
+// "visuals": [{"link": "bogie_left", "mesh": "parts/bogie.glb", "translation_m": [x, y, z],
+//              "rpy_deg": [roll, pitch, yaw], "scale": 1.0}, {"link": "wheel", "wheel": "lf", ...}]
+// The transform places the mesh in the rover frame with the suspension at rest;
+// each part then moves with its link.
+void read_visuals(JsonReader& r, const Json& vis, const std::string& dir, RoverModel& m) {
+    if (!vis.is_array()) {
+        r.error("/visuals", "expected an array of {\"link\", \"mesh\", ...} parts");
+        return;
+    }
+    for (size_t i = 0; i < vis.size(); ++i) {
+        const Json& e = vis[i];
+        const std::string path = "/visuals/" + std::to_string(i);
+        RoverVisual v;
+        auto link = r.string(e, path, "link", true);
+        auto mesh = r.string(e, path, "mesh", true);
+        if (!link || !mesh) continue;
+        bool known = false;
+        for (const auto& [name, l] : kVisualLinks)
+            if (*link == name) {
+                v.link = l;
+                known = true;
+            }
+        if (!known) {
+            r.error(path + "/link", "expected chassis, rocker_left, rocker_right, bogie_left, bogie_right or wheel");
+            continue;
+        }
+        if (v.link == VisualLink::Wheel) {
+            auto w = r.string(e, path, "wheel", true);
+            if (!w) continue;
+            for (int k = 0; k < kWheels; ++k)
+                if (*w == kWheelNames[k]) v.wheel = k;
+            if (v.wheel < 0) {
+                r.error(path + "/wheel", "expected one of lf, lm, lr, rf, rm, rr");
+                continue;
+            }
+        }
+        v.mesh_path = resolve_path(dir, *mesh);
+        const Vec3 t = r.vec3(e, path, "translation_m", false).value_or(Vec3::Zero());
+        const Vec3 rpy = r.vec3(e, path, "rpy_deg", false).value_or(Vec3::Zero());
+        const double scale = r.number(e, path, "scale", false).value_or(1.0);
+        if (!(scale > 0.0)) {
+            r.error(path + "/scale", "scale must be positive");
+            continue;
+        }
+        Eigen::Affine3d T = Eigen::Translation3d(t) *
+                            Eigen::AngleAxisd(deg_to_rad(rpy.z()), Vec3::UnitZ()) *
+                            Eigen::AngleAxisd(deg_to_rad(rpy.y()), Vec3::UnitY()) *
+                            Eigen::AngleAxisd(deg_to_rad(rpy.x()), Vec3::UnitX()) * Eigen::Scaling(scale);
+        v.T_link_mesh = T.matrix();
+        m.visuals.push_back(v);
+    }
+}
+
 }  // namespace
 
 Loaded<RoverModel> rover_from_json(const Json& j, const std::string& file) {
@@ -135,6 +194,7 @@ Loaded<RoverModel> rover_from_json(const Json& j, const std::string& file) {
         if (auto v = r.vec3(*c, "/chassis", "centre_m", false)) m.chassis_centre_m = *v;
         if (auto v = r.vec3(*c, "/chassis", "size_m", false)) m.chassis_size_m = *v;
     }
+    if (const Json* vis = r.member(j, "", "visuals", false)) read_visuals(r, *vis, directory_of(file), m);
     if (!out.errors.empty()) return out;
     for (const std::string& p : validate(m)) r.error("", p);
     if (out.errors.empty()) out.value = std::move(m);

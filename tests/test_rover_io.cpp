@@ -86,3 +86,28 @@ TEST(RoverModel, UnknownBuiltInNameOrMissingFileIsAClearError) {
     ASSERT_FALSE(r.ok());
     EXPECT_NE(r.errors[0].message.find("not found"), std::string::npos);
 }
+
+TEST(RoverModel, VisualMeshesAreReadWithTheirLinkAndPlacement) {
+    Json j = rover_to_json(builtin_mer());
+    j["visuals"] = Json::parse(R"([
+        {"link": "chassis", "mesh": "parts/body.obj", "translation_m": [0, 0, 0.3], "rpy_deg": [0, 0, 90], "scale": 0.5},
+        {"link": "wheel", "wheel": "rm", "mesh": "/abs/wheel.stl"}])");
+    const Loaded<RoverModel> r = rover_from_json(j, "/models/my_rover.json");
+    ASSERT_TRUE(r.ok()) << (r.errors.empty() ? "" : format(r.errors[0]));
+    ASSERT_EQ(r.value->visuals.size(), 2u);
+    const RoverVisual& body = r.value->visuals[0];
+    EXPECT_EQ(body.link, VisualLink::Chassis);
+    EXPECT_EQ(body.mesh_path, "/models/parts/body.obj");  // relative to the model file
+    // The mesh's x axis turns to the rover's y axis (yaw 90), halved, lifted 0.3 m.
+    const Eigen::Vector4d p = body.T_link_mesh * Eigen::Vector4d(1, 0, 0, 1);
+    EXPECT_NEAR(p.x(), 0.0, 1e-12);
+    EXPECT_NEAR(p.y(), 0.5, 1e-12);
+    EXPECT_NEAR(p.z(), 0.3, 1e-12);
+    EXPECT_EQ(r.value->visuals[1].link, VisualLink::Wheel);
+    EXPECT_EQ(r.value->visuals[1].wheel, 4);
+
+    j["visuals"] = Json::parse(R"([{"link": "arm", "mesh": "a.obj"}])");
+    const Loaded<RoverModel> bad = rover_from_json(j, "my_rover.json");
+    ASSERT_FALSE(bad.ok());
+    EXPECT_EQ(bad.errors[0].where, "/visuals/0/link");
+}
