@@ -36,6 +36,20 @@ Loaded<Json> parse_json_text(const std::string& text, const std::string& file) {
         const size_t p = what.find("syntax error");
         d.message = "invalid JSON: " + (p == std::string::npos ? what : what.substr(p));
         out.errors.push_back(d);
+    } catch (const Json::out_of_range& e) {
+        // A number too large for a double (1e999): nlohmann names the token,
+        // not its place, so find the token to point at it.
+        Diagnostic d;
+        d.file = file;
+        const std::string what = e.what();
+        const size_t a = what.find("parsing '"), b = what.rfind('\'');
+        std::string token;
+        if (a != std::string::npos && b != std::string::npos && b > a + 9) token = what.substr(a + 9, b - a - 9);
+        const size_t at = token.empty() ? std::string::npos : text.find(token);
+        if (at != std::string::npos) line_col(text, at, d.line, d.column);
+        d.message = "number " + (token.empty() ? std::string() : token + " ") +
+                    "is too large: a finite number is expected";
+        out.errors.push_back(d);
     } catch (const std::exception& e) {
         out.errors.push_back({file, 0, 0, "", std::string("invalid JSON: ") + e.what()});
     }

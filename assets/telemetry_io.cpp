@@ -1,5 +1,6 @@
 #include "assets/telemetry_io.hpp"
 
+#include <algorithm>
 #include <charconv>
 #include <cmath>
 #include <sstream>
@@ -34,10 +35,28 @@ bool parse_double(const std::string& s, double& v) {
     return r.ec == std::errc() && r.ptr == end && std::isfinite(v);
 }
 
+// "nan", "inf", "-infinity", ...: a number that is not finite.
+bool is_non_finite_number(const std::string& s) {
+    double v = 0.0;
+    const char* end = s.data() + s.size();
+    auto r = std::from_chars(s.data(), end, v);
+    return !s.empty() && r.ec == std::errc() && r.ptr == end && !std::isfinite(v);
+}
+
 }  // namespace
 
-Loaded<Telemetry> parse_telemetry(const std::string& text, const std::string& file, FrameConvention frame) {
+Loaded<Telemetry> parse_telemetry(const std::string& text, const std::string& file, FrameConvention frame,
+                                  size_t max_rows) {
     Loaded<Telemetry> out;
+    // Refused before any parsing: lines bound the rows (header included).
+    const size_t lines = size_t(std::count(text.begin(), text.end(), '\n')) +
+                         (!text.empty() && text.back() != '\n' ? 1 : 0);
+    if (lines > max_rows + 1) {
+        out.errors.push_back({file, 0, 0, "",
+                              "the telemetry file has " + std::to_string(lines) + " lines; at most " +
+                                  std::to_string(max_rows) + " rows are accepted (split or decimate it)"});
+        return out;
+    }
     std::istringstream in(text);
     std::string line;
     int line_no = 0;
@@ -110,8 +129,12 @@ Loaded<Telemetry> parse_telemetry(const std::string& text, const std::string& fi
         std::vector<double> ev;
         for (int i : extra) {
             double x = NAN;
-            parse_double(f[i], x);
-            ev.push_back(x);
+            if (!parse_double(f[size_t(i)], x) && is_non_finite_number(f[size_t(i)])) {
+                out.errors.push_back({file, line_no, i + 1, "",
+                                      "column \"" + header[size_t(i)] + "\" holds a non-finite number \"" +
+                                          f[size_t(i)] + "\" (leave the cell empty when not reported)"});
+            }
+            ev.push_back(parse_double(f[size_t(i)], x) ? x : NAN);
         }
         t.extra_values.push_back(std::move(ev));
     }
@@ -121,14 +144,14 @@ Loaded<Telemetry> parse_telemetry(const std::string& text, const std::string& fi
     return out;
 }
 
-Loaded<Telemetry> load_telemetry(const std::string& path, FrameConvention frame) {
+Loaded<Telemetry> load_telemetry(const std::string& path, FrameConvention frame, size_t max_rows) {
     Loaded<std::string> text = read_text_file(path);
     if (!text.ok()) {
         Loaded<Telemetry> out;
         out.errors = text.errors;
         return out;
     }
-    return parse_telemetry(*text.value, path, frame);
+    return parse_telemetry(*text.value, path, frame, max_rows);
 }
 
 }  // namespace traverse

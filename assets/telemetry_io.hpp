@@ -28,9 +28,18 @@ struct Telemetry {
     std::vector<std::vector<double>> extra_values;   // [row][extra column]
 };
 
-// Reads a telemetry CSV; errors name the file, line and column.
-Loaded<Telemetry> load_telemetry(const std::string& path, FrameConvention frame = FrameConvention::Site);
+// A file with more data rows than this is refused before it is parsed
+// (a million rows is about 28 hours of telemetry at 10 Hz).
+constexpr size_t kMaxTelemetryRows = 1'000'000;
+
+// Reads a telemetry CSV; errors name the file, line and column. The nine
+// columns must hold finite numbers; an extra column's NaN or infinity is
+// refused too, while an empty or text cell there (e.g. trajectory.csv's
+// flags) is kept as NaN, meaning "not a number".
+Loaded<Telemetry> load_telemetry(const std::string& path, FrameConvention frame = FrameConvention::Site,
+                                 size_t max_rows = kMaxTelemetryRows);
 Loaded<Telemetry> parse_telemetry(const std::string& text, const std::string& file,
-                                  FrameConvention frame = FrameConvention::Site);
+                                  FrameConvention frame = FrameConvention::Site,
+                                  size_t max_rows = kMaxTelemetryRows);
 
 }  // namespace traverse

@@ -13,6 +13,8 @@
 // cell (nodata) touches no triangle, so holes stay holes.
 #include "assets/terrain_io.hpp"
 
+#include "assets/json_util.hpp"
+
 #include <assimp/DefaultLogger.hpp>
 #include <assimp/Importer.hpp>
 #include <assimp/LogStream.hpp>
@@ -32,6 +34,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
@@ -129,6 +132,13 @@ std::string check_grid_size(uint64_t cols, uint64_t rows) {
         return "raster would make " + with_commas(tris) + " triangles; at most " +
                with_commas(kMaxDemTriangles) + " are accepted (resample or crop the DEM)";
     return {};
+}
+
+// Refuses a terrain whose estimated footprint passes the budget; empty when fine.
+std::string check_memory(uint64_t bytes, const TerrainLimits& limits, const std::string& what) {
+    if (bytes <= limits.max_memory_bytes) return {};
+    return what + " would need about " + with_commas(bytes >> 20) + " MiB to load and index; the limit is " +
+           with_commas(limits.max_memory_bytes >> 20) + " MiB (resample, crop, decimate or tile the terrain)";
 }
 
 TerrainMesh triangulate_grid(const HeightGrid& g) {
@@ -517,7 +527,7 @@ std::mutex& assimp_mutex() {
     return m;
 }
 
-Loaded<TerrainMesh> load_assimp(const std::string& path) {
+Loaded<TerrainMesh> load_assimp(const std::string& path, const TerrainLimits& limits) {
     std::lock_guard<std::mutex> lock(assimp_mutex());
     ScopedAssimpLog log;
 
@@ -601,6 +611,10 @@ Loaded<TerrainMesh> load_assimp(const std::string& path) {
         return failure<TerrainMesh>(path, "no triangles: the file holds only points or lines");
     if (total_verts >= UINT32_MAX)
         return failure<TerrainMesh>(path, "too many vertices for 32-bit indices");
+    if (const std::string problem = check_memory(estimate_mesh_bytes(total_verts, total_tris), limits,
+                                                 "the mesh (" + with_commas(total_tris) + " triangles)");
+        !problem.empty())
+        return failure<TerrainMesh>(path, problem);
 
     // Pass 2: transform and merge.
     Loaded<TerrainMesh> out;
@@ -692,7 +706,7 @@ std::string clean_parse_message(const std::string& what) {
     return s;
 }
 
-Loaded<TerrainMesh> load_dem_descriptor(const std::string& path) {
+Loaded<TerrainMesh> load_dem_descriptor(const std::string& path, const TerrainLimits& limits) {
     std::ifstream in(path, std::ios::binary);
     if (!in) return failure<TerrainMesh>(path, "cannot open the file");
     std::ostringstream buffer;
@@ -702,6 +716,11 @@ Loaded<TerrainMesh> load_dem_descriptor(const std::string& path) {
     nlohmann::json doc;
     try {
         doc = nlohmann::json::parse(text);
+    } catch (const nlohmann::json::out_of_range&) {
+        Loaded<Json> parsed = parse_json_text(text, path);  // locates the overflowing number
+        Loaded<TerrainMesh> out;
+        out.errors = std::move(parsed.errors);
+        return out;
     } catch (const nlohmann::json::parse_error& e) {
         Loaded<TerrainMesh> out;
         Diagnostic d = diag(path, "malformed JSON: " + clean_parse_message(e.what()));
@@ -793,6 +812,25 @@ Loaded<TerrainMesh> load_dem_descriptor(const std::string& path) {
     if (const std::string problem = check_input_file(png); !problem.empty())
         return png_error("the DEM image \"" + png + "\" " + problem);
 
+    // The size from the PNG header first: stb refuses images over 2^30
+    // pixels with no reason a user can act on.
+    {
+        std::ifstream header(png, std::ios::binary);
+        unsigned char b[24] = {};
+        header.read(reinterpret_cast<char*>(b), sizeof b);
+        if (header.gcount() == 24 && std::memcmp(b, "\x89PNG\r\n\x1a\n", 8) == 0 && std::memcmp(b + 12, "IHDR", 4) == 0) {
+            auto be32 = [](const unsigned char* p) {
+                return uint64_t(p[0]) << 24 | uint64_t(p[1]) << 16 | uint64_t(p[2]) << 8 | uint64_t(p[3]);
+            };
+            const uint64_t pw = be32(b + 16), ph = be32(b + 20);
+            if (const std::string problem = check_grid_size(pw, ph); !problem.empty())
+                return png_error("the DEM image \"" + png + "\": " + problem);
+            if (const std::string problem = check_memory(estimate_dem_bytes(pw, ph), limits,
+                                                         "a " + std::to_string(pw) + " x " + std::to_string(ph) + " DEM");
+                !problem.empty())
+                return png_error("the DEM image \"" + png + "\": " + problem);
+        }
+    }
     int w = 0, h = 0, channels = 0;
     if (!stbi_info(png.c_str(), &w, &h, &channels))
         return png_error("cannot read the DEM image \"" + png + "\": " +
@@ -804,6 +842,10 @@ Loaded<TerrainMesh> load_dem_descriptor(const std::string& path) {
         return png_error("the DEM image \"" + png + "\" has " + std::to_string(channels) +
                          " channels; heights need a single grey channel (16-bit greyscale PNG, no alpha)");
     if (const std::string problem = check_grid_size(uint64_t(w), uint64_t(h)); !problem.empty())
+        return png_error("the DEM image \"" + png + "\": " + problem);
+    if (const std::string problem = check_memory(estimate_dem_bytes(uint64_t(w), uint64_t(h)), limits,
+                                                 "a " + std::to_string(w) + " x " + std::to_string(h) + " DEM");
+        !problem.empty())
         return png_error("the DEM image \"" + png + "\": " + problem);
 
     int rw = 0, rh = 0, rc = 0;
@@ -874,7 +916,7 @@ private:
     GdalErrors errors_;
 };
 
-Loaded<TerrainMesh> load_geotiff(const std::string& path) {
+Loaded<TerrainMesh> load_geotiff(const std::string& path, const TerrainLimits& limits) {
     static std::once_flag registered;
     std::call_once(registered, [] { GDALAllRegister(); });
     ScopedGdalErrors errors;
@@ -917,6 +959,10 @@ Loaded<TerrainMesh> load_geotiff(const std::string& path) {
     const int cols = GDALGetRasterXSize(ds.get());
     const int rows = GDALGetRasterYSize(ds.get());
     if (const std::string problem = check_grid_size(uint64_t(std::max(cols, 0)), uint64_t(std::max(rows, 0)));
+        !problem.empty())
+        return failure<TerrainMesh>(path, problem);
+    if (const std::string problem = check_memory(estimate_dem_bytes(uint64_t(cols), uint64_t(rows)), limits,
+                                                 "a " + std::to_string(cols) + " x " + std::to_string(rows) + " DEM");
         !problem.empty())
         return failure<TerrainMesh>(path, problem);
 
@@ -962,14 +1008,31 @@ Loaded<TerrainMesh> load_geotiff(const std::string& path) {
 
 }  // namespace
 
-Loaded<TerrainMesh> load_terrain_mesh(const std::string& path) {
+uint64_t estimate_dem_bytes(uint64_t cols, uint64_t rows) {
+    // Per cell: decoded pixel 2, height 8, valid flag 1, vertex index 4,
+    // double vertex 24, float vertex 12; two triangles of estimate_mesh_bytes.
+    constexpr uint64_t kPerCell = 2 + 8 + 1 + 4 + 24 + 12;
+    const uint64_t cells = cols * rows;
+    return cells * kPerCell + estimate_mesh_bytes(0, 2 * cells);
+}
+
+uint64_t estimate_mesh_bytes(uint64_t vertices, uint64_t triangles) {
+    // Per vertex: double + float copies. Per triangle: TerrainMesh indices 12,
+    // Terrain indices 12, corners 36, bounding sphere 16, planes 64, about
+    // three grid entries 12, and the importer's own face copy ~16.
+    constexpr uint64_t kPerVertex = 24 + 12;
+    constexpr uint64_t kPerTriangle = 12 + 12 + 36 + 16 + 64 + 12 + 16;
+    return vertices * kPerVertex + triangles * kPerTriangle;
+}
+
+Loaded<TerrainMesh> load_terrain_mesh(const std::string& path, const TerrainLimits& limits) {
     if (const std::string problem = check_input_file(path); !problem.empty())
         return failure<TerrainMesh>(path, problem);
     const std::string lp = lower(path);
     try {
-        if (ends_with(lp, ".dem.json")) return load_dem_descriptor(path);
-        if (ends_with(lp, ".tif") || ends_with(lp, ".tiff")) return load_geotiff(path);
-        return load_assimp(path);
+        if (ends_with(lp, ".dem.json")) return load_dem_descriptor(path, limits);
+        if (ends_with(lp, ".tif") || ends_with(lp, ".tiff")) return load_geotiff(path, limits);
+        return load_assimp(path, limits);
     } catch (const std::bad_alloc&) {
         return failure<TerrainMesh>(path, "out of memory while reading the terrain");
     } catch (const std::exception& e) {
@@ -977,8 +1040,8 @@ Loaded<TerrainMesh> load_terrain_mesh(const std::string& path) {
     }
 }
 
-Loaded<Terrain> load_terrain(const std::string& path) {
-    Loaded<TerrainMesh> mesh = load_terrain_mesh(path);
+Loaded<Terrain> load_terrain(const std::string& path, const TerrainLimits& limits) {
+    Loaded<TerrainMesh> mesh = load_terrain_mesh(path, limits);
     Loaded<Terrain> out;
     out.errors = std::move(mesh.errors);
     out.warnings = std::move(mesh.warnings);

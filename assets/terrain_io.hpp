@@ -6,14 +6,28 @@
 #include "assets/diagnostics.hpp"
 #include "sim/terrain.hpp"
 
+#include <cstdint>
 #include <string>
 
 namespace traverse {
 
+// What a terrain may cost. The memory estimate covers the reader's buffers,
+// the TerrainMesh and the Terrain index built from it (about 360 bytes per
+// DEM cell, 170 per mesh triangle); a terrain over the budget is refused
+// before it is decoded (DEMs) or before it is merged and indexed (meshes).
+struct TerrainLimits {
+    uint64_t max_memory_bytes = uint64_t(8) << 30;  // 8 GiB: a 4,800 x 4,800 DEM, ~50M mesh triangles
+};
+
+// Estimated peak bytes to load and index a DEM of cols x rows cells, or a
+// mesh of the given vertex and triangle counts.
+uint64_t estimate_dem_bytes(uint64_t cols, uint64_t rows);
+uint64_t estimate_mesh_bytes(uint64_t vertices, uint64_t triangles);
+
 // Picks the reader by the file name: *.dem.json -> DEM descriptor,
 // *.tif/*.tiff -> GeoTIFF, anything else -> assimp.
-Loaded<TerrainMesh> load_terrain_mesh(const std::string& path);
+Loaded<TerrainMesh> load_terrain_mesh(const std::string& path, const TerrainLimits& limits = {});
 // load_terrain_mesh, then Terrain::build (the spatial index).
-Loaded<Terrain> load_terrain(const std::string& path);
+Loaded<Terrain> load_terrain(const std::string& path, const TerrainLimits& limits = {});
 
 }  // namespace traverse

@@ -7,6 +7,7 @@ add_executable(traverse_tests ${TRAVERSE_TEST_SOURCES})
 target_link_libraries(traverse_tests PRIVATE traverse_app traverse_render GDAL::GDAL PNG::PNG GTest::gtest_main)
 target_compile_definitions(traverse_tests PRIVATE
   TRAVERSE_SHARED_DIR="${TRAVERSE_SHARED_DIR}"
+  TRAVERSE_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
   TRAVERSE_BINARY="$<TARGET_FILE:traverse>")
 add_dependencies(traverse_tests traverse)
 gtest_discover_tests(traverse_tests DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 600)

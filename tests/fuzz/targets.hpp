@@ -1,0 +1,217 @@
+// The fuzz entry points, one per input reader. Each takes raw bytes, hands
+// them to the reader exactly as a user's file would arrive (text readers get
+// the text, path-only readers get a temporary file) and checks the reader's
+// contract: it returns either a value or a non-empty error list, never both
+// missing. The libFuzzer mains (tests/fuzz/fuzz_*.cpp) and the regression
+// test (tests/test_regressions.cpp) call the same functions.
+#pragma once
+
+#include "assets/json_util.hpp"
+#include "assets/model_io.hpp"
+#include "assets/rover_io.hpp"
+#include "assets/scenario_io.hpp"
+#include "assets/telemetry_io.hpp"
+#include "assets/dem_write.hpp"
+#include "assets/terrain_io.hpp"
+#include "sequence/parser.hpp"
+
+#include <unistd.h>
+
+#include <cstdint>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <string>
+#include <string_view>
+#include <utility>
+#include <vector>
+
+namespace traverse::fuzz {
+
+// What one input did: `ok` = a value came back; `errors` = how many errors.
+struct Outcome {
+    bool ok = false;
+    size_t errors = 0;
+    // The reader's contract: a value, or at least one error saying why not.
+    bool consistent() const { return ok || errors > 0; }
+};
+
+template <typename T>
+Outcome outcome_of(const Loaded<T>& r) {
+    return {r.ok(), r.errors.size()};
+}
+
+// A per-process scratch directory under $TMPDIR (or /tmp), removed at exit.
+inline const std::filesystem::path& scratch_dir() {
+    static const std::filesystem::path dir = [] {
+        const char* base = std::getenv("TMPDIR");
+        std::string tmpl = std::string(base && *base ? base : "/tmp") + "/traverse-fuzz-XXXXXX";
+        std::vector<char> buf(tmpl.begin(), tmpl.end());
+        buf.push_back('\0');
+        if (!mkdtemp(buf.data())) {
+            std::perror("traverse fuzz: mkdtemp");
+            std::abort();
+        }
+        std::filesystem::path p(buf.data());
+        static const std::filesystem::path keep = p;
+        std::atexit([] {
+            std::error_code ec;
+            std::filesystem::remove_all(keep, ec);
+        });
+        return p;
+    }();
+    return dir;
+}
+
+inline std::string write_scratch(const std::string& name, const uint8_t* data, size_t size) {
+    const std::filesystem::path p = scratch_dir() / name;
+    std::ofstream out(p, std::ios::binary | std::ios::trunc);
+    out.write(reinterpret_cast<const char*>(data), std::streamsize(size));
+    out.close();
+    if (!out) {
+        std::fprintf(stderr, "traverse fuzz: cannot write %s\n", p.c_str());
+        std::abort();
+    }
+    return p.string();
+}
+
+inline std::string as_text(const uint8_t* data, size_t size) {
+    return std::string(reinterpret_cast<const char*>(data), size);
+}
+
+// Fuzzing explores big-but-legal terrains too; a smaller memory budget keeps
+// them inside libFuzzer's -rss_limit_mb while still testing the limit.
+inline TerrainLimits fuzz_terrain_limits() {
+    TerrainLimits l;
+    l.max_memory_bytes = uint64_t(256) << 20;
+    return l;
+}
+
+// ---------------------------------------------------------------- targets ----
+
+inline Outcome sequence(const uint8_t* data, size_t size) {
+    const auto r = parse_sequence(std::string_view(reinterpret_cast<const char*>(data), size), "fuzz.seq");
+    if (r.ok()) {
+        // Writing the commands back must give a sequence that parses again.
+        const auto again = parse_sequence(to_seq_text(r.value->commands), "fuzz-roundtrip.seq");
+        if (!again.ok() || again.value->commands.size() != r.value->commands.size()) {
+            std::fprintf(stderr, "traverse fuzz: to_seq_text output does not parse back\n");
+            std::abort();
+        }
+    }
+    return outcome_of(r);
+}
+
+inline Outcome scenario(const uint8_t* data, size_t size) {
+    // Files a scenario may name, so that valid scenarios get past "not found".
+    static const bool files = [] {
+        for (const char* name : {"terrain.obj", "drive.seq", "keepout.geojson", "materials.geojson", "model.json",
+                                 "rover.json"})
+            write_scratch(name, reinterpret_cast<const uint8_t*>(""), 0);
+        return true;
+    }();
+    (void)files;
+    const std::string path = write_scratch("scenario.json", data, size);
+    const auto site = load_scenario(path, FrameConvention::Site);
+    const auto mer = load_scenario(path, FrameConvention::Mer);
+    if (site.ok() != mer.ok()) {
+        std::fprintf(stderr, "traverse fuzz: the frame convention changed whether a scenario loads\n");
+        std::abort();
+    }
+    return outcome_of(site);
+}
+
+inline Outcome rover(const uint8_t* data, size_t size) {
+    const auto j = parse_json_text(as_text(data, size), "fuzz.rover.json");
+    if (!j.ok()) return outcome_of(j);
+    return outcome_of(rover_from_json(*j.value, "fuzz.rover.json"));
+}
+
+inline Outcome model(const uint8_t* data, size_t size) {
+    return outcome_of(load_model_text(as_text(data, size), "fuzz.model.json"));
+}
+
+inline Outcome telemetry(const uint8_t* data, size_t size) {
+    const std::string text = as_text(data, size);
+    const auto site = parse_telemetry(text, "fuzz.csv", FrameConvention::Site);
+    const auto mer = parse_telemetry(text, "fuzz.csv", FrameConvention::Mer);
+    if (site.ok() != mer.ok()) {
+        std::fprintf(stderr, "traverse fuzz: the frame convention changed whether telemetry loads\n");
+        std::abort();
+    }
+    return outcome_of(site);
+}
+
+inline Outcome geojson(const uint8_t* data, size_t size) {
+    const std::string path = write_scratch("zones.geojson", data, size);
+    const auto keepout = load_zones(path, "name");
+    const auto materials = load_zones(path, "material");
+    return keepout.ok() ? outcome_of(keepout) : outcome_of(materials);
+}
+
+// The descriptor's bytes next to a fixed, valid 4 x 3 heights PNG ("dem.png").
+inline Outcome dem_descriptor(const uint8_t* data, size_t size) {
+    static const bool png_written = [] {
+        std::string error;
+        const std::vector<uint16_t> v = {0, 100, 200, 300, 400, 500, 600, 700, 800, 900, 1000, 65535};
+        return write_png16_grey((scratch_dir() / "dem.png").string(), 4, 3, v, &error);
+    }();
+    if (!png_written) std::abort();
+    const std::string path = write_scratch("fuzz.dem.json", data, size);
+    return outcome_of(load_terrain(path, fuzz_terrain_limits()));
+}
+
+// The PNG's bytes under a fixed descriptor with a nodata value.
+inline Outcome dem_png(const uint8_t* data, size_t size) {
+    static const std::string descriptor = [] {
+        const std::string text =
+            R"({"dem": "heights.png", "cell_m": 0.5, "origin": [10, -4], "z_range": [-2, 3], "nodata": 0})";
+        return write_scratch("png.dem.json", reinterpret_cast<const uint8_t*>(text.data()), text.size());
+    }();
+    write_scratch("heights.png", data, size);
+    return outcome_of(load_terrain(descriptor, fuzz_terrain_limits()));
+}
+
+// The file extension assimp chooses its reader by, sniffed from the content
+// as a user's file would be named. Formats assimp cannot be guarded against
+// are not offered (tests/fuzz/README.md).
+inline const char* mesh_extension(const uint8_t* data, size_t size) {
+    const std::string_view head(reinterpret_cast<const char*>(data), std::min<size_t>(size, 512));
+    auto starts = [&](std::string_view p) { return head.substr(0, p.size()) == p; };
+    if (starts("ply")) return ".ply";
+    if (starts("glTF")) return ".glb";
+    if (starts("solid") || (size >= 84 && head.find("solid") == std::string_view::npos &&
+                            head.find("v ") == std::string_view::npos &&
+                            head.find("f ") == std::string_view::npos))
+        return ".stl";
+    if (head.find("\"asset\"") != std::string_view::npos) return ".gltf";
+    if (head.find("OFF") != std::string_view::npos && head.find("OFF") < 8) return ".off";
+    return ".obj";
+}
+
+inline Outcome mesh(const uint8_t* data, size_t size) {
+    const std::string path = write_scratch(std::string("mesh") + mesh_extension(data, size), data, size);
+    const auto r = load_terrain(path, fuzz_terrain_limits());
+    std::error_code ec;
+    std::filesystem::remove(path, ec);  // the next input may sniff as another format
+    return outcome_of(r);
+}
+
+// Name -> entry point, for the regression replay.
+struct Target {
+    const char* name;
+    Outcome (*run)(const uint8_t*, size_t);
+};
+
+inline const std::vector<Target>& targets() {
+    static const std::vector<Target> all = {
+        {"sequence", sequence},   {"scenario", scenario},     {"rover", rover},
+        {"model", model},         {"telemetry", telemetry},   {"geojson", geojson},
+        {"dem_descriptor", dem_descriptor}, {"dem_png", dem_png}, {"mesh", mesh},
+    };
+    return all;
+}
+
+}  // namespace traverse::fuzz
