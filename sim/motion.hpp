@@ -2,6 +2,7 @@
 // sequence/ parses the command language into these.
 #pragma once
 
+#include <cmath>
 #include <limits>
 
 namespace traverse {
@@ -17,5 +18,22 @@ struct Command {
     bool turn_absolute = false;
     double turn_rad = 0.0;
 };
+
+// Builders, for code that writes commands (tests, benchmarks, the editor).
+inline Command arc_command(double length_m, double radius_m = std::numeric_limits<double>::infinity()) {
+    Command c;
+    c.kind = Command::Kind::Arc;
+    c.length_m = length_m;
+    c.radius_m = radius_m;
+    return c;
+}
+
+inline Command turn_command(double degrees, bool absolute) {
+    Command c;
+    c.kind = Command::Kind::Turn;
+    c.turn_absolute = absolute;
+    c.turn_rad = degrees * 3.14159265358979323846 / 180.0;
+    return c;
+}
 
 }  // namespace traverse

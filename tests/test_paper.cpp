@@ -16,21 +16,12 @@
 using namespace traverse;
 
 namespace {
+Command arc(double length) { return arc_command(length); }
+Command turn_to(double deg) { return turn_command(deg, true); }
+}  // namespace
 
-Command arc(double length) {
-    Command c;
-    c.kind = Command::Kind::Arc;
-    c.length_m = length;
-    return c;
-}
+namespace {
 
-Command turn_to(double deg) {
-    Command c;
-    c.kind = Command::Kind::Turn;
-    c.turn_absolute = true;
-    c.turn_rad = deg_to_rad(deg);
-    return c;
-}
 
 std::shared_ptr<EffectsModel> bundled(const char* name) {
     Loaded<LoadedModel> m = load_model(std::string(TRAVERSE_ASSETS_DIR) + "/models/" + name);

@@ -13,20 +13,9 @@ using namespace traverse;
 
 namespace {
 
-Command arc(double length, double radius = std::numeric_limits<double>::infinity()) {
-    Command c;
-    c.kind = Command::Kind::Arc;
-    c.length_m = length;
-    c.radius_m = radius;
-    return c;
-}
+Command arc(double length, double radius = std::numeric_limits<double>::infinity()) { return arc_command(length, radius); }
+Command turn_by(double deg) { return turn_command(deg, false); }
 
-Command turn_by(double deg) {
-    Command c;
-    c.kind = Command::Kind::Turn;
-    c.turn_rad = deg_to_rad(deg);
-    return c;
-}
 
 const Terrain& flat() {
     static const Terrain t = build_or_die(tilted_plane(0.0, 0.0, 12.0, 0.5));
