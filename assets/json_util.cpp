@@ -47,8 +47,8 @@ Loaded<Json> parse_json_text(const std::string& text, const std::string& file) {
         if (a != std::string::npos && b != std::string::npos && b > a + 9) token = what.substr(a + 9, b - a - 9);
         const size_t at = token.empty() ? std::string::npos : text.find(token);
         if (at != std::string::npos) line_col(text, at, d.line, d.column);
-        d.message = "number " + (token.empty() ? std::string() : token + " ") +
-                    "is too large: a finite number is expected";
+        d.message = "number overflow: " + (token.empty() ? std::string("a number") : token) +
+                    " is too large for a double; a finite number is expected";
         out.errors.push_back(d);
     } catch (const std::exception& e) {
         out.errors.push_back({file, 0, 0, "", std::string("invalid JSON: ") + e.what()});

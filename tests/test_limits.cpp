@@ -205,7 +205,7 @@ TEST_F(Limits, NonFiniteRoverModelIsRefusedWithItsPath) {
     const std::string path = write("r.json", R"({"name": "x", "wheel_radius_m": 1e999})");
     const auto loaded = load_rover(path, "");
     EXPECT_TRUE(refused_with(loaded, "r.json")) << all_errors(loaded);
-    EXPECT_TRUE(refused_with(loaded, "r.json:1:33: number 1e999 is too large")) << all_errors(loaded);
+    EXPECT_TRUE(refused_with(loaded, "r.json:1:33: number overflow: 1e999 is too large")) << all_errors(loaded);
 }
 
 TEST_F(Limits, NonFiniteModelParametersAreRefusedWithTheirPath) {

@@ -23,6 +23,7 @@
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <ostream>
 #include <string>
 #include <string_view>
 #include <utility>
@@ -204,6 +205,8 @@ struct Target {
     const char* name;
     Outcome (*run)(const uint8_t*, size_t);
 };
+// GoogleTest prints a parameter with this.
+inline void PrintTo(const Target& t, std::ostream* os) { *os << t.name; }
 
 inline const std::vector<Target>& targets() {
     static const std::vector<Target> all = {
