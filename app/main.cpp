@@ -3,6 +3,7 @@
 #include "app/verbs.hpp"
 
 #include <cstdio>
+#include <string>
 #include <vector>
 
 int main(int argc, char** argv) {
@@ -13,6 +14,23 @@ int main(int argc, char** argv) {
         traverse::add_rehearse_verb(app),
         traverse::add_render_verb(app),
     };
+    if (argc > 1 && argv[1][0] != '-') {
+        const std::string verb = argv[1];
+        bool known = false;
+        std::string names;
+        for (const traverse::Verb& v : verbs) {
+            known = known || v.command->get_name() == verb;
+            names += (names.empty() ? "" : ", ") + v.command->get_name();
+        }
+        if (!known) {
+            const bool planned = verb == "check" || verb == "export" || verb == "compare" || verb == "diagnose" ||
+                                 verb == "fit";
+            std::fprintf(stderr, "traverse: %s '%s'; available verbs: %s (traverse --help)\n",
+                         planned ? "this version does not have the verb yet:" : "unknown verb", verb.c_str(),
+                         names.c_str());
+            return 2;
+        }
+    }
     try {
         app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {

@@ -78,12 +78,7 @@ int run_rehearse(const RehearseArgs& a) {
         std::fprintf(stderr, "%s\n", err.c_str());
         return 2;
     }
-    for (const Event& e : r.events)
-        if (e.kind != Event::Kind::Info)
-            std::fprintf(stderr, "%s: command %d (%s): %s\n", e.kind == Event::Kind::Warning ? "warning" : "violation",
-                         e.command, e.command >= 0 && e.command < int(w->sequence.text.size())
-                                        ? w->sequence.text[e.command].c_str() : "start",
-                         e.message.c_str());
+    const bool problem = report_events(r, *w, wo.frame);
     if (!a.quiet) {
         const auto& end = s["end"];
         std::printf("%s: %zu poses, %.2f m, end (%.3f, %.3f, %.3f) yaw %.1f deg, max tilt %.1f deg, %s in %.3f s\n",
@@ -92,7 +87,7 @@ int run_rehearse(const RehearseArgs& a) {
                     s["max_tilt_deg"].get<double>(), r.completed ? "completed" : "STOPPED", r.wall_s);
         std::printf("wrote %s and %s\n", traj.c_str(), summ.c_str());
     }
-    return s["violations"].empty() ? 0 : 1;
+    return problem ? 1 : 0;
 }
 
 }  // namespace
@@ -104,8 +99,8 @@ Verb add_rehearse_verb(CLI::App& app) {
     sub->add_option("scenario", args->scenario, "scenario.json")->required()->check(CLI::ExistingFile);
     auto* model = sub->add_option("--model", args->model, "effects model (slip) JSON");
     sub->add_flag("--no-slip", args->no_slip, "rigid no-slip kinematics (ignore the scenario's model)")->excludes(model);
-    sub->add_option("--step-m", args->step_m, "drive step along the surface, metres")->check(CLI::Range(1e-4, 1.0));
-    sub->add_option("--step-deg", args->step_deg, "turn step, degrees")->check(CLI::Range(0.01, 10.0));
+    sub->add_option("--step-m", args->step_m, "drive step along the surface, metres")->check(kFiniteNumber)->check(CLI::Range(1e-4, 1.0));
+    sub->add_option("--step-deg", args->step_deg, "turn step, degrees")->check(kFiniteNumber)->check(CLI::Range(0.01, 10.0));
     sub->add_option("--out", args->out, "output folder (created)");
     sub->add_option("--frame", args->frame, "pose convention in and out: site (x east, y north, z up) or mer "
                                             "(x north, y east, z down, heading clockwise from north)")

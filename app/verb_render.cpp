@@ -242,15 +242,13 @@ int run_render(const RenderArgs& a) {
         std::fprintf(stderr, "error: %s\n", err.c_str());
         return 2;
     }
-    for (const Event& e : shown.events)
-        if (e.kind == Event::Kind::Violation || e.kind == Event::Kind::Stop)
-            std::fprintf(stderr, "violation: command %d: %s\n", e.command, e.message.c_str());
+    const bool problem = report_events(shown, *w, wo.frame);
     if (!a.quiet) {
         const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
         std::printf("wrote %s (%dx%d, %s view) in %.2f s\n", a.out.c_str(), width, height,
                     so.view == ViewKind::Explicit ? "camera" : a.view.c_str(), s);
     }
-    return 0;
+    return problem ? 1 : 0;  // the picture is written either way
 }
 
 }  // namespace

@@ -3,7 +3,9 @@
 
 #include <CLI/CLI.hpp>
 
+#include <cmath>
 #include <functional>
+#include <string>
 
 namespace traverse {
 
@@ -13,6 +15,20 @@ struct Verb {
     std::function<int()> run;  // returns the exit code
 };
 Verb add_rehearse_verb(CLI::App& app);
+
+// CLI::Range lets NaN through (every comparison with NaN is false).
+inline const CLI::Validator kFiniteNumber(
+    [](std::string& text) {
+        try {
+            size_t used = 0;
+            const double v = std::stod(text, &used);
+            if (used != text.size()) return std::string("not a number: " + text);
+            return std::isfinite(v) ? std::string() : std::string("must be a finite number, got " + text);
+        } catch (...) {
+            return std::string("not a number: " + text);
+        }
+    },
+    "FINITE");
 Verb add_render_verb(CLI::App& app);
 
 }  // namespace traverse

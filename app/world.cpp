@@ -1,6 +1,7 @@
 #include "app/world.hpp"
 
 #include "assets/terrain_io.hpp"
+#include "assets/trajectory_io.hpp"
 #include "assets/rover_io.hpp"
 
 #include <cstdio>
@@ -12,6 +13,23 @@ void print_diagnostics(const std::vector<Diagnostic>& diags, const char* prefix)
     const bool is_error = std::string(prefix) == "error";
     for (const Diagnostic& d : diags)
         std::fprintf(stderr, "%s%s\n", is_error ? "" : (std::string(prefix) + ": ").c_str(), format(d).c_str());
+}
+
+bool report_events(const Rehearsal& r, const World& w, FrameConvention frame) {
+    bool problem = false;
+    for (const Event& e : r.events) {
+        if (e.kind == Event::Kind::Info) continue;
+        const bool bad = e.kind == Event::Kind::Violation || e.kind == Event::Kind::Stop;
+        problem = problem || bad;
+        std::string where = "start";
+        if (e.command >= 0 && e.command < int(w.sequence.commands.size())) {
+            where = "command " + std::to_string(e.command + 1) + " of " + std::to_string(w.sequence.commands.size()) +
+                    " (" + w.scenario.sequence_path + ":" + std::to_string(w.sequence.locations[e.command].line) +
+                    ": " + w.sequence.text[e.command] + ")";
+        }
+        std::fprintf(stderr, "%s: %s: %s\n", bad ? "violation" : "warning", where.c_str(), event_text(e, frame).c_str());
+    }
+    return problem;
 }
 
 Progress::Progress(std::string label, bool quiet)
@@ -35,6 +53,7 @@ void Progress::done() {
 
 std::optional<World> load_world(const std::string& scenario_path, const WorldOptions& opt) {
     Loaded<Scenario> sc = load_scenario(scenario_path, opt.frame);
+    print_diagnostics(sc.warnings, "warning");
     if (!sc.ok()) {
         print_diagnostics(sc.errors);
         return std::nullopt;
@@ -83,6 +102,30 @@ std::optional<World> load_world(const std::string& scenario_path, const WorldOpt
         w.terrain = std::move(*t.value);
         w.terrain->materials = std::move(materials);
     }
+    // Checks that need the terrain: the start must be on it; zones wholly off
+    // it are probably in the wrong units or frame (longitude/latitude?).
+    const Vec3 lo = w.terrain->min_m(), hi = w.terrain->max_m();
+    char extent[160];
+    std::snprintf(extent, sizeof extent, "x %.1f..%.1f, y %.1f..%.1f", lo.x(), hi.x(), lo.y(), hi.y());
+    if (!w.terrain->height_at(w.scenario.start.x_m, w.scenario.start.y_m)) {
+        const Vec3 p = to_convention(Vec3(w.scenario.start.x_m, w.scenario.start.y_m, 0), opt.frame);
+        char msg[320];
+        std::snprintf(msg, sizeof msg,
+                      "the start (%.2f, %.2f) is not on the terrain (it spans %s, site frame); "
+                      "move the start or check --frame",
+                      p.x(), p.y(), extent);
+        print_diagnostics({{w.scenario.file, 0, 0, "/start", msg}});
+        return std::nullopt;
+    }
+    auto check_zones = [&](const std::vector<Zone>& zones, const std::string& file, const char* what) {
+        for (const Zone& z : zones)
+            if (z.max_m.x() < lo.x() || z.min_m.x() > hi.x() || z.max_m.y() < lo.y() || z.min_m.y() > hi.y())
+                print_diagnostics({{file, 0, 0, "", std::string(what) + " '" + z.name + "' lies wholly outside the terrain (" +
+                                                        extent + "): coordinates must be site-frame metres, not longitude/latitude"}},
+                                  "warning");
+    };
+    check_zones(w.keepout, w.scenario.keepout_path, "keep-out zone");
+    check_zones(w.terrain->materials.zones, w.scenario.materials_path, "material zone");
     return w;
 }
 

@@ -3,6 +3,7 @@
 #pragma once
 
 #include "assets/scenario_io.hpp"
+#include "sim/rehearsal.hpp"
 #include "sequence/parser.hpp"
 #include "sim/rover_model.hpp"
 #include "sim/terrain.hpp"
@@ -30,6 +31,11 @@ struct WorldOptions {
 std::optional<World> load_world(const std::string& scenario_path, const WorldOptions& options);
 
 void print_diagnostics(const std::vector<Diagnostic>& diags, const char* prefix = "error");
+
+// Prints the rehearsal's warnings, violations and stops for a driver:
+// "violation: command 3 of 7 (drive.seq:5: ARC length=5): message".
+// Returns true when there was a violation or a stop (exit code 1).
+bool report_events(const Rehearsal& r, const World& w, FrameConvention frame);
 
 // A terminal progress line on stderr (nothing when quiet or not a terminal).
 class Progress {

@@ -26,6 +26,15 @@ const char* kind_name(Event::Kind k) {
 
 }  // namespace
 
+std::string event_text(const Event& e, FrameConvention frame) {
+    std::string text = e.message;
+    const Vec3 p = to_convention(e.at_m, frame);
+    char buf[96];
+    std::snprintf(buf, sizeof buf, "(%.2f, %.2f)%s", p.x(), p.y(), frame == FrameConvention::Mer ? " (MER frame)" : "");
+    for (size_t at; (at = text.find("{at}")) != std::string::npos;) text.replace(at, 4, buf);
+    return text;
+}
+
 std::string trajectory_csv(const Rehearsal& r, FrameConvention frame) {
     std::string out;
     out.reserve(r.samples.size() * 360 + 512);
@@ -110,13 +119,11 @@ Json summary_json(const Rehearsal& r, FrameConvention frame) {
     Json violations = Json::array(), events = Json::array();
     for (const Event& e : r.events) {
         Json ev = {{"kind", kind_name(e.kind)}, {"code", e.code}, {"command", e.command},
-                   {"sample", e.sample}, {"message", e.message}};
-        if (e.sample < r.samples.size()) {
-            const Vec3 p = to_convention(p_site_rover(r.samples[e.sample].state), frame);
-            ev["x"] = p.x();
-            ev["y"] = p.y();
-            ev["time_s"] = r.samples[e.sample].time_s;
-        }
+                   {"sample", e.sample}, {"message", event_text(e, frame)}};
+        const Vec3 p = to_convention(e.at_m, frame);
+        ev["x"] = p.x();
+        ev["y"] = p.y();
+        if (e.sample < r.samples.size()) ev["time_s"] = r.samples[e.sample].time_s;
         if (e.kind == Event::Kind::Violation || e.kind == Event::Kind::Stop) violations.push_back(ev);
         events.push_back(ev);
     }

@@ -15,6 +15,8 @@ std::string write_trajectory_csv(const std::string& path, const Rehearsal& r, Fr
 std::string trajectory_csv(const Rehearsal& r, FrameConvention frame);
 
 Json summary_json(const Rehearsal& r, FrameConvention frame);
+// An event's message with its position written in the given frame.
+std::string event_text(const Event& e, FrameConvention frame);
 std::string write_text_file(const std::string& path, const std::string& text);
 
 }  // namespace traverse

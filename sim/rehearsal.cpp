@@ -13,12 +13,6 @@ constexpr double kBlockedDepthM = 0.005;
 // The largest wheel-centre move in one step that still counts as climbing.
 constexpr double kMaxWheelJumpM = 0.05;
 
-std::string fmt_xy(const Vec3& p) {
-    char buf[96];
-    std::snprintf(buf, sizeof buf, "(%.2f, %.2f)", p.x(), p.y());
-    return buf;
-}
-
 bool state_finite(const RoverState& s) {
     return std::isfinite(s.pose.x_m) && std::isfinite(s.pose.y_m) && std::isfinite(s.pose.yaw_rad) &&
            std::isfinite(s.z_m) && std::isfinite(s.roll_rad) && std::isfinite(s.pitch_rad) &&
@@ -182,14 +176,17 @@ private:
     }
 
     void event(Event::Kind kind, int command, std::string code, std::string message) {
-        out_.events.push_back({kind, command, out_.samples.size() - 1, std::move(code), std::move(message)});
+        event_at(kind, command, std::move(code), std::move(message), p_site_rover(state_));
+    }
+    void event_at(Event::Kind kind, int command, std::string code, std::string message, const Vec3& at_m) {
+        out_.events.push_back({kind, command, out_.samples.size() - 1, std::move(code), std::move(message), at_m});
     }
 
     // Checks the last sample; records events. False when the drive must stop.
     bool check(int command, bool at_start) {
         Sample& s = out_.samples.back();
-        const std::string where = (at_start ? std::string("at the start ") : std::string("")) + "at " +
-                                  fmt_xy(p_site_rover(state_));
+        // "{at}" is replaced by the position in the user's frame (event_text()).
+        const std::string where = at_start ? std::string("at the start {at}") : std::string("at {at}");
         if (!state_finite(state_)) {
             event(Event::Kind::Stop, command, "nan",
                   "the rover state became non-finite (NaN) at step " + std::to_string(out_.samples.size() - 1) +
@@ -205,10 +202,10 @@ private:
             for (int w = 0; w < kWheels; ++w) {
                 const WheelContact& wc = last_.wheels[w];
                 if (!wc.has_surface && !terrain_.height_at(wc.centre_m.x(), wc.centre_m.y())) {
-                    event(Event::Kind::Stop, command, "hole",
-                          std::string("wheel ") + kWheelNames[w] +
-                              " is over a hole or off the terrain (no surface under it) at " + fmt_xy(wc.centre_m) +
-                              "; rehearsal stopped");
+                    event_at(Event::Kind::Stop, command, "hole",
+                             std::string("wheel ") + kWheelNames[w] +
+                                 " is over a hole or off the terrain (no surface under it) at {at}; rehearsal stopped",
+                             wc.centre_m);
                     return false;
                 }
             }
@@ -216,11 +213,10 @@ private:
         if (jumped_wheel_ >= 0) {
             char buf[200];
             std::snprintf(buf, sizeof buf,
-                          "wheel %s is blocked by an obstacle at (%.2f, %.2f): it would have to jump %.2f m in one "
+                          "wheel %s is blocked by an obstacle at {at}: it would have to jump %.2f m in one "
                           "step, higher than the suspension can climb; rehearsal stopped",
-                          kWheelNames[jumped_wheel_], last_.wheels[jumped_wheel_].point_m.x(),
-                          last_.wheels[jumped_wheel_].point_m.y(), jump_m_);
-            event(Event::Kind::Stop, command, "blocked", buf);
+                          kWheelNames[jumped_wheel_], jump_m_);
+            event_at(Event::Kind::Stop, command, "blocked", buf, last_.wheels[jumped_wheel_].point_m);
             return false;
         }
         if (!last_.converged) {
@@ -229,12 +225,11 @@ private:
             for (int w = 0; w < kWheels; ++w) {
                 const WheelContact& wc = last_.wheels[w];
                 if (wc.has_surface && wc.gap_m < -kBlockedDepthM) {
-                    char buf[160];
-                    std::snprintf(buf, sizeof buf,
-                                  "wheel %s is blocked by an obstacle at (%.2f, %.2f): a step or wall higher than the "
-                                  "suspension can climb; rehearsal stopped",
-                                  kWheelNames[w], wc.point_m.x(), wc.point_m.y());
-                    event(Event::Kind::Stop, command, "blocked", buf);
+                    event_at(Event::Kind::Stop, command, "blocked",
+                             std::string("wheel ") + kWheelNames[w] +
+                                 " is blocked by an obstacle at {at}: a step or wall higher than the suspension "
+                                 "can climb; rehearsal stopped",
+                             wc.point_m);
                     return false;
                 }
             }

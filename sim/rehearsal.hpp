@@ -75,7 +75,8 @@ struct Event {
     int command = -1;
     size_t sample = 0;
     std::string code;     // stable id: off_terrain, hole, keepout, tilt, unstable, not_converged, nan, joint_limit, lift_off
-    std::string message;  // for a rover driver
+    std::string message;  // for a rover driver; "{at}" stands for at_m in the user's frame
+    Vec3 at_m{0, 0, 0};   // where it happened, site frame
 };
 
 struct Rehearsal {

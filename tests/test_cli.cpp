@@ -139,3 +139,41 @@ TEST_F(Cli, TheDefaultScenarioRehearsesCleanly) {
     EXPECT_TRUE(s["completed"].get<bool>());
     EXPECT_GT(s["distance_m"].get<double>(), 20.0);
 }
+
+TEST_F(Cli, AStartOffTheTerrainIsBadInputNamingTheExtent) {
+    std::ofstream(dir_ / "drive.seq") << "ARC length=1\n";
+    std::ofstream(dir_ / "s.json") << R"({"terrain": "flat.obj", "rover": "mer", "sequence": "drive.seq",)"
+                                   << R"( "start": {"x": 100, "y": 0, "yaw_deg": 0}})";
+    const CliRun r = run("rehearse " + (dir_ / "s.json").string() + " --out " + (dir_ / "out").string());
+    EXPECT_EQ(r.code, 2) << r.output;
+    EXPECT_NE(r.output.find("at /start: the start (100.00, 0.00) is not on the terrain (it spans x -10.0..10.0"),
+              std::string::npos)
+        << r.output;
+}
+
+TEST_F(Cli, AMisspeltScenarioKeyIsWarnedWithASuggestion) {
+    const std::string sc = scenario("ARC length=1\n", R"( "keep_out": "zones.geojson",)");
+    const CliRun r = run("rehearse " + sc + " --out " + (dir_ / "out").string());
+    EXPECT_EQ(r.code, 0) << r.output;
+    EXPECT_NE(r.output.find("warning: " + sc + ": at /keep_out: unknown key ignored; did you mean \"keepout\"?"),
+              std::string::npos)
+        << r.output;
+}
+
+TEST_F(Cli, NonFiniteStepsAreRefused) {
+    const std::string sc = scenario("ARC length=1\n");
+    EXPECT_EQ(run("rehearse " + sc + " --step-m nan").code, 2);
+    EXPECT_EQ(run("rehearse " + sc + " --step-deg inf").code, 2);
+}
+
+TEST_F(Cli, MessagesNumberCommandsFromOneAndQuoteTheLine) {
+    std::ofstream(dir_ / "zones.geojson")
+        << R"({"type": "FeatureCollection", "features": [{"type": "Feature", "properties": {"name": "dune"},)"
+        << R"( "geometry": {"type": "Polygon", "coordinates": [[[-2, 0], [0, 0], [0, 2], [-2, 2], [-2, 0]]]}}]})";
+    const std::string sc = scenario("# approach\nTURN by=0\nARC length=6\n", R"( "keepout": "zones.geojson",)");
+    const CliRun r = run("rehearse " + sc + " --out " + (dir_ / "out").string());
+    EXPECT_EQ(r.code, 1);
+    EXPECT_NE(r.output.find("violation: command 2 of 2 (" + (dir_ / "drive.seq").string() + ":3: ARC length=6)"),
+              std::string::npos)
+        << r.output;
+}
