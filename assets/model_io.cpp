@@ -110,7 +110,13 @@ Loaded<ModelFile> model_from_json(const Json& j, const std::string& file) {
             }
             EffectSpec s;
             if (auto v = r.string(e, path, "effect", true)) s.effect = *v;
-            if (auto v = r.string(e, path, "name", false)) s.name = *v;
+            if (auto v = r.string(e, path, "name", s.effect == "custom")) s.name = *v;
+            if (s.effect == "custom" && !s.name.empty()) {
+                for (const EffectSpec& other : mf.spec.effects)
+                    if (other.effect == "custom" && other.name == s.name)
+                        r.error(path + "/name", "two custom effects are both named \"" + s.name +
+                                                    "\"; their parameters (" + s.name + ".k ...) would clash");
+            }
             if (auto v = r.string(e, path, "target", s.effect == "custom")) s.target = *v;
             if (auto v = r.string(e, path, "formula", s.effect == "custom")) s.formula = *v;
             if (auto p = read_params(r, e, path, "params")) s.params = *p;

@@ -308,6 +308,14 @@ TEST(Effects, BadModelFilesGiveClearErrors) {
                              "/effects/0/params/beta: expected a number, found string"));
     EXPECT_TRUE(any_contains(errors_of(effect(R"({"effect": "downslope_slide", "params": {"beta": 1e999}})")),
                              "number overflow"));
+    // A custom effect needs a name, and two may not share one (their parameters would clash).
+    EXPECT_TRUE(any_contains(
+        errors_of(effect(R"({"effect": "custom", "target": "yaw_rate", "formula": "k", "params": {"k": 0}})")),
+        "missing required field \"name\""));
+    EXPECT_TRUE(any_contains(
+        errors_of(effect(R"({"effect": "custom", "name": "a", "target": "yaw_rate", "formula": "k", "params": {"k": 0}},)"
+                         R"({"effect": "custom", "name": "a", "target": "along_rate", "formula": "k", "params": {"k": 0}})")),
+        "both named"));
     EXPECT_TRUE(any_contains(errors_of(effect(R"({"effect": "custom", "name": "c", "target": "speed", "formula": "1"})")),
                              "/effects/0/target: unknown target 'speed'; targets are: along_rate"));
     EXPECT_TRUE(any_contains(errors_of(effect(R"({"effect": "custom", "name": "c", "target": "yaw_rate"})")),
