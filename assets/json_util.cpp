@@ -1,5 +1,6 @@
 #include "assets/json_util.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -21,6 +22,21 @@ void line_col(const std::string& text, size_t byte, int& line, int& col) {
         }
     }
 }
+
+
+// Edit distance, for "did you mean" suggestions.
+size_t edit_distance(const std::string& a, const std::string& b) {
+    std::vector<size_t> prev(b.size() + 1), cur(b.size() + 1);
+    for (size_t j = 0; j <= b.size(); ++j) prev[j] = j;
+    for (size_t i = 1; i <= a.size(); ++i) {
+        cur[0] = i;
+        for (size_t j = 1; j <= b.size(); ++j)
+            cur[j] = std::min({prev[j] + 1, cur[j - 1] + 1, prev[j - 1] + (a[i - 1] == b[j - 1] ? 0 : 1)});
+        std::swap(prev, cur);
+    }
+    return prev[b.size()];
+}
+
 
 }  // namespace
 
@@ -158,6 +174,27 @@ std::string directory_of(const std::string& path) {
 std::string resolve_path(const std::string& dir, const std::string& rel) {
     if (rel.empty() || std::filesystem::path(rel).is_absolute()) return rel;
     return dir + rel;
+}
+
+// Other tools may add fields (formats.md), so an unknown key is a warning, with
+// the nearest known key when it looks like a typo.
+void warn_unknown_keys(const Json& obj, const std::string& path, std::initializer_list<const char*> known,
+                       const std::string& file, std::vector<Diagnostic>& warnings) {
+    for (auto it = obj.begin(); it != obj.end(); ++it) {
+        const std::string& key = it.key();
+        if (std::any_of(known.begin(), known.end(), [&](const char* k) { return key == k; })) continue;
+        std::string best;
+        size_t best_d = 3;
+        for (const char* k : known) {
+            const size_t d = edit_distance(key, k);
+            if (d < best_d || (std::string(k).find(key.substr(0, 4)) == 0 && best.empty() && key.size() >= 4)) {
+                best_d = std::min(d, best_d);
+                best = k;
+            }
+        }
+        warnings.push_back({file, 0, 0, path + "/" + key,
+                            "unknown key ignored" + (best.empty() ? std::string() : "; did you mean \"" + best + "\"?")});
+    }
 }
 
 }  // namespace traverse

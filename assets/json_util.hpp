@@ -37,6 +37,11 @@ private:
     std::vector<Diagnostic>& errors_;
 };
 
+// Other tools may add fields (formats.md), so an unknown key is a warning,
+// naming the nearest known key when it looks like a typo.
+void warn_unknown_keys(const Json& obj, const std::string& path, std::initializer_list<const char*> known,
+                       const std::string& file, std::vector<Diagnostic>& warnings);
+
 // Directory of a file path (for resolving relative paths), with trailing '/', or "".
 std::string directory_of(const std::string& path);
 // `rel` resolved against `dir` unless absolute.

@@ -195,6 +195,12 @@ Loaded<RoverModel> rover_from_json(const Json& j, const std::string& file) {
         if (auto v = r.vec3(*c, "/chassis", "size_m", false)) m.chassis_size_m = *v;
     }
     if (const Json* vis = r.member(j, "", "visuals", false)) read_visuals(r, *vis, directory_of(file), m);
+    if (auto f = r.string(j, "", "format", false); f && *f != "traverse-rover/1")
+        r.error("/format", "unsupported rover-model format \"" + *f + "\"; this version reads \"traverse-rover/1\"");
+    warn_unknown_keys(j, "", {"format", "name", "wheel_radius_m", "wheel_width_m", "joint_axis", "rocker_pivot_m",
+                              "bogie_pivot_m", "wheels", "limits_deg", "max_tilt_deg", "drive_speed_mps",
+                              "turn_rate_deg_s", "centre_of_mass_m", "chassis", "visuals", "description"},
+                      file, out.warnings);
     if (!out.errors.empty()) return out;
     for (const std::string& p : validate(m)) r.error("", p);
     if (out.errors.empty()) out.value = std::move(m);
