@@ -491,6 +491,32 @@ Scene build_scene(const SceneInputs& in, const SceneOptions& o) {
                 }
             }
         }
+        // Where the drive stopped or broke a rule: a red cross on top of
+        // everything, with what happened, so a stopped plan shows why.
+        bool marked = false;
+        for (const Event& ev : r.events) {
+            if (ev.kind != Event::Kind::Stop && ev.kind != Event::Kind::Violation) continue;
+            const double arm = 0.6 * std::max(1.0, in.rover->chassis_size_m.x());
+            const double z = in.terrain->height_at(ev.at_m.x(), ev.at_m.y()).value_or(ev.at_m.z()) + 0.05;
+            const Rgba red{0.9f, 0.05f, 0.05f, 1.0f};
+            for (int k = 0; k < 2; ++k) {
+                const double sgn = k == 0 ? 1.0 : -1.0;
+                ScenePolyline x;
+                x.name = L.label + ": " + ev.code;
+                x.points = {local(Vec3(ev.at_m.x() - arm, ev.at_m.y() - sgn * arm, z), O),
+                            local(Vec3(ev.at_m.x() + arm, ev.at_m.y() + sgn * arm, z), O)};
+                x.colour = red;
+                x.width_px = 5.0f;
+                x.on_top = true;
+                sc.polylines.push_back(std::move(x));
+            }
+            if (o.labels) {
+                const std::string what = ev.kind == Event::Kind::Stop ? "stop: " : "violation: ";
+                sc.labels.push_back({what + ev.code, local(Vec3(ev.at_m.x(), ev.at_m.y(), z + 2.2), O), red});
+            }
+            marked = true;
+        }
+        if (marked) sc.legend.push_back({L.label + ": stop / violation", {0.9f, 0.05f, 0.05f, 1.0f}, true});
         if (L.rover) {
             SceneMesh rv = rover_mesh(*in.rover, r.samples.back().state, O, in.visual_meshes, 1.0f);
             rv.name = L.label + ": rover";

@@ -190,3 +190,32 @@ TEST(RenderScene, SlopeColouringFollowsTheSlope) {
     EXPECT_GT(red(b.colours[0]) - green(b.colours[0]), red(a.colours[0]) - green(a.colours[0]) + 40);
     for (const Vec3f& n : b.normals) EXPECT_NEAR(std::acos(n.z()), deg_to_rad(20.0), 1e-3);
 }
+
+TEST(RenderScene, AStoppedDriveIsMarkedWhereItStopped) {
+    Fixture f(hills());
+    // A zone across the first leg: the drive halts on entering it.
+    Zone z;
+    z.name = "dune";
+    z.parts.push_back({{Vec2(-0.5, -3.0), Vec2(0.5, -3.0), Vec2(0.5, -1.0), Vec2(-0.5, -1.0)}, {}});
+    update_bounds(z);
+    f.zones = {z};
+    RehearsalOptions o;
+    o.keepout = &f.zones;
+    f.rehearsal = rehearse(f.rover, f.terrain, drive(), start(), o);
+    ASSERT_FALSE(f.rehearsal.completed);
+    const Scene sc = f.scene({});
+    const Vec3 stop = f.rehearsal.events.back().at_m;
+    int crosses = 0;
+    for (const ScenePolyline& p : sc.polylines) {
+        if (p.name.find("keepout") == std::string::npos) continue;
+        ++crosses;
+        EXPECT_TRUE(p.on_top);
+        // Each stroke of the cross passes through the stop point.
+        const Vec3 mid = sc.origin_m + (0.5f * (p.points.front() + p.points.back())).cast<double>();
+        EXPECT_NEAR((mid - stop).head<2>().norm(), 0.0, 1e-3);
+    }
+    EXPECT_EQ(crosses, 2);
+    bool labelled = false;
+    for (const SceneLabel& l : sc.labels) labelled = labelled || l.text == "violation: keepout";
+    EXPECT_TRUE(labelled);
+}
