@@ -79,7 +79,7 @@ private:
             const double chord = std::abs(m.dyaw_rad) > 1e-12 ? h * std::sin(0.5 * m.dyaw_rad) / (0.5 * m.dyaw_rad) : h;
             m.along_m = dir * chord;
             StepContext ctx = context(i, c, dir * ds, 0.0, curvature, done);
-            if (opt_.effects) opt_.effects->apply(ctx, m);
+            if (opt_.effects && !apply_effects(i, ctx, m, ds)) return false;
             prev_pitch = state_.pitch_rad;
             if (!step(m, ds / rover_.drive_speed_mps)) return false;
             wheel_distance_m += ds;
@@ -99,7 +99,7 @@ private:
             StepMotion m;
             m.dyaw_rad = da;
             StepContext ctx = context(i, c, 0.0, da, 0.0, 0.0);
-            if (opt_.effects) opt_.effects->apply(ctx, m);
+            if (opt_.effects && !apply_effects(i, ctx, m, std::abs(da) * 2.0)) return false;
             const double dt = std::abs(da) / rover_.turn_rate_radps;
             if (!step(m, dt)) return false;
             record(i, double(k) / n, dt, std::abs(da));
@@ -107,6 +107,25 @@ private:
         }
         if (n == 0) record(i, 1.0, 0.0, 0.0);
         return true;
+    }
+
+    // Runs the effects on a step's motion and checks what they return: a
+    // formula that divides by zero or explodes must be named as the cause,
+    // not surface later as a NaN in the rover state.
+    bool apply_effects(int i, const StepContext& ctx, StepMotion& m, double nominal_m) {
+        opt_.effects->apply(ctx, m);
+        const double moved = std::hypot(m.along_m, m.left_m);
+        if (std::isfinite(m.along_m) && std::isfinite(m.left_m) && std::isfinite(m.dyaw_rad) &&
+            moved <= 10.0 * nominal_m + 0.05 && std::abs(m.dyaw_rad) <= 0.5)
+            return true;
+        char buf[240];
+        std::snprintf(buf, sizeof buf,
+                      "the effects model gave a %s step (along %.3g m, left %.3g m, heading %.3g rad for a %.3g m "
+                      "command step) at {at}: check its custom formulas and parameters; rehearsal stopped",
+                      std::isfinite(moved + m.dyaw_rad) ? "implausible" : "non-finite", m.along_m, m.left_m,
+                      m.dyaw_rad, nominal_m);
+        event(Event::Kind::Stop, i, "effects", buf);
+        return false;
     }
 
     StepContext context(int i, const Command& c, double ds, double da, double curvature, double done) const {

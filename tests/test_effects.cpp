@@ -355,8 +355,23 @@ TEST(Effects, ANonFiniteFormulaStopsTheRehearsalWithAMessage) {
     o.effects = fx.get();
     const Rehearsal r = rehearse(builtin_mer(), flat(), {arc(2.0)}, {0, 0, 0}, o);
     EXPECT_FALSE(r.completed);
-    bool nan = false;
-    for (const Event& e : r.events) nan |= e.code == "nan";
-    EXPECT_TRUE(nan);
+    ASSERT_FALSE(r.events.empty());
+    // The effects are named as the cause, before any NaN reaches the rover state.
+    EXPECT_EQ(r.events.back().code, "effects");
+    EXPECT_NE(r.events.back().message.find("non-finite"), std::string::npos);
+    EXPECT_NE(r.events.back().message.find("custom formulas"), std::string::npos);
+    for (const Sample& s : r.samples) EXPECT_TRUE(std::isfinite(s.state.pose.x_m));
     EXPECT_NEAR(r.samples.back().wheel_distance_m, 1.0, 0.03);
+}
+
+TEST(Effects, AnExplodingFormulaIsStoppedAsImplausible) {
+    auto fx = model(effect(R"({"effect": "custom", "name": "big", "target": "lateral_rate", "formula": "1e300"})"));
+    RehearsalOptions o;
+    o.effects = fx.get();
+    const Rehearsal r = rehearse(builtin_mer(), flat(), {arc(2.0)}, {0, 0, 0}, o);
+    EXPECT_FALSE(r.completed);
+    ASSERT_FALSE(r.events.empty());
+    EXPECT_EQ(r.events.back().code, "effects");
+    EXPECT_NE(r.events.back().message.find("implausible"), std::string::npos);
+    EXPECT_LT(std::abs(r.samples.back().state.pose.y_m), 1.0);
 }
