@@ -204,9 +204,14 @@ int run_render(const RenderArgs& a) {
     {
         char title[256];
         const double dist = shown.samples.empty() ? 0.0 : shown.samples.back().distance_m;
-        std::snprintf(title, sizeof title, "%s: %d commands, %.2f m%s",
-                      std::filesystem::path(a.scenario).parent_path().filename().string().c_str(),
-                      int(w->sequence.commands.size()), dist, shown.completed ? "" : " (STOPPED)");
+        // Name the drive after its folder (scenarios live one a folder), else its file.
+        const std::filesystem::path sp = std::filesystem::absolute(a.scenario).lexically_normal();
+        std::string name = sp.stem() == "scenario" ? sp.parent_path().filename().string() : sp.stem().string();
+        for (char& ch : name)
+            if (static_cast<unsigned char>(ch) < 32 || static_cast<unsigned char>(ch) > 126) ch = '?';
+        const int n = int(w->sequence.commands.size());
+        std::snprintf(title, sizeof title, "%s: %d command%s, %.2f m%s", name.c_str(), n, n == 1 ? "" : "s", dist,
+                      shown.completed ? "" : " (STOPPED)");
         so.title = title;
     }
     Scene scene = build_scene(in, so);
