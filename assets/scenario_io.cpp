@@ -35,14 +35,22 @@ Loaded<std::string> read_text_file(const std::string& path, size_t max_bytes) {
         return out;
     }
     const auto size = std::filesystem::file_size(path, ec);
-    if (ec || size > max_bytes) {
+    if (ec) {
+        out.errors.push_back({path, 0, 0, "", "cannot read the file's size: " + ec.message()});
+        return out;
+    }
+    if (size > max_bytes) {
         out.errors.push_back({path, 0, 0, "", "file is too large (" + std::to_string(size) + " bytes, limit " +
                                                   std::to_string(max_bytes) + ")"});
         return out;
     }
     std::ifstream in(path, std::ios::binary);
     std::stringstream ss;
-    ss << in.rdbuf();
+    if (size > 0) ss << in.rdbuf();
+    if (!in) {
+        out.errors.push_back({path, 0, 0, "", "cannot be read (check its permissions)"});
+        return out;
+    }
     out.value = ss.str();
     return out;
 }

@@ -633,7 +633,8 @@ void EffectsModel::apply(const StepContext& ctx, StepMotion& m) const {
             break;
         }
         case Kind::YawDrift:
-            if (g.is_arc) m.dyaw_rad += deg_to_rad(param(c, 0) * -rad_to_deg(g.slope_across)) * g.wheel_dist;
+            // The leading end swings downhill: driving backwards that turns the nose uphill.
+            if (g.is_arc) m.dyaw_rad += deg_to_rad(param(c, 0) * -rad_to_deg(g.slope_across)) * g.wheel_dist * g.dir;
             break;
         case Kind::Custom: {
             if (!g.is_arc) break;

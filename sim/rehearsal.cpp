@@ -26,7 +26,8 @@ public:
         : rover_(rover), terrain_(terrain), commands_(commands), opt_(opt), out_(out) {
         for (const Command& c : commands)
             total_motion_ += c.kind == Command::Kind::Arc ? std::abs(c.length_m) / opt.step_m
-                                                          : std::abs(c.turn_rad) / opt.step_rad;
+                             : c.turn_absolute        ? 0.5 * kPi / opt.step_rad  // unknown until reached
+                                                      : std::abs(c.turn_rad) / opt.step_rad;
     }
 
     // Settles the start and records sample 0. False when the start is unusable.
@@ -40,12 +41,15 @@ public:
     }
 
     // Continues from a recorded command start (rehearse_from).
-    void resume(const Sample& s) {
+    // The state and contacts are restored as recorded, not settled again, so
+    // the continuation is the same computation as in the full run.
+    void resume(const Sample& s, const SettleResult& contacts) {
         state_ = s.state;
         time_s_ = s.time_s;
         distance_m_ = s.distance_m;
         wheel_distance_m = s.wheel_distance_m;
-        last_ = settle(rover_, terrain_, state_.pose, state_, scratch_, opt_.settle);
+        last_ = contacts;
+        prev_origin_ = p_site_rover(state_);
     }
 
     // Drives command i. False when the drive must stop.
@@ -53,6 +57,7 @@ public:
         const Command& c = commands_[i];
         out_.command_first_sample.push_back(out_.samples.size() - 1);
         out_.command_start.push_back(state_);
+        out_.command_start_contacts.push_back(last_);
         entered_.fill(false);
         return c.kind == Command::Kind::Arc ? arc(i, c) : turn(i, c);
     }
@@ -105,7 +110,10 @@ private:
             record(i, double(k) / n, dt, std::abs(da));
             if (!check(i, false)) return false;
         }
-        if (n == 0) record(i, 1.0, 0.0, 0.0);
+        if (n == 0) {  // already facing there: one sample, no motion
+            prev_origin_ = p_site_rover(state_);
+            record(i, 1.0, 0.0, 0.0);
+        }
         return true;
     }
 
@@ -163,10 +171,10 @@ private:
         const double step_m = std::hypot(m.along_m, m.left_m) + std::abs(m.dyaw_rad) * 1.5;
         jumped_wheel_ = -1;
         for (int w = 0; w < kWheels; ++w) {
-            const double moved = (last_.wheels[w].centre_m - before[w]).norm();
-            if (moved > std::max(kMaxWheelJumpM, 4.0 * step_m)) {
+            const Vec3 d = last_.wheels[w].centre_m - before[w];
+            if (d.norm() > std::max(kMaxWheelJumpM, 4.0 * step_m)) {
                 jumped_wheel_ = w;
-                jump_m_ = moved;
+                jump_m_ = d.z();  // > 0: up a wall; < 0: down a drop
             }
         }
         return true;
@@ -230,12 +238,19 @@ private:
             }
         }
         if (jumped_wheel_ >= 0) {
-            char buf[200];
-            std::snprintf(buf, sizeof buf,
-                          "wheel %s is blocked by an obstacle at {at}: it would have to jump %.2f m in one "
-                          "step, higher than the suspension can climb; rehearsal stopped",
-                          kWheelNames[jumped_wheel_], jump_m_);
-            event_at(Event::Kind::Stop, command, "blocked", buf, last_.wheels[jumped_wheel_].point_m);
+            char buf[220];
+            if (jump_m_ >= 0)
+                std::snprintf(buf, sizeof buf,
+                              "wheel %s is blocked by an obstacle at {at}: it would have to jump %.2f m up in one "
+                              "step, higher than the suspension can climb; rehearsal stopped",
+                              kWheelNames[jumped_wheel_], jump_m_);
+            else
+                std::snprintf(buf, sizeof buf,
+                              "wheel %s drops %.2f m in one step at {at}: a ledge or hole deeper than the wheel "
+                              "can roll down; rehearsal stopped",
+                              kWheelNames[jumped_wheel_], -jump_m_);
+            event_at(Event::Kind::Stop, command, jump_m_ >= 0 ? "blocked" : "drop", buf,
+                     last_.wheels[jumped_wheel_].point_m);
             return false;
         }
         if (!last_.converged) {
@@ -347,12 +362,14 @@ Rehearsal rehearse_from(const RoverModel& rover, const Terrain& terrain, const s
     out.command_first_sample.assign(previous.command_first_sample.begin(),
                                     previous.command_first_sample.begin() + first_changed);
     out.command_start.assign(previous.command_start.begin(), previous.command_start.begin() + first_changed);
+    out.command_start_contacts.assign(previous.command_start_contacts.begin(),
+                                      previous.command_start_contacts.begin() + first_changed);
     for (const Event& e : previous.events)
         if (e.command < first_changed && e.sample < keep) out.events.push_back(e);
     for (size_t k = 0; k < keep; ++k)
         if (out.samples[k].flags & kFlagNotConverged) ++out.not_converged;
     Driver d(rover, terrain, commands, options, out);
-    d.resume(out.samples.back());
+    d.resume(out.samples.back(), previous.command_start_contacts[first_changed]);
     int i = first_changed;
     for (; i < int(commands.size()); ++i)
         if (!d.drive(i)) break;

@@ -84,6 +84,7 @@ struct Rehearsal {
     std::vector<Event> events;
     std::vector<size_t> command_first_sample;  // index of the sample each command starts from
     std::vector<RoverState> command_start;     // state at each command's start
+    std::vector<SettleResult> command_start_contacts;  // and its contacts (what rehearse_from resumes from)
     bool completed = false;  // all commands done
     int commands = 0;
     double wall_s = 0.0;

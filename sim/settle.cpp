@@ -355,15 +355,6 @@ SettleResult settle(const RoverModel& model, const Terrain& terrain, Pose2 comma
         const int used = sys.solve(q, ev, enabled, budget);
         result.iterations += used;
         budget -= std::max(used, 1);
-        // Wheels that lost or found the surface during the solve.
-        bool changed = false;
-        for (int i = 0; i < kWheels; ++i) {
-            if (enabled[i] && !ev.wheel[i].has_surface) {
-                enabled[i] = false;
-                changed = true;
-            }
-        }
-        if (changed) continue;
         feasible = ContactSystem::max_abs_residual(ev, enabled) <= 10 * options.tolerance_m;
         if (feasible) {
             // Probe the relaxed wheels: one that would penetrate must carry load.

@@ -325,47 +325,4 @@ SurfacePoint Terrain::closest_point(const Vec3& p_m, double max_distance_m, Cont
     return r;
 }
 
-std::optional<Vec3> Terrain::raycast(const Vec3& origin_m, const Vec3& direction, double max_t) const {
-    // March the grid cells along the ray's x-y footprint; exact Moller-Trumbore per triangle.
-    const Vec3 o = origin_m - origin_;
-    const Vec3 d = direction;
-    if (!d.allFinite() || d.squaredNorm() == 0) return std::nullopt;
-    double best_t = max_t;
-    bool hit = false;
-    const double horiz = std::hypot(d.x(), d.y());
-    const double step = cell_ * 0.5;
-    const double t_step = horiz > 1e-12 ? step / horiz : max_t;
-    std::vector<uint32_t> seen;
-    for (double t0 = 0.0; t0 <= best_t; t0 += t_step) {
-        const double t1 = std::min(best_t, t0 + t_step);
-        const Vec3 a = o + d * t0, b = o + d * t1;
-        for_cells(std::min(a.x(), b.x()), std::min(a.y(), b.y()), std::max(a.x(), b.x()),
-                  std::max(a.y(), b.y()), [&](size_t c) {
-                      for (uint32_t e = cell_start_[c]; e < cell_start_[c + 1]; ++e) {
-                          const Corners& k = tri_[cell_tris_[e]];
-                          const Vec3 v0 = k.a.cast<double>(), e1 = k.b.cast<double>() - v0,
-                                     e2 = k.c.cast<double>() - v0;
-                          const Vec3 pv = d.cross(e2);
-                          const double det = e1.dot(pv);
-                          if (std::abs(det) < 1e-15) continue;
-                          const Vec3 tv = o - v0;
-                          const double u = tv.dot(pv) / det;
-                          if (u < 0 || u > 1) continue;
-                          const Vec3 qv = tv.cross(e1);
-                          const double v = d.dot(qv) / det;
-                          if (v < 0 || u + v > 1) continue;
-                          const double th = e2.dot(qv) / det;
-                          if (th >= 0 && th < best_t) {
-                              best_t = th;
-                              hit = true;
-                          }
-                      }
-                  });
-        if (hit && best_t <= t1) break;
-        if (horiz <= 1e-12) break;
-    }
-    if (!hit) return std::nullopt;
-    return origin_m + d * best_t;
-}
-
 }  // namespace traverse

@@ -69,9 +69,6 @@ public:
     SurfacePoint closest_point(const Vec3& p_m, double max_distance_m) const;
     SurfacePoint closest_point(const Vec3& p_m, double max_distance_m, ContactCache& cache) const;
 
-    // First hit of a ray (direction need not be unit); nullopt if none within max_t.
-    std::optional<Vec3> raycast(const Vec3& origin_m, const Vec3& direction, double max_t) const;
-
     Vec3 min_m() const { return origin_ + min_local_.cast<double>(); }
     Vec3 max_m() const { return origin_ + max_local_.cast<double>(); }
     Vec3 origin_m() const { return origin_; }

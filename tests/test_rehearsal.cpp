@@ -234,3 +234,38 @@ TEST(Rehearsal, AWallHigherThanTheWheelsCanClimbBlocksTheDrive) {
     EXPECT_LT(centres[0].x(), 2.0);
     EXPECT_GT(centres[0].x(), 2.0 - m.wheel_radius_m - 0.05);
 }
+
+TEST(Rehearsal, RerunFromACommandThatStartsWithALiftedWheelIsBitIdentical) {
+    RoverModel m = builtin_mer();
+    m.bogie_min_rad = deg_to_rad(-5);
+    m.bogie_max_rad = deg_to_rad(5);
+    // Stiff bogies over bumps: wheels lift off, joints sit at their limits.
+    const Terrain t = build_or_die(grid_mesh(-6, -6, 300, 300, 0.04, [](double x, double y) {
+        return 0.06 * std::sin(3.1 * x) * std::cos(2.3 * y) + 0.04 * std::sin(5.3 * y + x);
+    }));
+    std::vector<Command> cmds = {arc(1.3), arc(0.9, 4.0), arc(1.0)};
+    const Rehearsal first = rehearse(m, t, cmds, {-2, 0.3, 0.1});
+    ASSERT_EQ(first.command_first_sample.size(), 3u);
+    int lifted_at_boundary = 0;
+    for (size_t k : first.command_first_sample) lifted_at_boundary += first.samples[k].contact_mask != 0x3f;
+    ASSERT_GT(lifted_at_boundary, 0) << "the scene must start a command with a wheel in the air";
+    cmds[2] = arc(0.7, -2.0);
+    for (int from : {1, 2}) {
+        const Rehearsal full = rehearse(m, t, cmds, {-2, 0.3, 0.1});
+        const Rehearsal part = rehearse_from(m, t, cmds, first, from, {-2, 0.3, 0.1});
+        EXPECT_EQ(hash_samples(full), hash_samples(part)) << "from command " << from;
+        EXPECT_EQ(full.samples.back().distance_m, part.samples.back().distance_m);
+        EXPECT_EQ(full.events.size(), part.events.size());
+    }
+}
+
+TEST(Rehearsal, ATurnToTheHeadingAlreadyHeldAddsNoDistance) {
+    const RoverModel m = builtin_mer();
+    Command face_east = turn_command(0.0, true);
+    const Rehearsal r = rehearse(m, flat(), {arc(1.0), face_east}, {-4, -3, 0.0});
+    ASSERT_TRUE(r.completed);
+    EXPECT_NEAR(r.samples.back().distance_m, 1.0, 1e-9);
+    // Re-run from the TURN: the distance carries over, it is not measured from the site origin.
+    const Rehearsal part = rehearse_from(m, flat(), {arc(1.0), face_east}, r, 1, {-4, -3, 0.0});
+    EXPECT_NEAR(part.samples.back().distance_m, 1.0, 1e-9);
+}
