@@ -71,6 +71,12 @@ std::optional<World> load_world(const std::string& scenario_path, const WorldOpt
     if (text.ok()) {
         Loaded<Sequence> seq = parse_sequence(*text.value, w.scenario.sequence_path);
         if (seq.ok()) w.sequence = *seq.value;
+        // An absolute TURN heading is a pose: in MER's frame it is clockwise
+        // from north. Relative turns and arc radii keep the spec's meaning
+        // (positive = counter-clockwise seen from above) in either frame.
+        for (Command& c : w.sequence.commands)
+            if (c.kind == Command::Kind::Turn && c.turn_absolute)
+                c.turn_rad = yaw_from_convention_rad(rad_to_deg(c.turn_rad), opt.frame);
         errors.insert(errors.end(), seq.errors.begin(), seq.errors.end());
     } else {
         errors.insert(errors.end(), text.errors.begin(), text.errors.end());

@@ -177,3 +177,15 @@ TEST_F(Cli, MessagesNumberCommandsFromOneAndQuoteTheLine) {
               std::string::npos)
         << r.output;
 }
+
+TEST_F(Cli, MerFrameHeadingsAreClockwiseFromNorth) {
+    std::ofstream(dir_ / "drive.seq") << "TURN heading=90\n";  // east, in MER's convention
+    std::ofstream(dir_ / "mer.json") << R"({"terrain": "flat.obj", "rover": "mer", "sequence": "drive.seq",)"
+                                     << R"( "start": {"x": 0, "y": 0, "yaw_deg": 0}})";  // facing north
+    const CliRun r = run("rehearse " + (dir_ / "mer.json").string() + " --frame mer --out " + (dir_ / "mer").string());
+    ASSERT_EQ(r.code, 0) << r.output;
+    const auto s = nlohmann::json::parse(slurp(dir_ / "mer/summary.json"));
+    EXPECT_NEAR(s["end"]["yaw_deg"].get<double>(), 90.0, 1e-9);
+    // It turned the short way, clockwise through 90 degrees: 180 steps of 0.5.
+    EXPECT_EQ(s["poses"].get<int>(), 1 + 180);
+}
