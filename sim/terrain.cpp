@@ -267,6 +267,11 @@ SurfacePoint Terrain::closest_point(const Vec3& p_m, double max_distance_m) cons
 
 SurfacePoint Terrain::closest_point(const Vec3& p_m, double max_distance_m, ContactCache& cache) const {
     const Vec3 p = p_m - origin_;
+    if (cache.owner != this) {  // triangle ids from another terrain mean nothing here
+        cache.owner = this;
+        cache.gather_radius_m = -1.0;
+        cache.last_triangle = UINT32_MAX;
+    }
     const double shift =
         cache.gather_radius_m < 0 ? 1e300 : (p - cache.gather_centre_local).norm();
     // The cache holds every triangle within gather_radius of the gather centre,

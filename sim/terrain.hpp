@@ -42,6 +42,7 @@ struct ContactCache {
     std::vector<uint32_t> triangles;
     std::vector<float> lower_bound_m;  // distance lower bound from gather_centre
     uint32_t last_triangle = UINT32_MAX;
+    const void* owner = nullptr;  // the Terrain it was gathered on (ids are per terrain)
 };
 
 struct SurfacePoint {

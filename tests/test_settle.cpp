@@ -187,3 +187,19 @@ TEST(Settle, StepTooHighForTheBogieHitsTheLimitAndLiftsAWheel) {
     for (const WheelContact& w : r.wheels)
         if (w.has_surface) EXPECT_GT(w.gap_m, -2e-3);
 }
+
+TEST(Settle, ScratchReusedOnAnotherTerrainGivesTheSameAnswerAsAFreshOne) {
+    const RoverModel m = builtin_mer();
+    const Terrain a = build_or_die(tilted_plane(deg_to_rad(10.0), 0.0, 5.0, 0.25));
+    const Terrain b = build_or_die(tilted_plane(deg_to_rad(20.0), 1.0, 5.0, 0.5));
+    SettleScratch shared;
+    RoverState s = initial_guess(m, a, {0, 0, 0});
+    settle(m, a, s.pose, s, shared);
+    RoverState s1 = initial_guess(m, b, {0, 0, 0}), s2 = s1;
+    SettleScratch fresh;
+    settle(m, b, s1.pose, s1, shared);
+    settle(m, b, s2.pose, s2, fresh);
+    EXPECT_EQ(s1.z_m, s2.z_m);
+    EXPECT_EQ(s1.roll_rad, s2.roll_rad);
+    EXPECT_NEAR(tilt_rad(s1), deg_to_rad(20.0), 1e-6);
+}
