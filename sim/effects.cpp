@@ -409,6 +409,19 @@ std::unique_ptr<EffectsModel> EffectsModel::build(const ModelSpec& spec, std::ve
         m->needs_geometry_ |= c->kind != Kind::OdometryScale;
         m->effects_.push_back(std::move(pd.c));
     }
+    // The documented order of the scale stage, whatever the file's order:
+    // some terms (wheel_slip during a TURN) depend on what came before.
+    auto rank = [](const Compiled* c) {
+        switch (c->kind) {
+            case Kind::OdometryScale: return 0;
+            case Kind::MaterialSlip: return 1;
+            case Kind::WheelSlip: return 2;
+            case Kind::TurnSlip: return 3;
+            default: return 4;  // custom turn_fraction
+        }
+    };
+    std::stable_sort(m->scale_stage_.begin(), m->scale_stage_.end(),
+                     [&](const Compiled* a, const Compiled* b) { return rank(a) < rank(b); });
     return m;
 }
 

@@ -375,3 +375,20 @@ TEST(Effects, AnExplodingFormulaIsStoppedAsImplausible) {
     EXPECT_NE(r.events.back().message.find("implausible"), std::string::npos);
     EXPECT_LT(std::abs(r.samples.back().state.pose.y_m), 1.0);
 }
+
+TEST(Effects, TheOrderInTheFileDoesNotChangeTheResult) {
+    const std::string a = R"({"effect": "turn_slip", "params": {"fraction": 0.5}})";
+    const std::string b = R"({"effect": "wheel_slip", "params": {"alpha": 0.3}})";
+    const std::string c = R"({"effect": "odometry_scale", "params": {"scale": 0.9}})";
+    auto run = [](const std::string& body) {
+        auto fx = model(effect(body));
+        RehearsalOptions o;
+        o.effects = fx.get();
+        const Terrain t = build_or_die(tilted_plane(deg_to_rad(14.0), 0.5, 8.0, 0.4));
+        return rehearse(builtin_mer(), t, {turn_by(60), arc(1.0, 3.0)}, {0, 0, 0}, o).samples.back().state;
+    };
+    const RoverState x = run(a + "," + b + "," + c), y = run(c + "," + b + "," + a);
+    EXPECT_EQ(x.pose.x_m, y.pose.x_m);
+    EXPECT_EQ(x.pose.y_m, y.pose.y_m);
+    EXPECT_EQ(x.pose.yaw_rad, y.pose.yaw_rad);
+}
