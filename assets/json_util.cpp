@@ -10,20 +10,6 @@ namespace traverse {
 
 namespace {
 
-void line_col(const std::string& text, size_t byte, int& line, int& col) {
-    line = 1;
-    col = 1;
-    for (size_t i = 0; i < byte && i < text.size(); ++i) {
-        if (text[i] == '\n') {
-            ++line;
-            col = 1;
-        } else {
-            ++col;
-        }
-    }
-}
-
-
 // Edit distance, for "did you mean" suggestions.
 size_t edit_distance(const std::string& a, const std::string& b) {
     std::vector<size_t> prev(b.size() + 1), cur(b.size() + 1);
@@ -37,8 +23,20 @@ size_t edit_distance(const std::string& a, const std::string& b) {
     return prev[b.size()];
 }
 
-
 }  // namespace
+
+void line_col(const std::string& text, size_t byte, int& line, int& col) {
+    line = 1;
+    col = 1;
+    for (size_t i = 0; i < byte && i < text.size(); ++i) {
+        if (text[i] == '\n') {
+            ++line;
+            col = 1;
+        } else {
+            ++col;
+        }
+    }
+}
 
 Loaded<Json> parse_json_text(const std::string& text, const std::string& file) {
     Loaded<Json> out;

@@ -14,6 +14,9 @@ namespace traverse {
 
 using Json = nlohmann::json;
 
+// 1-based line and column of a byte offset in text.
+void line_col(const std::string& text, size_t byte, int& line, int& col);
+
 // Reads and parses a JSON file (at most max_bytes).
 Loaded<Json> read_json_file(const std::string& path, size_t max_bytes = 64u << 20);
 // Parses JSON text; `file` names it in diagnostics.

@@ -68,19 +68,6 @@ std::optional<size_t> formula_offset(const std::string& text, int k, int pos) {
     }
 }
 
-void line_col(const std::string& text, size_t byte, int& line, int& col) {
-    line = 1;
-    col = 1;
-    for (size_t i = 0; i < byte && i < text.size(); ++i) {
-        if (text[i] == '\n') {
-            ++line;
-            col = 1;
-        } else {
-            ++col;
-        }
-    }
-}
-
 }  // namespace
 
 Loaded<ModelFile> model_from_json(const Json& j, const std::string& file) {
