@@ -342,6 +342,34 @@ std::string preflight_ply(std::ifstream& in, uintmax_t file_size) {
         in.seekg(data_start);
         if (count_tokens(in, need_tokens, false, false) < need_tokens)
             return "PLY header promises more values than the file holds (truncated or corrupt file)";
+        // assimp 5.2.4 aborts (an internal assert) on ASCII faces whose
+        // indices are not vertex numbers. Check them in the common layout:
+        // scalar-only vertices, then faces holding just their index list.
+        if (elements.size() == 2 && elements[0].name == "vertex" && elements[1].name == "face" &&
+            elements[0].scalars.size() == elements[0].tokens && elements[1].tokens == 1 &&
+            elements[1].scalars.empty()) {
+            in.clear();
+            in.seekg(data_start);
+            std::string tok;
+            for (uint64_t k = 0; k < elements[0].count * elements[0].tokens; ++k) in >> tok;
+            const uint64_t nv = elements[0].count;
+            auto as_index = [](const std::string& t, uint64_t& v) {
+                if (t.empty() || t.size() > 12 || t.find_first_not_of("0123456789") != std::string::npos) return false;
+                v = std::stoull(t);
+                return true;
+            };
+            for (uint64_t f = 0; f < elements[1].count; ++f) {
+                uint64_t n = 0, idx = 0;
+                if (!(in >> tok) || !as_index(tok, n) || n < 1 || n > 1024)
+                    return "PLY face " + std::to_string(f) + ": expected a vertex count, found \"" + tok.substr(0, 20) +
+                           "\" (corrupt file)";
+                for (uint64_t k = 0; k < n; ++k) {
+                    if (!(in >> tok) || !as_index(tok, idx) || idx >= nv)
+                        return "PLY face " + std::to_string(f) + ": \"" + tok.substr(0, 20) +
+                               "\" is not a vertex number below " + std::to_string(nv) + " (corrupt file)";
+                }
+            }
+        }
     } else if (need_bytes > available) {
         return "PLY header promises " + with_commas(need_bytes) + " bytes of data but the file holds " +
                with_commas(available) + " (truncated or corrupt file)";
