@@ -9,7 +9,7 @@ target_link_libraries(traverse_dem_write PUBLIC PNG::PNG)
 
 add_library(traverse_assets STATIC
   json_util.cpp rover_io.cpp scenario_io.cpp trajectory_io.cpp terrain_io.cpp
-  mesh_io.cpp telemetry_io.cpp)
+  mesh_io.cpp telemetry_io.cpp campaign_io.cpp history_io.cpp)
 target_include_directories(traverse_assets PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(traverse_assets PUBLIC traverse_sim traverse_diagnostics nlohmann_json::nlohmann_json
   traverse_dem_write
