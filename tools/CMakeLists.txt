@@ -14,3 +14,11 @@ endif()
 
 add_executable(make_dem make_dem.cpp)
 target_link_libraries(make_dem PRIVATE traverse_dem_write)
+
+# Synthetic truth for compare / diagnose / fit: an independent rover model, no sim/ physics.
+add_executable(make_truth make_truth.cpp)
+target_link_libraries(make_truth PRIVATE traverse_dem_write nlohmann_json::nlohmann_json Eigen3::Eigen GDAL::GDAL)
+target_compile_definitions(make_truth PRIVATE TRAVERSE_ASSETS_DIR="${TRAVERSE_ASSETS_DIR}")
+if(TARGET traverse_tests)
+  add_dependencies(traverse_tests make_truth)  # tests/test_truth_generator.cpp runs it
+endif()
