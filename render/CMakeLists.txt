@@ -9,3 +9,10 @@ pkg_check_modules(OSMESA REQUIRED IMPORTED_TARGET osmesa)
 add_library(traverse_render STATIC gl_renderer.cpp offscreen.cpp)
 target_include_directories(traverse_render PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(traverse_render PUBLIC traverse_scene PkgConfig::OSMESA PkgConfig::STB)
+
+# traverse_plot: line, point and bar plots as PNG through PLplot's pngcairo
+# device (render/plot.hpp). Separate so programs that do not plot need no PLplot.
+pkg_check_modules(PLPLOT REQUIRED IMPORTED_TARGET plplot)
+add_library(traverse_plot STATIC plot.cpp)
+target_include_directories(traverse_plot PUBLIC ${CMAKE_SOURCE_DIR})
+target_link_libraries(traverse_plot PRIVATE PkgConfig::PLPLOT)

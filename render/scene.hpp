@@ -8,6 +8,7 @@
 // millimetre precision on the GPU.
 #pragma once
 
+#include "render/rgba.hpp"
 #include "sim/rehearsal.hpp"
 #include "sim/rover_model.hpp"
 #include "sim/terrain.hpp"
@@ -23,10 +24,6 @@ namespace traverse {
 
 using Vec3f = Eigen::Vector3f;
 using Mat4f = Eigen::Matrix4f;
-
-struct Rgba {
-    float r = 1, g = 1, b = 1, a = 1;  // 0..1, straight (not premultiplied) alpha
-};
 
 // Colours of the seed paper's Figure 6, and the rest of the palette.
 namespace palette {
@@ -133,6 +130,11 @@ struct MeasuredPath {
     std::vector<Vec3> points_m;         // site frame
     std::vector<int> command;           // per point
     std::vector<double> progress;       // per point
+    // Optional, same size as points_m when given: the model's position at
+    // each point's (command, progress), for the error whiskers; and 1 for a
+    // visual-odometry outlier (kept out of the framing and the path).
+    std::vector<Vec3> model_m;
+    std::vector<uint8_t> outlier;
     std::string label = "measured (telemetry)";
 };
 
