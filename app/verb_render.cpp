@@ -152,7 +152,11 @@ int run_render(const RenderArgs& a) {
 
     std::optional<Telemetry> telemetry;
     if (!a.telemetry.empty()) {
-        Loaded<Telemetry> t = load_telemetry(a.telemetry, wo.frame);
+        TelemetryExpectations expect;  // the drive it claims to be: sequence length, start pose
+        expect.commands = int(w->sequence.commands.size());
+        expect.start = w->scenario.start;
+        Loaded<Telemetry> t = load_telemetry(a.telemetry, wo.frame, expect);
+        print_diagnostics(t.warnings, "warning");
         if (!t.ok()) {
             print_diagnostics(t.errors);
             return 2;

@@ -3,155 +3,469 @@
 #include <algorithm>
 #include <charconv>
 #include <cmath>
-#include <sstream>
+#include <cstdio>
+#include <string_view>
 
 namespace traverse {
 
 namespace {
 
-std::vector<std::string> split_csv_line(const std::string& line) {
+constexpr int kRequired = 9;
+const char* const kRequiredNames[kRequired] = {"time_s", "command",  "progress",  "x",      "y",
+                                               "z",      "roll_deg", "pitch_deg", "yaw_deg"};
+enum Col { kTime, kCommand, kProgress, kX, kY, kZ, kRoll, kPitch, kYaw };
+
+// Names other tools use for our columns, for "did you mean" in a header.
+const std::pair<const char*, const char*> kAliases[] = {
+    {"t", "time_s"},          {"time", "time_s"},         {"timestamp", "time_s"},   {"sec", "time_s"},
+    {"seconds", "time_s"},    {"cmd", "command"},         {"command_index", "command"}, {"index", "command"},
+    {"frac", "progress"},     {"fraction", "progress"},   {"roll", "roll_deg"},      {"pitch", "pitch_deg"},
+    {"yaw", "yaw_deg"},       {"heading", "yaw_deg"},     {"heading_deg", "yaw_deg"},
+};
+
+// Errors, listed up to kMaxTelemetryErrorsListed and counted beyond.
+class Errors {
+public:
+    explicit Errors(std::vector<Diagnostic>& out) : out_(out) {}
+    void add(Diagnostic d) {
+        if (out_.size() < kMaxTelemetryErrorsListed) out_.push_back(std::move(d));
+        else ++more_;
+    }
+    bool any() const { return !out_.empty(); }
+    void finish(const std::string& file) {
+        if (more_ > 0) out_.push_back({file, 0, 0, "", "and " + std::to_string(more_) + " more errors"});
+        more_ = 0;
+    }
+
+private:
+    std::vector<Diagnostic>& out_;
+    size_t more_ = 0;
+};
+
+std::string trim(std::string_view s) {
+    const size_t a = s.find_first_not_of(" \t\r"), b = s.find_last_not_of(" \t\r");
+    return a == std::string_view::npos ? std::string() : std::string(s.substr(a, b - a + 1));
+}
+
+// One CSV record: cells split at commas outside double quotes ("a,b" is one
+// cell, "" inside quotes is a quote), each trimmed of blanks. `bad_quote` is
+// set when a quote is left open (a cell spanning lines is not supported).
+std::vector<std::string> split_csv_line(std::string_view line, bool& bad_quote) {
     std::vector<std::string> out;
     std::string cur;
-    for (char ch : line) {
-        if (ch == ',') {
-            out.push_back(cur);
+    bool quoted = false, was_quoted = false;
+    bad_quote = false;
+    for (size_t i = 0; i < line.size(); ++i) {
+        const char ch = line[i];
+        if (quoted) {
+            if (ch == '"' && i + 1 < line.size() && line[i + 1] == '"') {
+                cur.push_back('"');
+                ++i;
+            } else if (ch == '"') {
+                quoted = false;
+            } else {
+                cur.push_back(ch);
+            }
+        } else if (ch == '"' && trim(cur).empty()) {
+            quoted = was_quoted = true;
             cur.clear();
-        } else if (ch != '\r') {
+        } else if (ch == ',') {
+            out.push_back(was_quoted ? cur : trim(cur));
+            cur.clear();
+            was_quoted = false;
+        } else if (!(was_quoted && (ch == ' ' || ch == '\t' || ch == '\r'))) {
             cur.push_back(ch);
         }
     }
-    out.push_back(cur);
-    for (std::string& s : out) {
-        const size_t a = s.find_first_not_of(" \t"), b = s.find_last_not_of(" \t");
-        s = a == std::string::npos ? "" : s.substr(a, b - a + 1);
-    }
+    bad_quote = quoted;
+    out.push_back(was_quoted ? cur : trim(cur));
     return out;
 }
 
 bool parse_double(const std::string& s, double& v) {
     if (s.empty()) return false;
+    const char* begin = s.data() + (s[0] == '+' ? 1 : 0);  // from_chars refuses a leading '+'; other tools write it
     const char* end = s.data() + s.size();
-    auto r = std::from_chars(s.data(), end, v);
+    auto r = std::from_chars(begin, end, v);
     return r.ec == std::errc() && r.ptr == end && std::isfinite(v);
 }
 
 // "nan", "inf", "-infinity", ...: a number that is not finite.
 bool is_non_finite_number(const std::string& s) {
     double v = 0.0;
+    const char* begin = s.data() + (!s.empty() && s[0] == '+' ? 1 : 0);
     const char* end = s.data() + s.size();
-    auto r = std::from_chars(s.data(), end, v);
+    auto r = std::from_chars(begin, end, v);
     return !s.empty() && r.ec == std::errc() && r.ptr == end && !std::isfinite(v);
+}
+
+size_t edit_distance(const std::string& a, const std::string& b) {
+    std::vector<size_t> prev(b.size() + 1), cur(b.size() + 1);
+    for (size_t j = 0; j <= b.size(); ++j) prev[j] = j;
+    for (size_t i = 1; i <= a.size(); ++i) {
+        cur[0] = i;
+        for (size_t j = 1; j <= b.size(); ++j)
+            cur[j] = std::min({prev[j] + 1, cur[j - 1] + 1, prev[j - 1] + (a[i - 1] == b[j - 1] ? 0 : 1)});
+        std::swap(prev, cur);
+    }
+    return prev[b.size()];
+}
+
+std::string lower(std::string s) {
+    for (char& c : s) c = char(std::tolower(static_cast<unsigned char>(c)));
+    return s;
+}
+
+// The header column (index) that looks like a misspelling of `want`, or -1.
+int closest_column(const std::vector<std::string>& header, const std::vector<bool>& used, const std::string& want) {
+    int best = -1;
+    size_t best_d = want.size() <= 2 ? 1 : 3;  // "y" must not suggest "z"
+    for (size_t i = 0; i < header.size(); ++i) {
+        if (used[i] || header[i].empty()) continue;
+        const std::string h = lower(header[i]);
+        size_t d = edit_distance(h, want);
+        for (const auto& [alias, name] : kAliases)
+            if (h == alias && want == name) d = 0;
+        if (d < best_d) {
+            best_d = d;
+            best = int(i);
+        }
+    }
+    return best;
+}
+
+std::string fmt(double v, const char* f = "%.3f") {
+    char buf[48];
+    std::snprintf(buf, sizeof buf, f, v);
+    return buf;
+}
+
+// The text's lines: '\n' ends a line ('\r' before it is stripped with the
+// cell blanks); a file with '\r' and no '\n' at all is split at '\r'.
+char line_separator(const std::string& text) {
+    return text.find('\n') == std::string::npos && text.find('\r') != std::string::npos ? '\r' : '\n';
+}
+
+bool blank_or_comment(std::string_view line) {
+    const size_t a = line.find_first_not_of(" \t\r");
+    return a == std::string_view::npos || line[a] == '#';
+}
+
+int column_of(const Telemetry& t, const char* name) {
+    for (size_t i = 0; i < t.header.size(); ++i)
+        if (t.header[i] == name) return int(i) + 1;
+    return 0;
 }
 
 }  // namespace
 
-Loaded<Telemetry> parse_telemetry(const std::string& text, const std::string& file, FrameConvention frame,
-                                  size_t max_rows) {
+void validate_telemetry(const Telemetry& t, const TelemetryExpectations& expect, std::vector<Diagnostic>& errors,
+                        std::vector<Diagnostic>& warnings) {
+    Errors err(errors);
+    if (expect.commands >= 0) {
+        // One error per index beyond the sequence: its first line and how many rows carry it.
+        std::map<int, std::pair<int, size_t>> beyond;  // index -> (first line, rows)
+        for (const TelemetryRow& r : t.rows) {
+            if (r.command < expect.commands) continue;
+            auto [it, fresh] = beyond.try_emplace(r.command, r.line, 0);
+            ++it->second.second;
+        }
+        for (const auto& [index, at] : beyond) {
+            const std::string seq = expect.commands == 0 ? std::string("the sequence has no commands")
+                                    : expect.commands == 1
+                                        ? std::string("the sequence has 1 command (index 0)")
+                                        : "the sequence has " + std::to_string(expect.commands) +
+                                              " commands (indices 0 to " + std::to_string(expect.commands - 1) + ")";
+            err.add({t.file, at.first, column_of(t, "command"), "",
+                     "command " + std::to_string(index) + " is beyond the sequence: " + seq +
+                         (at.second > 1 ? " (" + std::to_string(at.second) + " rows)" : "") +
+                         "; is this the telemetry of another sequence?"});
+        }
+    }
+    if (expect.start && !t.rows.empty()) {
+        const TelemetryRow& first = t.rows.front();
+        const Pose2& s = *expect.start;
+        const FrameConvention other = t.frame == FrameConvention::Mer ? FrameConvention::Site : FrameConvention::Mer;
+        // The first row as the file wrote it, then read in the other convention.
+        const Vec3 raw = to_convention(first.p_m, t.frame);
+        const Vec3 alt = from_convention(raw, other);
+        const double raw_yaw_deg = yaw_to_convention_deg(deg_to_rad(first.yaw_deg), t.frame);
+        const double alt_yaw_deg = rad_to_deg(yaw_from_convention_rad(raw_yaw_deg, other));
+        const double d = std::hypot(first.p_m.x() - s.x_m, first.p_m.y() - s.y_m);
+        const double d_alt = std::hypot(alt.x() - s.x_m, alt.y() - s.y_m);
+        auto yaw_off = [&](double yaw_deg) {
+            return std::abs(rad_to_deg(wrap_angle_rad(deg_to_rad(yaw_deg) - s.yaw_rad)));
+        };
+        const double tol = expect.start_tolerance_m;
+        // Near the diagonal x = y both conventions put the start in the same
+        // place; the heading then tells them apart (east vs north differ by 90 degrees).
+        const bool position_says_other = d > tol && d_alt <= tol;
+        const bool heading_says_other = d <= tol && d_alt <= tol && yaw_off(first.yaw_deg) > 30.0 &&
+                                        yaw_off(alt_yaw_deg) < 10.0;
+        const int col = column_of(t, position_says_other ? "x" : "yaw_deg");
+        const std::string start = "(" + fmt(s.x_m, "%.2f") + ", " + fmt(s.y_m, "%.2f") + ")";
+        if (position_says_other || heading_says_other) {
+            const std::string what = position_says_other
+                                         ? "the first pose is " + fmt(d, "%.2f") + " m from the scenario start " +
+                                               start + " but " + fmt(d_alt, "%.2f") + " m from it read"
+                                         : "the first heading is " + fmt(yaw_off(first.yaw_deg), "%.0f") +
+                                               " degrees from the scenario start's but " +
+                                               fmt(yaw_off(alt_yaw_deg), "%.0f") + " degrees read";
+            err.add({t.file, first.line, col, "",
+                     other == FrameConvention::Mer
+                         ? what + " in MER's convention: looks like MER frame (x north, y east, z down, heading "
+                                  "clockwise from north): use --frame mer"
+                         : what + " in the site convention: looks like site frame (x east, y north, z up, yaw "
+                                  "counter-clockwise from east): use --frame site"});
+        } else if (d > tol) {
+            warnings.push_back({t.file, first.line, column_of(t, "x"), "",
+                                "the telemetry does not start at the scenario start: the first pose is " +
+                                    fmt(d, "%.2f") + " m from " + start + " (and " + fmt(d_alt, "%.2f") +
+                                    " m read in the other frame convention); the comparison will carry that "
+                                    "offset"});
+        }
+    }
+    err.finish(t.file);
+}
+
+Loaded<Telemetry> parse_telemetry(const std::string& text_in, const std::string& file, FrameConvention frame,
+                                  const TelemetryExpectations& expect, size_t max_rows) {
     Loaded<Telemetry> out;
+    Errors err(out.errors);
+    // Other tools' UTF-8 files may start with a byte-order mark.
+    const std::string_view text = std::string_view(text_in).substr(text_in.compare(0, 3, "\xEF\xBB\xBF") == 0 ? 3 : 0);
+    const char sep = line_separator(text_in);
     // Refused before any parsing: lines bound the rows (header included).
-    const size_t lines = size_t(std::count(text.begin(), text.end(), '\n')) +
-                         (!text.empty() && text.back() != '\n' ? 1 : 0);
+    const size_t lines = size_t(std::count(text.begin(), text.end(), sep)) +
+                         (!text.empty() && text.back() != sep ? 1 : 0);
     if (lines > max_rows + 1) {
         out.errors.push_back({file, 0, 0, "",
                               "the telemetry file has " + std::to_string(lines) + " lines; at most " +
                                   std::to_string(max_rows) + " rows are accepted (split or decimate it)"});
         return out;
     }
-    std::istringstream in(text);
-    std::string line;
+    size_t at = 0;
     int line_no = 0;
-    std::vector<std::string> header;
-    while (std::getline(in, line)) {
+    auto next_line = [&](std::string_view& line) {
+        if (at >= text.size()) return false;
+        const size_t e = text.find(sep, at);
+        line = text.substr(at, e == std::string_view::npos ? std::string_view::npos : e - at);
+        at = e == std::string_view::npos ? text.size() : e + 1;
         ++line_no;
-        if (line.find_first_not_of(" \t\r") == std::string::npos || line[0] == '#') continue;
-        header = split_csv_line(line);
+        return true;
+    };
+    std::string_view line;
+    std::vector<std::string> header;
+    bool bad_quote = false;
+    while (next_line(line)) {
+        if (blank_or_comment(line)) continue;
+        header = split_csv_line(line, bad_quote);
         break;
     }
     if (header.empty()) {
         out.errors.push_back({file, 0, 0, "", "the telemetry file is empty (a header row is required)"});
         return out;
     }
-    const char* required[] = {"time_s", "command", "progress", "x", "y", "z", "roll_deg", "pitch_deg", "yaw_deg"};
-    int col[9];
-    for (int k = 0; k < 9; ++k) {
+    const int header_line = line_no;
+    if (bad_quote) err.add({file, header_line, int(header.size()), "", "a quote opened in the header is not closed"});
+    // Each required column exactly once; an extra column twice is only a warning.
+    int col[kRequired];
+    std::vector<bool> used(header.size(), false);
+    for (int k = 0; k < kRequired; ++k) {
         col[k] = -1;
-        for (size_t i = 0; i < header.size(); ++i)
-            if (header[i] == required[k]) col[k] = int(i);
-        if (col[k] < 0)
-            out.errors.push_back({file, line_no, 0, "", std::string("the header has no column \"") + required[k] + "\""});
+        for (size_t i = 0; i < header.size(); ++i) {
+            if (header[i] != kRequiredNames[k]) continue;
+            if (col[k] >= 0) {
+                err.add({file, header_line, int(i) + 1, "",
+                         std::string("column \"") + kRequiredNames[k] + "\" appears twice (columns " +
+                             std::to_string(col[k] + 1) + " and " + std::to_string(i + 1) +
+                             "): which one holds the measurement?"});
+            } else {
+                col[k] = int(i);
+            }
+            used[i] = true;
+        }
     }
-    if (!out.errors.empty()) return out;
+    for (int k = 0; k < kRequired; ++k) {
+        if (col[k] >= 0) continue;
+        const int near = closest_column(header, used, kRequiredNames[k]);
+        err.add({file, header_line, near + 1, "",
+                 std::string("the header has no column \"") + kRequiredNames[k] + "\"" +
+                     (near >= 0 ? "; column " + std::to_string(near + 1) + " is \"" + header[size_t(near)] +
+                                      "\": did you mean \"" + kRequiredNames[k] + "\"?"
+                                : std::string())});
+    }
+    if (err.any()) {
+        int missing = 0;
+        for (int k = 0; k < kRequired; ++k) missing += col[k] < 0;
+        if (missing > 0)
+            err.add({file, header_line, 0, "",
+                     std::to_string(missing) + " of the 9 required columns missing (time_s, command, progress, x, y, "
+                                               "z, roll_deg, pitch_deg, yaw_deg; formats.md \"Telemetry\")"});
+        err.finish(file);
+        return out;
+    }
     Telemetry t;
     t.file = file;
+    t.frame = frame;
+    t.header = header;
     std::vector<int> extra;
     for (size_t i = 0; i < header.size(); ++i) {
-        bool known = false;
-        for (int k = 0; k < 9; ++k) known |= col[k] == int(i);
-        if (!known) {
-            extra.push_back(int(i));
-            t.extra_columns.push_back(header[i]);
-        }
+        if (used[i]) continue;
+        for (int e : extra)
+            if (header[size_t(e)] == header[i] && !header[i].empty())
+                out.warnings.push_back({file, header_line, int(i) + 1, "",
+                                        "column \"" + header[i] + "\" appears twice (columns " + std::to_string(e + 1) +
+                                            " and " + std::to_string(i + 1) + "); looked up by name, the first is used"});
+        extra.push_back(int(i));
+        t.extra_columns.push_back(header[i]);
     }
-    while (std::getline(in, line)) {
-        ++line_no;
-        if (line.find_first_not_of(" \t\r") == std::string::npos || line[0] == '#') continue;
-        const std::vector<std::string> f = split_csv_line(line);
+
+    double prev[kRequired] = {};  // the last accepted row's nine values, as written
+    int prev_line = 0;
+    size_t repeats = 0;
+    int first_repeat_line = 0;
+    while (next_line(line)) {
+        if (blank_or_comment(line)) continue;
+        const std::vector<std::string> f = split_csv_line(line, bad_quote);
+        if (bad_quote) {
+            err.add({file, line_no, int(f.size()), "", "a quote opened in this row is not closed"});
+            continue;
+        }
         if (f.size() != header.size()) {
-            out.errors.push_back({file, line_no, 0, "", "expected " + std::to_string(header.size()) + " columns, found " +
-                                                          std::to_string(f.size())});
-            if (out.errors.size() > 20) return out;
+            err.add({file, line_no, 0, "",
+                     "expected " + std::to_string(header.size()) + " columns (as the header), found " +
+                         std::to_string(f.size())});
             continue;
         }
-        double v[9];
+        double v[kRequired];
         bool ok = true;
-        for (int k = 0; k < 9; ++k) {
-            if (!parse_double(f[col[k]], v[k])) {
-                out.errors.push_back({file, line_no, col[k] + 1, "",
-                                      std::string("column \"") + required[k] + "\" is not a number: \"" + f[col[k]] + "\""});
-                ok = false;
+        for (int k = 0; k < kRequired; ++k) {
+            const std::string& cell = f[size_t(col[k])];
+            const std::string name = std::string("column \"") + kRequiredNames[k] + "\"";
+            if (parse_double(cell, v[k])) continue;
+            ok = false;
+            err.add({file, line_no, col[k] + 1, "",
+                     cell.empty()               ? name + " is empty: every row needs all nine values"
+                     : is_non_finite_number(cell) ? name + " holds a non-finite number \"" + cell + "\""
+                                                  : name + " is not a number: \"" + cell + "\""});
+        }
+        if (ok && (v[kCommand] != std::floor(v[kCommand]) || std::abs(v[kCommand]) > 1e9)) {
+            err.add({file, line_no, col[kCommand] + 1, "",
+                     "the command index " + f[size_t(col[kCommand])] + " is not a whole number (0-based index)"});
+            ok = false;
+        } else if (ok && v[kCommand] < 0) {
+            err.add({file, line_no, col[kCommand] + 1, "",
+                     "the command index " + f[size_t(col[kCommand])] + " is negative (the first command is 0)"});
+            ok = false;
+        }
+        // Writers print progress rounded: 1.0000000001 is 1.
+        constexpr double kProgressSlack = 1e-9;
+        if (ok && (v[kProgress] < -kProgressSlack || v[kProgress] > 1 + kProgressSlack)) {
+            err.add({file, line_no, col[kProgress] + 1, "",
+                     "progress " + f[size_t(col[kProgress])] +
+                         " is outside 0..1 (the fraction of the command's motion done)"});
+            ok = false;
+        }
+        if (!ok) continue;
+        if (prev_line > 0) {
+            const std::string where = " (line " + std::to_string(prev_line) + ")";
+            if (v[kTime] < prev[kTime]) {
+                err.add({file, line_no, col[kTime] + 1, "",
+                         "time goes backwards: " + f[size_t(col[kTime])] + " s after " + fmt(prev[kTime], "%g") +
+                             " s" + where + "; rows must be in time order"});
+                continue;
+            }
+            if (v[kTime] == prev[kTime]) {
+                bool same_pose = true, same_row = true;
+                for (int k = kX; k <= kYaw; ++k) same_pose &= std::abs(v[k] - prev[k]) <= 1e-9;
+                for (int k = 0; k < kRequired; ++k) same_row &= v[k] == prev[k];
+                if (same_row) {  // a logger's echo: drop it, say so once
+                    if (repeats++ == 0) first_repeat_line = line_no;
+                    continue;
+                }
+                if (!same_pose) {
+                    err.add({file, line_no, col[kTime] + 1, "",
+                             "a second, different pose at time " + f[size_t(col[kTime])] + " s" + where +
+                                 ": the rover is at one place at a time (duplicated timestamps?)"});
+                    continue;
+                }
+            }
+            if (v[kCommand] < prev[kCommand]) {
+                err.add({file, line_no, col[kCommand] + 1, "",
+                         "command " + fmt(v[kCommand], "%.0f") + " after command " + fmt(prev[kCommand], "%.0f") +
+                             where + ": commands run in order"});
+                continue;
+            }
+            if (v[kCommand] == prev[kCommand] && v[kProgress] < prev[kProgress] - kProgressSlack) {
+                err.add({file, line_no, col[kProgress] + 1, "",
+                         "progress goes back from " + fmt(prev[kProgress], "%g") + where + " to " +
+                             f[size_t(col[kProgress])] + " within command " + fmt(v[kCommand], "%.0f")});
+                continue;
             }
         }
-        if (!ok) {
-            if (out.errors.size() > 20) return out;
-            continue;
-        }
+        std::copy(v, v + kRequired, prev);
+        prev_line = line_no;
         TelemetryRow r;
-        r.time_s = v[0];
-        r.command = int(std::lround(v[1]));
-        r.progress = v[2];
-        r.p_m = from_convention(Vec3(v[3], v[4], v[5]), frame);
-        r.roll_deg = v[6];
-        r.pitch_deg = v[7];
-        r.yaw_deg = rad_to_deg(yaw_from_convention_rad(v[8], frame));
-        if (r.command < 0)
-            out.errors.push_back({file, line_no, col[1] + 1, "", "the command index must be 0 or more"});
-        t.rows.push_back(r);
+        r.time_s = v[kTime];
+        r.command = int(v[kCommand]);
+        r.progress = std::clamp(v[kProgress], 0.0, 1.0);
+        r.p_m = from_convention(Vec3(v[kX], v[kY], v[kZ]), frame);
+        r.roll_deg = v[kRoll];
+        r.pitch_deg = v[kPitch];
+        r.yaw_deg = rad_to_deg(yaw_from_convention_rad(v[kYaw], frame));
+        r.line = line_no;
         std::vector<double> ev;
+        ev.reserve(extra.size());
         for (int i : extra) {
+            const std::string& cell = f[size_t(i)];
             double x = NAN;
-            if (!parse_double(f[size_t(i)], x) && is_non_finite_number(f[size_t(i)])) {
-                out.errors.push_back({file, line_no, i + 1, "",
-                                      "column \"" + header[size_t(i)] + "\" holds a non-finite number \"" +
-                                          f[size_t(i)] + "\" (leave the cell empty when not reported)"});
+            if (!parse_double(cell, x)) {
+                x = NAN;
+                if (is_non_finite_number(cell))
+                    err.add({file, line_no, i + 1, "",
+                             "column \"" + header[size_t(i)] + "\" holds a non-finite number \"" + cell +
+                                 "\" (leave the cell empty when not reported)"});
             }
-            ev.push_back(parse_double(f[size_t(i)], x) ? x : NAN);
+            ev.push_back(x);
         }
+        t.rows.push_back(r);
         t.extra_values.push_back(std::move(ev));
     }
-    if (out.errors.empty() && t.rows.empty())
-        out.errors.push_back({file, line_no, 0, "", "the telemetry file has a header but no rows"});
+    if (repeats > 0)
+        out.warnings.push_back({file, first_repeat_line, 0, "",
+                                std::to_string(repeats) + (repeats == 1 ? " row repeats" : " rows repeat") +
+                                    " the row before it exactly (the first at this line); dropped"});
+    if (!err.any() && t.rows.size() < kMinTelemetryRows)
+        err.add({file, line_no, 0, "",
+                 t.rows.empty() ? std::string("the telemetry file has a header but no rows")
+                                : "the telemetry file has " + std::to_string(t.rows.size()) + " row; at least " +
+                                      std::to_string(kMinTelemetryRows) + " are needed to compare a path"});
+    err.finish(file);
+    if (!out.errors.empty()) return out;
+    validate_telemetry(t, expect, out.errors, out.warnings);
     if (out.errors.empty()) out.value = std::move(t);
     return out;
 }
 
-Loaded<Telemetry> load_telemetry(const std::string& path, FrameConvention frame, size_t max_rows) {
+Loaded<Telemetry> parse_telemetry(const std::string& text, const std::string& file, FrameConvention frame,
+                                  size_t max_rows) {
+    return parse_telemetry(text, file, frame, TelemetryExpectations{}, max_rows);
+}
+
+Loaded<Telemetry> load_telemetry(const std::string& path, FrameConvention frame, const TelemetryExpectations& expect,
+                                 size_t max_rows) {
     Loaded<std::string> text = read_text_file(path);
     if (!text.ok()) {
         Loaded<Telemetry> out;
         out.errors = text.errors;
         return out;
     }
-    return parse_telemetry(*text.value, path, frame, max_rows);
+    return parse_telemetry(*text.value, path, frame, expect, max_rows);
+}
+
+Loaded<Telemetry> load_telemetry(const std::string& path, FrameConvention frame, size_t max_rows) {
+    return load_telemetry(path, frame, TelemetryExpectations{}, max_rows);
 }
 
 }  // namespace traverse

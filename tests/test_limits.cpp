@@ -138,7 +138,7 @@ TEST_F(Limits, NonFiniteTelemetryIsRefusedWithLineAndColumn) {
     EXPECT_TRUE(refused_with(inf, "t.csv:2:10:")) << all_errors(inf);
     // Text in an extra column (trajectory.csv's flags) is not a number, not an error.
     EXPECT_TRUE(parse_telemetry("time_s,command,progress,x,y,z,roll_deg,pitch_deg,yaw_deg,flags\n"
-                                "0,0,0,1,1,0,0,0,0,lift\n",
+                                "0,0,0,1,1,0,0,0,0,lift\n1,0,1,2,1,0,0,0,0,\n",
                                 "t.csv")
                     .ok());
 }
