@@ -3,6 +3,7 @@
 #include "assets/scenario_io.hpp"
 #include "assets/trajectory_io.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <sstream>
@@ -11,7 +12,7 @@ namespace traverse {
 
 namespace {
 
-const char* const kEffectKeys[] = {"effect", "name", "target", "formula", "params", "table", "std"};
+const char* const kEffectKeys[] = {"effect", "name", "target", "formula", "params", "table", "std", "fixed"};
 
 std::optional<ParamList> read_params(JsonReader& r, const Json& e, const std::string& path, const char* key) {
     const Json* p = r.member(e, path, key, false);
@@ -109,6 +110,16 @@ Loaded<ModelFile> model_from_json(const Json& j, const std::string& file) {
             if (auto p = read_params(r, e, path, "params")) s.params = *p;
             ParamList sd;
             if (auto p = read_params(r, e, path, "std")) sd = *p;
+            if (const Json* f = r.member(e, path, "fixed", false)) {
+                if (!f->is_array()) {
+                    r.error(path + "/fixed", "expected a list of parameter names the fit keeps, e.g. [\"s_lf\"]");
+                } else {
+                    for (size_t k = 0; k < f->size(); ++k) {
+                        if ((*f)[k].is_string()) s.fixed.push_back((*f)[k].get<std::string>());
+                        else r.error(path + "/fixed/" + std::to_string(k), "expected a parameter name (a string)");
+                    }
+                }
+            }
             if (const Json* t = r.member(e, path, "table", false)) {
                 s.has_table = true;
                 if (!t->is_object()) {
@@ -186,6 +197,67 @@ Loaded<LoadedModel> load_model(const std::string& path) {
     return load_model_text(*text.value, path);
 }
 
+Loaded<EffectSpec> effect_from_argument(const std::string& arg, const std::vector<std::string>& taken) {
+    Loaded<EffectSpec> out;
+    auto fail = [&](const std::string& msg) {
+        out.errors.push_back({"--add", 0, 0, "", "'" + arg + "': " + msg});
+        return out;
+    };
+    EffectSpec e;
+    if (arg.rfind("custom:", 0) == 0) {
+        std::string rest = arg.substr(7);
+        const size_t eq = rest.find('=');
+        if (eq == std::string::npos)
+            return fail("a custom effect is written custom:TARGET=FORMULA, e.g. custom:yaw_rate=k*curvature");
+        std::string head = rest.substr(0, eq);
+        e.formula = rest.substr(eq + 1);
+        const size_t colon = head.find(':');
+        if (colon != std::string::npos) {
+            e.name = head.substr(0, colon);
+            head = head.substr(colon + 1);
+        }
+        auto trim = [](std::string t) {
+            const size_t a = t.find_first_not_of(" \t"), b = t.find_last_not_of(" \t");
+            return a == std::string::npos ? std::string() : t.substr(a, b - a + 1);
+        };
+        e.target = trim(head);
+        e.name = trim(e.name);
+        const auto& targets = custom_targets();
+        if (std::find(targets.begin(), targets.end(), e.target) == targets.end())
+            return fail("unknown target '" + e.target + "'; targets are: along_rate, lateral_rate, yaw_rate, turn_fraction");
+        if (trim(e.formula).empty()) return fail("the formula is empty");
+        std::string error;
+        const std::vector<std::string> params = formula_parameters(e.formula, &error);
+        if (!error.empty()) return fail("the formula does not parse: " + error);
+        if (params.empty())
+            return fail("the formula has no parameter to fit: write one, e.g. custom:" + e.target + "=k*curvature");
+        for (const std::string& p : params) e.params.push_back({p, 0.0});
+        e.effect = "custom";
+        if (e.name.empty()) {
+            e.name = e.target;
+            for (int k = 2; std::find(taken.begin(), taken.end(), e.name) != taken.end(); ++k)
+                e.name = e.target + "_" + std::to_string(k);
+        } else if (std::find(taken.begin(), taken.end(), e.name) != taken.end()) {
+            return fail("the model already has an effect named '" + e.name + "'");
+        }
+        out.value = e;
+        return out;
+    }
+    const EffectInfo* info = nullptr;
+    for (const EffectInfo& c : effect_catalogue())
+        if (arg == c.name) info = &c;
+    if (!info || arg == "custom")
+        return fail("unknown effect; the catalogue is: " + catalogue_names() +
+                    " (a custom one is written custom:TARGET=FORMULA)");
+    if (std::find(taken.begin(), taken.end(), arg) != taken.end())
+        return fail("the model already has " + arg + " (its parameters are fitted anyway)");
+    e.effect = arg;
+    for (const ParamInfo& p : info->params)
+        if (p.primary) e.params.push_back({p.name, p.null_value});
+    out.value = e;
+    return out;
+}
+
 Json model_to_json(const ModelSpec& spec, const std::vector<ParamList>* std, const Json* fit) {
     Json effects = Json::array();
     for (size_t i = 0; i < spec.effects.size(); ++i) {
@@ -199,6 +271,7 @@ Json model_to_json(const ModelSpec& spec, const std::vector<ParamList>* std, con
         for (const auto& [k, v] : s.params) p[k] = v;
         e["params"] = p;
         if (s.has_table) e["table"] = {{"tilt_deg", s.table.tilt_deg}, {"slip", s.table.slip}};
+        if (!s.fixed.empty()) e["fixed"] = s.fixed;
         if (std && i < std->size() && !(*std)[i].empty()) {
             Json sd = Json::object();
             for (const auto& [k, v] : (*std)[i]) sd[k] = v;

@@ -15,8 +15,6 @@
 
 namespace traverse {
 
-using ParamList = std::vector<std::pair<std::string, double>>;
-
 struct ModelFile {
     ModelSpec spec;
     std::vector<ParamList> std;  // per effect (empty list when absent); same size as spec.effects
@@ -39,6 +37,16 @@ std::shared_ptr<EffectsModel> build_model(const ModelFile& mf, const std::string
 Loaded<LoadedModel> load_model(const std::string& path);
 // As load_model, from text (tests, the editor).
 Loaded<LoadedModel> load_model_text(const std::string& text, const std::string& file);
+
+// An effect named on the command line (`fit --add`, cli.md): a catalogue
+// name ("downslope_slide": its primary parameters start where the effect
+// does nothing, so a fit starts from the current model) or an inline custom
+// effect "custom:TARGET=FORMULA" (e.g. "custom:yaw_rate=k*curvature"; every
+// name in the formula that is not a variable is a parameter starting at 0;
+// "custom:NAME:TARGET=FORMULA" names it). material_slip comes without
+// parameters: the caller lists the materials of its drives. `taken` are the
+// labels already in the model (a custom effect's default name avoids them).
+Loaded<EffectSpec> effect_from_argument(const std::string& argument, const std::vector<std::string>& taken);
 
 // The model as JSON (formats.md). `std` and `fit` are written when given.
 Json model_to_json(const ModelSpec& spec, const std::vector<ParamList>* std = nullptr, const Json* fit = nullptr);

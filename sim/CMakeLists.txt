@@ -1,6 +1,10 @@
 # Physics: terrain queries, settling, effects, rehearsal. No files, no GL.
 pkg_check_modules(MUPARSER REQUIRED IMPORTED_TARGET muparser)
 add_library(traverse_sim STATIC
-  terrain.cpp settle.cpp rehearsal.cpp rover_model.cpp zones.cpp synthetic_terrain.cpp effects.cpp)
+  terrain.cpp settle.cpp rehearsal.cpp rover_model.cpp zones.cpp synthetic_terrain.cpp effects.cpp
+  compare.cpp fit.cpp diagnose.cpp)
 target_include_directories(traverse_sim PUBLIC ${CMAKE_SOURCE_DIR})
-target_link_libraries(traverse_sim PUBLIC Eigen3::Eigen PRIVATE PkgConfig::MUPARSER)
+# Model-vs-measurement fitting: Ceres Solver (least squares, robust losses, bounds).
+find_package(Ceres REQUIRED)
+find_package(Threads REQUIRED)
+target_link_libraries(traverse_sim PUBLIC Eigen3::Eigen Threads::Threads PRIVATE PkgConfig::MUPARSER Ceres::ceres)

@@ -101,12 +101,12 @@ const std::vector<EffectInfo>& effect_catalogue() {
          "longitudinal wheel slip: on a slope the wheels lose progress driving uphill and skid ahead downhill, "
          "by the slip table at the slope along each wheel's travel (paper eq 6-7: alpha, s_i)",
          {{"alpha", 0.29, 0.0, 1.0, "1", "weight of the slip table (paper's alpha)"},
-          {"s_lf", 0.0, -1.0, 1.0, "1", "extra slip of the left-front wheel (paper's s_i; >0 drives further)"},
-          {"s_lm", 0.0, -1.0, 1.0, "1", "left-middle wheel"},
-          {"s_lr", 0.0, -1.0, 1.0, "1", "left-rear wheel"},
-          {"s_rf", 0.0, -1.0, 1.0, "1", "right-front wheel"},
-          {"s_rm", 0.0, -1.0, 1.0, "1", "right-middle wheel"},
-          {"s_rr", 0.0, -1.0, 1.0, "1", "right-rear wheel"}}},
+          {"s_lf", 0.0, -1.0, 1.0, "1", "extra slip of the left-front wheel (paper's s_i; >0 drives further)", false},
+          {"s_lm", 0.0, -1.0, 1.0, "1", "left-middle wheel", false},
+          {"s_lr", 0.0, -1.0, 1.0, "1", "left-rear wheel", false},
+          {"s_rf", 0.0, -1.0, 1.0, "1", "right-front wheel", false},
+          {"s_rm", 0.0, -1.0, 1.0, "1", "right-middle wheel", false},
+          {"s_rr", 0.0, -1.0, 1.0, "1", "right-rear wheel", false}}},
         {"downslope_slide",
          "gravity sliding: the rover slides along the local down-slope direction by beta times the slip table at "
          "the tilt, per metre of wheel travel (paper eq 7-8: beta, delta)",
@@ -121,10 +121,10 @@ const std::vector<EffectInfo>& effect_catalogue() {
         {"turn_slip",
          "turns in place scrub and slip: the rover turns less (or more) than commanded",
          {{"fraction", 0.05, -1.0, 1.0, "1", "fraction of the commanded turn not achieved (> 0 under-rotates)"},
-          {"per_deg", 0.0, -0.05, 0.05, "1/deg", "additional fraction per degree of tilt"}}},
+          {"per_deg", 0.0, -0.05, 0.05, "1/deg", "additional fraction per degree of tilt", false}}},
         {"odometry_scale",
          "distance actually covered per commanded wheel distance (effective wheel radius, wheel sinkage)",
-         {{"scale", 1.0, 0.0, 2.0, "1", "covered / commanded (0.97 = 3 % short)"}}},
+         {{"scale", 1.0, 0.0, 2.0, "1", "covered / commanded (0.97 = 3 % short)", true, 1.0}}},
         {"custom", "a user formula over the step's variables for one target (see docs/effects.md)", {}},
     };
     return c;
@@ -230,7 +230,85 @@ Vec2 to_heading(const Vec2& v, double yaw) {
     return {c * v.x() + s * v.y(), -s * v.x() + c * v.y()};
 }
 
+// The formula variables of a step (all but `material`), in kVarNames order.
+void fill_variables(const StepGeometry& g, const StepContext& ctx, double* v) {
+    v[kTilt] = rad_to_deg(g.tilt);
+    v[kSlopeAlong] = rad_to_deg(g.slope_along);
+    v[kSlopeAcross] = rad_to_deg(g.slope_across);
+    v[kDownslopeDir] = rad_to_deg(g.downslope_dir);
+    v[kTiltRad] = g.tilt;
+    v[kSlopeAlongRad] = g.slope_along;
+    v[kSlopeAcrossRad] = g.slope_across;
+    v[kDownslopeDirRad] = g.downslope_dir;
+    v[kCurvature] = ctx.curvature_1pm;
+    v[kSpeed] = ctx.speed_mps;
+    v[kDistance] = ctx.command_distance_m;
+    v[kTotalDistance] = ctx.total_distance_m;
+    v[kDirection] = g.dir;
+    v[kIsArc] = g.is_arc ? 1.0 : 0.0;
+    v[kIsTurn] = g.is_arc ? 0.0 : 1.0;
+    v[kTurnStep] = ctx.turn_step_rad;
+    v[kX] = ctx.state->pose.x_m;
+    v[kY] = ctx.state->pose.y_m;
+    v[kHeading] = rad_to_deg(ctx.state->pose.yaw_rad);
+    v[kRoll] = rad_to_deg(ctx.state->roll_rad);
+    v[kPitch] = rad_to_deg(ctx.state->pitch_rad);
+}
+
 }  // namespace
+
+static_assert(kStepVariables == kVarCount, "step_variables() covers every formula variable");
+
+const std::vector<std::string>& step_variable_names() {
+    static const std::vector<std::string> v(kVarNames.begin(), kVarNames.end());
+    return v;
+}
+
+StepVariables step_variables(const StepContext& ctx) {
+    assert(ctx.state && ctx.rover && "step_variables needs the step's state and rover");
+    StepVariables v{};
+    const StepGeometry g = geometry(ctx);
+    fill_variables(g, ctx, v.data());
+    const std::string* name =
+        ctx.terrain ? &ctx.terrain->materials.name_at(Vec2(ctx.state->pose.x_m, ctx.state->pose.y_m)) : nullptr;
+    v[kMaterial] = !name || *name == "default" ? 0.0 : -1.0;
+    return v;
+}
+
+std::vector<std::string> formula_parameters(const std::string& formula, std::string* error) {
+    std::vector<std::string> out;
+    // Undefined names are collected by muparser's variable factory; each
+    // gets a slot so the expression can be checked by evaluating it once.
+    struct Collect {
+        std::vector<std::string>* names;
+        std::vector<std::unique_ptr<double>> slots;
+    } collect{&out, {}};
+    auto factory = [](const char* name, void* user) -> double* {
+        auto* c = static_cast<Collect*>(user);
+        c->names->push_back(name);
+        c->slots.push_back(std::make_unique<double>(0.0));
+        return c->slots.back().get();
+    };
+    try {
+        mu::Parser p;
+        std::array<double, kVarCount> vars{};
+        for (int v = 0; v < kVarCount; ++v) p.DefineVar(kVarNames[v], &vars[v]);
+        p.SetVarFactory(factory, &collect);
+        p.SetExpr(formula);
+        p.Eval();
+        if (p.GetNumResults() != 1) {
+            if (error) *error = "the formula must give one value, not a comma-separated list";
+            return {};
+        }
+    } catch (const mu::Parser::exception_type& ex) {
+        if (error) *error = ex.GetMsg() + " (at character " + std::to_string(ex.GetPos() + 1) + ")";
+        return {};
+    }
+    std::vector<std::string> params;
+    for (const std::string& n : out)
+        if (n.rfind("mat_", 0) != 0 && std::find(params.begin(), params.end(), n) == params.end()) params.push_back(n);
+    return params;
+}
 
 EffectsModel::~EffectsModel() = default;
 
@@ -312,6 +390,11 @@ std::unique_ptr<EffectsModel> EffectsModel::build(const ModelSpec& spec, std::ve
             }
         }
         c->np = m->params_.size() - c->p0;
+        for (const std::string& f : e.fixed) {
+            bool known = false;
+            for (size_t k = c->p0; k < m->params_.size(); ++k) known |= m->param_names_[k] == label + "." + f;
+            if (!known) err("fixed", "\"fixed\" names '" + f + "', which is not a parameter of this effect");
+        }
         if (e.has_table) {
             if (c->kind != Kind::WheelSlip && c->kind != Kind::DownslopeSlide)
                 err("table", "only wheel_slip and downslope_slide take a slip table");
@@ -471,9 +554,16 @@ ModelSpec EffectsModel::spec() const {
         if (c.kind == Kind::MaterialSlip || c.kind == Kind::Custom) {
             for (size_t k = 0; k < e.params.size(); ++k) e.params[k].second = params_[c.p0 + k];
         } else {
+            // Primary parameters, and secondary ones the file named (a
+            // per-wheel slip left at its default stays out of the file).
+            const ParamList given = std::move(e.params);
             e.params.clear();
             const EffectInfo& info = effect_catalogue()[size_t(c.kind)];
-            for (size_t k = 0; k < c.np; ++k) e.params.push_back({info.params[k].name, params_[c.p0 + k]});
+            for (size_t k = 0; k < c.np; ++k) {
+                bool named = info.params[k].primary;
+                for (const auto& kv : given) named |= kv.first == info.params[k].name;
+                if (named) e.params.push_back({info.params[k].name, params_[c.p0 + k]});
+            }
         }
     }
     return s;
@@ -513,27 +603,7 @@ void EffectsModel::apply(const StepContext& ctx, StepMotion& m) const {
     auto eval_custom = [&](const Compiled& c) {
         Compiled& cc = const_cast<Compiled&>(c);  // variable slots only (see the header on threads)
         auto& v = cc.vars;
-        v[kTilt] = rad_to_deg(g.tilt);
-        v[kSlopeAlong] = rad_to_deg(g.slope_along);
-        v[kSlopeAcross] = rad_to_deg(g.slope_across);
-        v[kDownslopeDir] = rad_to_deg(g.downslope_dir);
-        v[kTiltRad] = g.tilt;
-        v[kSlopeAlongRad] = g.slope_along;
-        v[kSlopeAcrossRad] = g.slope_across;
-        v[kDownslopeDirRad] = g.downslope_dir;
-        v[kCurvature] = ctx.curvature_1pm;
-        v[kSpeed] = ctx.speed_mps;
-        v[kDistance] = ctx.command_distance_m;
-        v[kTotalDistance] = ctx.total_distance_m;
-        v[kDirection] = g.dir;
-        v[kIsArc] = g.is_arc ? 1.0 : 0.0;
-        v[kIsTurn] = g.is_arc ? 0.0 : 1.0;
-        v[kTurnStep] = ctx.turn_step_rad;
-        v[kX] = ctx.state->pose.x_m;
-        v[kY] = ctx.state->pose.y_m;
-        v[kHeading] = rad_to_deg(ctx.state->pose.yaw_rad);
-        v[kRoll] = rad_to_deg(ctx.state->roll_rad);
-        v[kPitch] = rad_to_deg(ctx.state->pitch_rad);
+        fill_variables(g, ctx, v.data());
         if (cc.uses_material) {
             // `material`: index in the bound material list (0 = default); -1 when unbound and not default.
             const std::string* name = material();

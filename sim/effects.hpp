@@ -16,6 +16,7 @@
 
 #include "sim/rehearsal.hpp"
 
+#include <array>
 #include <memory>
 #include <span>
 #include <string>
@@ -37,13 +38,16 @@ struct SlipTable {
     static SlipTable paper_default();
 };
 
+using ParamList = std::vector<std::pair<std::string, double>>;
+
 // One effect as written in a model file (plain data, no validation yet).
 struct EffectSpec {
     std::string effect;   // catalogue name: wheel_slip, downslope_slide, ..., custom
     std::string name;     // optional label (custom: required, names its params)
     std::string target;   // custom only: along_rate | lateral_rate | yaw_rate | turn_fraction
     std::string formula;  // custom only
-    std::vector<std::pair<std::string, double>> params;  // in file order
+    ParamList params;  // in file order
+    std::vector<std::string> fixed;  // parameters a fit must not change (names as in params)
     bool has_table = false;  // wheel_slip, downslope_slide: `table` given
     SlipTable table;
 };
@@ -67,6 +71,10 @@ struct ParamInfo {
     double min_value, max_value;  // accepted range (inclusive)
     const char* unit;
     const char* meaning;
+    // A fit adjusts this parameter unless the model file fixes it; secondary
+    // ones (per-wheel slip, per-degree terms) only when the file names them.
+    bool primary = true;
+    double null_value = 0.0;  // the value at which the term does nothing
 };
 struct EffectInfo {
     const char* name;
@@ -78,6 +86,20 @@ std::string catalogue_names();  // "wheel_slip, downslope_slide, ..."
 // Targets and variables of `custom` formulas.
 const std::vector<std::string>& custom_targets();
 const std::vector<std::string>& custom_variables();
+
+// The variables a custom formula reads at one step, in step_variable_names()
+// order (custom_variables() without the mat_<name> indicators; `material` is
+// 0 on the default material, -1 elsewhere: diagnosis reads materials by name).
+// Diagnosis records them to correlate the model's errors with.
+constexpr int kStepVariables = 22;
+using StepVariables = std::array<double, kStepVariables>;
+const std::vector<std::string>& step_variable_names();
+StepVariables step_variables(const StepContext& ctx);
+
+// The names in a custom formula that are neither variables nor material
+// indicators: its parameters, in order of appearance. Empty with `error` set
+// when the formula does not parse.
+std::vector<std::string> formula_parameters(const std::string& formula, std::string* error);
 
 class EffectsModel final : public MotionEffects {
 public:

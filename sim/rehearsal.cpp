@@ -84,6 +84,7 @@ private:
             const double chord = std::abs(m.dyaw_rad) > 1e-12 ? h * std::sin(0.5 * m.dyaw_rad) / (0.5 * m.dyaw_rad) : h;
             m.along_m = dir * chord;
             StepContext ctx = context(i, c, dir * ds, 0.0, curvature, done);
+            ctx.command_progress = double(k - 1) / n;
             if (opt_.effects && !apply_effects(i, ctx, m, ds)) return false;
             prev_pitch = state_.pitch_rad;
             if (!step(m, ds / rover_.drive_speed_mps)) return false;
@@ -104,6 +105,7 @@ private:
             StepMotion m;
             m.dyaw_rad = da;
             StepContext ctx = context(i, c, 0.0, da, 0.0, 0.0);
+            ctx.command_progress = double(k - 1) / n;
             if (opt_.effects && !apply_effects(i, ctx, m, std::abs(da) * 2.0)) return false;
             const double dt = std::abs(da) / rover_.turn_rate_radps;
             if (!step(m, dt)) return false;

@@ -33,6 +33,7 @@ struct StepContext {
     double curvature_1pm = 0.0;   // 1/radius for ARC, 0 straight
     double speed_mps = 0.0;       // nominal drive speed
     double command_distance_m = 0.0;  // wheel distance done so far in this command
+    double command_progress = 0.0;    // fraction of the command's commanded motion done at the step's start
     double total_distance_m = 0.0;    // wheel distance done so far in the drive
     const RoverState* state = nullptr;  // settled state at the start of the step
     const SettleResult* contacts = nullptr;

@@ -1,0 +1,361 @@
+#include "sim/compare.hpp"
+
+#include <algorithm>
+#include <cassert>
+#include <cmath>
+
+namespace traverse {
+
+namespace {
+
+// Range of sample indices of command c: [first, last], where `first` is the
+// sample the command starts from (progress 0) and `last` its final sample.
+bool command_range(const Rehearsal& r, int c, size_t& first, size_t& last) {
+    if (c < 0 || c >= int(r.command_first_sample.size()) || r.samples.empty()) return false;
+    first = r.command_first_sample[size_t(c)];
+    last = size_t(c) + 1 < r.command_first_sample.size() ? r.command_first_sample[size_t(c) + 1]
+                                                          : r.samples.size() - 1;
+    return first <= last && last < r.samples.size();
+}
+
+ModelPoint point_of(const Sample& s) {
+    ModelPoint p;
+    p.p_m = p_site_rover(s.state);
+    p.roll_rad = s.state.roll_rad;
+    p.pitch_rad = s.state.pitch_rad;
+    p.yaw_rad = s.state.pose.yaw_rad;
+    p.wheel_distance_m = s.wheel_distance_m;
+    return p;
+}
+
+double median(std::vector<double> v) {
+    if (v.empty()) return 0.0;
+    const size_t m = v.size() / 2;
+    std::nth_element(v.begin(), v.begin() + m, v.end());
+    double x = v[m];
+    if (v.size() % 2 == 0) x = 0.5 * (x + *std::max_element(v.begin(), v.begin() + m));
+    return x;
+}
+
+void add(ChannelStats& c, double v, double& sum_sq) {
+    sum_sq += v * v;
+    c.max = std::max(c.max, std::abs(v));
+    c.final = v;
+}
+
+// Robust noise of a series from its second differences (white noise of
+// variance s^2 gives second differences of variance 6 s^2; a smooth error
+// trend contributes next to nothing).
+double second_difference_sigma(const std::vector<double>& v) {
+    std::vector<double> d;
+    for (size_t i = 1; i + 1 < v.size(); ++i) d.push_back(std::abs(v[i + 1] - 2.0 * v[i] + v[i - 1]));
+    if (d.size() < 3) return 0.0;
+    return 1.4826 * median(d) / std::sqrt(6.0);
+}
+
+}  // namespace
+
+std::optional<ModelPoint> model_at(const Rehearsal& r, int command, double progress) {
+    size_t first = 0, last = 0;
+    if (!command_range(r, command, first, last)) return std::nullopt;
+    const double p = std::clamp(progress, 0.0, 1.0);
+    const bool complete = command + 1 < int(r.command_first_sample.size()) || r.completed;
+    const double p_last = last > first ? r.samples[last].progress : (complete ? 1.0 : 0.0);
+    if (!complete && p > p_last + 1e-9) return std::nullopt;
+    if (last == first || p <= 0.0) return point_of(r.samples[first]);
+    // Samples first+1..last carry this command's progress, increasing.
+    size_t lo = first, hi = first + 1;
+    {
+        size_t a = first + 1, b = last;
+        while (a < b) {
+            const size_t m = (a + b) / 2;
+            if (r.samples[m].progress < p) a = m + 1;
+            else b = m;
+        }
+        hi = a;
+        lo = hi - 1;
+    }
+    const double p0 = lo == first ? 0.0 : r.samples[lo].progress, p1 = r.samples[hi].progress;
+    const double t = p1 > p0 ? std::clamp((p - p0) / (p1 - p0), 0.0, 1.0) : 1.0;
+    const ModelPoint a = point_of(r.samples[lo]), b = point_of(r.samples[hi]);
+    ModelPoint out;
+    out.p_m = a.p_m + t * (b.p_m - a.p_m);
+    out.roll_rad = a.roll_rad + t * (b.roll_rad - a.roll_rad);
+    out.pitch_rad = a.pitch_rad + t * (b.pitch_rad - a.pitch_rad);
+    out.yaw_rad = wrap_angle_rad(a.yaw_rad + t * wrap_angle_rad(b.yaw_rad - a.yaw_rad));
+    out.wheel_distance_m = a.wheel_distance_m + t * (b.wheel_distance_m - a.wheel_distance_m);
+    return out;
+}
+
+ErrorStats error_stats(const std::vector<AlignedRow>& rows) {
+    ErrorStats s;
+    double sp = 0, sa = 0, sc = 0, sh = 0, sy = 0;
+    for (const AlignedRow& r : rows) {
+        if (r.outlier) continue;
+        ++s.samples;
+        add(s.position_m, r.position_m, sp);
+        add(s.along_m, r.along_m, sa);
+        add(s.cross_m, r.cross_m, sc);
+        add(s.height_m, r.height_m, sh);
+        add(s.heading_rad, r.heading_rad, sy);
+    }
+    if (s.samples > 0) {
+        const double n = s.samples;
+        s.position_m.rms = std::sqrt(sp / n);
+        s.along_m.rms = std::sqrt(sa / n);
+        s.cross_m.rms = std::sqrt(sc / n);
+        s.height_m.rms = std::sqrt(sh / n);
+        s.heading_rad.rms = std::sqrt(sy / n);
+    }
+    return s;
+}
+
+AlignedRow align(const ModelPoint& mp, const MeasuredPose& m) {
+    AlignedRow a;
+    a.command = m.command;
+    a.progress = m.progress;
+    a.model = mp;
+    a.measured = m;
+    const Vec3 d = m.p_m - mp.p_m;
+    const double cy = std::cos(mp.yaw_rad), sy = std::sin(mp.yaw_rad);
+    a.along_m = cy * d.x() + sy * d.y();
+    a.cross_m = -sy * d.x() + cy * d.y();
+    a.height_m = d.z();
+    a.heading_rad = wrap_angle_rad(m.yaw_rad - mp.yaw_rad);
+    a.position_m = std::hypot(a.along_m, a.cross_m);
+    return a;
+}
+
+Comparison compare(const Rehearsal& model, int commands, const std::vector<MeasuredPose>& measured,
+                   const CompareOptions& o) {
+    Comparison c;
+    for (size_t i = 0; i < measured.size(); ++i) {
+        const MeasuredPose& m = measured[i];
+        const std::optional<ModelPoint> mp = model_at(model, m.command, m.progress);
+        if (!mp) {
+            c.unmatched.push_back(i);
+            continue;
+        }
+        AlignedRow a = align(*mp, m);
+        a.row = i;
+        c.rows.push_back(a);
+    }
+
+    // Outliers: a row whose error departs from its neighbours' (a smooth model
+    // error does not jump from one pose to the next; a VO glitch does).
+    const int n = int(c.rows.size());
+    if (n >= 5) {
+        std::vector<double> dev_p(size_t(n), 0.0), dev_h(size_t(n), 0.0);
+        for (int i = 0; i < n; ++i) {
+            std::vector<double> ex, ey, eh;
+            for (int k = std::max(0, i - o.outlier_window); k <= std::min(n - 1, i + o.outlier_window); ++k) {
+                if (k == i) continue;
+                const Vec3 e = c.rows[size_t(k)].measured.p_m - c.rows[size_t(k)].model.p_m;
+                ex.push_back(e.x());
+                ey.push_back(e.y());
+                eh.push_back(c.rows[size_t(k)].heading_rad);
+            }
+            const Vec3 e = c.rows[size_t(i)].measured.p_m - c.rows[size_t(i)].model.p_m;
+            dev_p[size_t(i)] = std::hypot(e.x() - median(ex), e.y() - median(ey));
+            dev_h[size_t(i)] = std::abs(wrap_angle_rad(c.rows[size_t(i)].heading_rad - median(eh)));
+        }
+        const double sp = 1.4826 * median(dev_p), sh = 1.4826 * median(dev_h);
+        const double tp = std::max(o.outlier_sigmas * sp, o.outlier_floor_m);
+        const double th = std::max(o.outlier_sigmas * sh, o.outlier_floor_rad);
+        for (int i = 0; i < n; ++i) {
+            AlignedRow& r = c.rows[size_t(i)];
+            if (!std::isfinite(dev_p[size_t(i)]) || dev_p[size_t(i)] > tp || dev_h[size_t(i)] > th) {
+                r.outlier = true;
+                c.outliers.push_back(r.row);
+            }
+        }
+    }
+
+    c.overall = error_stats(c.rows);
+    c.per_command.assign(size_t(std::max(commands, 0)), ErrorStats{});
+    for (int k = 0; k < commands; ++k) {
+        std::vector<AlignedRow> rows;
+        for (const AlignedRow& r : c.rows)
+            if (r.command == k) rows.push_back(r);
+        c.per_command[size_t(k)] = error_stats(rows);
+    }
+
+    // Noise: second differences of each channel over consecutive inlier rows.
+    std::vector<double> ex, ey, eh;
+    for (const AlignedRow& r : c.rows) {
+        if (r.outlier) continue;
+        const Vec3 e = r.measured.p_m - r.model.p_m;
+        ex.push_back(e.x());
+        ey.push_back(e.y());
+        eh.push_back(r.heading_rad);
+    }
+    const double sx = second_difference_sigma(ex), sy = second_difference_sigma(ey);
+    c.noise.position_m = std::max(std::hypot(sx, sy), 1e-3);
+    c.noise.heading_rad = std::max(second_difference_sigma(eh), deg_to_rad(0.01));
+    return c;
+}
+
+// ---- Growth ----------------------------------------------------------------
+
+void StepRecorder::apply(const StepContext& ctx, StepMotion& motion) const {
+    Step s;
+    s.command = ctx.command_index;
+    s.progress = ctx.command_progress;
+    s.is_turn = ctx.command && ctx.command->kind == Command::Kind::Turn;
+    s.wheel_m = std::abs(ctx.wheel_step_m);
+    s.turn_rad = ctx.turn_step_rad;
+    s.vars = step_variables(ctx);
+    if (ctx.terrain && ctx.state)
+        s.material = ctx.terrain->materials.name_at(Vec2(ctx.state->pose.x_m, ctx.state->pose.y_m));
+    steps_.push_back(std::move(s));
+    if (inner_) inner_->apply(ctx, motion);
+}
+
+const char* channel_name(GrowthChannel c) {
+    switch (c) {
+        case GrowthChannel::Along: return "along";
+        case GrowthChannel::Cross: return "cross";
+        case GrowthChannel::Heading: return "heading";
+        case GrowthChannel::Turn: return "turn";
+    }
+    return "?";
+}
+
+const char* channel_target(GrowthChannel c) {
+    switch (c) {
+        case GrowthChannel::Along: return "along_rate";
+        case GrowthChannel::Cross: return "lateral_rate";
+        case GrowthChannel::Heading: return "yaw_rate";
+        case GrowthChannel::Turn: return "turn_fraction";
+    }
+    return "?";
+}
+
+FeatureSet growth_features(const std::vector<std::string>& materials) {
+    FeatureSet f;
+    const std::vector<std::string>& vars = step_variable_names();
+    for (size_t i = 0; i < vars.size(); ++i) {
+        const std::string& v = vars[i];
+        // Radian twins correlate exactly as their degree versions; `material`
+        // is an index, replaced by one indicator per material.
+        if (v.size() > 4 && v.compare(v.size() - 4, 4, "_rad") == 0) continue;
+        if (v == "material") continue;
+        f.names.push_back(v);
+        f.variable.push_back(int(i));
+    }
+    for (const char* extra : {"abs(slope_across)", "abs(curvature)"}) {
+        f.names.push_back(extra);
+        f.variable.push_back(-1);
+    }
+    for (const std::string& m : materials) {
+        if (m == "default") continue;
+        f.names.push_back("mat_" + m);
+        f.variable.push_back(-1);
+        f.materials.push_back(m);
+    }
+    return f;
+}
+
+namespace {
+
+int variable_index(const char* name) {
+    const std::vector<std::string>& vars = step_variable_names();
+    return int(std::find(vars.begin(), vars.end(), name) - vars.begin());
+}
+
+std::vector<double> feature_values(const StepRecorder::Step& s, const FeatureSet& f) {
+    static const int k_slope_across = variable_index("slope_across");
+    static const int k_curvature = variable_index("curvature");
+    std::vector<double> out(f.names.size(), 0.0);
+    size_t mat = 0;
+    for (size_t i = 0; i < f.names.size(); ++i) {
+        if (f.variable[i] >= 0) out[i] = s.vars[size_t(f.variable[i])];
+        else if (f.names[i] == "abs(slope_across)") out[i] = std::abs(s.vars[size_t(k_slope_across)]);
+        else if (f.names[i] == "abs(curvature)") out[i] = std::abs(s.vars[size_t(k_curvature)]);
+        else out[i] = s.material == f.materials[mat++] ? 1.0 : 0.0;
+    }
+    return out;
+}
+
+}  // namespace
+
+std::vector<GrowthSegment> growth_segments(const Comparison& cmp, const std::vector<StepRecorder::Step>& steps,
+                                           const std::vector<Command>& commands, const FeatureSet& features,
+                                           int drive, double segment_m, double segment_deg) {
+    std::vector<GrowthSegment> out;
+    for (int c = 0; c < int(commands.size()); ++c) {
+        const Command& cmd = commands[size_t(c)];
+        std::vector<const AlignedRow*> rows;
+        for (const AlignedRow& r : cmp.rows)
+            if (r.command == c && !r.outlier) rows.push_back(&r);
+        if (rows.size() < 2) continue;
+        const bool is_turn = cmd.kind == Command::Kind::Turn;
+        // The commanded total: |L| for an ARC; for a TURN its signed angle
+        // (an absolute TURN's from the model's heading at the command start).
+        double total = 0.0;
+        if (is_turn) {
+            total = cmd.turn_rad;
+            if (cmd.turn_absolute) {
+                const double yaw0 = rows.front()->model.yaw_rad;  // close to the command's start
+                total = wrap_angle_rad(cmd.turn_rad - yaw0);
+            }
+            if (std::abs(total) < 1e-9) continue;
+        }
+        const double amount = is_turn ? std::abs(total) : std::abs(cmd.length_m);
+        const double want = is_turn ? deg_to_rad(segment_deg) : segment_m;
+        size_t a = 0;
+        while (a + 1 < rows.size()) {
+            size_t b = a + 1;
+            while (b + 1 < rows.size() && amount * (rows[b]->progress - rows[a]->progress) < want) ++b;
+            // Fold a short tail into this segment.
+            if (b + 1 < rows.size() && amount * (rows.back()->progress - rows[b]->progress) < 0.5 * want)
+                b = rows.size() - 1;
+            const AlignedRow& ra = *rows[a];
+            const AlignedRow& rb = *rows[b];
+            const double dp = rb.progress - ra.progress;
+            a = b;
+            if (amount * dp < 0.2 * want) continue;
+            GrowthSegment g;
+            g.drive = drive;
+            g.command = c;
+            g.p0 = ra.progress;
+            g.p1 = rb.progress;
+            g.is_turn = is_turn;
+            auto motion = [](const Vec3& p0, double yaw0, const Vec3& p1, double yaw1, double& along, double& left,
+                             double& dyaw) {
+                const Vec3 d = p1 - p0;
+                along = std::cos(yaw0) * d.x() + std::sin(yaw0) * d.y();
+                left = -std::sin(yaw0) * d.x() + std::cos(yaw0) * d.y();
+                dyaw = wrap_angle_rad(yaw1 - yaw0);
+            };
+            double am, lm, ym, ax, lx, yx;
+            motion(ra.measured.p_m, ra.measured.yaw_rad, rb.measured.p_m, rb.measured.yaw_rad, am, lm, ym);
+            motion(ra.model.p_m, ra.model.yaw_rad, rb.model.p_m, rb.model.yaw_rad, ax, lx, yx);
+            if (is_turn) {
+                g.turn_rad = total * dp;
+                g.rates[size_t(GrowthChannel::Turn)] = wrap_angle_rad(ym - yx) / g.turn_rad;
+            } else {
+                g.wheel_m = amount * dp;
+                g.direction = cmd.length_m < 0 ? -1.0 : 1.0;
+                g.rates[size_t(GrowthChannel::Along)] = (am - ax) / (g.direction * g.wheel_m);
+                g.rates[size_t(GrowthChannel::Cross)] = (lm - lx) / g.wheel_m;
+                g.rates[size_t(GrowthChannel::Heading)] = wrap_angle_rad(ym - yx) / g.wheel_m;
+            }
+            // Features: the mean over the model's steps inside the segment.
+            g.features.assign(features.names.size(), 0.0);
+            int k = 0;
+            for (const StepRecorder::Step& s : steps) {
+                if (s.command != c || s.progress < g.p0 - 1e-12 || s.progress >= g.p1) continue;
+                const std::vector<double> v = feature_values(s, features);
+                for (size_t i = 0; i < v.size(); ++i) g.features[i] += v[i];
+                ++k;
+            }
+            if (k == 0) continue;
+            for (double& v : g.features) v /= k;
+            out.push_back(std::move(g));
+        }
+    }
+    return out;
+}
+
+}  // namespace traverse
