@@ -281,8 +281,8 @@ struct Wave {
 };
 
 // Sum of n plane waves with wavelengths in [lo, hi], random directions and
-// phases, amplitudes so each wave's steepest slope is tan(slope)/n: the
-// surface's slope never exceeds slope_deg.
+// phases, equal slope amplitudes, scaled so that the steepest slope within
+// 50 m of the site origin (sampled every 0.25 m) is slope_deg.
 std::vector<Wave> waves(int n, double lo_m, double hi_m, double slope_deg, uint64_t seed) {
     std::mt19937_64 rng(seed);
     std::vector<Wave> w;
@@ -291,8 +291,21 @@ std::vector<Wave> waves(int n, double lo_m, double hi_m, double slope_deg, uint6
         const double dir = 2 * kPi * uniform01(rng);
         const double phase = 2 * kPi * uniform01(rng);
         const double k = 2 * kPi / lambda;
-        w.push_back({k * std::cos(dir), k * std::sin(dir), std::tan(deg2rad(slope_deg)) / (n * k), phase});
+        w.push_back({k * std::cos(dir), k * std::sin(dir), 1.0 / k, phase});
     }
+    double steepest = 0;
+    for (double y = -50; y <= 50; y += 0.25)
+        for (double x = -50; x <= 50; x += 0.25) {
+            double gx = 0, gy = 0;
+            for (const Wave& v : w) {
+                const double c = v.amp_m * std::cos(v.kx * x + v.ky * y + v.phase);
+                gx += c * v.kx;
+                gy += c * v.ky;
+            }
+            steepest = std::max(steepest, std::hypot(gx, gy));
+        }
+    const double scale = steepest > 0 ? std::tan(deg2rad(slope_deg)) / steepest : 0.0;
+    for (Wave& v : w) v.amp_m *= scale;
     return w;
 }
 
@@ -409,7 +422,7 @@ TerrainSpec parse_terrain(const Json& t, const fs::path& case_dir) {
     } else if (spec.kind == "plains" || spec.kind == "hills") {
         only_keys(t, W, {"kind", "slope_deg", "wavelength_m", "seed", "cell_m", "margin_m", "extent_m"});
         const bool plains = spec.kind == "plains";
-        const double slope = num("slope_deg", plains ? 4.0 : 12.0, 0.0, 30.0, "the steepest slope (degrees)");
+        const double slope = num("slope_deg", plains ? 4.0 : 12.0, 0.0, 30.0, "the steepest slope within 50 m of the origin (degrees)");
         std::array<double, 2> wl = plains ? std::array<double, 2>{8.0, 30.0} : std::array<double, 2>{15.0, 50.0};
         if (t.contains("wavelength_m")) {
             wl = point_at(t["wavelength_m"], W + "/wavelength_m");
@@ -1124,7 +1137,7 @@ std::string fmt(const char* f, double v) {
 std::string csv_rows(const std::vector<Row>& rows) {
     std::string s = "time_s,command,progress,x,y,z,roll_deg,pitch_deg,yaw_deg\n";
     for (const Row& r : rows) {
-        s += fmt("%.4f", r.time_s) + "," + std::to_string(r.command) + "," + fmt("%.9g", r.progress) + "," +
+        s += fmt("%.4f", r.time_s) + "," + std::to_string(r.command) + "," + fmt("%.12g", r.progress) + "," +
              fmt("%.6f", r.pose.x_m) + "," + fmt("%.6f", r.pose.y_m) + "," + fmt("%.6f", r.pose.z_m) + "," +
              fmt("%.5f", rad2deg(r.pose.roll_rad)) + "," + fmt("%.5f", rad2deg(r.pose.pitch_rad)) + "," +
              fmt("%.5f", rad2deg(wrap_rad(r.pose.yaw_rad))) + "\n";
