@@ -389,6 +389,57 @@ TEST_F(TruthGenerator, EffectsOnTheWallOfACrater) {
     EXPECT_NEAR(rb - re, 0.6 * 0.20 * 3.0 * std::cos(rad(20)), 0.01);  // S(20) = 0.20
 }
 
+// Where the two parameterisations agree (ARCs on a plane: every wheel sees
+// the same slope), a Traverse model with the same parameters must reproduce
+// the truth: that is what lets a fitted value be compared with the injected
+// one. (They differ on purpose in turns: docs/truth-generator.md.)
+TEST_F(TruthGenerator, ArcEffectsAgreeWithTraverseModelsOfTheSameParameters) {
+    const Json base = plain_case(ramp(12, 20), 0, 0, 30,
+                                 {"ARC length=6", "ARC length=5 radius=-8", "ARC length=-3", "ARC length=4 radius=6"});
+    struct Pair {
+        const char* name;
+        Json truth_effect, traverse_effect;
+    };
+    const std::vector<Pair> pairs = {
+        {"downslope_slide", {{"effect", "downslope_slide"}, {"params", {{"beta", 0.6}}}}, {}},
+        {"wheel_slip", {{"effect", "wheel_slip"}, {"params", {{"alpha", 0.5}}}}, {}},
+        {"yaw_drift", {{"effect", "yaw_drift"}, {"params", {{"k", 0.1}}}}, {}},
+        {"odometry_scale", {{"effect", "odometry_scale"}, {"params", {{"scale", 0.93}}}}, {}},
+        {"rate_yaw_curvature",
+         {{"effect", "rate"}, {"target", "yaw"}, {"variable", "curvature"}, {"k", -0.15}},
+         {{"effect", "custom"}, {"name", "understeer"}, {"target", "yaw_rate"}, {"formula", "k * curvature"},
+          {"params", {{"k", -0.15}}}}},
+        {"rate_lateral_slope",
+         {{"effect", "rate"}, {"target", "lateral"}, {"variable", "slope_across"}, {"k", -0.003}},
+         {{"effect", "custom"}, {"name", "creep"}, {"target", "lateral_rate"}, {"formula", "k * slope_across"},
+          {"params", {{"k", -0.003}}}}},
+    };
+    for (const Pair& pr : pairs) {
+        SCOPED_TRACE(pr.name);
+        Json c = base;
+        c["effects"] = {pr.truth_effect};
+        const fs::path out = generate(pr.name, c);
+        const Json model = {{"effects", {pr.traverse_effect.is_null() ? pr.truth_effect : pr.traverse_effect}}};
+        std::ofstream(out / "model.json") << model.dump(2);
+        const ToolRun r = run(std::string(TRAVERSE_BINARY) + " rehearse " + (out / "scenario.json").string() +
+                              " --model " + (out / "model.json").string() + " --quiet --out " + (out / "rehearsal").string());
+        ASSERT_EQ(r.code, 0) << r.output;
+        const Json te = final_pose(out);
+        const Json me = Json::parse(slurp(out / "rehearsal" / "summary.json"))["end"];
+        // How far the effect moved the truth, against how far the two disagree.
+        const Json nominal = final_pose(generate(std::string(pr.name) + "_none", base));
+        const double moved = std::hypot(te["x"].get<double>() - nominal["x"].get<double>(),
+                                        te["y"].get<double>() - nominal["y"].get<double>());
+        const double dxy = std::hypot(me["x"].get<double>() - te["x"].get<double>(), me["y"].get<double>() - te["y"].get<double>());
+        const double dyaw = std::abs(wrap_deg(me["yaw_deg"].get<double>() - te["yaw_deg"].get<double>()));
+        std::printf("[ effects   ] %-20s moved the end %.3f m; truth vs traverse %.2f mm, %.4f deg\n", pr.name, moved,
+                    dxy * 1000, dyaw);
+        EXPECT_GT(moved, 0.05);
+        EXPECT_LE(dxy, 0.005);
+        EXPECT_LE(dyaw, 0.05);
+    }
+}
+
 // --------------------------------------------------- telemetry and noise ----
 
 TEST_F(TruthGenerator, TelemetryRowsAreTheDocumentedFormat) {
