@@ -13,6 +13,10 @@ int main(int argc, char** argv) {
     const std::vector<traverse::Verb> verbs = {
         traverse::add_rehearse_verb(app),
         traverse::add_render_verb(app),
+        traverse::add_compare_verb(app),
+        traverse::add_diagnose_verb(app),
+        traverse::add_fit_verb(app),
+        traverse::add_history_verb(app),
     };
     if (argc > 1 && argv[1][0] != '-') {
         const std::string verb = argv[1];
@@ -23,8 +27,7 @@ int main(int argc, char** argv) {
             names += (names.empty() ? "" : ", ") + v.command->get_name();
         }
         if (!known) {
-            const bool planned = verb == "check" || verb == "export" || verb == "compare" || verb == "diagnose" ||
-                                 verb == "fit";
+            const bool planned = verb == "check" || verb == "export";
             std::fprintf(stderr, "traverse: %s '%s'; available verbs: %s (traverse --help)\n",
                          planned ? "this version does not have the verb yet:" : "unknown verb", verb.c_str(),
                          names.c_str());

@@ -30,5 +30,9 @@ inline const CLI::Validator kFiniteNumber(
     },
     "FINITE");
 Verb add_render_verb(CLI::App& app);
+Verb add_compare_verb(CLI::App& app);
+Verb add_diagnose_verb(CLI::App& app);
+Verb add_fit_verb(CLI::App& app);
+Verb add_history_verb(CLI::App& app);
 
 }  // namespace traverse

@@ -1,0 +1,506 @@
+#include "app/investigate.hpp"
+
+#include "app/verbs.hpp"
+#include "assets/campaign_io.hpp"
+#include "assets/telemetry_io.hpp"
+#include "assets/trajectory_io.hpp"
+#include "render/offscreen.hpp"
+#include "render/plot.hpp"
+#include "render/scene.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <sstream>
+
+namespace traverse {
+
+namespace fs = std::filesystem;
+
+void add_drive_options(CLI::App* sub, DriveArgs& a, bool campaign) {
+    sub->add_option("scenario", a.scenario, "scenario.json")->check(CLI::ExistingFile);
+    sub->add_option("--telemetry", a.telemetry, "telemetry CSV (visual odometry) of the drive")->check(CLI::ExistingFile);
+    if (campaign)
+        sub->add_option("--campaign", a.campaign,
+                        "campaign JSON: many scenario + telemetry pairs, one model for all")
+            ->check(CLI::ExistingFile);
+    sub->add_option("--frame", a.frame, "pose convention of the inputs: site or mer")
+        ->check(CLI::IsMember({"site", "mer"}));
+    sub->add_option("--step-m", a.step_m, "rehearsal step along the surface, metres")
+        ->check(kFiniteNumber)
+        ->check(CLI::Range(1e-3, 0.2));
+    sub->add_option("--threads", a.threads, "threads for the rehearsals (0 = every core)")->check(CLI::Range(0, 256));
+    sub->add_flag("--quiet,-q", a.quiet, "no progress or summary lines");
+}
+
+std::vector<MeasuredPose> measured_poses(const Telemetry& t) {
+    std::vector<MeasuredPose> out;
+    out.reserve(t.rows.size());
+    for (const TelemetryRow& r : t.rows) {
+        MeasuredPose m;
+        m.time_s = r.time_s;
+        m.command = r.command;
+        m.progress = r.progress;
+        m.p_m = r.p_m;
+        m.roll_rad = deg_to_rad(r.roll_deg);
+        m.pitch_rad = deg_to_rad(r.pitch_deg);
+        m.yaw_rad = deg_to_rad(r.yaw_deg);
+        m.line = r.line;
+        out.push_back(m);
+    }
+    return out;
+}
+
+std::optional<Drives> load_drives(const DriveArgs& a) {
+    struct Pair {
+        std::string name, scenario, telemetry;
+        FrameConvention frame;
+    };
+    std::vector<Pair> pairs;
+    const FrameConvention frame = a.frame == "mer" ? FrameConvention::Mer : FrameConvention::Site;
+    Drives out;
+    if (!a.campaign.empty()) {
+        if (!a.scenario.empty() || !a.telemetry.empty()) {
+            std::fprintf(stderr, "error: give either SCENARIO --telemetry T.csv or --campaign C.json, not both\n");
+            return std::nullopt;
+        }
+        Loaded<Campaign> c = load_campaign(a.campaign);
+        print_diagnostics(c.warnings, "warning");
+        if (!c.ok()) {
+            print_diagnostics(c.errors);
+            return std::nullopt;
+        }
+        for (const CampaignDrive& d : c.value->drives)
+            pairs.push_back({d.name, d.scenario_path, d.telemetry_path, d.frame_from_file ? d.frame : frame});
+        out.campaign = a.campaign;
+    } else {
+        if (a.scenario.empty() || a.telemetry.empty()) {
+            std::fprintf(stderr, "error: give SCENARIO and --telemetry T.csv (the drive and what the rover measured)%s\n",
+                         a.scenario.empty() ? ", or --campaign C.json" : "");
+            return std::nullopt;
+        }
+        const fs::path sp = fs::absolute(a.scenario).lexically_normal();
+        pairs.push_back({sp.stem() == "scenario" ? sp.parent_path().filename().string() : sp.stem().string(),
+                         a.scenario, a.telemetry, frame});
+    }
+    bool ok = true;
+    for (const Pair& p : pairs) {
+        WorldOptions wo;
+        wo.frame = p.frame;
+        wo.quiet = a.quiet || pairs.size() > 1;
+        std::optional<World> w = load_world(p.scenario, wo);
+        if (!w) {
+            ok = false;
+            continue;
+        }
+        TelemetryExpectations ex;
+        ex.commands = int(w->sequence.commands.size());
+        ex.start = w->scenario.start;
+        Loaded<Telemetry> t = load_telemetry(p.telemetry, p.frame, ex);
+        print_diagnostics(t.warnings, "warning");
+        if (!t.ok()) {
+            print_diagnostics(t.errors);
+            ok = false;
+            continue;
+        }
+        if (out.scenario_model.empty()) out.scenario_model = w->scenario.model_path;
+        auto world = std::make_unique<World>(std::move(*w));
+        FitDrive d;
+        d.name = p.name;
+        d.rover = &world->rover;
+        d.terrain = &*world->terrain;
+        d.commands = world->sequence.commands;
+        d.start = world->scenario.start;
+        d.measured = measured_poses(*t.value);
+        out.drives.push_back(std::move(d));
+        out.worlds.push_back(std::move(world));
+        out.telemetry_paths.push_back(p.telemetry);
+    }
+    if (!ok) return std::nullopt;
+    return out;
+}
+
+std::string effect_label(const ModelSpec& spec, size_t i) {
+    int count = 0;
+    const auto label = [&](size_t k) { return !spec.effects[k].name.empty() ? spec.effects[k].name : spec.effects[k].effect; };
+    for (size_t k = 0; k <= i; ++k) count += label(k) == label(i);
+    return count > 1 ? label(i) + "#" + std::to_string(count) : label(i);
+}
+
+std::optional<ModelChoice> choose_model(const std::string& model_path, bool no_slip, const Drives& d,
+                                        const std::vector<std::string>& add) {
+    ModelChoice mc;
+    mc.path = no_slip ? std::string() : !model_path.empty() ? model_path : d.scenario_model;
+    if (!mc.path.empty()) {
+        Loaded<LoadedModel> lm = load_model(mc.path);
+        print_diagnostics(lm.warnings, "warning");
+        if (!lm.ok()) {
+            print_diagnostics(lm.errors);
+            return std::nullopt;
+        }
+        mc.file = lm.value->file;
+        mc.spec = mc.file.spec;
+    }
+    std::vector<std::string> materials;
+    for (const FitDrive& dr : d.drives)
+        for (const Zone& z : dr.terrain->materials.zones)
+            if (std::find(materials.begin(), materials.end(), z.name) == materials.end()) materials.push_back(z.name);
+    for (const std::string& a : add) {
+        std::vector<std::string> taken;
+        for (size_t i = 0; i < mc.spec.effects.size(); ++i) taken.push_back(effect_label(mc.spec, i));
+        Loaded<EffectSpec> e = effect_from_argument(a, taken);
+        if (!e.ok()) {
+            print_diagnostics(e.errors);
+            return std::nullopt;
+        }
+        if (e.value->effect == "material_slip") {
+            if (materials.empty()) {
+                std::fprintf(stderr, "error: --add material_slip: the scenario%s no materials map (\"materials\" in "
+                                     "scenario.json), so there is no material to fit a loss for\n",
+                             d.drives.size() > 1 ? "s have" : " has");
+                return std::nullopt;
+            }
+            for (const std::string& m : materials) e.value->params.push_back({m, 0.0});
+        }
+        mc.spec.effects.push_back(*e.value);
+        mc.added_labels.push_back(effect_label(mc.spec, mc.spec.effects.size() - 1));
+    }
+    std::vector<EffectsError> errs;
+    if (!EffectsModel::build(mc.spec, &errs)) {
+        for (const EffectsError& e : errs) {
+            const bool added = e.effect >= int(mc.file.spec.effects.size());
+            std::fprintf(stderr, "%s: effect %d (%s): %s\n", added ? "--add" : mc.path.c_str(), e.effect + 1,
+                         e.field.c_str(), e.message.c_str());
+        }
+        return std::nullopt;
+    }
+    return mc;
+}
+
+std::string model_label(const ModelSpec& spec) {
+    if (spec.effects.empty()) return "no slip";
+    std::string s;
+    for (size_t i = 0; i < spec.effects.size(); ++i) {
+        const EffectSpec& e = spec.effects[i];
+        s += (i ? " + " : "") + (e.effect == "custom" ? e.name + " (" + e.target + " = " + e.formula + ")" : e.effect);
+    }
+    return s;
+}
+
+Json error_stats_json(const ErrorStats& s) {
+    Json j;
+    j["samples"] = s.samples;
+    j["rms_position_m"] = s.position_m.rms;
+    j["final_position_m"] = std::abs(s.position_m.final);
+    j["max_position_m"] = s.position_m.max;
+    j["rms_heading_deg"] = rad_to_deg(s.heading_rad.rms);
+    j["final_heading_deg"] = rad_to_deg(s.heading_rad.final);
+    j["max_heading_deg"] = rad_to_deg(s.heading_rad.max);
+    for (const auto& [name, c] : {std::pair<const char*, const ChannelStats*>{"along", &s.along_m},
+                                  {"cross", &s.cross_m}, {"height", &s.height_m}}) {
+        j[std::string("rms_") + name + "_m"] = c->rms;
+        j[std::string("final_") + name + "_m"] = c->final;
+        j[std::string("max_") + name + "_m"] = c->max;
+    }
+    return j;
+}
+
+Json metrics_json(const Comparison& c, const World& w, const Rehearsal& r, const FitDrive& d) {
+    Json j = error_stats_json(c.overall);
+    const double dist = r.samples.empty() ? 0.0 : r.samples.back().wheel_distance_m;
+    j["distance_m"] = dist;
+    j["final_position_percent_of_distance"] = dist > 0 ? 100.0 * std::abs(c.overall.position_m.final) / dist : 0.0;
+    j["noise"] = {{"position_m", c.noise.position_m}, {"heading_deg", rad_to_deg(c.noise.heading_rad)}};
+    j["rows"] = d.measured.size();
+    Json cmds = Json::array();
+    for (size_t k = 0; k < c.per_command.size(); ++k) {
+        Json e = error_stats_json(c.per_command[k]);
+        e["index"] = k;
+        if (k < w.sequence.text.size()) e["text"] = w.sequence.text[k];
+        cmds.push_back(e);
+    }
+    j["commands"] = cmds;
+    Json outliers = Json::array();
+    for (const AlignedRow& a : c.rows)
+        if (a.outlier)
+            outliers.push_back({{"row", a.row}, {"line", a.measured.line}, {"command", a.command},
+                                {"progress", a.progress}, {"error_m", a.position_m}});
+    j["outliers"] = outliers;
+    Json unmatched = Json::array();
+    for (size_t i : c.unmatched) unmatched.push_back(d.measured[i].line);
+    j["unmatched_lines"] = unmatched;
+    j["model_completed"] = r.completed;
+    return j;
+}
+
+std::string write_aligned_csv(const std::string& path, const Comparison& c, const FitDrive& d, FrameConvention f) {
+    std::ostringstream o;
+    o.precision(10);
+    o << "line,time_s,command,progress,wheel_distance_m,x,y,z,yaw_deg,model_x,model_y,model_z,model_yaw_deg,"
+         "along_m,cross_m,height_m,heading_deg,position_m,outlier\n";
+    (void)d;
+    for (const AlignedRow& a : c.rows) {
+        const Vec3 pm = to_convention(a.measured.p_m, f), px = to_convention(a.model.p_m, f);
+        o << a.measured.line << ',' << a.measured.time_s << ',' << a.command << ',' << a.progress << ','
+          << a.model.wheel_distance_m << ',' << pm.x() << ',' << pm.y() << ',' << pm.z() << ','
+          << yaw_to_convention_deg(a.measured.yaw_rad, f) << ',' << px.x() << ',' << px.y() << ',' << px.z() << ','
+          << yaw_to_convention_deg(a.model.yaw_rad, f) << ',' << a.along_m << ',' << a.cross_m << ',' << a.height_m
+          << ',' << rad_to_deg(a.heading_rad) << ',' << a.position_m << ',' << (a.outlier ? 1 : 0) << '\n';
+    }
+    return write_text_file(path, o.str());
+}
+
+std::string write_map_png(const std::string& path, const World& w, const Rehearsal& model, const Comparison& c,
+                          const std::string& title) {
+    SceneInputs in;
+    in.terrain = &*w.terrain;
+    in.rover = &w.rover;
+    in.keepout = &w.keepout;
+    in.drives.push_back({&model, "model"});
+    MeasuredPath mp;
+    for (const AlignedRow& a : c.rows) {
+        mp.points_m.push_back(a.measured.p_m);
+        mp.command.push_back(a.command);
+        mp.progress.push_back(a.progress);
+        mp.model_m.push_back(a.model.p_m);
+        mp.outlier.push_back(a.outlier ? 1 : 0);
+    }
+    in.measured = &mp;
+    SceneOptions so;
+    so.view = ViewKind::Top;
+    so.width_px = 1600;
+    so.height_px = 1200;
+    so.title = title;
+    const Scene scene = build_scene(in, so);
+    std::string err;
+    auto ctx = OffscreenContext::create(so.width_px, so.height_px, &err);
+    if (!ctx) return err;
+    GlRenderer renderer;
+    if (!renderer.init(&err)) return err;
+    RenderOptions ro;
+    ro.width_px = so.width_px;
+    ro.height_px = so.height_px;
+    Image img = render_image(renderer, scene, ro, &err);
+    renderer.release();
+    if (img.rgba.empty()) return err;
+    return write_png(path, img);
+}
+
+namespace {
+
+Rgba rgb(float r, float g, float b) { return {r, g, b, 1.0f}; }
+
+}  // namespace
+
+std::string write_error_plot(const std::string& path, const Comparison& c, const Rehearsal& model, const World& w,
+                             const std::string& title) {
+    PlotPage page;
+    page.title = title;
+    page.columns = 2;
+    page.rows = 3;
+    page.width_px = 1600;
+    page.height_px = 1350;
+    // The x axis: drive progress in metres of wheel travel, a turn in place
+    // counting its wheels' travel, so turns do not collapse to a point.
+    double r_mean = 0.0;
+    for (const WheelMount& wm : w.rover.wheels) r_mean += wm.centre_rover_m.head<2>().norm() / kWheels;
+    std::vector<double> start_x(w.sequence.commands.size() + 1, 0.0);
+    for (size_t k = 0; k < w.sequence.commands.size(); ++k) {
+        const Command& cmd = w.sequence.commands[k];
+        double amount = std::abs(cmd.length_m);
+        if (cmd.kind == Command::Kind::Turn) {
+            double turn = cmd.turn_rad;
+            if (cmd.turn_absolute)
+                turn = k < model.command_start.size() ? wrap_angle_rad(cmd.turn_rad - model.command_start[k].pose.yaw_rad)
+                                                      : 0.0;
+            amount = std::abs(turn) * r_mean;
+        }
+        start_x[k + 1] = start_x[k] + amount;
+    }
+    auto x_of = [&](const AlignedRow& a) {
+        const size_t k = size_t(std::clamp(a.command, 0, int(start_x.size()) - 2));
+        return start_x[k] + (start_x[k + 1] - start_x[k]) * a.progress;
+    };
+    std::vector<PlotMarker> marks;
+    for (size_t k = 0; k + 1 < start_x.size(); ++k) marks.push_back({start_x[k], std::to_string(k + 1)});
+    struct Channel {
+        const char* title;
+        const char* unit;
+        double scale;
+        double AlignedRow::*field;
+    };
+    const Channel channels[] = {{"position error (horizontal)", "cm", 100.0, &AlignedRow::position_m},
+                                {"heading error (measured - model)", "deg", 180.0 / kPi, &AlignedRow::heading_rad},
+                                {"along-track error (+ ahead of the model)", "cm", 100.0, &AlignedRow::along_m},
+                                {"cross-track error (+ left of the model)", "cm", 100.0, &AlignedRow::cross_m},
+                                {"height error (+ above the model)", "cm", 100.0, &AlignedRow::height_m}};
+    for (const Channel& ch : channels) {
+        PlotPanel p;
+        p.title = ch.title;
+        p.x_label = "drive progress (m of wheel travel; a turn counts its wheels' travel)";
+        p.y_label = ch.unit;
+        p.vlines = marks;
+        PlotSeries s;
+        s.label = "measured - model";
+        s.colour = rgb(0.80f, 0.15f, 0.15f);
+        s.style = PlotSeries::Style::LinePoints;
+        PlotSeries o;
+        o.label = "VO outlier (excluded)";
+        o.colour = rgb(0.5f, 0.5f, 0.5f);
+        o.style = PlotSeries::Style::Points;
+        for (const AlignedRow& a : c.rows) {
+            (a.outlier ? o : s).x.push_back(x_of(a));
+            (a.outlier ? o : s).y.push_back(a.*(ch.field) * ch.scale);
+        }
+        p.series.push_back(s);
+        if (!o.x.empty()) {
+            // An outlier a kilometre away would flatten the curve: mark it at the panel's edge instead.
+            double lo = 0, hi = 0;
+            for (double v : s.y) {
+                lo = std::min(lo, v);
+                hi = std::max(hi, v);
+            }
+            for (double& v : o.y) v = std::clamp(v, lo, hi);
+            p.series.push_back(o);
+        }
+        page.panels.push_back(p);
+    }
+    // The noise level for scale: +-1 sigma band on the position panel.
+    {
+        PlotSeries n;
+        n.label = "measurement noise (1 sigma)";
+        n.colour = rgb(0.2f, 0.6f, 0.2f);
+        n.dashed = true;
+        if (!c.rows.empty()) {
+            n.x = {x_of(c.rows.front()), x_of(c.rows.back())};
+            n.y = {100.0 * c.noise.position_m, 100.0 * c.noise.position_m};
+        }
+        page.panels[0].series.push_back(n);
+    }
+    return write_plot_png(path, page);
+}
+
+std::string write_growth_plot(const std::string& path, const std::vector<GrowthSegment>& segments,
+                              const FeatureSet& features, const std::vector<FeatureCorrelation>& correlations,
+                              const std::string& title) {
+    PlotPage page;
+    page.title = title;
+    for (GrowthChannel ch : kGrowthChannels) {
+        int shown = 0;
+        for (const FeatureCorrelation& f : correlations) {
+            if (f.channel != channel_name(ch) || shown >= 2) continue;
+            if (f.feature == "x" || f.feature == "y" || f.feature == "heading") continue;
+            const size_t fi = size_t(std::find(features.names.begin(), features.names.end(), f.feature) -
+                                     features.names.begin());
+            if (fi >= features.names.size()) continue;
+            ++shown;
+            PlotPanel p;
+            const bool turn = ch == GrowthChannel::Turn;
+            const bool heading = ch == GrowthChannel::Heading;
+            char t[160];
+            std::snprintf(t, sizeof t, "%s growth vs %s (r = %.2f)", channel_name(ch), f.feature.c_str(), f.correlation);
+            p.title = t;
+            p.x_label = f.feature;
+            p.y_label = turn ? "turn error, % of the turn" : heading ? "deg per m driven" : "cm per m driven";
+            const double scale = turn ? 100.0 : heading ? 180.0 / kPi : 100.0;
+            PlotSeries s;
+            s.label = "segments";
+            s.style = PlotSeries::Style::Points;
+            s.colour = rgb(0.15f, 0.35f, 0.8f);
+            double xmin = 1e300, xmax = -1e300;
+            for (const GrowthSegment& g : segments) {
+                if (g.is_turn != turn) continue;
+                s.x.push_back(g.features[fi]);
+                s.y.push_back(g.rates[size_t(ch)] * scale);
+                xmin = std::min(xmin, g.features[fi]);
+                xmax = std::max(xmax, g.features[fi]);
+            }
+            p.series.push_back(s);
+            if (xmax > xmin) {
+                double my = 0, mx = 0;
+                for (size_t i = 0; i < s.x.size(); ++i) {
+                    my += s.y[i];
+                    mx += s.x[i];
+                }
+                my /= double(s.x.size());
+                mx /= double(s.x.size());
+                PlotSeries line;
+                line.label = "least squares";
+                line.colour = rgb(0.85f, 0.2f, 0.1f);
+                line.x = {xmin, xmax};
+                line.y = {my + f.slope * scale * (xmin - mx), my + f.slope * scale * (xmax - mx)};
+                p.series.push_back(line);
+            }
+            page.panels.push_back(p);
+        }
+    }
+    if (page.panels.empty()) {
+        PlotPanel p;
+        p.title = "not enough segments to show the error growth";
+        page.panels.push_back(p);
+    }
+    page.columns = page.panels.size() > 1 ? 2 : 1;
+    page.rows = int((page.panels.size() + size_t(page.columns) - 1) / size_t(page.columns));
+    page.width_px = 1600;
+    page.height_px = 450 * page.rows + 100;
+    return write_plot_png(path, page);
+}
+
+std::string write_history_plot(const std::string& path, const History& h) {
+    PlotPage page;
+    page.title = "error after each step of the investigation";
+    page.columns = 1;
+    page.rows = 2;
+    page.width_px = 1600;
+    page.height_px = 1100;
+    PlotPanel pos, head;
+    pos.title = "RMS position error";
+    pos.y_label = "cm";
+    head.title = "RMS heading error";
+    head.y_label = "deg";
+    for (size_t i = 0; i < h.entries.size(); ++i) {
+        const HistoryEntry& e = h.entries[i];
+        const std::string label = std::to_string(i + 1) + ". " + e.verb + ": " + e.label;
+        pos.bars.labels.push_back(label);
+        head.bars.labels.push_back(label);
+        pos.bars.values.push_back(e.metrics.rms_position_m ? *e.metrics.rms_position_m * 100.0 : NAN);
+        head.bars.values.push_back(e.metrics.rms_heading_deg ? *e.metrics.rms_heading_deg : NAN);
+    }
+    head.bars.colour = rgb(0.85f, 0.55f, 0.2f);
+    page.panels = {pos, head};
+    return write_plot_png(path, page);
+}
+
+std::string history_beside(const std::string& output, bool output_is_folder) {
+    fs::path p = fs::absolute(output).lexically_normal();
+    if (output_is_folder && p.filename().empty()) p = p.parent_path();
+    return (p.parent_path() / "history.jsonl").string();
+}
+
+void record_history(const std::string& history_path, const std::string& verb, const std::string& label,
+                    const Drives& d, const std::string& model_path, const ModelSpec& spec, const ErrorStats& s,
+                    bool quiet) {
+    HistoryEntry e;
+    e.verb = verb;
+    e.label = label;
+    if (d.campaign.empty() && !d.worlds.empty()) e.inputs.scenario = d.worlds.front()->scenario.file;
+    e.inputs.campaign = d.campaign;
+    e.inputs.telemetry = d.telemetry_paths;
+    e.inputs.model = model_path;
+    e.model = spec.effects.empty() ? Json::object() : model_to_json(spec);
+    for (size_t i = 0; i < spec.effects.size(); ++i) e.effects.push_back(effect_label(spec, i));
+    e.metrics.rms_position_m = s.position_m.rms;
+    e.metrics.final_position_m = std::abs(s.position_m.final);
+    e.metrics.max_position_m = s.position_m.max;
+    e.metrics.rms_heading_deg = rad_to_deg(s.heading_rad.rms);
+    e.metrics.rms_along_m = s.along_m.rms;
+    e.metrics.rms_cross_m = s.cross_m.rms;
+    e.metrics.rms_height_m = s.height_m.rms;
+    e.metrics.samples = s.samples;
+    const std::string err = append_history(history_path, e);
+    if (!err.empty()) std::fprintf(stderr, "warning: the history was not updated: %s\n", err.c_str());
+    else if (!quiet) std::printf("history: %s\n", history_path.c_str());
+}
+
+}  // namespace traverse

@@ -1,0 +1,187 @@
+// traverse fit SCENARIO --telemetry T.csv [--model M.json] [--add EFFECT]... [--fix NAME]... [--out M2.json]
+// traverse fit --campaign C.json [--model M.json] [--add EFFECT]... [--out M2.json]
+#include "app/investigate.hpp"
+#include "app/verbs.hpp"
+
+#include "assets/trajectory_io.hpp"
+
+#include <cstdio>
+#include <filesystem>
+#include <unistd.h>
+
+namespace traverse {
+
+namespace {
+
+struct FitArgs {
+    DriveArgs drive;
+    std::string model;
+    bool no_slip = false;
+    std::vector<std::string> add;
+    std::vector<std::string> fix;
+    std::string out;
+    std::string history;
+    bool no_history = false;
+    std::string label;
+    int max_iterations = 40;
+};
+
+int run_fit(const FitArgs& a) {
+    std::optional<Drives> d = load_drives(a.drive);
+    if (!d) return 2;
+    std::optional<ModelChoice> mc = choose_model(a.model, a.no_slip, *d, a.add);
+    if (!mc) return 2;
+    if (mc->spec.effects.empty()) {
+        std::fprintf(stderr, "error: there is nothing to fit: the model has no effects (name one with --add, e.g. "
+                             "--add downslope_slide, or give --model M.json)\n");
+        return 2;
+    }
+    std::vector<std::string> free = default_free_parameters(mc->spec);
+    const std::vector<std::string> all = build_or_assert(mc->spec)->param_names();
+    for (const std::string& f : a.fix) {
+        if (std::find(all.begin(), all.end(), f) == all.end()) {
+            std::string names;
+            for (const std::string& n : all) names += (names.empty() ? "" : ", ") + n;
+            std::fprintf(stderr, "error: --fix %s: the model has no such parameter; its parameters are: %s\n",
+                         f.c_str(), names.c_str());
+            return 2;
+        }
+        free.erase(std::remove(free.begin(), free.end(), f), free.end());
+    }
+    if (free.empty()) {
+        std::fprintf(stderr, "error: every parameter is fixed; nothing to fit\n");
+        return 2;
+    }
+    size_t rows = 0;
+    for (const FitDrive& dr : d->drives) rows += dr.measured.size();
+    if (rows < 3 * free.size() + 2) {
+        std::fprintf(stderr, "error: %zu measured rows are too few to fit %zu parameters (at least %zu); give longer "
+                             "telemetry or more drives\n",
+                     rows, free.size(), 3 * free.size() + 2);
+        return 2;
+    }
+
+    FitOptions o;
+    o.rehearsal.step_m = a.drive.step_m;
+    o.threads = a.drive.threads;
+    o.max_iterations = a.max_iterations;
+    // The residual weights: the measurement noise, estimated from the rows.
+    Baseline b = rehearse_baseline(mc->spec, d->drives, o.rehearsal, o.threads);
+    o.noise = b.noise;
+    const bool chatty = !a.drive.quiet && isatty(fileno(stderr));
+    o.progress = [&](int it, double cost) {
+        if (chatty) std::fprintf(stderr, "\rfitting: iteration %d, cost %.6g   ", it, cost);
+    };
+    FitResult f = fit_model(mc->spec, free, d->drives, o);
+    if (chatty) std::fprintf(stderr, "\n");
+
+    if (!a.drive.quiet) {
+        std::printf("fitted %zu parameter%s to %zu rows of %zu drive%s (%d iterations, %d rehearsals, %.1f s): %s\n",
+                    free.size(), free.size() == 1 ? "" : "s", rows, d->drives.size(), d->drives.size() == 1 ? "" : "s",
+                    f.iterations, f.rehearsals, f.seconds, f.converged ? "converged" : "NOT converged");
+        std::printf("  %-32s %12s %12s %12s  %s\n", "parameter", "start", "fitted", "std", "");
+        for (const ParamReport& p : f.params)
+            std::printf("  %-32s %12.6g %12.6g %12.3g  %s\n", p.name.c_str(), p.initial, p.value, p.std, p.note.c_str());
+        std::printf("RMS position error %.2f cm -> %.2f cm, heading %.2f -> %.2f deg (noise about %.2f cm)\n",
+                    100 * f.before.overall.position_m.rms, 100 * f.after.overall.position_m.rms,
+                    rad_to_deg(f.before.overall.heading_rad.rms), rad_to_deg(f.after.overall.heading_rad.rms),
+                    100 * o.noise.position_m);
+        if (d->drives.size() > 1)
+            for (size_t k = 0; k < d->drives.size(); ++k)
+                std::printf("  %-24s %.2f cm -> %.2f cm\n", d->drives[k].name.c_str(),
+                            100 * f.before.per_drive[k].position_m.rms, 100 * f.after.per_drive[k].position_m.rms);
+    }
+    for (const std::string& w : f.warnings) std::fprintf(stderr, "warning: %s\n", w.c_str());
+    if (!f.converged) {
+        std::fprintf(stderr, "error: the fit did not converge (%s); no model written. Try fewer parameters (--fix), "
+                             "a better start (--model), or more iterations (--max-iterations)\n",
+                     f.termination.c_str());
+        return 1;
+    }
+    if (a.out.empty()) {
+        if (!a.drive.quiet) std::printf("(no --out: the fitted model was not written)\n");
+        return 0;
+    }
+    // The model file: fitted values, their std, and the fit block.
+    std::vector<ParamList> stds(f.spec.effects.size());
+    for (const ParamReport& p : f.params) {
+        if (!std::isfinite(p.std)) continue;
+        for (size_t i = 0; i < f.spec.effects.size(); ++i) {
+            const std::string prefix = effect_label(f.spec, i) + ".";
+            if (p.name.rfind(prefix, 0) == 0) stds[i].push_back({p.name.substr(prefix.size()), p.std});
+        }
+    }
+    Json fit;
+    fit["drives"] = d->telemetry_paths;
+    Json scen = Json::array();
+    for (const auto& w : d->worlds) scen.push_back(w->scenario.file);
+    fit["scenarios"] = scen;
+    if (!d->campaign.empty()) fit["campaign"] = d->campaign;
+    fit["rms_position_m_before"] = f.before.overall.position_m.rms;
+    fit["rms_position_m_after"] = f.after.overall.position_m.rms;
+    fit["rms_heading_deg_before"] = rad_to_deg(f.before.overall.heading_rad.rms);
+    fit["rms_heading_deg_after"] = rad_to_deg(f.after.overall.heading_rad.rms);
+    fit["samples"] = f.after.overall.samples;
+    fit["noise"] = {{"position_m", o.noise.position_m}, {"heading_deg", rad_to_deg(o.noise.heading_rad)}};
+    fit["converged"] = f.converged;
+    fit["termination"] = f.termination;
+    fit["iterations"] = f.iterations;
+    fit["rehearsals"] = f.rehearsals;
+    fit["wall_s"] = f.seconds;
+    fit["time_utc"] = now_utc_iso8601();
+    Json ps = Json::array();
+    for (const ParamReport& p : f.params)
+        ps.push_back({{"name", p.name}, {"initial", p.initial}, {"value", p.value},
+                      {"std", std::isfinite(p.std) ? Json(p.std) : Json(nullptr)}, {"identifiable", p.identifiable},
+                      {"at_bound", p.at_bound}, {"note", p.note}});
+    fit["params"] = ps;
+    fit["warnings"] = f.warnings;
+    Json corr = Json::array();
+    for (const auto& row : f.correlation) {
+        Json r = Json::array();
+        for (double v : row) r.push_back(std::isfinite(v) ? Json(v) : Json(nullptr));
+        corr.push_back(r);
+    }
+    fit["correlation"] = corr;
+    if (std::filesystem::path(a.out).has_parent_path()) {
+        std::error_code ec;
+        std::filesystem::create_directories(std::filesystem::path(a.out).parent_path(), ec);
+    }
+    const std::string err = write_model_file(a.out, f.spec, &stds, &fit);
+    if (!err.empty()) {
+        std::fprintf(stderr, "%s\n", err.c_str());
+        return 2;
+    }
+    if (!a.drive.quiet) std::printf("wrote %s\n", a.out.c_str());
+    if (!a.no_history) {
+        const std::string hp = !a.history.empty() ? a.history : history_beside(a.out, false);
+        record_history(hp, "fit", !a.label.empty() ? a.label : "fit: " + model_label(f.spec), *d, a.out, f.spec,
+                       f.after.overall, a.drive.quiet);
+    }
+    return 0;
+}
+
+}  // namespace
+
+Verb add_fit_verb(CLI::App& app) {
+    auto a = std::make_shared<FitArgs>();
+    CLI::App* sub = app.add_subcommand(
+        "fit", "least squares (Ceres) over the model's free parameters and the added effects, on one drive or a "
+               "campaign of many: robust to visual-odometry outliers, bounded by physics, with standard deviations; "
+               "writes a model file that rehearse, render and compare take");
+    add_drive_options(sub, a->drive, true);
+    auto* model = sub->add_option("--model", a->model, "the model to start from; default: the scenario's");
+    sub->add_flag("--no-slip", a->no_slip, "start from no effects (use with --add)")->excludes(model);
+    sub->add_option("--add", a->add,
+                    "add an effect and fit it: a catalogue name (downslope_slide) or custom:TARGET=FORMULA "
+                    "(custom:yaw_rate=k*curvature)");
+    sub->add_option("--fix", a->fix, "keep a parameter at its value (name as printed, e.g. wheel_slip.alpha)");
+    sub->add_option("--out", a->out, "the fitted model file to write (JSON)");
+    auto* hist = sub->add_option("--history", a->history, "history file to append to (default: history.jsonl beside --out)");
+    sub->add_flag("--no-history", a->no_history, "do not append to the history")->excludes(hist);
+    sub->add_option("--label", a->label, "this step's name in the history");
+    sub->add_option("--max-iterations", a->max_iterations, "solver iterations at most")->check(CLI::Range(1, 1000));
+    return {sub, [a] { return run_fit(*a); }};
+}
+
+}  // namespace traverse

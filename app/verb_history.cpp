@@ -1,0 +1,65 @@
+// traverse history FILE [--out PNG]: the error after each step of an investigation.
+#include "app/investigate.hpp"
+#include "app/verbs.hpp"
+
+#include <cstdio>
+#include <filesystem>
+
+namespace traverse {
+
+namespace {
+
+struct HistoryArgs {
+    std::string file;
+    std::string out;
+    bool quiet = false;
+};
+
+int run_history(const HistoryArgs& a) {
+    Loaded<History> h = load_history(a.file);
+    print_diagnostics(h.warnings, "warning");
+    if (!h.ok()) {
+        print_diagnostics(h.errors);
+        return 2;
+    }
+    if (h.value->entries.empty()) {
+        std::fprintf(stderr, "%s: the history has no entries yet (compare and fit append to it)\n", a.file.c_str());
+        return 2;
+    }
+    if (!a.quiet) {
+        std::printf("%-4s %-20s %-8s %-48s %10s %10s %10s %8s\n", "step", "time (UTC)", "verb", "model", "RMS (cm)",
+                    "final (cm)", "max (cm)", "hdg (deg)");
+        auto v = [](const std::optional<double>& x, double k) { return x ? *x * k : NAN; };
+        for (size_t i = 0; i < h.value->entries.size(); ++i) {
+            const HistoryEntry& e = h.value->entries[i];
+            std::string label = e.label.size() > 48 ? e.label.substr(0, 45) + "..." : e.label;
+            std::printf("%-4zu %-20s %-8s %-48s %10.2f %10.2f %10.2f %8.2f\n", i + 1, e.time_utc.c_str(), e.verb.c_str(),
+                        label.c_str(), v(e.metrics.rms_position_m, 100), v(e.metrics.final_position_m, 100),
+                        v(e.metrics.max_position_m, 100), v(e.metrics.rms_heading_deg, 1));
+        }
+    }
+    const std::string out =
+        !a.out.empty() ? a.out : (std::filesystem::path(a.file).parent_path() / "history.png").string();
+    const std::string err = write_history_plot(out, *h.value);
+    if (!err.empty()) {
+        std::fprintf(stderr, "error: %s\n", err.c_str());
+        return 2;
+    }
+    if (!a.quiet) std::printf("wrote %s\n", out.c_str());
+    return 0;
+}
+
+}  // namespace
+
+Verb add_history_verb(CLI::App& app) {
+    auto a = std::make_shared<HistoryArgs>();
+    CLI::App* sub = app.add_subcommand(
+        "history", "the error after each step of an investigation (every compare and fit appends to history.jsonl): "
+                   "a table and a bar chart");
+    sub->add_option("file", a->file, "history.jsonl")->required()->check(CLI::ExistingFile);
+    sub->add_option("--out", a->out, "the chart to write (PNG; default: history.png beside FILE)");
+    sub->add_flag("--quiet,-q", a->quiet, "no table");
+    return {sub, [a] { return run_history(*a); }};
+}
+
+}  // namespace traverse
