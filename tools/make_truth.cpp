@@ -134,7 +134,7 @@ constexpr double kStepM = 0.005;                 // integration step along the s
 constexpr double kStepRad = 0.25 / kDegPerRad;   // integration step of a turn
 constexpr double kMaxArcM = 1000.0;
 constexpr double kMaxTurnDeg = 3600.0;
-constexpr int kMaxGridSide = 6000;
+constexpr int kMaxGridSide = 4000;  // cells per side: 16M cells, within what Traverse loads (8 GiB)
 
 double deg2rad(double d) { return d / kDegPerRad; }
 double rad2deg(double r) { return r * kDegPerRad; }
