@@ -5,6 +5,8 @@
 #include <GL/glext.h>
 
 #include <algorithm>
+#include <array>
+#include <cstdio>
 #include <cmath>
 #include <cstring>
 #include <vector>
@@ -148,6 +150,20 @@ struct FlatBatch {
         px(x0 + nx, y0 + ny, c); px(x1 + nx, y1 + ny, c); px(x1 - nx, y1 - ny, c);
         px(x0 + nx, y0 + ny, c); px(x1 - nx, y1 - ny, c); px(x0 - nx, y0 - ny, c);
     }
+    // A rectangle whose colour runs from `left` to `right`.
+    void hgrad(float x0, float y0, float x1, float y1, const Rgba& left, const Rgba& right) {
+        px(x0, y0, left); px(x1, y0, right); px(x1, y1, right);
+        px(x0, y0, left); px(x1, y1, right); px(x0, y1, left);
+    }
+    // Text with a light outline (drawn at eight offsets first), readable on any ground.
+    void halo_text(const std::string& s, float x, float y, float scale, const Rgba& c, const Rgba& halo) {
+        const float o = std::max(1.0f, 0.6f * scale);
+        for (int k = 0; k < 8; ++k) {
+            static const float dx[8] = {-1, 0, 1, -1, 1, -1, 0, 1}, dy[8] = {-1, -1, -1, 0, 0, 1, 1, 1};
+            text(s, x + dx[k] * o, y + dy[k] * o, scale, halo);
+        }
+        text(s, x, y, scale, c);
+    }
     // stb_easy_font text, top-left at (x, y), `scale` pixels per font unit.
     void text(const std::string& s, float x, float y, float scale, const Rgba& c) {
         static thread_local std::vector<char> buf;
@@ -276,18 +292,32 @@ struct GlRenderer::Impl {
         const float ts = std::max(1.0f, 2.2f * scale);  // text pixels per font unit
         const float line_h = 11.0f * ts;
         const Rgba ink{0.05f, 0.05f, 0.07f, 1}, paper{1, 1, 1, 0.82f}, edge{0.1f, 0.1f, 0.1f, 0.9f};
+        const Rgba halo{1.0f, 0.97f, 0.92f, 0.75f};
 
-        // Command numbers, in small tags above their anchors.
+        // World-anchored labels: tags (command numbers, start, stop) in small
+        // boxes above their anchors; halo text (grid, contours, zone names) on them.
         for (const SceneLabel& l : sc.labels) {
             const auto n = project_ndc(sc.camera, aspect, l.anchor);
             if (!n || std::abs(n->x()) > 1.2f || std::abs(n->y()) > 1.2f || n->z() > 1.0f) continue;
-            const float x = (n->x() * 0.5f + 0.5f) * b.w, y = (0.5f - n->y() * 0.5f) * b.h;
-            const float tw = text_width(l.text) * ts, pad = 3.0f * ts;
-            const float x0 = x - tw * 0.5f - pad, y0 = y - line_h * 0.5f - pad * 0.5f;
-            b.rect(x0, y0, x0 + tw + 2 * pad, y0 + line_h, paper);
-            b.frame(x0, y0, x0 + tw + 2 * pad, y0 + line_h, std::max(1.0f, scale), edge);
-            b.text(l.text, x0 + pad, y0 + 2.0f * ts, ts, l.colour);
+            const float x = (n->x() * 0.5f + 0.5f) * b.w + l.offset_px.x() * scale;
+            const float y = (0.5f - n->y() * 0.5f) * b.h + l.offset_px.y() * scale;
+            const float s = ts * l.size;
+            const float tw = text_width(l.text) * s;
+            if (l.style == SceneLabel::Style::Halo) {  // kept inside the image (a zone seen only at an edge)
+                const float m = 4.0f * scale;
+                b.halo_text(l.text, std::clamp(x - tw * 0.5f, m, std::max(m, b.w - m - tw)),
+                            std::clamp(y - 4.5f * s, m, std::max(m, b.h - m - 9.0f * s)), s, l.colour, halo);
+                continue;
+            }
+            const float pad = 3.0f * s, lh = 11.0f * s;
+            const float x0 = x - tw * 0.5f - pad, y0 = y - lh * 0.5f - pad * 0.5f;
+            b.rect(x0, y0, x0 + tw + 2 * pad, y0 + lh, paper);
+            b.frame(x0, y0, x0 + tw + 2 * pad, y0 + lh, std::max(1.0f, scale), edge);
+            b.text(l.text, x0 + pad, y0 + 2.0f * s, s, l.colour);
         }
+
+        // Boxes of the fixed overlays, so edge labels can keep clear of them.
+        std::vector<std::array<float, 4>> boxes;
 
         // Legend, top left.
         if (!sc.legend.empty() || !sc.title.empty()) {
@@ -296,6 +326,7 @@ struct GlRenderer::Impl {
             const float pad = 10.0f * scale;
             const float rows = float(sc.legend.size()) + (sc.title.empty() ? 0.0f : 1.3f);
             const float x0 = 14.0f * scale, y0 = 14.0f * scale;
+            boxes.push_back({x0, y0, x0 + w + 2 * pad, y0 + rows * line_h + 2 * pad});
             b.rect(x0, y0, x0 + w + 2 * pad, y0 + rows * line_h + 2 * pad, paper);
             b.frame(x0, y0, x0 + w + 2 * pad, y0 + rows * line_h + 2 * pad, std::max(1.0f, scale), edge);
             float y = y0 + pad;
@@ -325,6 +356,7 @@ struct GlRenderer::Impl {
                     const float len_px = std::abs(ne->x() - na->x()) * 0.5f * b.w;
                     if (len_px > 4.0f && len_px < b.w * 0.8f) {
                         const float x0 = 24.0f * scale, y1 = b.h - 22.0f * scale, hbar = 8.0f * scale;
+                        boxes.push_back({x0 - 8 * scale, y1 - hbar - line_h - 12 * scale, x0 + len_px + 8 * scale, y1 + 8 * scale});
                         b.rect(x0 - 8 * scale, y1 - hbar - line_h - 12 * scale, x0 + len_px + 8 * scale, y1 + 8 * scale, paper);
                         for (int k = 0; k < 4; ++k)
                             b.rect(x0 + len_px * k / 4, y1 - hbar, x0 + len_px * (k + 1) / 4, y1,
@@ -351,6 +383,7 @@ struct GlRenderer::Impl {
                     dx /= l;
                     dy /= l;
                     const float r = 26.0f * scale, cx = b.w - 46.0f * scale, cy = 50.0f * scale;
+                    boxes.push_back({cx - r - 8 * scale, cy - r - 8 * scale, cx + r + 8 * scale, cy + r + 8 * scale + line_h});
                     b.rect(cx - r - 8 * scale, cy - r - 8 * scale, cx + r + 8 * scale, cy + r + 8 * scale + line_h, paper);
                     const float tx = cx + dx * r, ty = cy + dy * r;   // tip
                     const float bx = cx - dx * r, by = cy - dy * r;   // tail
@@ -360,6 +393,57 @@ struct GlRenderer::Impl {
                     b.px(bx - px, by - py, Rgba{0.55f, 0.55f, 0.58f, 1});
                     b.text("N", cx - text_width("N") * ts * 0.5f, cy + r + 2.0f * ts, ts, ink);
                 }
+            }
+        }
+
+        // Colour bars, bottom right, stacked upwards: title, the ramp, ticks under it.
+        {
+            const float bar_w = 300.0f * scale, bar_h = 14.0f * scale, pad = 10.0f * scale;
+            float bottom = b.h - 14.0f * scale;
+            for (const SceneColourBar& cb : sc.colour_bars) {
+                if (cb.colours.size() < 2 || !(cb.value_max > cb.value_min)) continue;
+                const float box_h = pad + line_h + 4 * scale + bar_h + 4 * scale + line_h + pad;
+                const float x0 = b.w - 14.0f * scale - bar_w - 2 * pad, y0 = bottom - box_h;
+                boxes.push_back({x0, y0, x0 + bar_w + 2 * pad, bottom});
+                b.rect(x0, y0, x0 + bar_w + 2 * pad, bottom, paper);
+                b.frame(x0, y0, x0 + bar_w + 2 * pad, bottom, std::max(1.0f, scale), edge);
+                b.text(cb.title, x0 + pad, y0 + pad + 2.0f * ts, ts, ink);
+                const float bx = x0 + pad, by = y0 + pad + line_h + 4 * scale;
+                const size_t n = cb.colours.size() - 1;
+                for (size_t k = 0; k < n; ++k)
+                    b.hgrad(bx + bar_w * k / n, by, bx + bar_w * (k + 1) / n, by + bar_h, cb.colours[k], cb.colours[k + 1]);
+                b.frame(bx, by, bx + bar_w, by + bar_h, std::max(1.0f, scale), ink);
+                for (double v : cb.ticks) {
+                    const float f = float((v - cb.value_min) / (cb.value_max - cb.value_min));
+                    if (f < -1e-4f || f > 1.0001f) continue;
+                    const float tx = bx + bar_w * std::clamp(f, 0.0f, 1.0f);
+                    b.rect(tx - 0.5f * std::max(1.0f, scale), by + bar_h, tx + 0.5f * std::max(1.0f, scale),
+                           by + bar_h + 4 * scale, ink);
+                    char txt[32];
+                    std::snprintf(txt, sizeof txt, "%g%s", v, (cb.open_top && f > 0.999f) ? "+" : "");
+                    const float tw = text_width(txt) * ts;
+                    const float lx = std::clamp(tx - 0.5f * tw, bx - pad * 0.5f, bx + bar_w + pad * 0.5f - tw);
+                    b.text(txt, lx, by + bar_h + 5 * scale + 2.0f * ts, ts, ink);
+                }
+                bottom = y0 - 8.0f * scale;
+            }
+        }
+
+        // Edge labels (grid numbers), where they do not run into the boxes above.
+        {
+            const float es = ts * 0.85f, margin = 5.0f * scale;
+            for (const SceneScreenLabel& l : sc.screen_labels) {
+                const float tw = text_width(l.text) * es, th = 9.0f * es;
+                const float ax = (l.ndc_x * 0.5f + 0.5f) * b.w, ay = (0.5f - l.ndc_y * 0.5f) * b.h;
+                float x0 = ax - l.align_x * tw, y0 = ay - (1.0f - l.align_y) * th;
+                x0 = std::clamp(x0, margin, b.w - margin - tw);
+                y0 = std::clamp(y0, margin, b.h - margin - th);
+                bool clear = true;
+                for (const auto& bx : boxes)
+                    clear = clear && (x0 + tw + margin < bx[0] || x0 - margin > bx[2] || y0 + th + margin < bx[1] ||
+                                      y0 - margin > bx[3]);
+                if (!clear) continue;
+                b.halo_text(l.text, x0, y0, es, l.colour, halo);
             }
         }
     }

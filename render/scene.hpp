@@ -59,11 +59,39 @@ struct ScenePolyline {
     bool dashed = false;
 };
 
-// Text anchored at a world point (drawn in screen space, centred above it).
+// Text anchored at a world point (drawn in screen space).
 struct SceneLabel {
+    enum class Style {
+        Tag,   // in a small white box centred above the anchor (command numbers, start, stop reason)
+        Halo,  // plain text with a light outline, centred on the anchor (grid, contours, zone names)
+    };
     std::string text;
     Vec3f anchor;                       // relative to Scene::origin_m
     Rgba colour{0, 0, 0, 1};
+    Style style = Style::Tag;
+    float size = 1.0f;                  // text scale; 1 = the legend's
+    std::string kind;                   // what it names: "command", "start", "stop", "zone", "contour", "grid"
+    Eigen::Vector2f offset_px{0, 0};    // screen shift from the anchor (x right, y down), pixels at 1080 lines
+};
+
+// Text at a fixed place in the image (the grid's numbers along the edges).
+// Skipped by the renderer where it would overlap the legend, scale bar,
+// north arrow or a colour bar.
+struct SceneScreenLabel {
+    std::string text;
+    float ndc_x = 0.0f, ndc_y = 0.0f;   // anchor in normalised device coordinates (-1..1, y up)
+    float align_x = 0.5f, align_y = 0.5f;  // the text box's point on the anchor: 0 = left/bottom, 1 = right/top
+    Rgba colour{0.05f, 0.05f, 0.07f, 1.0f};
+    std::string kind;                   // "grid x", "grid y"
+};
+
+// A colour scale: what a colour means when it carries a value (slope, error size).
+struct SceneColourBar {
+    std::string title;                  // with the unit: "slope, degrees", "position error, m"
+    std::vector<Rgba> colours;          // evenly spaced from value_min to value_max
+    double value_min = 0.0, value_max = 1.0;
+    std::vector<double> ticks;          // labelled values, within [value_min, value_max]
+    bool open_top = false;              // the top colour also stands for everything above value_max ("30+")
 };
 
 struct LegendEntry {
@@ -88,7 +116,11 @@ struct Scene {
     std::vector<SceneMesh> meshes;
     std::vector<ScenePolyline> polylines;
     std::vector<SceneLabel> labels;
+    std::vector<SceneScreenLabel> screen_labels;
+    std::vector<SceneColourBar> colour_bars;  // drawn bottom right, stacked upwards
     std::vector<LegendEntry> legend;
+    double grid_spacing_m = 0.0;        // 0: no coordinate grid
+    double contour_interval_m = 0.0;    // 0: no contours; every 5th line is an index contour
     std::string title;                  // first legend line
     double scale_bar_m = 0.0;           // 0: none
     bool north_arrow = true;
@@ -151,6 +183,9 @@ struct SceneOptions {
     bool labels = true;
     std::string title;
     double margin_m = 1.5;                   // around the drive when framing
+    bool grid = true;                        // site-frame coordinate grid with numbers
+    bool contours = true;                    // terrain contour lines, index lines labelled
+    int contour_samples = 320;               // height samples along the longer side of the contoured area
 };
 
 struct SceneInputs {
@@ -179,6 +214,36 @@ Camera fit_camera(const std::vector<Vec3>& drive_points_m, const Terrain& terrai
                   const Vec3& origin_m, const RoverState* last_state);
 // A round length (1, 2, 5 x 10^k metres) of about a fifth of the visible width.
 double nice_scale_bar_m(double visible_width_m);
+// Grid spacing (1, 2, 5 x 10^k metres) giving 5 to 10 lines across the visible width.
+double nice_grid_spacing_m(double visible_width_m);
+// Contour interval (1, 2, 2.5, 5 x 10^k metres, at least 1 cm) giving 10 to 20 lines over the relief.
+double nice_contour_interval_m(double relief_m);
+
+// Contour lines of the terrain over a rectangle: heights sampled with
+// Terrain::height_at on a regular grid of at most max_samples along the longer
+// side (so the cost is bounded whatever the terrain's size), marching squares
+// per level, segments chained into polylines. Holes (no surface) are left out.
+struct ContourLine {
+    double height_m = 0.0;              // site frame (a multiple of the interval)
+    bool index = false;                 // every 5th level: drawn thicker and labelled
+    std::vector<Vec3> points_m;         // site frame, z = height_m
+    bool closed = false;
+};
+struct Contours {
+    double interval_m = 0.0;            // 0: flat or no surface in the rectangle
+    double min_m = 0.0, max_m = 0.0;    // sampled height range
+    int samples_x = 0, samples_y = 0;
+    std::vector<ContourLine> lines;
+};
+Contours terrain_contours(const Terrain& terrain, const Vec2& lo_m, const Vec2& hi_m, int max_samples = 320);
+
+// The site-frame x-y rectangle a camera sees of the ground: the exact view
+// for the top view; for perspective views the framed area widened (the far
+// ground is mostly sky and horizon), clamped to the terrain.
+struct GroundRect {
+    Vec2 lo{0, 0}, hi{0, 0};
+};
+GroundRect visible_ground(const Camera& camera, float aspect, const Terrain& terrain, const Vec3& origin_m);
 
 uint32_t pack_rgba(const Rgba& c);
 

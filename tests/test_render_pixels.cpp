@@ -41,6 +41,8 @@ Rendered render_top(int w, int h, int samples = 4) {
     so.width_px = w;
     so.height_px = h;
     so.labels = false;  // keep the path visible for the pixel checks
+    so.grid = false;    // overlays off: this test looks at the map itself
+    so.contours = false;
     Rendered r{fixture().scene(so), {}};
     r.scene.legend.clear();  // overlays off: this test looks at the map itself
     r.scene.title.clear();

@@ -169,9 +169,12 @@ TEST(RenderScene, GhostsLabelsLegendAndScaleBar) {
     }
     EXPECT_EQ(ghosts, 2);  // three commands: ghosts at the ends of the first two, the rover at the last
     EXPECT_EQ(rovers, 1);
-    ASSERT_EQ(s.labels.size(), 2u);  // the ARC and the TURN in place end at one spot: one tag
-    EXPECT_EQ(s.labels[0].text, "1,2");
-    EXPECT_EQ(s.labels[1].text, "3");
+    std::vector<std::string> tags;  // command numbers (the scene also labels the start, zones, grid, contours)
+    for (const SceneLabel& l : s.labels)
+        if (l.kind == "command") tags.push_back(l.text);
+    ASSERT_EQ(tags.size(), 2u);  // the ARC and the TURN in place end at one spot: one tag
+    EXPECT_EQ(tags[0], "1,2");
+    EXPECT_EQ(tags[1], "3");
     EXPECT_GE(s.legend.size(), 3u);
     EXPECT_GT(s.scale_bar_m, 0.0);
     EXPECT_EQ(nice_scale_bar_m(12.0), 2.0);
@@ -216,6 +219,8 @@ TEST(RenderScene, AStoppedDriveIsMarkedWhereItStopped) {
     }
     EXPECT_EQ(crosses, 2);
     bool labelled = false;
-    for (const SceneLabel& l : sc.labels) labelled = labelled || l.text == "violation: keepout";
+    // What happened, in words (the event's message, shortened), not the event code.
+    for (const SceneLabel& l : sc.labels)
+        labelled = labelled || l.text == "violation: rover centre entered keep-out zone 'dune'";
     EXPECT_TRUE(labelled);
 }
