@@ -1,5 +1,6 @@
 // traverse render SCENARIO [--model M.json] [--telemetry T.csv] [--compare-slip]
 //                 [--view top|oblique|chase] [--camera ex,ey,ez,tx,ty,tz,fov] [--size WxH] --out FILE.png
+#include "app/investigate.hpp"  // measured_poses
 #include "app/verbs.hpp"
 #include "app/world.hpp"
 
@@ -11,11 +12,13 @@
 #include "assets/telemetry_io.hpp"
 #include "render/offscreen.hpp"
 #include "render/scene.hpp"
+#include "sim/compare.hpp"
 #include "sim/rehearsal.hpp"
 
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
+#include <limits>
 #include <memory>
 #include <sstream>
 
@@ -195,16 +198,30 @@ int run_render(const RenderArgs& a) {
     } else {
         in.drives.push_back({&no_slip, "no slip"});
     }
+    const Rehearsal& shown = with_slip ? *with_slip : no_slip;
     MeasuredPath measured;
     if (telemetry) {
+        // Aligned with the drawn model (sim/compare): whiskers measured -> model
+        // at equal (command, progress), and the visual-odometry outliers flagged
+        // so they neither drag the camera out nor bend the measured line.
+        const Comparison c = compare(shown, int(w->sequence.commands.size()), measured_poses(*telemetry));
+        const double nan = std::numeric_limits<double>::quiet_NaN();
         for (const TelemetryRow& r : telemetry->rows) {
             measured.points_m.push_back(r.p_m);
             measured.command.push_back(r.command);
             measured.progress.push_back(r.progress);
         }
+        measured.model_m.assign(measured.points_m.size(), Vec3::Constant(nan));  // none after the model stopped
+        measured.outlier.assign(measured.points_m.size(), 0);
+        for (const AlignedRow& row : c.rows)
+            if (row.row < measured.points_m.size()) {
+                measured.model_m[row.row] = row.model.p_m;
+                measured.outlier[row.row] = row.outlier ? 1 : 0;
+            }
+        for (size_t i : c.outliers)
+            if (i < measured.outlier.size()) measured.outlier[i] = 1;
         in.measured = &measured;
     }
-    const Rehearsal& shown = with_slip ? *with_slip : no_slip;
     {
         char title[256];
         const double dist = shown.samples.empty() ? 0.0 : shown.samples.back().distance_m;

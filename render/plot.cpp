@@ -421,9 +421,20 @@ void draw_panel(const PlotPage& page, const Layout& L, size_t index, double mm_p
         plschr(L.char_px * mm_per_px, 0.75);
         const double dx_world = 0.5 * L.char_px / std::max(1, r.x1 - r.x0) * (x1 - x0);
         const double dy_world = 0.4 * L.char_px / std::max(1, r.y1 - r.y0) * (y1 - y0);
-        for (const PlotMarker& m : pn.vlines) {
-            if (!usable(m.x) || m.x < x0 || m.x > x1 || m.label.empty()) continue;
-            plptex(m.x + dx_world, y1 - dy_world, 0.0, 1.0, 1.0, plot_text(m.label).c_str());
+        // Markers closer than a character share one label ("4,5"), written once.
+        std::vector<PlotMarker> labelled;
+        for (const PlotMarker& m : pn.vlines)
+            if (usable(m.x) && m.x >= x0 && m.x <= x1 && !m.label.empty()) labelled.push_back(m);
+        std::stable_sort(labelled.begin(), labelled.end(),
+                         [](const PlotMarker& a, const PlotMarker& b) { return a.x < b.x; });
+        const double merge_world = 0.9 * L.char_px / std::max(1, r.x1 - r.x0) * (x1 - x0);
+        for (size_t i = 0; i < labelled.size();) {
+            std::string text = labelled[i].label;
+            size_t j = i + 1;
+            for (; j < labelled.size() && labelled[j].x - labelled[j - 1].x < merge_world; ++j)
+                text += "," + labelled[j].label;
+            plptex(labelled[i].x + dx_world, y1 - dy_world, 0.0, 1.0, 1.0, plot_text(text).c_str());
+            i = j;
         }
         plschr(L.char_px * mm_per_px, 1.0);
     }

@@ -859,6 +859,9 @@ Scene build_scene(const SceneInputs& in, const SceneOptions& o) {
     std::vector<Vec3> drive_points;
     const RoverState* last_state = nullptr;
     bool start_marked = false;
+    size_t first_drive = in.drives.size();
+    for (size_t d = in.drives.size(); d-- > 0;)
+        if (in.drives[d].rehearsal && !in.drives[d].rehearsal->samples.empty()) first_drive = d;
     struct { double x, y, z, yaw_rad, radius_m; } start_tag{0, 0, 0, 0, -1.0};
     for (size_t d = 0; d < in.drives.size(); ++d) {
         const DriveLayer& L = in.drives[d];
@@ -898,7 +901,6 @@ Scene build_scene(const SceneInputs& in, const SceneOptions& o) {
             if (o.labels)
                 sc.labels.push_back({"start", local(Vec3(p0.x(), p0.y(), tz + 0.05), O), {0, 0.35f, 0.42f, 1},
                                      SceneLabel::Style::Tag, 1.0f, "start"});
-            sc.legend.push_back({"start", kStartColour, true});
         }
 
         sc.polylines.push_back(std::move(lm));
@@ -906,6 +908,7 @@ Scene build_scene(const SceneInputs& in, const SceneOptions& o) {
         sc.polylines.push_back(std::move(centre));
         sc.legend.push_back({L.label + ": rover centre", L.centre_colour, true});
         sc.legend.push_back({L.label + ": middle-wheel tracks", L.track_colour, true});
+        if (d == first_drive) sc.legend.push_back({"start", kStartColour, true});
 
         if (L.ghosts) {
             for (size_t c = 0; c < r.command_first_sample.size(); ++c) {
@@ -1112,7 +1115,7 @@ Scene build_scene(const SceneInputs& in, const SceneOptions& o) {
     if (mp) {
         const double visible = top_view ? 2.0 * sc.camera.ortho_half_height_m
                                         : (sc.camera.target - sc.camera.eye).norm() * 0.7;
-        const double arm = std::max(0.02, visible / 160.0);
+        const double arm = std::max(0.02, visible / 110.0);
         bool any = false;
         for (size_t i = 0; i < mp->points_m.size(); ++i) {
             if (!is_outlier(i)) continue;
@@ -1121,13 +1124,15 @@ Scene build_scene(const SceneInputs& in, const SceneOptions& o) {
             if (!p.allFinite()) continue;
             const double gz = t.height_at(p.x(), p.y()).value_or(p.z()) + 2 * lift;
             if (!in_view(sc.camera, aspect, local(Vec3(p.x(), p.y(), gz), O))) continue;
-            for (int k = 0; k < 2; ++k) {
-                const double sgn = k == 0 ? 1.0 : -1.0;
-                sc.polylines.push_back({"VO outlier",
-                                        {local(Vec3(p.x() - arm, p.y() - sgn * arm, gz), O),
-                                         local(Vec3(p.x() + arm, p.y() + sgn * arm, gz), O)},
-                                        kOutlierColour, 2.5f, false, true});
-            }
+            for (int pass = 0; pass < 2; ++pass)  // a white edge, then the purple cross
+                for (int k = 0; k < 2; ++k) {
+                    const double sgn = k == 0 ? 1.0 : -1.0;
+                    sc.polylines.push_back({pass == 0 ? "VO outlier edge" : "VO outlier",
+                                            {local(Vec3(p.x() - arm, p.y() - sgn * arm, gz), O),
+                                             local(Vec3(p.x() + arm, p.y() + sgn * arm, gz), O)},
+                                            pass == 0 ? Rgba{1, 1, 1, 0.9f} : kOutlierColour, pass == 0 ? 6.0f : 3.0f,
+                                            false, true});
+                }
         }
         if (any) sc.legend.push_back({"VO outlier (excluded)", kOutlierColour, false});
     }
