@@ -1,7 +1,19 @@
 // The render scene: a plain, GL-free description of one picture of a drive --
-// coloured triangle meshes, wide polylines, world-anchored labels, a legend,
-// scale bar, north arrow and a camera -- built from the rehearsal (MuJoCo's
-// mjv_ layer). Tests inspect it without GL; render/gl_renderer.hpp draws it.
+// coloured triangle meshes, wide polylines, world-anchored and image-edge
+// labels, a legend, colour bars, scale bar, north arrow and a camera -- built
+// from the rehearsal (MuJoCo's mjv_ layer). Tests inspect it without GL;
+// render/gl_renderer.hpp draws it.
+//
+// What a map carries so a driver can read it: a site-frame grid with numbers,
+// terrain contours (index lines labelled with their real height), the start,
+// the keep-out zones by name, a colour bar whenever colour carries a value,
+// the reason at a stop marker, and measured paths with error whiskers.
+//
+// Contours: marching squares over heights sampled with Terrain::height_at on
+// a regular grid over the visible ground only, rather than slicing the mesh's
+// triangles: the cost is bounded by the sample count (about 0.1 M height
+// queries) whatever the terrain's size, holes are plain missing samples, and
+// at map scale the sampling error is far below a line's width.
 //
 // Precision: every position is float, relative to Scene::origin_m (the
 // terrain's local origin, kept in double), so UTM-sized coordinates keep
