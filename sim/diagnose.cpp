@@ -379,7 +379,10 @@ Diagnosis diagnose(const ModelSpec& current, const std::vector<FitDrive>& drives
         }
         c.rms_position_m = fr.after.overall.position_m.rms;
         c.rms_heading_rad = fr.after.overall.heading_rad.rms;
-        c.improvement = rms0 > 0 ? 1.0 - c.rms_position_m / rms0 : 0.0;
+        // Improvement of what the fit minimises: position and heading, each
+        // in noise units (a turn effect may fix the heading first).
+        c.improvement = base_score.sum_sq > 0 ? 1.0 - std::sqrt(fr.after.sum_sq / base_score.sum_sq) : 0.0;
+        c.sum_sq = fr.after.sum_sq;
         int k = 0;
         for (const ParamReport& p : fr.params) k += p.identifiable;
         c.bic = bic_of(fr.after.sum_sq, N, k);
@@ -400,8 +403,8 @@ Diagnosis diagnose(const ModelSpec& current, const std::vector<FitDrive>& drives
                 out.rehearsal_count += tr.rehearsals + held.back().rehearsals;
             }
             c.heldout_rms_m = pooled_rms(held);
-            c.heldout_improvement =
-                out.baseline_heldout_rms_m > 0 ? 1.0 - c.heldout_rms_m / out.baseline_heldout_rms_m : 0.0;
+            const double ss = held[0].sum_sq + held[1].sum_sq, ss0 = base_held[0].sum_sq + base_held[1].sum_sq;
+            c.heldout_improvement = ss0 > 0 ? 1.0 - std::sqrt(ss / ss0) : 0.0;
             c.heldout_checked = true;
         }
         // The verdict.
@@ -409,7 +412,8 @@ Diagnosis diagnose(const ModelSpec& current, const std::vector<FitDrive>& drives
         if (rms0 <= o.noise_floor * out.noise.position_m)
             why.push_back("the current model already matches to within the noise");
         if (c.bic_delta > o.max_bic_delta) why.push_back("BIC change " + fmt("%+.1f", c.bic_delta) + " does not earn its parameters");
-        if (c.improvement < o.min_improvement) why.push_back("improves the RMS by only " + fmt("%.0f %%", 100 * c.improvement));
+        if (c.improvement < o.min_improvement)
+            why.push_back("improves the weighted error by only " + fmt("%.0f %%", 100 * c.improvement));
         if (c.heldout_checked && c.heldout_improvement < o.min_heldout_improvement)
             why.push_back("held-out pieces improve by only " + fmt("%.0f %%", 100 * c.heldout_improvement));
         c.significant = why.empty();
@@ -423,14 +427,23 @@ Diagnosis diagnose(const ModelSpec& current, const std::vector<FitDrive>& drives
         }
         out.candidates.push_back(std::move(c));
     }
-    // Best first: significant ones by BIC, then the rest by BIC; the catalogue
-    // before a custom formula that does no better.
+    // Best first: significant ones by BIC, then the rest by BIC. A custom
+    // formula goes before a significant catalogue effect only when it leaves
+    // clearly less error (5 %): the catalogue effect names the physics.
     std::stable_sort(out.candidates.begin(), out.candidates.end(), [](const Candidate& a, const Candidate& b) {
         if (a.significant != b.significant) return a.significant;
-        if (std::abs(a.bic - b.bic) > 2.0) return a.bic < b.bic;
-        if (a.custom != b.custom) return !a.custom;
         return a.bic < b.bic;
     });
+    if (!out.candidates.empty() && out.candidates.front().custom && out.candidates.front().significant) {
+        const double best = out.candidates.front().sum_sq;
+        for (size_t i = 1; i < out.candidates.size(); ++i) {
+            const Candidate& k = out.candidates[i];
+            if (!k.custom && k.significant && std::sqrt(k.sum_sq / std::max(best, 1e-300)) < 1.05) {
+                std::rotate(out.candidates.begin(), out.candidates.begin() + long(i), out.candidates.begin() + long(i) + 1);
+                break;
+            }
+        }
+    }
     out.significant = !out.candidates.empty() && out.candidates.front().significant;
 
     // The finding, in plain words: the strongest physical correlation first.
@@ -444,11 +457,13 @@ Diagnosis diagnose(const ModelSpec& current, const std::vector<FitDrive>& drives
     }
     if (out.significant) {
         const Candidate& b = out.candidates.front();
-        out.finding = (top.empty() ? std::string() : top + "; ") + b.effect + " reduces the RMS position error by " +
-                      fmt("%.0f %%", 100 * b.improvement) + " (" + cm(rms0) + " -> " + cm(b.rms_position_m) + ")" +
-                      (can_hold_out ? ", and by " + fmt("%.0f %%", 100 * b.heldout_improvement) +
-                                          " on pieces it was not fitted to"
-                                    : std::string()) +
+        out.finding = (top.empty() ? std::string() : top + "; ") + b.effect + " explains " +
+                      fmt("%.0f %%", 100 * b.improvement) + " of the error (RMS position " + cm(rms0) + " -> " +
+                      cm(b.rms_position_m) + ", heading " + fmt("%.2f", rad_to_deg(out.baseline.heading_rad.rms)) +
+                      " -> " + fmt("%.2f deg", rad_to_deg(b.rms_heading_rad)) + ")" +
+                      (b.heldout_checked ? "; on pieces of the drive it was not fitted to, " +
+                                               fmt("%.0f %%", 100 * b.heldout_improvement)
+                                         : std::string()) +
                       ". Add it with: fit --add '" + b.add + "'.";
     } else if (rms0 <= o.noise_floor * out.noise.position_m) {
         out.finding = "No significant candidate: the model already matches the measurements to within their noise "

@@ -49,7 +49,8 @@ struct Candidate {
     std::vector<ParamReport> params;
     double rms_position_m = 0.0;
     double rms_heading_rad = 0.0;
-    double improvement = 0.0;          // 1 - rms / baseline rms (full drive)
+    double improvement = 0.0;          // 1 - sqrt(sum_sq / baseline sum_sq): the weighted position and heading error
+    double sum_sq = 0.0;               // sum of squared residuals in noise units (full drive)
     double bic = 0.0, bic_delta = 0.0; // BIC, and its change from the current model
     double heldout_rms_m = 0.0;        // anchored pieces, scored on the fold not fitted
     double heldout_improvement = 0.0;

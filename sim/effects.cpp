@@ -174,7 +174,7 @@ namespace {
 // What every effect may want to know about the step, computed once.
 struct StepGeometry {
     double yaw = 0.0;
-    Vec3 n{0, 0, 1};         // mean contact normal, site frame
+    Vec3 n{0, 0, 1};         // normal of the contact plane (see contact_plane_normal), site frame
     double tilt = 0.0;       // rad
     Vec2 down_site{0, 0};    // unit horizontal down-slope direction (zero when level)
     double slope_along = 0.0;   // rad, rise along the direction of travel
@@ -193,6 +193,48 @@ double mean_wheel_radius(const RoverModel& rover) {
     return r / kWheels;
 }
 
+// The plane the rover stands on (the seed paper's P in eq 8: "a local patch
+// of the terrain where the vehicle is treated as a point mass"): the
+// least-squares plane z = a + gx x + gy y through the contact points of the
+// wheels on the ground. Averaging the per-wheel contact directions instead
+// would weigh each wheel's own bump or rock edge (a closest point on a
+// triangle edge points anywhere round the wheel) and, on rough ground, give
+// a tilt that is neither the ground's nor the rover's. Falls back to the
+// mean contact direction with fewer than three contacts (or collinear ones),
+// and to the chassis z axis with none.
+Vec3 contact_plane_normal(const SettleResult* contacts, const RoverState& s) {
+    if (!contacts) return R_site_rover(s).col(2);
+    Vec3 mean_p(0, 0, 0), mean_n(0, 0, 0);
+    int k = 0;
+    for (const WheelContact& w : contacts->wheels)
+        if (w.in_contact && w.has_surface) {
+            mean_p += w.point_m;
+            mean_n += w.normal;
+            ++k;
+        }
+    if (k == 0) return R_site_rover(s).col(2);
+    mean_p /= k;
+    if (k >= 3) {
+        Eigen::Matrix2d A = Eigen::Matrix2d::Zero();
+        Eigen::Vector2d b = Eigen::Vector2d::Zero();
+        for (const WheelContact& w : contacts->wheels)
+            if (w.in_contact && w.has_surface) {
+                const Vec3 d = w.point_m - mean_p;
+                A(0, 0) += d.x() * d.x();
+                A(0, 1) += d.x() * d.y();
+                A(1, 1) += d.y() * d.y();
+                b += Eigen::Vector2d(d.x() * d.z(), d.y() * d.z());
+            }
+        A(1, 0) = A(0, 1);
+        const double det = A.determinant(), tr = A.trace();
+        if (det > 1e-6 * tr * tr) {  // the contacts span an area, not a line
+            const Eigen::Vector2d gr = A.inverse() * b;
+            return Vec3(-gr.x(), -gr.y(), 1.0).normalized();
+        }
+    }
+    return mean_n.normalized();
+}
+
 StepGeometry geometry(const StepContext& ctx) {
     StepGeometry g;
     const RoverState& s = *ctx.state;
@@ -200,16 +242,7 @@ StepGeometry geometry(const StepContext& ctx) {
     g.is_arc = ctx.command == nullptr || ctx.command->kind == Command::Kind::Arc;
     g.dir = ctx.wheel_step_m < 0 ? -1.0 : 1.0;
     g.wheel_dist = g.is_arc ? std::abs(ctx.wheel_step_m) : std::abs(ctx.turn_step_rad) * mean_wheel_radius(*ctx.rover);
-    Vec3 n(0, 0, 0);
-    int k = 0;
-    if (ctx.contacts)
-        for (const WheelContact& w : ctx.contacts->wheels)
-            if (w.in_contact) {
-                n += w.normal;
-                ++k;
-            }
-    if (k == 0) n = R_site_rover(s).col(2);
-    g.n = n.normalized();
+    g.n = contact_plane_normal(ctx.contacts, s);
     g.tilt = std::acos(std::clamp(g.n.z(), -1.0, 1.0));
     const double c = std::cos(g.yaw), sn = std::sin(g.yaw);
     const Vec2 h(g.n.x(), g.n.y());

@@ -579,25 +579,31 @@ FitResult fit_model(const ModelSpec& spec, const std::vector<std::string>& free,
         const Eigen::MatrixXd& J = e.jacobian_at(x.data(), &jac_ok);
         if (jac_ok) {
             const std::vector<double>& r = e.residuals_at_cache();
-            // Inlier residual rows (the robust loss keeps the outliers out).
-            std::vector<Eigen::Index> keep;
+            // Every row, weighted as the robust loss weighs it at the solution
+            // (Huber: 1 inside the threshold, threshold / |r| beyond), so an
+            // outlier does not shrink the uncertainty and a poor model still
+            // has rows to learn from.
             const int c = e.channels();
+            Eigen::MatrixXd Jk = J;
+            Eigen::VectorXd rk(Eigen::Index(r.size()));
+            double weight_sum = 0.0;
             for (size_t i = 0; i < e.rows(); ++i) {
                 double sq = 0.0;
                 for (int k = 0; k < c; ++k) sq += r[size_t(c) * i + size_t(k)] * r[size_t(c) * i + size_t(k)];
-                if (std::sqrt(sq) <= opt.huber_delta * std::sqrt(double(c)))
-                    for (int k = 0; k < c; ++k) keep.push_back(Eigen::Index(size_t(c) * i + size_t(k)));
+                const double norm = std::sqrt(sq);
+                const double w = norm <= opt.huber_delta ? 1.0 : opt.huber_delta / norm;
+                weight_sum += w * c;
+                for (int k = 0; k < c; ++k) {
+                    const Eigen::Index row = Eigen::Index(size_t(c) * i + size_t(k));
+                    Jk.row(row) *= std::sqrt(w);
+                    rk(row) = r[size_t(row)] * std::sqrt(w);
+                }
             }
-            Eigen::MatrixXd Jk(Eigen::Index(keep.size()), Eigen::Index(n));
-            Eigen::VectorXd rk(Eigen::Index(keep.size()));
-            for (size_t i = 0; i < keep.size(); ++i) {
-                Jk.row(Eigen::Index(i)) = J.row(keep[i]);
-                rk(Eigen::Index(i)) = r[size_t(keep[i])];
-            }
-            // A parameter whose column is (nearly) zero does not change the prediction.
+            // A parameter whose column is (nearly) zero does not change the
+            // prediction (over all rows: a poor model may have no inliers yet).
             std::vector<int> ident;
             for (size_t j = 0; j < n; ++j) {
-                const double col = Jk.col(Eigen::Index(j)).norm() * e.steps()[j] * 1e3;  // response to one "scale"
+                const double col = J.col(Eigen::Index(j)).norm() * e.steps()[j] * 1e3;  // response to one "scale"
                 if (!(col > 1e-3)) {
                     reports[j].identifiable = false;
                     reports[j].note = "changing it does not change the predicted path on these drives";
@@ -606,7 +612,7 @@ FitResult fit_model(const ModelSpec& spec, const std::vector<std::string>& free,
                 }
             }
             const Eigen::Index m = Eigen::Index(ident.size());
-            const double dof = double(keep.size()) - double(m);
+            const double dof = weight_sum - double(m);
             if (m > 0 && dof > 0) {
                 Eigen::MatrixXd Ji(Jk.rows(), m);
                 for (Eigen::Index k = 0; k < m; ++k) Ji.col(k) = Jk.col(ident[size_t(k)]);
