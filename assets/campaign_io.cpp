@@ -327,7 +327,9 @@ Json campaign_to_json(const Campaign& c, const std::string& base_dir) {
 }
 
 std::string write_campaign(const std::string& path, const Campaign& c) {
-    return write_text_file(path, campaign_to_json(c, directory_of(path)).dump(2) + "\n");
+    // A name or path built in memory may not be UTF-8: replaced, not thrown.
+    const Json j = campaign_to_json(c, directory_of(path));
+    return write_text_file(path, j.dump(2, ' ', false, Json::error_handler_t::replace) + "\n");
 }
 
 }  // namespace traverse

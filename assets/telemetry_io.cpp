@@ -123,9 +123,12 @@ int closest_column(const std::vector<std::string>& header, const std::vector<boo
     for (size_t i = 0; i < header.size(); ++i) {
         if (used[i] || header[i].empty()) continue;
         const std::string h = lower(header[i]);
-        size_t d = edit_distance(h, want);
+        size_t d = best_d;
         for (const auto& [alias, name] : kAliases)
-            if (h == alias && want == name) d = 0;
+            if (want == name && h == alias) d = 0;
+        // The distance is at least the length difference: skip what cannot win.
+        const size_t len_gap = h.size() > want.size() ? h.size() - want.size() : want.size() - h.size();
+        if (d > 0 && len_gap < best_d) d = edit_distance(h, want);
         if (d < best_d) {
             best_d = d;
             best = int(i);

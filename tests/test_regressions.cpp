@@ -83,6 +83,11 @@ TEST(Regressions, ValidSeedsLoad) {
     EXPECT_TRUE(run("rover", "msl-like.json"));
     EXPECT_TRUE(run("model", "custom.json"));
     EXPECT_TRUE(run("telemetry", "basic.csv"));
+    EXPECT_TRUE(run("telemetry", "bom_crlf_mer.csv"));
+    EXPECT_TRUE(run("telemetry", "quoted.csv"));
+    EXPECT_TRUE(run("campaign", "full.json"));
+    EXPECT_TRUE(run("history", "two.jsonl"));
+    EXPECT_TRUE(run("history", "crlf_cut.jsonl"));
     EXPECT_TRUE(run("geojson", "zones.geojson"));
     EXPECT_TRUE(run("dem_descriptor", "full.dem.json"));
     EXPECT_TRUE(run("dem_png", "grey16_nodata.png"));

@@ -6,6 +6,8 @@
 // test (tests/test_regressions.cpp) call the same functions.
 #pragma once
 
+#include "assets/campaign_io.hpp"
+#include "assets/history_io.hpp"
 #include "assets/json_util.hpp"
 #include "assets/model_io.hpp"
 #include "assets/rover_io.hpp"
@@ -17,6 +19,7 @@
 
 #include <unistd.h>
 
+#include <cmath>
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
@@ -142,7 +145,104 @@ inline Outcome telemetry(const uint8_t* data, size_t size) {
         std::fprintf(stderr, "traverse fuzz: the frame convention changed whether telemetry loads\n");
         std::abort();
     }
+    // Against a scenario (TelemetryExpectations). A file refused without
+    // expectations is refused before they are checked, so only a file that
+    // loads is read again.
+    if (!site.ok() || !mer.ok()) return outcome_of(site);
+    const TelemetryRow& first = site.value->rows.front();
+    const TelemetryRow& first_mer = mer.value->rows.front();
+    // 1. A sequence length from the input's size and a start at the first row:
+    //    expectations only add errors, and the start is never objected to.
+    TelemetryExpectations expect;
+    expect.commands = int(size % 11) - 1;  // -1 (unknown) .. 9
+    expect.start = Pose2{first.p_m.x(), first.p_m.y(), deg_to_rad(first.yaw_deg)};
+    const auto checked = parse_telemetry(text, "fuzz.csv", FrameConvention::Site, expect);
+    if (!outcome_of(checked).consistent() || (checked.ok() && checked.value->size() != site.value->size()) ||
+        (expect.commands < 0 && !checked.ok())) {
+        std::fprintf(stderr, "traverse fuzz: expectations removed an error, changed the rows or refused the start\n");
+        std::abort();
+    }
+    // 2. A start where the first row is when read as MER: the site reading
+    //    must say "use --frame mer" whenever the two readings are apart.
+    TelemetryExpectations as_mer;
+    as_mer.start = Pose2{first_mer.p_m.x(), first_mer.p_m.y(), deg_to_rad(first_mer.yaw_deg)};
+    const auto wrong = parse_telemetry(text, "fuzz.csv", FrameConvention::Site, as_mer);
+    const bool apart = std::hypot(first.p_m.x() - first_mer.p_m.x(), first.p_m.y() - first_mer.p_m.y()) >
+                       as_mer.start_tolerance_m;
+    bool says_mer = false;
+    for (const Diagnostic& d : wrong.errors) says_mer |= d.message.find("use --frame mer") != std::string::npos;
+    if (!outcome_of(wrong).consistent() || (apart && !says_mer)) {
+        std::fprintf(stderr, "traverse fuzz: MER telemetry read as site was not recognised as MER\n");
+        std::abort();
+    }
     return outcome_of(site);
+}
+
+// A campaign file in the scratch folder, next to the files a campaign may
+// name, so that valid campaigns get past "not found". A campaign that loads
+// must write back (write_campaign) and load again with the same drives.
+inline Outcome campaign(const uint8_t* data, size_t size) {
+    static const bool files = [] {
+        std::filesystem::create_directories(scratch_dir() / "a");
+        for (const char* name : {"scenario.json", "telemetry.csv", "a/scenario.json", "a/telemetry.csv", "a/t2.csv"})
+            write_scratch(name, reinterpret_cast<const uint8_t*>(""), 0);
+        return true;
+    }();
+    (void)files;
+    const std::string path = write_scratch("campaign.json", data, size);
+    const auto c = load_campaign(path);
+    if (c.ok()) {
+        const std::string again_path = (scratch_dir() / "campaign-again.json").string();
+        const std::string err = write_campaign(again_path, *c.value);
+        const auto again = err.empty() ? load_campaign(again_path) : Loaded<Campaign>{};
+        bool same = again.ok() && again.value->drives.size() == c.value->drives.size() &&
+                    again.value->name == c.value->name;
+        for (size_t i = 0; same && i < c.value->drives.size(); ++i) {
+            const CampaignDrive &a = c.value->drives[i], &b = again.value->drives[i];
+            std::error_code ec;
+            same = a.name == b.name && a.frame == b.frame && a.frame_from_file == b.frame_from_file &&
+                   std::filesystem::equivalent(a.scenario_path, b.scenario_path, ec) &&
+                   std::filesystem::equivalent(a.telemetry_path, b.telemetry_path, ec);
+        }
+        if (!same) {
+            std::fprintf(stderr, "traverse fuzz: a campaign does not load back the same after write_campaign (%s)\n",
+                         err.c_str());
+            std::abort();
+        }
+    }
+    return outcome_of(c);
+}
+
+// History text; a history that loads must append back entry by entry
+// (append_history) and load again equal.
+inline Outcome history(const uint8_t* data, size_t size) {
+    const auto h = parse_history_text(as_text(data, size), "fuzz.jsonl");
+    if (h.ok()) {
+        const std::string path = (scratch_dir() / "again.jsonl").string();
+        std::error_code ec;
+        std::filesystem::remove(path, ec);
+        for (const HistoryEntry& e : h.value->entries) {
+            if (const std::string err = append_history(path, e); !err.empty()) {
+                std::fprintf(stderr, "traverse fuzz: an entry the reader accepted is refused by append_history: %s\n",
+                             err.c_str());
+                std::abort();
+            }
+        }
+        const auto again = h.value->entries.empty() ? h : load_history(path);
+        bool same = again.ok() && again.value->entries.size() == h.value->entries.size();
+        for (size_t i = 0; same && i < h.value->entries.size(); ++i) {
+            const HistoryEntry &a = h.value->entries[i], &b = again.value->entries[i];
+            same = a.time_utc == b.time_utc && a.verb == b.verb && a.label == b.label && a.effects == b.effects &&
+                   a.model == b.model && a.extra == b.extra && a.metrics.rms_position_m == b.metrics.rms_position_m &&
+                   a.metrics.samples == b.metrics.samples && a.metrics.extra == b.metrics.extra &&
+                   a.inputs.telemetry == b.inputs.telemetry && a.inputs.scenario == b.inputs.scenario;
+        }
+        if (!same) {
+            std::fprintf(stderr, "traverse fuzz: a history does not load back the same after append_history\n");
+            std::abort();
+        }
+    }
+    return outcome_of(h);
 }
 
 inline Outcome geojson(const uint8_t* data, size_t size) {
@@ -213,6 +313,7 @@ inline const std::vector<Target>& targets() {
         {"sequence", sequence},   {"scenario", scenario},     {"rover", rover},
         {"model", model},         {"telemetry", telemetry},   {"geojson", geojson},
         {"dem_descriptor", dem_descriptor}, {"dem_png", dem_png}, {"mesh", mesh},
+        {"campaign", campaign},   {"history", history},
     };
     return all;
 }
