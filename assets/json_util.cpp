@@ -8,9 +8,6 @@
 
 namespace traverse {
 
-namespace {
-
-// Edit distance, for "did you mean" suggestions.
 size_t edit_distance(const std::string& a, const std::string& b) {
     std::vector<size_t> prev(b.size() + 1), cur(b.size() + 1);
     for (size_t j = 0; j <= b.size(); ++j) prev[j] = j;
@@ -22,8 +19,6 @@ size_t edit_distance(const std::string& a, const std::string& b) {
     }
     return prev[b.size()];
 }
-
-}  // namespace
 
 void line_col(const std::string& text, size_t byte, int& line, int& col) {
     line = 1;

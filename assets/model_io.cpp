@@ -231,6 +231,15 @@ Loaded<EffectSpec> effect_from_argument(const std::string& arg, const std::vecto
         if (!error.empty()) return fail("the formula does not parse: " + error);
         if (params.empty())
             return fail("the formula has no parameter to fit: write one, e.g. custom:" + e.target + "=k*curvature");
+        // A misspelt variable would silently become a parameter: refuse a
+        // parameter name a typing slip away from a variable.
+        for (const std::string& p : params) {
+            if (p.size() < 4) continue;
+            for (const std::string& v : step_variable_names())
+                if (edit_distance(p, v) <= 2)
+                    return fail("'" + p + "' is not a variable; did you mean '" + v +
+                                "'? (a parameter of a custom formula needs a name unlike the variables, e.g. k)");
+        }
         for (const std::string& p : params) e.params.push_back({p, 0.0});
         e.effect = "custom";
         if (e.name.empty()) {

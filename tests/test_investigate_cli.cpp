@@ -1,0 +1,225 @@
+// The compare / diagnose / fit / history verbs as a user meets them: a
+// campaign of drives fitted at once and used to predict a drive it never saw,
+// and every kind of bad input answered with a clear error and the right exit
+// code, nothing half-written.
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+
+namespace {
+
+namespace fs = std::filesystem;
+using Json = nlohmann::json;
+
+struct ToolResult {
+    int code = -1;
+    std::string output;
+};
+
+ToolResult run(const std::string& cmd) {
+    ToolResult r;
+    FILE* p = popen((cmd + " 2>&1").c_str(), "r");
+    if (!p) return r;
+    char buf[4096];
+    size_t n;
+    while ((n = fread(buf, 1, sizeof buf, p)) > 0) r.output.append(buf, n);
+    const int status = pclose(p);
+    r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+    return r;
+}
+
+Json read_json(const fs::path& p) {
+    std::ifstream f(p);
+    return Json::parse(f);
+}
+
+const std::string kTraverse = TRAVERSE_BINARY;
+const std::string kMakeTruth = (fs::path(TRAVERSE_BINARY).parent_path().parent_path() / "tools" / "make_truth").string();
+
+class InvestigateCli : public ::testing::Test {
+protected:
+    void SetUp() override {
+        dir_ = fs::temp_directory_path() /
+               ("traverse_investigate_cli_" + std::to_string(::getpid()) + "_" +
+                ::testing::UnitTest::GetInstance()->current_test_info()->name());
+        fs::remove_all(dir_);
+        fs::create_directories(dir_);
+    }
+    void TearDown() override {
+        if (!HasFailure()) fs::remove_all(dir_);
+    }
+    // Generates a drive with make_truth; returns its folder.
+    fs::path drive(const std::string& name, Json terrain, double x, double y, double yaw, std::vector<std::string> seq,
+                   Json effects, unsigned seed = 3) {
+        const Json c = {{"terrain", terrain},
+                        {"start", {{"x", x}, {"y", y}, {"yaw_deg", yaw}}},
+                        {"sequence", seq},
+                        {"effects", effects},
+                        {"noise", {{"position_m", 0.01}, {"heading_deg", 0.15}, {"seed", seed}}}};
+        std::ofstream(dir_ / (name + ".json")) << c.dump(2);
+        const ToolResult r = run(kMakeTruth + " " + (dir_ / (name + ".json")).string() + " --out " +
+                                 (dir_ / name).string() + " --quiet");
+        EXPECT_EQ(r.code, 0) << r.output;
+        return dir_ / name;
+    }
+    std::string args(const fs::path& d) const {
+        return (d / "scenario.json").string() + " --telemetry " + (d / "telemetry.csv").string();
+    }
+    fs::path small_drive() {
+        return drive("small", {{"kind", "ramp"}, {"slope_deg", 12}, {"uphill_deg", 90}}, 0, 0, 0,
+                     {"ARC length=3", "TURN by=30", "ARC length=2"},
+                     {{{"effect", "downslope_slide"}, {"params", {{"beta", 0.5}}}}});
+    }
+    fs::path dir_;
+};
+
+const Json kSlide = {{{"effect", "downslope_slide"}, {"params", {{"beta", 0.55}}}}};
+
+// The seed paper's "prediction": slip parameters calibrated per surface on
+// many drives, then used to predict another.
+TEST_F(InvestigateCli, ACampaignFitPredictsADriveItNeverSaw) {
+    const fs::path a = drive("a", {{"kind", "crater"}, {"radius_m", 12}, {"wall_deg", 16}}, -2, -12, 0,
+                             {"ARC length=7", "ARC length=5 radius=9", "TURN by=-45", "ARC length=4"}, kSlide, 1);
+    const fs::path b = drive("b", {{"kind", "ramp"}, {"slope_deg", 14}, {"uphill_deg", 45}}, 0, 0, 90,
+                             {"ARC length=6", "TURN by=120", "ARC length=5", "ARC length=-2"}, kSlide, 2);
+    const fs::path c = drive("c", {{"kind", "hills"}, {"seed", 2}}, 0, 0, 200,
+                             {"ARC length=6 radius=-10", "ARC length=6", "TURN by=60", "ARC length=5"}, kSlide, 3);
+    const fs::path unseen = drive("unseen", {{"kind", "ramp"}, {"slope_deg", 17}, {"uphill_deg", 200}}, 0, 0, 10,
+                                  {"ARC length=8", "TURN by=-70", "ARC length=6 radius=12"}, kSlide, 4);
+    Json campaign = {{"drives", Json::array()}};
+    for (const char* n : {"a", "b", "c"})
+        campaign["drives"].push_back({{"scenario", std::string(n) + "/scenario.json"},
+                                      {"telemetry", std::string(n) + "/telemetry.csv"}});
+    std::ofstream(dir_ / "campaign.json") << campaign.dump(2);
+
+    ToolResult r = run(kTraverse + " diagnose --campaign " + (dir_ / "campaign.json").string() +
+                       " --no-slip --quiet --json " + (dir_ / "d.json").string());
+    ASSERT_EQ(r.code, 0) << r.output;
+    const Json d = read_json(dir_ / "d.json");
+    ASSERT_TRUE(d["significant"].get<bool>()) << d["finding"];
+    EXPECT_EQ(d["candidates"][0]["effect"], "downslope_slide") << d["finding"];
+    EXPECT_EQ(d["drives"].size(), 3u);
+
+    r = run(kTraverse + " fit --campaign " + (dir_ / "campaign.json").string() +
+            " --no-slip --add downslope_slide --quiet --out " + (dir_ / "model.json").string());
+    ASSERT_EQ(r.code, 0) << r.output;
+    const Json m = read_json(dir_ / "model.json");
+    const double beta = m["effects"][0]["params"]["beta"], sd = m["effects"][0]["std"]["beta"];
+    EXPECT_NEAR(beta, 0.55, 3 * sd + 0.02 * 0.55) << "+- " << sd;
+    EXPECT_EQ(m["fit"]["drives"].size(), 3u);
+    EXPECT_TRUE(fs::exists(dir_ / "history.jsonl")) << "fit appends to the history beside its output";
+
+    // The unseen drive: the no-slip prediction is off, the campaign's model is not.
+    r = run(kTraverse + " compare " + args(unseen) + " --no-slip --quiet --no-history --out " + (dir_ / "u0").string());
+    ASSERT_EQ(r.code, 0) << r.output;
+    r = run(kTraverse + " compare " + args(unseen) + " --model " + (dir_ / "model.json").string() +
+            " --quiet --no-history --out " + (dir_ / "u1").string());
+    ASSERT_EQ(r.code, 0) << r.output;
+    const double rms0 = read_json(dir_ / "u0" / "metrics.json")["rms_position_m"];
+    const double rms1 = read_json(dir_ / "u1" / "metrics.json")["rms_position_m"];
+    EXPECT_GT(rms0, 0.15);
+    EXPECT_LT(rms1, 0.02) << "the fitted model predicts a drive it was not fitted to";
+    for (const char* f : {"metrics.json", "aligned.csv", "map.png", "errors.png", "growth.png", "report.md"})
+        EXPECT_TRUE(fs::exists(dir_ / "u1" / f)) << f;
+}
+
+TEST_F(InvestigateCli, BadArgumentsAreClearErrorsAndWriteNothing) {
+    const fs::path d = small_drive();
+    const std::string out = (dir_ / "m.json").string();
+    struct Bad {
+        std::string args;
+        std::string says;
+    };
+    const std::vector<Bad> bad = {
+        {"fit " + args(d) + " --no-slip", "nothing to fit"},
+        {"fit " + args(d) + " --no-slip --add slippage", "unknown effect"},
+        {"fit " + args(d) + " --no-slip --add 'custom:yaw=k*curvature'", "unknown target 'yaw'"},
+        {"fit " + args(d) + " --no-slip --add 'custom:yaw_rate=k*curvatur'", "did you mean 'curvature'"},
+        {"fit " + args(d) + " --no-slip --add 'custom:yaw_rate=2*curvature'", "no parameter to fit"},
+        {"fit " + args(d) + " --no-slip --add 'custom:yaw_rate=k*(curvature'", "does not parse"},
+        {"fit " + args(d) + " --no-slip --add material_slip", "no materials map"},
+        {"fit " + args(d) + " --no-slip --add downslope_slide --fix wheel_slip.alpha", "no such parameter"},
+        {"fit " + (d / "scenario.json").string() + " --no-slip --add downslope_slide", "--telemetry"},
+        {"compare --campaign x.json", "campaign"},
+    };
+    for (const Bad& b : bad) {
+        const ToolResult r = run(kTraverse + " " + b.args + " --out " + out);
+        EXPECT_EQ(r.code, 2) << b.args << "\n" << r.output;
+        EXPECT_NE(r.output.find(b.says), std::string::npos) << b.args << "\n" << r.output;
+        EXPECT_FALSE(fs::exists(out)) << b.args;
+    }
+}
+
+TEST_F(InvestigateCli, TelemetryThatDoesNotBelongToTheScenarioIsRefused) {
+    const fs::path d = small_drive();
+    // The last row claims command 7 of a 3-command sequence.
+    std::ifstream in(d / "telemetry.csv");
+    std::vector<std::string> rows;
+    for (std::string line; std::getline(in, line);) rows.push_back(line);
+    std::string& last = rows.back();
+    const size_t c0 = last.find(','), c1 = last.find(',', c0 + 1);
+    last = last.substr(0, c0) + ",7" + last.substr(c1);
+    std::string edited;
+    for (const std::string& r : rows) edited += r + "\n";
+    const std::string where = "bad.csv:" + std::to_string(rows.size()) + ":";
+    std::ofstream(dir_ / "bad.csv") << edited;
+    const ToolResult r = run(kTraverse + " compare " + (d / "scenario.json").string() + " --telemetry " +
+                             (dir_ / "bad.csv").string() + " --quiet --out " + (dir_ / "c").string());
+    EXPECT_EQ(r.code, 2) << r.output;
+    EXPECT_NE(r.output.find(where), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("beyond the sequence"), std::string::npos) << r.output;
+    EXPECT_FALSE(fs::exists(dir_ / "c" / "metrics.json"));
+}
+
+TEST_F(InvestigateCli, AFitThatDoesNotConvergeSaysSoAndWritesNoModel) {
+    const fs::path d = small_drive();
+    const ToolResult r = run(kTraverse + " fit " + args(d) +
+                             " --no-slip --add downslope_slide --add yaw_drift --max-iterations 1 --out " +
+                             (dir_ / "m.json").string());
+    EXPECT_EQ(r.code, 1) << r.output;
+    EXPECT_NE(r.output.find("did not converge"), std::string::npos) << r.output;
+    EXPECT_FALSE(fs::exists(dir_ / "m.json"));
+}
+
+TEST_F(InvestigateCli, AVisualOdometryOutlierIsReportedAndKeptOutOfTheFit) {
+    const Json c = {{"terrain", {{"kind", "ramp"}, {"slope_deg", 12}, {"uphill_deg", 90}}},
+                    {"start", {{"x", 0}, {"y", 0}, {"yaw_deg", 0}}},
+                    {"sequence", {"ARC length=6", "TURN by=30", "ARC length=4"}},
+                    {"effects", kSlide},
+                    {"noise", {{"position_m", 0.01}, {"heading_deg", 0.15}, {"seed", 5}}},
+                    {"outliers", {{{"row", 30}, {"offset_m", {1000, 0, 0}}}}}};
+    std::ofstream(dir_ / "o.json") << c.dump(2);
+    ToolResult r = run(kMakeTruth + " " + (dir_ / "o.json").string() + " --out " + (dir_ / "o").string() + " --quiet");
+    ASSERT_EQ(r.code, 0) << r.output;
+    r = run(kTraverse + " compare " + args(dir_ / "o") + " --no-slip --no-history --out " + (dir_ / "c").string());
+    ASSERT_EQ(r.code, 0) << r.output;
+    EXPECT_NE(r.output.find("visual-odometry outlier"), std::string::npos) << r.output;
+    const Json m = read_json(dir_ / "c" / "metrics.json");
+    ASSERT_EQ(m["outliers"].size(), 1u);
+    EXPECT_LT(m["max_position_m"].get<double>(), 5.0) << "the outlier is not in the statistics";
+    r = run(kTraverse + " fit " + args(dir_ / "o") + " --no-slip --add downslope_slide --quiet --no-history --out " +
+            (dir_ / "m.json").string());
+    ASSERT_EQ(r.code, 0) << r.output;
+    const Json f = read_json(dir_ / "m.json");
+    EXPECT_NEAR(f["effects"][0]["params"]["beta"].get<double>(), 0.55, 0.03);
+    EXPECT_LT(f["fit"]["rms_position_m_after"].get<double>(), 0.02);
+}
+
+TEST_F(InvestigateCli, HistoryOfABrokenFileIsAClearError) {
+    std::ofstream(dir_ / "h.jsonl") << "{\"format\": \"traverse-history/1\", \"verb\": \"compare\"\n{not json}\n";
+    const ToolResult r = run(kTraverse + " history " + (dir_ / "h.jsonl").string());
+    EXPECT_EQ(r.code, 2) << r.output;
+    EXPECT_NE(r.output.find("h.jsonl:"), std::string::npos) << r.output;
+    EXPECT_FALSE(fs::exists(dir_ / "history.png"));
+}
+
+}  // namespace
