@@ -183,7 +183,7 @@ std::string model_label(const ModelSpec& spec) {
     std::string s;
     for (size_t i = 0; i < spec.effects.size(); ++i) {
         const EffectSpec& e = spec.effects[i];
-        s += (i ? " + " : "") + (e.effect == "custom" ? e.name + " (" + e.target + " = " + e.formula + ")" : e.effect);
+        s += (i ? " + " : "") + (e.effect == "custom" ? e.target + "=" + e.formula : e.effect);
     }
     return s;
 }
@@ -461,7 +461,10 @@ std::string write_history_plot(const std::string& path, const History& h) {
     head.y_label = "deg";
     for (size_t i = 0; i < h.entries.size(); ++i) {
         const HistoryEntry& e = h.entries[i];
-        const std::string label = std::to_string(i + 1) + ". " + e.verb + ": " + e.label;
+        // Bars stand side by side: a short label (the table of `traverse
+        // history` and the report carry the full one).
+        std::string what = e.label.size() > 26 ? e.label.substr(0, 24) + "..." : e.label;
+        const std::string label = std::to_string(i + 1) + " " + e.verb + ": " + what;
         pos.bars.labels.push_back(label);
         head.bars.labels.push_back(label);
         pos.bars.values.push_back(e.metrics.rms_position_m ? *e.metrics.rms_position_m * 100.0 : NAN);

@@ -155,7 +155,7 @@ int run_fit(const FitArgs& a) {
     if (!a.drive.quiet) std::printf("wrote %s\n", a.out.c_str());
     if (!a.no_history) {
         const std::string hp = !a.history.empty() ? a.history : history_beside(a.out, false);
-        record_history(hp, "fit", !a.label.empty() ? a.label : "fit: " + model_label(f.spec), *d, a.out, f.spec,
+        record_history(hp, "fit", !a.label.empty() ? a.label : model_label(f.spec), *d, a.out, f.spec,
                        f.after.overall, a.drive.quiet);
     }
     return 0;
