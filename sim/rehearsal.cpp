@@ -95,28 +95,77 @@ private:
         return true;
     }
 
+    // TURN. A relative turn commands its angle: slip may leave it short (or
+    // long). An absolute turn commands a heading: the rover closes the loop
+    // on its heading (as MER's flight software does on its IMU), so it keeps
+    // turning until it faces the target, whatever the slip -- slip costs
+    // time, not the end heading. Progress is the fraction of the needed
+    // heading change achieved.
     bool turn(int i, const Command& c) {
-        double total = c.turn_rad;
-        if (c.turn_absolute) total = wrap_angle_rad(c.turn_rad - state_.pose.yaw_rad);
+        if (c.turn_absolute) return turn_to_heading(i, c);
+        const double total = c.turn_rad;
         const double A = std::abs(total);
         const int n = A < 1e-12 ? 0 : std::max(1, int(std::ceil(A / opt_.step_rad - 1e-9)));
         for (int k = 1; k <= n; ++k) {
             const double da = total * (double(k) / n) - total * (double(k - 1) / n);
-            StepMotion m;
-            m.dyaw_rad = da;
-            StepContext ctx = context(i, c, 0.0, da, 0.0, 0.0);
-            ctx.command_progress = double(k - 1) / n;
-            if (opt_.effects && !apply_effects(i, ctx, m, std::abs(da) * 2.0)) return false;
-            const double dt = std::abs(da) / rover_.turn_rate_radps;
-            if (!step(m, dt)) return false;
-            record(i, double(k) / n, dt, std::abs(da));
-            if (!check(i, false)) return false;
+            if (!turn_step(i, c, da, double(k - 1) / n, double(k) / n, nullptr)) return false;
         }
-        if (n == 0) {  // already facing there: one sample, no motion
+        if (n == 0) {  // a zero turn: one sample, no motion
             prev_origin_ = p_site_rover(state_);
             record(i, 1.0, 0.0, 0.0);
         }
         return true;
+    }
+
+    bool turn_to_heading(int i, const Command& c) {
+        const double target = c.turn_rad;
+        const double total = wrap_angle_rad(target - state_.pose.yaw_rad);
+        const double A = std::abs(total), sign = total < 0 ? -1.0 : 1.0;
+        constexpr double kReached = 1e-7;  // rad
+        if (A < kReached) {  // already facing there: one sample, no motion
+            prev_origin_ = p_site_rover(state_);
+            record(i, 1.0, 0.0, 0.0);
+            return true;
+        }
+        const int n = std::max(1, int(std::ceil(A / opt_.step_rad - 1e-9)));
+        const double step = A / n;
+        // Enough steps for any slip that still turns the rover (a quarter of
+        // the commanded rate); beyond that the turn does not converge.
+        const int max_steps = 4 * n + 64;
+        double progress = 0.0;
+        for (int k = 0; k < max_steps; ++k) {
+            // The heading still to go, in the turn's direction (never back).
+            const double remaining = sign * wrap_angle_rad(target - state_.pose.yaw_rad);
+            if (remaining < kReached) return true;
+            const double da = sign * std::min(step, remaining);
+            if (!turn_step(i, c, da, progress, -1.0, &remaining)) return false;
+            const double after = std::max(0.0, sign * wrap_angle_rad(target - state_.pose.yaw_rad));
+            // Monotonic, so that (command, progress) names one pose.
+            progress = after < kReached ? 1.0 : std::clamp(1.0 - after / A, progress, 1.0);
+            out_.samples.back().progress = progress;
+        }
+        event(Event::Kind::Stop, i, "turn_not_converged",
+              "the turn to heading " + std::to_string(int(std::lround(rad_to_deg(target)))) +
+                  " deg does not get there (the effects model leaves less than a quarter of each turn step) at {at}; "
+                  "rehearsal stopped");
+        return false;
+    }
+
+    // One turn step of commanded angle da: effects, settle, record, check.
+    // `limit` (absolute turns): the heading left to the target, which the
+    // step may not pass.
+    bool turn_step(int i, const Command& c, double da, double progress_before, double progress_after,
+                   const double* limit) {
+        StepMotion m;
+        m.dyaw_rad = da;
+        StepContext ctx = context(i, c, 0.0, da, 0.0, 0.0);
+        ctx.command_progress = progress_before;
+        if (opt_.effects && !apply_effects(i, ctx, m, std::abs(da) * 2.0)) return false;
+        if (limit && m.dyaw_rad * (da < 0 ? -1.0 : 1.0) > *limit) m.dyaw_rad = (da < 0 ? -1.0 : 1.0) * *limit;
+        const double dt = std::abs(da) / rover_.turn_rate_radps;
+        if (!step(m, dt)) return false;
+        record(i, progress_after < 0 ? progress_before : progress_after, dt, std::abs(da));
+        return check(i, false);
     }
 
     // Runs the effects on a step's motion and checks what they return: a

@@ -220,6 +220,37 @@ TEST(Effects, TurnSlipUnderRotatesForPositiveFraction) {
     EXPECT_NEAR(rad_to_deg(drive(flat(), {turn_by(-90)}, {0, 0, 0}, over.get()).pose.yaw_rad), -99.0, 1e-6);
 }
 
+// The spec makes an absolute TURN a target heading: slip changes how long it
+// takes, not where it ends. Both ways round, under- and over-rotating.
+TEST(Effects, AnAbsoluteTurnEndsAtItsHeadingWhateverTheTurnSlip) {
+    for (double fraction : {0.3, 0.1, -0.1, -0.6}) {
+        auto fx = model(effect(R"({"effect": "turn_slip", "params": {"fraction": )" + std::to_string(fraction) + "}}"));
+        RehearsalOptions o;
+        o.effects = fx.get();
+        for (double target : {90.0, -135.0, 179.0}) {
+            const Rehearsal r = rehearse(builtin_mer(), flat(), {turn_command(target, true)}, {0, 0, 0}, o);
+            ASSERT_TRUE(r.completed) << fraction << " " << target;
+            EXPECT_NEAR(rad_to_deg(wrap_angle_rad(r.samples.back().state.pose.yaw_rad - deg_to_rad(target))), 0.0, 1e-4)
+                << "fraction " << fraction << ", target " << target;
+            EXPECT_DOUBLE_EQ(r.samples.back().progress, 1.0);
+            for (size_t k = 1; k < r.samples.size(); ++k) EXPECT_GE(r.samples[k].progress, r.samples[k - 1].progress);
+            // Under-rotating costs time: the wheels turn 1 / (1 - fraction) as far.
+            const double no_slip_s = std::abs(target) / rad_to_deg(builtin_mer().turn_rate_radps);
+            if (fraction > 0) EXPECT_NEAR(r.samples.back().time_s, no_slip_s / (1.0 - fraction), 0.02 * no_slip_s);
+        }
+    }
+}
+
+TEST(Effects, AnAbsoluteTurnThatCannotGetThereStopsWithAClearEvent) {
+    auto fx = model(effect(R"({"effect": "turn_slip", "params": {"fraction": 1.0}})"));
+    RehearsalOptions o;
+    o.effects = fx.get();
+    const Rehearsal r = rehearse(builtin_mer(), flat(), {turn_command(90, true)}, {0, 0, 0}, o);
+    EXPECT_FALSE(r.completed);
+    ASSERT_FALSE(r.events.empty());
+    EXPECT_EQ(r.events.back().code, "turn_not_converged");
+}
+
 TEST(Effects, OdometryScaleScalesTheDistanceCovered) {
     auto fx = model(effect(R"({"effect": "odometry_scale", "params": {"scale": 0.9}})"));
     EXPECT_NEAR(drive(flat(), {arc(2.0)}, {0, 0, 0}, fx.get()).pose.x_m, 1.8, 1e-9);
