@@ -285,6 +285,11 @@ Loaded<Campaign> parse_campaign_text(const std::string& text, const std::string&
     if (missing > kMaxListed)
         out.errors.push_back({file, 0, 0, "",
                               "and " + std::to_string(missing - kMaxListed) + " more files not found"});
+    if (out.warnings.size() > kMaxListed) {  // one per drive can be thousands
+        const size_t more = out.warnings.size() - kMaxListed;
+        out.warnings.resize(kMaxListed);
+        out.warnings.push_back({file, 0, 0, "", "and " + std::to_string(more) + " more warnings"});
+    }
     locate_json_paths(text, out.errors);
     locate_json_paths(text, out.warnings);
     if (out.errors.empty()) out.value = std::move(c);

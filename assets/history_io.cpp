@@ -360,6 +360,11 @@ Loaded<History> parse_history_text(const std::string& text, const std::string& f
         for (Diagnostic& d : warns) out.warnings.push_back(std::move(d));
     }
     if (more > 0) out.errors.push_back({file, 0, 0, "", "and " + std::to_string(more) + " more errors"});
+    if (out.warnings.size() > kMaxListedErrors) {
+        const size_t extra = out.warnings.size() - kMaxListedErrors;
+        out.warnings.resize(kMaxListedErrors);
+        out.warnings.push_back({file, 0, 0, "", "and " + std::to_string(extra) + " more warnings"});
+    }
     if (out.errors.empty()) out.value = std::move(h);
     return out;
 }

@@ -313,16 +313,23 @@ Loaded<Telemetry> parse_telemetry(const std::string& text_in, const std::string&
     t.frame = frame;
     t.header = header;
     std::vector<int> extra;
+    std::map<std::string, size_t> first_of;  // extra column name -> its first position
+    size_t repeated_names = 0;
     for (size_t i = 0; i < header.size(); ++i) {
         if (used[i]) continue;
-        for (int e : extra)
-            if (header[size_t(e)] == header[i] && !header[i].empty())
-                out.warnings.push_back({file, header_line, int(i) + 1, "",
-                                        "column \"" + header[i] + "\" appears twice (columns " + std::to_string(e + 1) +
-                                            " and " + std::to_string(i + 1) + "); looked up by name, the first is used"});
+        const auto [it, fresh] = first_of.try_emplace(header[i], i);
+        if (!fresh && !header[i].empty() && repeated_names++ < kMaxTelemetryErrorsListed)
+            out.warnings.push_back({file, header_line, int(i) + 1, "",
+                                    "column \"" + header[i] + "\" appears twice (columns " +
+                                        std::to_string(it->second + 1) + " and " + std::to_string(i + 1) +
+                                        "); looked up by name, the first is used"});
         extra.push_back(int(i));
         t.extra_columns.push_back(header[i]);
     }
+    if (repeated_names > kMaxTelemetryErrorsListed)
+        out.warnings.push_back({file, header_line, 0, "",
+                                "and " + std::to_string(repeated_names - kMaxTelemetryErrorsListed) +
+                                    " more repeated column names"});
 
     double prev[kRequired] = {};  // the last accepted row's nine values, as written
     int prev_line = 0;

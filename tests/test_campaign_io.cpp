@@ -185,6 +185,19 @@ TEST_F(CampaignIo, UnknownKeysAreWarnedWithASuggestion) {
     EXPECT_TRUE(has(c.warnings, "at /nmae: unknown key ignored; did you mean \"name\"?")) << all(c.warnings);
 }
 
+TEST_F(CampaignIo, WarningsAreCapped) {
+    make_drives();
+    std::string text = "{\"drives\": [";
+    for (int i = 0; i < 30; ++i)
+        text += std::string(i ? "," : "") + "{\"scenario\": \"a/scenario.json\", \"telemetry\": \"b/sol-2.csv\", \"name\": \"d" +
+                std::to_string(i) + "\", \"x\": 1}";
+    text += "]}";
+    const auto c = parse_campaign_text(text, "C.json", dir_.string());
+    ASSERT_TRUE(c.ok()) << all(c.errors);
+    ASSERT_EQ(c.warnings.size(), 21u);  // 30 unknown keys + 29 drives listed twice, 20 listed
+    EXPECT_TRUE(has(c.warnings, "and 39 more warnings")) << all(c.warnings);
+}
+
 TEST_F(CampaignIo, ADriveListedTwiceIsAWarning) {
     make_drives();
     const auto c = parse_campaign_text(R"({"drives": [

@@ -134,6 +134,19 @@ TEST(TelemetryIo, ADuplicateColumnNamesBothPositions) {
     EXPECT_TRUE(has(extra.warnings, "t.csv:1:11: column \"vo\" appears twice (columns 10 and 11)")) << all(extra.warnings);
 }
 
+TEST(TelemetryIo, ManyRepeatedExtraColumnNamesAreWarnedOnceEachAndCapped) {
+    std::string header = "time_s,command,progress,x,y,z,roll_deg,pitch_deg,yaw_deg", row = "0,0,0,1,2,0,0,0,0";
+    for (int i = 0; i < 3000; ++i) {  // a header of 3,000 "a": linear, not one warning per pair
+        header += ",a";
+        row += ",1";
+    }
+    const auto t = parse(header + "\n" + row + "\n" + "1" + row.substr(1) + "\n");
+    ASSERT_TRUE(t.ok()) << all(t.errors);
+    ASSERT_EQ(t.warnings.size(), kMaxTelemetryErrorsListed + 1);
+    EXPECT_TRUE(has(t.warnings, "t.csv:1:11: column \"a\" appears twice (columns 10 and 11)")) << all(t.warnings);
+    EXPECT_TRUE(has(t.warnings, "and 2979 more repeated column names"));
+}
+
 TEST(TelemetryIo, AnEmptyFileAndAHeaderOnlyAreRefused) {
     EXPECT_TRUE(has(parse("").errors, "t.csv: the telemetry file is empty"));
     EXPECT_TRUE(has(parse("\xEF\xBB\xBF\r\n").errors, "t.csv: the telemetry file is empty"));
