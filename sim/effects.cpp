@@ -290,6 +290,23 @@ void fill_variables(const StepGeometry& g, const StepContext& ctx, double* v) {
 
 }  // namespace
 
+Vec3 wheel_patch_normal(const Terrain& t, const Vec3& contact_m, double yaw_rad, double wheel_radius_m,
+                        double wheel_width_m) {
+    const Vec2 fwd(std::cos(yaw_rad), std::sin(yaw_rad)), left(-fwd.y(), fwd.x());
+    // Four points spread over the footprint (a quarter radius ahead and
+    // behind, a quarter width to each side), not the contact point itself:
+    // a contact on an edge sits exactly where two faces meet.
+    const double a = 0.25 * wheel_radius_m, b = 0.25 * wheel_width_m;
+    const Vec2 c(contact_m.x(), contact_m.y());
+    const Vec2 at[4] = {c + a * fwd + b * left, c + a * fwd - b * left, c - a * fwd + b * left, c - a * fwd - b * left};
+    Vec3 sum(0, 0, 0);
+    for (const Vec2& p : at) {
+        Vec3 n;
+        if (t.height_at(p.x(), p.y(), &n)) sum += n.z() < 0 ? Vec3(-n) : n;
+    }
+    return sum.squaredNorm() > 0 ? Vec3(sum.normalized()) : Vec3::UnitZ();
+}
+
 static_assert(kStepVariables == kVarCount, "step_variables() covers every formula variable");
 
 const std::vector<std::string>& step_variable_names() {
@@ -705,9 +722,14 @@ void EffectsModel::apply(const StepContext& ctx, StepMotion& m) const {
                 const double len = d.norm();
                 double f = 1.0 + param(c, 1 + w);
                 if (len > 1e-15) {
+                    // Eq 6's P_i: the terrain patch under this wheel.
+                    const Vec3 pn = ctx.terrain && wc.has_surface
+                                        ? wheel_patch_normal(*ctx.terrain, wc.point_m, g.yaw, ctx.rover->wheel_radius_m,
+                                                             ctx.rover->wheel_width_m)
+                                        : wc.normal;
                     const Vec2 t_site(cy * d.x() - sy * d.y(), sy * d.x() + cy * d.y());
-                    const double up = -(wc.normal.x() * t_site.x() + wc.normal.y() * t_site.y()) / len;
-                    const double theta = rad_to_deg(std::atan2(up, std::max(wc.normal.z(), 1e-9)));
+                    const double up = -(pn.x() * t_site.x() + pn.y() * t_site.y()) / len;
+                    const double theta = rad_to_deg(std::atan2(up, std::max(pn.z(), 1e-9)));
                     const double sigma = s0 + (theta >= 0 ? 1.0 : -1.0) * (c.table.at(std::abs(theta)) - s0);
                     f *= 1.0 - alpha * sigma;
                 }
