@@ -27,6 +27,9 @@ void add_drive_options(CLI::App* sub, DriveArgs& a, bool campaign) {
             ->check(CLI::ExistingFile);
     sub->add_option("--frame", a.frame, "pose convention of the inputs: site or mer")
         ->check(CLI::IsMember({"site", "mer"}));
+    sub->add_option("--telemetry-frame", a.telemetry_frame,
+                    "pose convention of the telemetry when it differs from the scenario's (default: --frame)")
+        ->check(CLI::IsMember({"site", "mer"}));
     sub->add_option("--step-m", a.step_m, "rehearsal step along the surface, metres")
         ->check(kFiniteNumber)
         ->check(CLI::Range(1e-3, 0.2));
@@ -55,10 +58,13 @@ std::vector<MeasuredPose> measured_poses(const Telemetry& t) {
 std::optional<Drives> load_drives(const DriveArgs& a) {
     struct Pair {
         std::string name, scenario, telemetry;
-        FrameConvention frame;
+        FrameConvention frame, telemetry_frame;
     };
     std::vector<Pair> pairs;
     const FrameConvention frame = a.frame == "mer" ? FrameConvention::Mer : FrameConvention::Site;
+    const FrameConvention tframe = a.telemetry_frame.empty() ? frame
+                                   : a.telemetry_frame == "mer" ? FrameConvention::Mer
+                                                                : FrameConvention::Site;
     Drives out;
     if (!a.campaign.empty()) {
         if (!a.scenario.empty() || !a.telemetry.empty()) {
@@ -72,7 +78,8 @@ std::optional<Drives> load_drives(const DriveArgs& a) {
             return std::nullopt;
         }
         for (const CampaignDrive& d : c.value->drives)
-            pairs.push_back({d.name, d.scenario_path, d.telemetry_path, d.frame_from_file ? d.frame : frame});
+            pairs.push_back({d.name, d.scenario_path, d.telemetry_path, d.frame_from_file ? d.frame : frame,
+                             d.frame_from_file ? d.frame : tframe});
         out.campaign = a.campaign;
     } else {
         if (a.scenario.empty() || a.telemetry.empty()) {
@@ -82,7 +89,7 @@ std::optional<Drives> load_drives(const DriveArgs& a) {
         }
         const fs::path sp = fs::absolute(a.scenario).lexically_normal();
         pairs.push_back({sp.stem() == "scenario" ? sp.parent_path().filename().string() : sp.stem().string(),
-                         a.scenario, a.telemetry, frame});
+                         a.scenario, a.telemetry, frame, tframe});
     }
     bool ok = true;
     for (const Pair& p : pairs) {
@@ -97,7 +104,7 @@ std::optional<Drives> load_drives(const DriveArgs& a) {
         TelemetryExpectations ex;
         ex.commands = int(w->sequence.commands.size());
         ex.start = w->scenario.start;
-        Loaded<Telemetry> t = load_telemetry(p.telemetry, p.frame, ex);
+        Loaded<Telemetry> t = load_telemetry(p.telemetry, p.telemetry_frame, ex);
         print_diagnostics(t.warnings, "warning");
         if (!t.ok()) {
             print_diagnostics(t.errors);

@@ -27,6 +27,7 @@ struct DriveArgs {
     std::string telemetry;
     std::string campaign;
     std::string frame = "site";
+    std::string telemetry_frame;  // "" = as --frame
     double step_m = 0.01;
     int threads = 0;
     bool quiet = false;

@@ -38,6 +38,7 @@ struct RenderArgs {
     int samples = 4;
     std::string out;
     std::string frame = "site";
+    std::string telemetry_frame;  // "" = as --frame
     bool no_labels = false;
     bool quiet = false;
 };
@@ -158,7 +159,10 @@ int run_render(const RenderArgs& a) {
         TelemetryExpectations expect;  // the drive it claims to be: sequence length, start pose
         expect.commands = int(w->sequence.commands.size());
         expect.start = w->scenario.start;
-        Loaded<Telemetry> t = load_telemetry(a.telemetry, wo.frame, expect);
+        const FrameConvention tf = a.telemetry_frame.empty() ? wo.frame
+                                   : a.telemetry_frame == "mer" ? FrameConvention::Mer
+                                                                : FrameConvention::Site;
+        Loaded<Telemetry> t = load_telemetry(a.telemetry, tf, expect);
         print_diagnostics(t.warnings, "warning");
         if (!t.ok()) {
             print_diagnostics(t.errors);
@@ -298,6 +302,9 @@ Verb add_render_verb(CLI::App& app) {
         ->check(CLI::IsMember({"shaded", "slope", "material"}));
     sub->add_option("--samples", args->samples, "anti-aliasing samples per pixel (1 = none)")->check(CLI::Range(1, 16));
     sub->add_flag("--no-labels", args->no_labels, "leave out the command numbers");
+    sub->add_option("--telemetry-frame", args->telemetry_frame,
+                    "pose convention of the telemetry when it differs from the scenario's (default: --frame)")
+        ->check(CLI::IsMember({"site", "mer"}));
     sub->add_option("--frame", args->frame, "pose convention of the inputs: site or mer")
         ->check(CLI::IsMember({"site", "mer"}));
     sub->add_option("--out", args->out, "the PNG to write")->required();

@@ -1,5 +1,7 @@
 #include "assets/telemetry_io.hpp"
 
+#include "assets/json_util.hpp"
+
 #include <algorithm>
 #include <charconv>
 #include <cmath>
@@ -97,18 +99,6 @@ bool is_non_finite_number(const std::string& s) {
     const char* end = s.data() + s.size();
     auto r = std::from_chars(begin, end, v);
     return !s.empty() && r.ec == std::errc() && r.ptr == end && !std::isfinite(v);
-}
-
-size_t edit_distance(const std::string& a, const std::string& b) {
-    std::vector<size_t> prev(b.size() + 1), cur(b.size() + 1);
-    for (size_t j = 0; j <= b.size(); ++j) prev[j] = j;
-    for (size_t i = 1; i <= a.size(); ++i) {
-        cur[0] = i;
-        for (size_t j = 1; j <= b.size(); ++j)
-            cur[j] = std::min({prev[j] + 1, cur[j - 1] + 1, prev[j - 1] + (a[i - 1] == b[j - 1] ? 0 : 1)});
-        std::swap(prev, cur);
-    }
-    return prev[b.size()];
 }
 
 std::string lower(std::string s) {
@@ -217,9 +207,9 @@ void validate_telemetry(const Telemetry& t, const TelemetryExpectations& expect,
             err.add({t.file, first.line, col, "",
                      other == FrameConvention::Mer
                          ? what + " in MER's convention: looks like MER frame (x north, y east, z down, heading "
-                                  "clockwise from north): use --frame mer"
+                                  "clockwise from north): use --telemetry-frame mer"
                          : what + " in the site convention: looks like site frame (x east, y north, z up, yaw "
-                                  "counter-clockwise from east): use --frame site"});
+                                  "counter-clockwise from east): use --telemetry-frame site"});
         } else if (d > tol) {
             warnings.push_back({t.file, first.line, column_of(t, "x"), "",
                                 "the telemetry does not start at the scenario start: the first pose is " +

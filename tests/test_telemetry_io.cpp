@@ -256,7 +256,7 @@ TEST(TelemetryIo, SiteTelemetryReadAsMerSaysUseFrameSite) {
     const auto t = parse(kHeader + kRows, drive_expectations(), FrameConvention::Mer);
     EXPECT_TRUE(has(t.errors, "t.csv:2:4: the first pose is")) << all(t.errors);
     EXPECT_TRUE(has(t.errors, "looks like site frame (x east, y north, z up, yaw counter-clockwise from east): use "
-                              "--frame site"));
+                              "--telemetry-frame site"));
 }
 
 TEST(TelemetryIo, MerTelemetryReadAsSiteSaysUseFrameMer) {
@@ -264,7 +264,7 @@ TEST(TelemetryIo, MerTelemetryReadAsSiteSaysUseFrameMer) {
     const auto t = parse(kHeader + "0,0,0,2,1,0,0,0,90\n1,0,0.5,2,2,0,0,0,90\n", drive_expectations());
     EXPECT_TRUE(has(t.errors, "t.csv:2:4: the first pose is 1.41 m from the scenario start (1.00, 2.00) but 0.00 m "
                               "from it read in MER's convention: looks like MER frame (x north, y east, z down, "
-                              "heading clockwise from north): use --frame mer"))
+                              "heading clockwise from north): use --telemetry-frame mer"))
         << all(t.errors);
 }
 

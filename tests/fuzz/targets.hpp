@@ -163,14 +163,14 @@ inline Outcome telemetry(const uint8_t* data, size_t size) {
         std::abort();
     }
     // 2. A start where the first row is when read as MER: the site reading
-    //    must say "use --frame mer" whenever the two readings are apart.
+    //    must say "use --telemetry-frame mer" whenever the two readings are apart.
     TelemetryExpectations as_mer;
     as_mer.start = Pose2{first_mer.p_m.x(), first_mer.p_m.y(), deg_to_rad(first_mer.yaw_deg)};
     const auto wrong = parse_telemetry(text, "fuzz.csv", FrameConvention::Site, as_mer);
     const bool apart = std::hypot(first.p_m.x() - first_mer.p_m.x(), first.p_m.y() - first_mer.p_m.y()) >
                        as_mer.start_tolerance_m;
     bool says_mer = false;
-    for (const Diagnostic& d : wrong.errors) says_mer |= d.message.find("use --frame mer") != std::string::npos;
+    for (const Diagnostic& d : wrong.errors) says_mer |= d.message.find("use --telemetry-frame mer") != std::string::npos;
     if (!outcome_of(wrong).consistent() || (apart && !says_mer)) {
         std::fprintf(stderr, "traverse fuzz: MER telemetry read as site was not recognised as MER\n");
         std::abort();
