@@ -100,7 +100,9 @@ bool parse_camera(const std::string& s, Vec3& eye, Vec3& target, double& fov) {
     return fov > 1.0 && fov < 170.0 && (eye - target).norm() > 1e-6;
 }
 
-// The rover's visual meshes, or empty (the built-in box geometry) when any is missing.
+// The rover's visual meshes, or empty (the built-in box geometry) when any is
+// missing or broken: read through the safe import (assets/mesh_import.hpp),
+// so a malformed mesh is a warning here, never a crash.
 std::vector<VisualMesh> load_visuals(const RoverModel& rover, const std::string& base_dir) {
     std::vector<VisualMesh> out;
     for (const RoverVisual& v : rover.visuals) {
@@ -108,8 +110,9 @@ std::vector<VisualMesh> load_visuals(const RoverModel& rover, const std::string&
         if (p.is_relative() && !base_dir.empty()) p = std::filesystem::path(base_dir) / p;
         Loaded<MeshData> m = load_mesh(p.string());
         if (!m.ok()) {
-            for (const Diagnostic& d : m.errors) std::fprintf(stderr, "warning: %s\n", format(d).c_str());
-            std::fprintf(stderr, "warning: %s: rover mesh missing, drawing the built-in rover geometry instead\n",
+            print_diagnostics(m.errors, "warning");
+            std::fprintf(stderr, "warning: %s: rover mesh missing or unreadable, drawing the built-in rover "
+                                 "geometry instead\n",
                          p.string().c_str());
             return {};
         }

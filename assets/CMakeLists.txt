@@ -8,8 +8,9 @@ target_include_directories(traverse_dem_write PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(traverse_dem_write PUBLIC PNG::PNG)
 
 add_library(traverse_assets STATIC
-  json_util.cpp rover_io.cpp scenario_io.cpp trajectory_io.cpp terrain_io.cpp
-  mesh_io.cpp telemetry_io.cpp campaign_io.cpp history_io.cpp)
+  json_util.cpp rover_io.cpp scenario_io.cpp trajectory_io.cpp
+  terrain_io.cpp terrain_mesh_io.cpp terrain_dem_io.cpp terrain_geotiff_io.cpp terrain_cache.cpp
+  mesh_import.cpp mesh_precheck.cpp mesh_io.cpp telemetry_io.cpp campaign_io.cpp history_io.cpp)
 target_include_directories(traverse_assets PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(traverse_assets PUBLIC traverse_sim traverse_diagnostics nlohmann_json::nlohmann_json
   traverse_dem_write

@@ -1,5 +1,8 @@
 // Mesh files (OBJ, STL, PLY, glTF, COLLADA, ... through assimp) read into a
-// plain triangle list: the rover's visual meshes for rendering.
+// plain triangle list: the rover's visual meshes for rendering. Read through
+// the same safe import as terrains (assets/mesh_import.hpp: pre-checks,
+// limits, assimp in a child process), so a broken mesh is an error, never a
+// crash.
 #pragma once
 
 #include "assets/diagnostics.hpp"

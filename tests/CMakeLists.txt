@@ -10,4 +10,7 @@ target_compile_definitions(traverse_tests PRIVATE
   TRAVERSE_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
   TRAVERSE_BINARY="$<TARGET_FILE:traverse>")
 add_dependencies(traverse_tests traverse)
-gtest_discover_tests(traverse_tests DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 600)
+# The mesh-terrain cache (assets/terrain_cache.hpp) of the tests and the CLI
+# runs they start lives in the build tree, not the user's ~/.cache.
+gtest_discover_tests(traverse_tests DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 600
+  ENVIRONMENT "XDG_CACHE_HOME=${CMAKE_BINARY_DIR}/test-cache")

@@ -367,7 +367,7 @@ TEST(TerrainIoDem, BadDescriptorsSayWhatAndWhere) {
         {"missing_png", R"({"dem": "nope.png", "cell_m": 0.5, "origin": [0, 0], "z_range": [0, 1]})", "/dem", 0,
          "not found"},
         {"malformed", "{\"dem\": \"ok.png\",\n  \"cell_m\": 0.5,\n  \"origin\": [0, 0]\n  \"z_range\": [0, 1]}", "", 4,
-         "malformed JSON"},
+         "invalid JSON"},
     };
     for (const Case& c : cases) {
         SCOPED_TRACE(c.name);

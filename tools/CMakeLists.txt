@@ -10,6 +10,9 @@ if(TRAVERSE_BENCH)
   add_executable(bench_urdf bench_urdf.cpp)  # issue 6: URDF import, rehearsing with the imported rover
   target_link_libraries(bench_urdf PRIVATE traverse_assets traverse_sim benchmark::benchmark)
   target_compile_definitions(bench_urdf PRIVATE TRAVERSE_SHARED_DIR="${TRAVERSE_SHARED_DIR}")
+  add_executable(bench_mesh_import bench_mesh_import.cpp)  # issue 10: child-process import, terrain cache
+  target_link_libraries(bench_mesh_import PRIVATE traverse_assets benchmark::benchmark)
+  target_compile_definitions(bench_mesh_import PRIVATE TRAVERSE_SHARED_DIR="${TRAVERSE_SHARED_DIR}")
   add_executable(bench_fit bench_fit.cpp)  # issue 9: diagnose, fit, a 20-drive campaign on 1 and 2 threads
   target_link_libraries(bench_fit PRIVATE traverse_assets traverse_sim benchmark::benchmark)
 endif()

@@ -1,0 +1,264 @@
+// The PNG16 DEM descriptor (*.dem.json: a 16-bit greyscale PNG, its cell
+// size, origin and height range, ../shared/spec/formats.md), read with
+// nlohmann::json and stb_image; and the grid triangulation both raster
+// formats (this one and GeoTIFF) share.
+#include "assets/json_util.hpp"
+#include "assets/terrain_detail.hpp"
+
+#include <stb_image.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <memory>
+#include <new>
+#include <optional>
+#include <sstream>
+
+namespace traverse::terrain_detail {
+
+namespace fs = std::filesystem;
+
+std::string check_grid_size(uint64_t cols, uint64_t rows) {
+    if (cols > uint64_t(kMaxDemSide) || rows > uint64_t(kMaxDemSide))
+        return "raster is " + std::to_string(cols) + " x " + std::to_string(rows) +
+               " cells; at most " + std::to_string(kMaxDemSide) + " x " + std::to_string(kMaxDemSide) +
+               " is accepted (resample or crop the DEM)";
+    if (cols < 2 || rows < 2)
+        return "raster is " + std::to_string(cols) + " x " + std::to_string(rows) +
+               " cells; at least 2 x 2 are needed to make a surface";
+    const uint64_t tris = 2 * (cols - 1) * (rows - 1);
+    if (tris > kMaxDemTriangles)
+        return "raster would make " + with_commas(tris) + " triangles; at most " +
+               with_commas(kMaxDemTriangles) + " are accepted (resample or crop the DEM)";
+    return {};
+}
+
+TerrainMesh triangulate_grid(const HeightGrid& g) {
+    TerrainMesh mesh;
+    const size_t n = size_t(g.cols) * size_t(g.rows);
+    std::vector<uint32_t> index(n, UINT32_MAX);
+    size_t valid_count = 0;
+    for (size_t i = 0; i < n; ++i) valid_count += g.valid[i] ? 1 : 0;
+    mesh.vertices_m.reserve(valid_count);
+    for (int r = 0; r < g.rows; ++r) {
+        const double y = g.y0_m + r * g.dy_m;
+        for (int c = 0; c < g.cols; ++c) {
+            const size_t i = size_t(r) * size_t(g.cols) + size_t(c);
+            if (!g.valid[i]) continue;
+            index[i] = uint32_t(mesh.vertices_m.size());
+            mesh.vertices_m.emplace_back(g.x0_m + c * g.dx_m, y, g.z_m[i]);
+        }
+    }
+    // Counter-clockwise seen from above when x grows with c and y falls with r;
+    // otherwise swap two corners.
+    const bool flip = (g.dx_m > 0) != (g.dy_m < 0);
+    auto emit = [&](uint32_t a, uint32_t b, uint32_t c) {
+        if (flip) std::swap(b, c);
+        mesh.triangles.push_back({a, b, c});
+    };
+    mesh.triangles.reserve(2 * size_t(g.cols - 1) * size_t(g.rows - 1));
+    for (int r = 0; r + 1 < g.rows; ++r) {
+        for (int c = 0; c + 1 < g.cols; ++c) {
+            const size_t i = size_t(r) * size_t(g.cols) + size_t(c);
+            // nw, ne (row r, the northern one for dy < 0); sw, se (row r + 1).
+            const uint32_t nw = index[i], ne = index[i + 1];
+            const uint32_t sw = index[i + size_t(g.cols)], se = index[i + size_t(g.cols) + 1];
+            const int present = (nw != UINT32_MAX) + (ne != UINT32_MAX) + (sw != UINT32_MAX) +
+                                (se != UINT32_MAX);
+            if (present == 4) {
+                emit(sw, se, ne);
+                emit(sw, ne, nw);
+            } else if (present == 3) {
+                if (nw == UINT32_MAX) emit(sw, se, ne);
+                else if (ne == UINT32_MAX) emit(sw, se, nw);
+                else if (sw == UINT32_MAX) emit(se, ne, nw);
+                else emit(sw, ne, nw);
+            }
+        }
+    }
+    return mesh;
+}
+
+
+Loaded<TerrainMesh> load_dem_descriptor(const std::string& path, const TerrainLimits& limits) {
+    std::ifstream in(path, std::ios::binary);
+    if (!in) return failure<TerrainMesh>(path, "cannot open the file");
+    std::ostringstream buffer;
+    buffer << in.rdbuf();
+    const std::string text = buffer.str();
+
+    Loaded<Json> parsed = parse_json_text(text, path);
+    if (!parsed.ok()) {
+        Loaded<TerrainMesh> out;
+        out.errors = std::move(parsed.errors);
+        return out;
+    }
+    const Json& doc = *parsed.value;
+
+    Loaded<TerrainMesh> out;
+    auto error_at = [&](const std::string& where, std::string message) {
+        Diagnostic d = diag(path, std::move(message));
+        d.where = where;
+        out.errors.push_back(std::move(d));
+    };
+    if (!doc.is_object()) {
+        error_at("/", "expected a JSON object {\"dem\": ..., \"cell_m\": ..., \"origin\": ..., \"z_range\": ...}");
+        return out;
+    }
+    static const char* const kKnown[] = {"dem", "cell_m", "origin", "z_range", "nodata"};
+    for (const auto& item : doc.items()) {
+        if (std::find(std::begin(kKnown), std::end(kKnown), item.key()) == std::end(kKnown)) {
+            Diagnostic d = diag(path, "unknown key ignored");
+            d.where = "/" + item.key();
+            out.warnings.push_back(std::move(d));
+        }
+    }
+    auto finite_number = [](const nlohmann::json& j) {
+        return j.is_number() && std::isfinite(j.get<double>());
+    };
+
+    std::string dem_name;
+    if (!doc.contains("dem")) error_at("/dem", "missing: expected the name of the 16-bit PNG, e.g. \"dem\": \"heights.png\"");
+    else if (!doc["dem"].is_string() || doc["dem"].get<std::string>().empty())
+        error_at("/dem", "expected a non-empty string naming the 16-bit PNG");
+    else dem_name = doc["dem"].get<std::string>();
+
+    double cell_m = 0.0;
+    if (!doc.contains("cell_m")) error_at("/cell_m", "missing: expected the cell size in metres (a positive number)");
+    else if (!finite_number(doc["cell_m"]) || doc["cell_m"].get<double>() <= 0.0)
+        error_at("/cell_m", "expected a positive number (cell size in metres), got " + doc["cell_m"].dump());
+    else cell_m = doc["cell_m"].get<double>();
+
+    auto pair_of_numbers = [&](const char* key, const char* what, std::array<double, 2>* v) {
+        const std::string where = std::string("/") + key;
+        if (!doc.contains(key)) {
+            error_at(where, std::string("missing: expected ") + what);
+            return false;
+        }
+        const nlohmann::json& j = doc[key];
+        if (!j.is_array() || j.size() != 2) {
+            error_at(where, std::string("expected a 2-element array ") + what + ", got " + j.dump());
+            return false;
+        }
+        bool ok = true;
+        for (int i = 0; i < 2; ++i) {
+            if (!finite_number(j[size_t(i)])) {
+                error_at(where + "/" + std::to_string(i), "expected a finite number, got " + j[size_t(i)].dump());
+                ok = false;
+            } else {
+                (*v)[size_t(i)] = j[size_t(i)].get<double>();
+            }
+        }
+        return ok;
+    };
+    std::array<double, 2> origin{0, 0}, z_range{0, 0};
+    pair_of_numbers("origin", "[x, y] of the south-west cell centre in metres", &origin);
+    if (pair_of_numbers("z_range", "[z_min, z_max] in metres", &z_range) && !(z_range[0] < z_range[1]))
+        error_at("/z_range", "expected z_min < z_max, got " + doc["z_range"].dump());
+
+    std::optional<uint16_t> nodata;
+    if (doc.contains("nodata")) {
+        const nlohmann::json& j = doc["nodata"];
+        if (!j.is_number_integer() && !(j.is_number() && finite_number(j) && std::floor(j.get<double>()) == j.get<double>()))
+            error_at("/nodata", "expected an integer raw PNG value 0..65535, got " + j.dump());
+        else if (j.get<double>() < 0 || j.get<double>() > 65535)
+            error_at("/nodata", "expected a raw PNG value 0..65535, got " + j.dump());
+        else nodata = uint16_t(j.get<double>());
+    }
+    if (!out.errors.empty()) return out;
+
+    const fs::path png_path = fs::path(path).parent_path() / fs::path(dem_name);
+    const std::string png = png_path.string();
+    auto png_error = [&](std::string message) {
+        error_at("/dem", std::move(message));
+        return out;
+    };
+    std::error_code ec;
+    if (!fs::exists(png_path, ec)) return png_error("the DEM image \"" + png + "\" was not found");
+    if (const std::string problem = check_input_file(png); !problem.empty())
+        return png_error("the DEM image \"" + png + "\" " + problem);
+
+    // The size from the PNG header first: stb refuses images over 2^30
+    // pixels with no reason a user can act on.
+    {
+        std::ifstream header(png, std::ios::binary);
+        unsigned char b[24] = {};
+        header.read(reinterpret_cast<char*>(b), sizeof b);
+        if (header.gcount() == 24 && std::memcmp(b, "\x89PNG\r\n\x1a\n", 8) == 0 && std::memcmp(b + 12, "IHDR", 4) == 0) {
+            auto be32 = [](const unsigned char* p) {
+                return uint64_t(p[0]) << 24 | uint64_t(p[1]) << 16 | uint64_t(p[2]) << 8 | uint64_t(p[3]);
+            };
+            const uint64_t pw = be32(b + 16), ph = be32(b + 20);
+            if (const std::string problem = check_grid_size(pw, ph); !problem.empty())
+                return png_error("the DEM image \"" + png + "\": " + problem);
+            if (const std::string problem = check_memory(estimate_dem_bytes(pw, ph), limits,
+                                                         "a " + std::to_string(pw) + " x " + std::to_string(ph) + " DEM");
+                !problem.empty())
+                return png_error("the DEM image \"" + png + "\": " + problem);
+        }
+    }
+    int w = 0, h = 0, channels = 0;
+    if (!stbi_info(png.c_str(), &w, &h, &channels))
+        return png_error("cannot read the DEM image \"" + png + "\": " +
+                         std::string(stbi_failure_reason() ? stbi_failure_reason() : "unknown format"));
+    if (!stbi_is_16_bit(png.c_str()))
+        return png_error("the DEM image \"" + png + "\" is 8-bit; heights need a 16-bit greyscale PNG "
+                         "(re-export it with 16 bits per channel, or write it with tools/make_dem)");
+    if (channels != 1)
+        return png_error("the DEM image \"" + png + "\" has " + std::to_string(channels) +
+                         " channels; heights need a single grey channel (16-bit greyscale PNG, no alpha)");
+    if (const std::string problem = check_grid_size(uint64_t(w), uint64_t(h)); !problem.empty())
+        return png_error("the DEM image \"" + png + "\": " + problem);
+    if (const std::string problem = check_memory(estimate_dem_bytes(uint64_t(w), uint64_t(h)), limits,
+                                                 "a " + std::to_string(w) + " x " + std::to_string(h) + " DEM");
+        !problem.empty())
+        return png_error("the DEM image \"" + png + "\": " + problem);
+
+    int rw = 0, rh = 0, rc = 0;
+    std::unique_ptr<stbi_us, void (*)(void*)> pixels(stbi_load_16(png.c_str(), &rw, &rh, &rc, 1), stbi_image_free);
+    if (!pixels || rw != w || rh != h)
+        return png_error("cannot decode the DEM image \"" + png + "\": " +
+                         std::string(stbi_failure_reason() ? stbi_failure_reason() : "unknown error"));
+
+    HeightGrid g;
+    g.cols = w;
+    g.rows = h;
+    g.dx_m = cell_m;
+    g.dy_m = -cell_m;
+    g.x0_m = origin[0];
+    g.y0_m = origin[1] + double(h - 1) * cell_m;  // row 0 is the north edge
+    const size_t n = size_t(w) * size_t(h);
+    try {
+        g.z_m.resize(n);
+        g.valid.resize(n);
+    } catch (const std::bad_alloc&) {
+        return png_error("out of memory for a " + std::to_string(w) + " x " + std::to_string(h) + " DEM");
+    }
+    const double scale = (z_range[1] - z_range[0]) / 65535.0;
+    size_t valid = 0;
+    for (size_t i = 0; i < n; ++i) {
+        const uint16_t v = pixels.get()[i];
+        g.valid[i] = !(nodata && v == *nodata);
+        g.z_m[i] = z_range[0] + double(v) * scale;
+        valid += g.valid[i];
+    }
+    pixels.reset();
+    if (valid == 0) return png_error("every cell of the DEM image is nodata");
+    try {
+        out.value = triangulate_grid(g);
+    } catch (const std::bad_alloc&) {
+        return png_error("out of memory while triangulating the DEM");
+    }
+    if (out.value->triangles.empty()) {
+        out.value.reset();
+        return png_error("no triangles: no 2 x 2 block of neighbouring cells has heights (too many nodata cells)");
+    }
+    return out;
+}
+
+}  // namespace traverse::terrain_detail

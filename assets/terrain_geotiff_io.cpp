@@ -1,0 +1,136 @@
+// GeoTIFF DEMs through the GDAL C API: north-up, projected CRS in metres
+// (a geographic CRS is refused, no CRS is a warning), band 1 as heights,
+// nodata and non-finite cells as holes; triangulated as the PNG16 DEM is.
+#include "assets/terrain_detail.hpp"
+
+#include <cpl_error.h>
+#include <gdal.h>
+#include <ogr_srs_api.h>
+
+#include <algorithm>
+#include <cmath>
+#include <memory>
+#include <mutex>
+#include <new>
+
+namespace traverse::terrain_detail {
+
+namespace {
+
+struct GdalErrors {
+    std::string last;
+};
+
+void CPL_STDCALL capture_gdal_error(CPLErr level, CPLErrorNum, const char* message) {
+    if (level < CE_Failure) return;  // warnings and debug stay quiet
+    auto* errors = static_cast<GdalErrors*>(CPLGetErrorHandlerUserData());
+    if (errors && message) errors->last = message;
+}
+
+// Installs the quiet, capturing handler for the lifetime of the object
+// (GDAL's handler stack is per thread, so this does not disturb other users).
+class ScopedGdalErrors {
+public:
+    ScopedGdalErrors() { CPLPushErrorHandlerEx(capture_gdal_error, &errors_); }
+    ~ScopedGdalErrors() { CPLPopErrorHandler(); }
+    ScopedGdalErrors(const ScopedGdalErrors&) = delete;
+    ScopedGdalErrors& operator=(const ScopedGdalErrors&) = delete;
+    std::string last() const { return errors_.last.empty() ? std::string("unknown GDAL error") : errors_.last; }
+
+private:
+    GdalErrors errors_;
+};
+
+}  // namespace
+
+Loaded<TerrainMesh> load_geotiff(const std::string& path, const TerrainLimits& limits) {
+    static std::once_flag registered;
+    std::call_once(registered, [] { GDALAllRegister(); });
+    ScopedGdalErrors errors;
+
+    const char* const drivers[] = {"GTiff", nullptr};
+    std::unique_ptr<void, void (*)(void*)> ds(
+        GDALOpenEx(path.c_str(), GDAL_OF_RASTER | GDAL_OF_READONLY, drivers, nullptr, nullptr),
+        [](void* h) {
+            if (h) GDALClose(h);
+        });
+    if (!ds) return failure<TerrainMesh>(path, "cannot open as a GeoTIFF: " + errors.last());
+    if (GDALGetRasterCount(ds.get()) < 1) return failure<TerrainMesh>(path, "the GeoTIFF has no raster band");
+
+    double gt[6] = {0, 1, 0, 0, 0, 1};
+    if (GDALGetGeoTransform(ds.get(), gt) != CE_None)
+        return failure<TerrainMesh>(path, "the GeoTIFF has no geotransform, so its cell size and position are unknown");
+    if (gt[2] != 0.0 || gt[4] != 0.0)
+        return failure<TerrainMesh>(path, "the GeoTIFF's geotransform is rotated or sheared; warp it to a north-up "
+                                          "grid first (e.g. gdalwarp)");
+    if (!std::isfinite(gt[1]) || !std::isfinite(gt[5]) || gt[1] == 0.0 || gt[5] == 0.0)
+        return failure<TerrainMesh>(path, "the GeoTIFF's geotransform has a zero or non-finite cell size");
+
+    Loaded<TerrainMesh> out;
+    if (OGRSpatialReferenceH srs = GDALGetSpatialRef(ds.get())) {
+        if (OSRIsGeographic(srs))
+            return failure<TerrainMesh>(path, "the GeoTIFF is in a geographic (latitude/longitude) CRS; a projected "
+                                              "CRS in metres is needed (reproject it, e.g. gdalwarp -t_srs to UTM)");
+        if (OSRIsProjected(srs)) {
+            char* unit_name = nullptr;
+            const double to_metres = OSRGetLinearUnits(srs, &unit_name);
+            if (std::abs(to_metres - 1.0) > 1e-9)
+                return failure<TerrainMesh>(path, std::string("the GeoTIFF's projected CRS is in ") +
+                                                      (unit_name ? unit_name : "unknown units") +
+                                                      "; a projected CRS in metres is needed");
+        }
+    } else {
+        out.warnings.push_back(diag(path, "the GeoTIFF has no CRS; its coordinates are taken as site-frame metres"));
+    }
+
+    const int cols = GDALGetRasterXSize(ds.get());
+    const int rows = GDALGetRasterYSize(ds.get());
+    if (const std::string problem = check_grid_size(uint64_t(std::max(cols, 0)), uint64_t(std::max(rows, 0)));
+        !problem.empty())
+        return failure<TerrainMesh>(path, problem);
+    if (const std::string problem = check_memory(estimate_dem_bytes(uint64_t(cols), uint64_t(rows)), limits,
+                                                 "a " + std::to_string(cols) + " x " + std::to_string(rows) + " DEM");
+        !problem.empty())
+        return failure<TerrainMesh>(path, problem);
+
+    GDALRasterBandH band = GDALGetRasterBand(ds.get(), 1);
+    HeightGrid g;
+    g.cols = cols;
+    g.rows = rows;
+    g.dx_m = gt[1];
+    g.dy_m = gt[5];
+    g.x0_m = gt[0] + 0.5 * gt[1];  // cell centres
+    g.y0_m = gt[3] + 0.5 * gt[5];
+    const size_t n = size_t(cols) * size_t(rows);
+    try {
+        g.z_m.resize(n);
+        g.valid.resize(n);
+    } catch (const std::bad_alloc&) {
+        return failure<TerrainMesh>(path, "out of memory for a " + std::to_string(cols) + " x " +
+                                              std::to_string(rows) + " DEM");
+    }
+    if (GDALRasterIO(band, GF_Read, 0, 0, cols, rows, g.z_m.data(), cols, rows, GDT_Float64, 0, 0) != CE_None)
+        return failure<TerrainMesh>(path, "cannot read band 1: " + errors.last());
+    int has_nodata = 0;
+    const double nodata = GDALGetRasterNoDataValue(band, &has_nodata);
+    size_t valid = 0;
+    for (size_t i = 0; i < n; ++i) {
+        const double z = g.z_m[i];
+        const bool missing = !std::isfinite(z) || (has_nodata && (z == nodata || (std::isnan(nodata) && std::isnan(z))));
+        g.valid[i] = !missing;
+        valid += g.valid[i];
+    }
+    if (valid == 0) return failure<TerrainMesh>(path, "every cell of the GeoTIFF is nodata");
+    try {
+        out.value = triangulate_grid(g);
+    } catch (const std::bad_alloc&) {
+        return failure<TerrainMesh>(path, "out of memory while triangulating the DEM");
+    }
+    if (out.value->triangles.empty()) {
+        out.value.reset();
+        return failure<TerrainMesh>(path, "no triangles: no 2 x 2 block of neighbouring cells has heights");
+    }
+    return out;
+}
+
+}  // namespace traverse::terrain_detail

@@ -1,0 +1,59 @@
+// Mesh terrains: the one safe import (assets/mesh_import.hpp: pre-checks,
+// limits, assimp in a child process), y-up formats turned to z-up, and the
+// binary cache of the merged triangles (assets/terrain_cache.hpp) so only
+// the first open of a file pays for assimp's parse.
+#include "assets/mesh_import.hpp"
+#include "assets/terrain_cache.hpp"
+#include "assets/terrain_detail.hpp"
+
+namespace traverse::terrain_detail {
+
+namespace {
+
+// Part of the cache key: bump when the import's output for the same bytes
+// changes (a new pre-check, another merge, other assimp flags). Bit 0: y-up
+// formats turned to z-up.
+constexpr uint64_t kReaderVersion = 1;
+constexpr uint64_t kReaderOptions = (kReaderVersion << 8) | 1;
+
+}  // namespace
+
+Loaded<TerrainMesh> load_mesh_terrain(const std::string& path, const TerrainLimits& limits,
+                                      const TerrainCacheOptions& cache) {
+    const std::string dir = terrain_cache_directory(cache);
+    std::optional<TerrainCacheKey> key;
+    if (!dir.empty()) key = terrain_cache_key(path, kReaderOptions);
+    const std::string entry = key ? terrain_cache_file(dir, *key) : std::string();
+    if (key) {
+        if (std::optional<CachedTerrain> hit = read_terrain_cache(entry, *key, limits)) {
+            Loaded<TerrainMesh> out;
+            for (std::string& w : hit->warnings) out.warnings.push_back(diag(path, std::move(w)));
+            out.value = std::move(hit->mesh);
+            return out;
+        }
+    }
+    MeshImportOptions opt;
+    opt.y_up_to_z_up = true;
+    opt.max_memory_bytes = limits.max_memory_bytes;
+    Loaded<ImportedMesh> im = import_mesh(path, opt);
+    Loaded<TerrainMesh> out;
+    out.errors = std::move(im.errors);
+    out.warnings = std::move(im.warnings);
+    if (!im.ok()) return out;
+    TerrainMesh mesh;
+    mesh.vertices_m = std::move(im.value->vertices_m);
+    mesh.triangles = std::move(im.value->triangles);
+    if (key) {
+        // Only a file read cleanly enough to index is worth keeping; a
+        // failure to write is ignored (the next open reads the file again).
+        CachedTerrain c;
+        for (const Diagnostic& d : out.warnings) c.warnings.push_back(d.message);
+        c.mesh = std::move(mesh);
+        write_terrain_cache(entry, *key, c);
+        mesh = std::move(c.mesh);
+    }
+    out.value = std::move(mesh);
+    return out;
+}
+
+}  // namespace traverse::terrain_detail
