@@ -49,6 +49,7 @@ int run_rehearse(const RehearseArgs& a) {
         }
         model = std::move(*lm.value);
         model->model->bind(w->terrain->materials);
+        print_diagnostics(check_model_materials(model->file.spec, w->terrain->materials, model_path), "warning");
     }
     const bool slip = model && !model->model->empty();
 

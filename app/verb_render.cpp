@@ -15,6 +15,7 @@
 #include "sim/compare.hpp"
 #include "sim/rehearsal.hpp"
 
+#include <cctype>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -61,6 +62,7 @@ EffectsHandle load_effects(const std::string& path, const MaterialMap& materials
         h.ok = false;
         return h;
     }
+    print_diagnostics(check_model_materials(lm.value->file.spec, materials, path), "warning");
     if (lm.value->model && !lm.value->model->empty()) {
         lm.value->model->bind(materials);
         h.effects = lm.value->model;
@@ -128,6 +130,16 @@ std::vector<VisualMesh> load_visuals(const RoverModel& rover, const std::string&
 
 int run_render(const RenderArgs& a) {
     const auto t0 = std::chrono::steady_clock::now();
+    // The picture is a PNG whatever the name says: refuse a name that says otherwise.
+    {
+        std::string ext = std::filesystem::path(a.out).extension().string();
+        for (char& ch : ext) ch = char(std::tolower(static_cast<unsigned char>(ch)));
+        if (ext != ".png") {
+            std::fprintf(stderr, "--out %s: render writes PNG images only; name the output FILE.png\n",
+                         a.out.c_str());
+            return 2;
+        }
+    }
     int width = 0, height = 0;
     if (!parse_size(a.size, width, height)) {
         std::fprintf(stderr, "--size %s: expected WIDTHxHEIGHT, e.g. 1920x1080 (16 to 8192 pixels each)\n",

@@ -66,10 +66,14 @@ std::optional<World> load_world(const std::string& scenario_path, const WorldOpt
     if (rover.ok()) w.rover = *rover.value;
     errors.insert(errors.end(), rover.errors.begin(), rover.errors.end());
     print_diagnostics(rover.warnings, "warning");
+    if (rover.ok() && !opt.quiet)  // what an importer assumed (a URDF's limits, rates, ...)
+        for (const std::string& n : w.rover.notes)
+            std::fprintf(stderr, "note: %s: assumed: %s\n", w.scenario.rover.c_str(), n.c_str());
 
     Loaded<std::string> text = read_text_file(w.scenario.sequence_path);
     if (text.ok()) {
         Loaded<Sequence> seq = parse_sequence(*text.value, w.scenario.sequence_path);
+        print_diagnostics(seq.warnings, "warning");
         if (seq.ok()) w.sequence = *seq.value;
         // An absolute TURN heading is a pose: in MER's frame it is clockwise
         // from north. Relative turns and arc radii keep the spec's meaning

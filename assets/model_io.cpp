@@ -299,4 +299,33 @@ std::string write_model_file(const std::string& path, const ModelSpec& spec, con
     return write_text_file(path, model_to_json(spec, std, fit).dump(2) + "\n");
 }
 
+std::vector<Diagnostic> check_model_materials(const ModelSpec& spec, const MaterialMap& materials,
+                                              const std::string& model_file) {
+    std::vector<Diagnostic> out;
+    std::vector<std::string> known;
+    for (const Zone& z : materials.zones)
+        if (std::find(known.begin(), known.end(), z.name) == known.end()) known.push_back(z.name);
+    std::string listed;
+    for (const std::string& k : known) listed += (listed.empty() ? "" : ", ") + k;
+    for (size_t i = 0; i < spec.effects.size(); ++i) {
+        const EffectSpec& e = spec.effects[i];
+        if (e.effect != "material_slip") continue;
+        const std::string where = "/effects/" + std::to_string(i);
+        if (known.empty()) {
+            out.push_back({model_file, 0, 0, where,
+                           "material_slip: the scenario has no materials map (\"materials\" in scenario.json), "
+                           "so no polygon has a material and this effect does nothing"});
+            continue;
+        }
+        for (const auto& [material, value] : e.params) {
+            (void)value;
+            if (std::find(known.begin(), known.end(), material) != known.end()) continue;
+            out.push_back({model_file, 0, 0, where + "/params/" + material,
+                           "material_slip: no polygon of the materials map has material '" + material +
+                               "' (it has " + listed + "), so this loss does nothing"});
+        }
+    }
+    return out;
+}
+
 }  // namespace traverse

@@ -48,6 +48,13 @@ Loaded<LoadedModel> load_model_text(const std::string& text, const std::string& 
 // labels already in the model (a custom effect's default name avoids them).
 Loaded<EffectSpec> effect_from_argument(const std::string& argument, const std::vector<std::string>& taken);
 
+// Where the world and the model meet: a warning for each material_slip
+// material that no polygon of `materials` has, or one for the whole effect
+// when there is no materials map at all (either way that loss does nothing).
+// `model_file` names the model in the warnings; empty when all is well.
+std::vector<Diagnostic> check_model_materials(const ModelSpec& spec, const MaterialMap& materials,
+                                              const std::string& model_file);
+
 // The model as JSON (formats.md). `std` and `fit` are written when given.
 Json model_to_json(const ModelSpec& spec, const std::vector<ParamList>* std = nullptr, const Json* fit = nullptr);
 // Writes model_to_json to a file; "" on success, else an error sentence.

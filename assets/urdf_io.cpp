@@ -518,7 +518,12 @@ Loaded<RoverModel> urdf_rover_from_string(const std::string& xml, const std::str
     for (int w : {1, 4, 0, 2, 3, 5}) {
         if (!wheel_mesh.count(w)) continue;
         Loaded<MeshData> md = load_mesh(wheel_mesh[w].string());
-        if (!md.ok()) continue;
+        if (!md.ok()) {
+            warn(wheel_mesh[w].string(), "the wheel mesh cannot be read (" +
+                                             (md.errors.empty() ? std::string("no triangles") : md.errors[0].message) +
+                                             "); its bounds are not used");
+            continue;
+        }
         Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
         for (const RoverVisual& rv : m.visuals)
             if (rv.link == VisualLink::Wheel && rv.wheel == w) T = rv.T_link_mesh;
@@ -632,7 +637,8 @@ Loaded<RoverModel> urdf_rover_from_string(const std::string& xml, const std::str
 
     for (const std::string& p : validate(m)) error("imported model: " + p);
     if (!out.errors.empty()) return out;
-    for (const std::string& n : notes) out.warnings.push_back({urdf_path, 0, 0, "", "assumed: " + n});
+    // The notes (what was assumed) stay in RoverModel::notes: the CLI prints
+    // them unless --quiet (app/world.cpp); warnings are for what went wrong.
     out.value = std::move(m);
     return out;
 }

@@ -25,8 +25,8 @@ struct Token {
 class LineParser {
 public:
     LineParser(std::string_view line, int line_no, const std::string& file, const SequenceLimits& limits,
-               std::vector<Diagnostic>& errors)
-        : line_(line), line_no_(line_no), file_(file), limits_(limits), errors_(errors) {}
+               std::vector<Diagnostic>& errors, std::vector<Diagnostic>& warnings)
+        : line_(line), line_no_(line_no), file_(file), limits_(limits), errors_(errors), warnings_(warnings) {}
 
     std::optional<Command> parse() {
         std::vector<Token> tokens = tokenize();
@@ -111,6 +111,10 @@ public:
             }
             c.kind = Command::Kind::Arc;
             c.length_m = length->value;
+            // Legal (it takes no time and moves nothing) but never what a driver meant.
+            if (c.length_m == 0.0)
+                warnings_.push_back({file_, line_no_, length->column, "",
+                                     "ARC length=0 drives nowhere; remove the command or give its length"});
             if (std::abs(c.length_m) > limits_.max_arc_m) {
                 error(length->column, "ARC length " + num(c.length_m) + " m is beyond the " +
                                           num(limits_.max_arc_m) + " m limit of one command; split the drive");
@@ -218,6 +222,7 @@ private:
     const std::string& file_;
     const SequenceLimits& limits_;
     std::vector<Diagnostic>& errors_;
+    std::vector<Diagnostic>& warnings_;
     std::deque<std::string> joined_storage_;  // stable addresses for string_views
 };
 
@@ -241,7 +246,7 @@ Loaded<Sequence> parse_sequence(std::string_view text, const std::string& file, 
                                   "unexpected NUL byte: is this a text .seq file?"});
             break;
         }
-        LineParser lp(line, line_no, file, limits, out.errors);
+        LineParser lp(line, line_no, file, limits, out.errors, out.warnings);
         if (auto c = lp.parse()) {
             if (seq.commands.size() >= limits.max_commands) {
                 out.errors.push_back({file, line_no, 1, "",

@@ -117,7 +117,8 @@ TEST(UrdfImport, M2020PivotsAndWheelsEqualTheHandComputation) {
     EXPECT_TRUE(noted("no <mimic>"));
     EXPECT_TRUE(noted("CENTER_DIFFERENTIAL"));
     EXPECT_TRUE(noted("Frame_RNAV"));
-    EXPECT_TRUE(any_contains(r.warnings, "assumed: "));  // the notes reach the CLI as warnings
+    // Notes are not warnings: the CLI prints them as notes unless --quiet (app/world.cpp).
+    EXPECT_FALSE(any_contains(r.warnings, "assumed"));
 }
 
 TEST(UrdfImport, M2020VisualsArePerLinkWithTheLowResChassis) {
