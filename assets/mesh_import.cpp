@@ -1,12 +1,17 @@
 // The safe mesh import (mesh_import.hpp): file checks and pre-checks here,
-// assimp and the scene walk in read_scene(), run in a forked child whose
-// result comes back through a pipe in a small binary record.
+// assimp and the scene walk in read_scene(), run in a forked import server
+// whose results come back through a socket in a small binary record.
 //
 // Why fork and not a helper executable: the library is used by the CLI, the
 // tests and the benchmarks alike, none of which need to know where a helper
-// binary lives; a fork shares the loaded assimp and costs about a millisecond
-// (page tables of the parent). The child runs only the import and _exit()s,
-// so it flushes no stdio of the parent's and runs no atexit handlers.
+// binary lives, and a fork shares the loaded assimp. Why one server for the
+// process rather than a child per file: a fresh child pays a page fault for
+// every page assimp touches (its buffers are new to it; in-process they are
+// reused from the heap), which on this VM was ~0.3 s for a one-triangle OBJ
+// (assimp fills a 16 MB read buffer); the server pays that once. A server
+// that crashed, hung or was killed is reaped and the next import forks a new
+// one. The child serves only imports and _exit()s, so it flushes no stdio of
+// the parent's and runs no atexit handlers.
 #include "assets/mesh_import.hpp"
 
 #include "assets/mesh_precheck.hpp"
@@ -24,6 +29,7 @@
 #include <poll.h>
 #include <signal.h>
 #include <sys/prctl.h>
+#include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -293,7 +299,9 @@ Loaded<ImportedMesh> read_scene(const std::string& path, const MeshImportOptions
 
 // ------------------------------------------------------------ the child ----
 //
-// The record the child writes: "TVMI", the diagnostics (errors then
+// A request (parent to server): the path's length and bytes, the flags
+// (bit 0 y_up_to_z_up, bit 1 normals) and max_memory_bytes, as u64s.
+// The record the server writes back: "TVMI", the diagnostics (errors then
 // warnings: counts, then per diagnostic line, column and three strings), a
 // has-value byte, then vertex, normal and triangle counts and the arrays as
 // they are in memory (same machine, same build).
@@ -395,11 +403,6 @@ public:
         s.resize(size_t(n));
         return bytes(s.data(), s.size());
     }
-    // The child wrote nothing more: true at end of file.
-    bool at_end() {
-        char c;
-        return !bytes(&c, 1) && !timed_out_;
-    }
 
 private:
     int fd_;
@@ -447,7 +450,6 @@ std::optional<Loaded<ImportedMesh>> read_record(RecordReader& in) {
             if (t[0] >= nv || t[1] >= nv || t[2] >= nv) return std::nullopt;
         r.value = std::move(m);
     }
-    if (!in.at_end()) return std::nullopt;
     if (!r.value && r.errors.empty()) return std::nullopt;
     return r;
 }
@@ -468,60 +470,136 @@ Loaded<ImportedMesh> read_in_process(const std::string& path, const MeshImportOp
     return read_scene(path, opt);
 }
 
-Loaded<ImportedMesh> read_in_child(const std::string& path, const MeshImportOptions& opt, uintmax_t file_bytes) {
-    const double timeout_s = opt.timeout_s > 0 ? opt.timeout_s : 30.0 + 0.5 * double(file_bytes) / 1e6;
-    // The pipe is made, inherited and its write end closed under the assimp
-    // mutex, so a child forked by another thread never holds this write end
-    // (which would hide this child's end of file until that one exits).
-    int fds[2] = {-1, -1};
-    pid_t pid = -1;
-    int fork_errno = 0;
-    {
-        std::lock_guard<std::mutex> lock(assimp_mutex());
-        if (::pipe2(fds, O_CLOEXEC) == 0) {
-            pid = ::fork();
-            if (pid == 0) {
-                // The child: no other thread exists here, and the mutex copied
-                // locked is never taken again. Die with the parent; a parent
-                // that stops reading must not leave the child blocked.
-                ::prctl(PR_SET_PDEATHSIG, SIGKILL);
-                ::signal(SIGPIPE, SIG_IGN);
-                ::close(fds[0]);
-                int status = 0;
-                try {
-                    write_record(fds[1], read_scene(path, opt));
-                } catch (...) {
-                    status = 3;
-                }
-                ::_exit(status);
-            }
-            fork_errno = errno;
-            ::close(fds[1]);
-            if (pid < 0) ::close(fds[0]);
-        } else {
-            fork_errno = errno;
+// Blocking reads of the request, in the server.
+bool read_exact(int fd, void* p, size_t n) {
+    char* c = static_cast<char*>(p);
+    while (n > 0) {
+        const ssize_t got = ::read(fd, c, n);
+        if (got < 0 && errno == EINTR) continue;
+        if (got <= 0) return false;
+        c += got;
+        n -= size_t(got);
+    }
+    return true;
+}
+
+// The server's loop: one request, one record, until the parent closes its end.
+[[noreturn]] void serve(int fd) {
+    for (;;) {
+        uint64_t n = 0, flags = 0, max_bytes = 0;
+        if (!read_exact(fd, &n, 8) || n > (1 << 20)) ::_exit(0);
+        std::string path(size_t(n), '\0');
+        if (!read_exact(fd, path.data(), path.size()) || !read_exact(fd, &flags, 8) || !read_exact(fd, &max_bytes, 8))
+            ::_exit(0);
+        MeshImportOptions opt;
+        opt.y_up_to_z_up = (flags & 1) != 0;
+        opt.normals = (flags & 2) != 0;
+        opt.max_memory_bytes = max_bytes;
+        try {
+            write_record(fd, read_scene(path, opt));
+        } catch (...) {
+            ::_exit(3);
         }
     }
+}
+
+bool send_all(int fd, const void* p, size_t n) {
+    const char* c = static_cast<const char*>(p);
+    while (n > 0) {
+        const ssize_t w = ::send(fd, c, n, MSG_NOSIGNAL);
+        if (w < 0 && errno == EINTR) continue;
+        if (w <= 0) return false;
+        c += w;
+        n -= size_t(w);
+    }
+    return true;
+}
+
+// The import server of this process; guarded by assimp_mutex().
+struct ImportServer {
+    pid_t pid = -1;
+    int fd = -1;         // the parent's end of the socket pair
+    pid_t owner = -1;    // the process that forked it (a forked copy of the parent must not share it)
+};
+ImportServer g_server;
+
+// Reaps the server (killed first when `kill_first`); returns its wait status.
+int stop_server(bool kill_first) {
+    int status = 0;
+    if (g_server.owner == ::getpid() && g_server.pid > 0) {
+        if (kill_first) ::kill(g_server.pid, SIGKILL);
+        ::close(g_server.fd);
+        while (::waitpid(g_server.pid, &status, 0) < 0 && errno == EINTR) {
+        }
+    }
+    g_server = ImportServer{};
+    return status;
+}
+
+// A live server, forked if there is none (or it has exited); 0 or errno.
+int ensure_server() {
+    if (g_server.owner == ::getpid() && g_server.pid > 0) {
+        int status = 0;
+        if (::waitpid(g_server.pid, &status, WNOHANG) == 0) return 0;  // still running
+        ::close(g_server.fd);
+        g_server = ImportServer{};
+    }
+    g_server = ImportServer{};  // none, or a copy inherited from a parent process: not ours
+    int sv[2];
+    if (::socketpair(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0, sv) != 0) return errno;
+    const pid_t pid = ::fork();
+    if (pid == 0) {
+        // The server: no other thread exists here, and the mutex copied
+        // locked is never taken again. It dies with the parent, and a parent
+        // that stopped reading must not leave it blocked on SIGPIPE.
+        ::prctl(PR_SET_PDEATHSIG, SIGKILL);
+        ::signal(SIGPIPE, SIG_IGN);
+        ::close(sv[0]);
+        serve(sv[1]);
+    }
+    const int err = errno;
+    ::close(sv[1]);
     if (pid < 0) {
+        ::close(sv[0]);
+        return err;
+    }
+    g_server = {pid, sv[0], ::getpid()};
+    return 0;
+}
+
+Loaded<ImportedMesh> read_in_child(const std::string& path, const MeshImportOptions& opt, uintmax_t file_bytes) {
+    const double timeout_s = opt.timeout_s > 0 ? opt.timeout_s : 30.0 + 0.5 * double(file_bytes) / 1e6;
+    std::unique_lock<std::mutex> lock(assimp_mutex());
+    // A server that died between requests (killed, or its forking thread
+    // exited) is replaced once.
+    bool sent = false;
+    int err = 0;
+    for (int attempt = 0; attempt < 2 && !sent; ++attempt) {
+        if ((err = ensure_server()) != 0) break;
+        const uint64_t n = path.size(), flags = (opt.y_up_to_z_up ? 1u : 0u) | (opt.normals ? 2u : 0u),
+                       max_bytes = opt.max_memory_bytes;
+        sent = send_all(g_server.fd, &n, 8) && send_all(g_server.fd, path.data(), path.size()) &&
+               send_all(g_server.fd, &flags, 8) && send_all(g_server.fd, &max_bytes, 8);
+        if (!sent) stop_server(true);
+    }
+    if (!sent) {
+        lock.unlock();
         Loaded<ImportedMesh> r = read_in_process(path, opt);
         r.warnings.push_back(diag(path, std::string("cannot start a child process for the import (") +
-                                            std::strerror(fork_errno) + "); read in-process, uncontained"));
+                                            std::strerror(err ? err : EPIPE) + "); read in-process, uncontained"));
         return r;
     }
-    RecordReader reader(fds[0], RecordReader::Clock::now() +
-                                    std::chrono::milliseconds(int64_t(std::min(timeout_s, 1e6) * 1000.0)));
+    RecordReader reader(g_server.fd, RecordReader::Clock::now() +
+                                         std::chrono::milliseconds(int64_t(std::min(timeout_s, 1e6) * 1000.0)));
     std::optional<Loaded<ImportedMesh>> record;
     try {
         record = read_record(reader);
     } catch (const std::bad_alloc&) {
         record.reset();
     }
+    if (record) return std::move(*record);  // the server stays for the next import
     const bool timed_out = reader.timed_out();
-    if (timed_out || !record) ::kill(pid, SIGKILL);
-    ::close(fds[0]);
-    int status = 0;
-    while (::waitpid(pid, &status, 0) < 0 && errno == EINTR) {
-    }
+    const int status = stop_server(true);
     if (timed_out)
         return failure(path, "assimp did not finish reading the mesh within " + format_seconds(timeout_s) +
                                  " s and was stopped: the file is malformed (or far too large)");
@@ -531,11 +609,9 @@ Loaded<ImportedMesh> read_in_child(const std::string& path, const MeshImportOpti
     if (WIFSIGNALED(status))
         return failure(path, "the mesh import was killed (" + signal_text(WTERMSIG(status)) +
                                  "): out of memory? the file is malformed or far too large");
-    if (!record)
-        return failure(path, "the mesh import stopped (exit status " +
-                                 std::to_string(WIFEXITED(status) ? WEXITSTATUS(status) : -1) +
-                                 ") without a result: the file is malformed");
-    return std::move(*record);
+    return failure(path, "the mesh import stopped (exit status " +
+                             std::to_string(WIFEXITED(status) ? WEXITSTATUS(status) : -1) +
+                             ") without a result: the file is malformed");
 }
 
 }  // namespace

@@ -3,12 +3,15 @@
 // readers trust their headers (assets/mesh_precheck.hpp), the size limits,
 // one lock around assimp's process-wide logger, and errors naming the file.
 //
-// assimp runs in a child process (fork). The child imports, walks the scene
-// and writes the merged triangles back through a pipe; the parent checks what
-// comes back (counts, indices) and turns a crash, a signal, an early exit or
-// a timeout of the child into an error ("assimp crashed (signal 6, Aborted)
+// assimp runs in a child process: an import server forked at the first
+// import and kept for the next ones. It imports, walks the scene and writes
+// the merged triangles back through a socket; the parent checks what comes
+// back (counts, indices) and turns a crash, a signal, an early exit or a
+// timeout of the child into an error ("assimp crashed (signal 6, Aborted)
 // reading the mesh: ..."), so a malformed file the pre-checks do not know
-// about cannot take Traverse down. Costs are in tests/bench/README.md.
+// about cannot take Traverse down; the next import forks a new server.
+// Imports are serialised (one server, one assimp logger). Costs are in
+// tests/bench/README.md.
 #pragma once
 
 #include "assets/diagnostics.hpp"

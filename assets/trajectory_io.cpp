@@ -1,6 +1,8 @@
 #include "assets/trajectory_io.hpp"
 
 #include <algorithm>
+#include <cmath>
+#include <limits>
 #include <cstdio>
 #include <fstream>
 
@@ -48,7 +50,7 @@ std::string trajectory_csv(const Rehearsal& r, FrameConvention frame) {
         out += w;
         out += "_z";
     }
-    out += ",contact_mask,distance_m,flags\n";
+    out += ",contact_mask,distance_m,clearance_m,flags\n";
     for (const Sample& s : r.samples) {
         const RoverState& st = s.state;
         const Vec3 p = to_convention(p_site_rover(st), frame);
@@ -73,6 +75,8 @@ std::string trajectory_csv(const Rehearsal& r, FrameConvention frame) {
         out += ',';
         for (int w = 0; w < kWheels; ++w) out += (s.contact_mask >> w) & 1u ? '1' : '0';
         append(out, ",%.5f", s.distance_m);
+        out += ',';
+        if (std::isfinite(s.clearance_m)) append(out, "%.4f", s.clearance_m);  // empty: no terrain under the body
         out += ',';
         out += flag_names(s.flags);
         out += '\n';
@@ -110,6 +114,9 @@ Json summary_json(const Rehearsal& r, FrameConvention frame) {
     j["distance_m"] = r.samples.empty() ? 0.0 : r.samples.back().distance_m;
     j["wheel_distance_m"] = r.samples.empty() ? 0.0 : r.samples.back().wheel_distance_m;
     j["max_tilt_deg"] = rad_to_deg(max_tilt);
+    double min_clearance = std::numeric_limits<double>::infinity();
+    for (const Sample& s : r.samples) min_clearance = std::min(min_clearance, s.clearance_m);
+    if (std::isfinite(min_clearance)) j["min_clearance_m"] = min_clearance;
     j["poses"] = r.samples.size();
     j["completed"] = r.completed;
     j["commands"] = r.commands;

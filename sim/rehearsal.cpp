@@ -1,5 +1,7 @@
 #include "sim/rehearsal.hpp"
 
+#include "sim/clearance.hpp"
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -58,7 +60,6 @@ public:
         out_.command_first_sample.push_back(out_.samples.size() - 1);
         out_.command_start.push_back(state_);
         out_.command_start_contacts.push_back(last_);
-        entered_.fill(false);
         return c.kind == Command::Kind::Arc ? arc(i, c) : turn(i, c);
     }
 
@@ -247,6 +248,10 @@ private:
             if (wc.in_contact) s.contact_mask |= uint8_t(1u << w);
         }
         s.flags = last_.flags;
+        const BodyClearance bc = body_clearance(rover_, terrain_, state_);
+        s.clearance_m = bc.min_m;
+        clearance_at_ = bc.at_m;
+        if (bc.min_m < 0.0) s.flags |= kFlagHighCentre;
         out_.samples.push_back(s);
         ++steps_;
         if (opt_.progress && total_motion_ > 0 && steps_ % 256 == 0)
@@ -265,22 +270,23 @@ private:
         Sample& s = out_.samples.back();
         // "{at}" is replaced by the position in the user's frame (event_text()).
         const std::string where = at_start ? std::string("at the start {at}") : std::string("at {at}");
+        const int who = at_start ? -1 : command;  // the start pose's problems are the start's
         if (!state_finite(state_)) {
-            event(Event::Kind::Stop, command, "nan",
+            event(Event::Kind::Stop, who, "nan",
                   "the rover state became non-finite (NaN) at step " + std::to_string(out_.samples.size() - 1) +
                       "; rehearsal stopped");
             return false;
         }
         if (last_.flags & kFlagOffTerrain) {  // settle found no terrain under the rover or a wheel
             if (!terrain_.height_at(state_.pose.x_m, state_.pose.y_m)) {
-                event(Event::Kind::Stop, command, "off_terrain",
+                event(Event::Kind::Stop, who, "off_terrain",
                       "the rover drove off the terrain " + where + "; rehearsal stopped");
                 return false;
             }
             for (int w = 0; w < kWheels; ++w) {
                 const WheelContact& wc = last_.wheels[w];
                 if (!wc.has_surface && !terrain_.height_at(wc.centre_m.x(), wc.centre_m.y())) {
-                    event_at(Event::Kind::Stop, command, "hole",
+                    event_at(Event::Kind::Stop, who, "hole",
                              std::string("wheel ") + kWheelNames[w] +
                                  " is over a hole or off the terrain (no surface under it) at {at}; rehearsal stopped",
                              wc.centre_m);
@@ -300,7 +306,7 @@ private:
                               "wheel %s drops %.2f m in one step at {at}: a ledge or hole deeper than the wheel "
                               "can roll down; rehearsal stopped",
                               kWheelNames[jumped_wheel_], -jump_m_);
-            event_at(Event::Kind::Stop, command, jump_m_ >= 0 ? "blocked" : "drop", buf,
+            event_at(Event::Kind::Stop, who, jump_m_ >= 0 ? "blocked" : "drop", buf,
                      last_.wheels[jumped_wheel_].point_m);
             return false;
         }
@@ -310,7 +316,7 @@ private:
             for (int w = 0; w < kWheels; ++w) {
                 const WheelContact& wc = last_.wheels[w];
                 if (wc.has_surface && wc.gap_m < -kBlockedDepthM) {
-                    event_at(Event::Kind::Stop, command, "blocked",
+                    event_at(Event::Kind::Stop, who, "blocked",
                              std::string("wheel ") + kWheelNames[w] +
                                  " is blocked by an obstacle at {at}: a step or wall higher than the suspension "
                                  "can climb; rehearsal stopped",
@@ -320,7 +326,7 @@ private:
             }
         }
         if (last_.contacts < 3) {
-            event(Event::Kind::Stop, command, "no_support",
+            event(Event::Kind::Stop, who, "no_support",
                   "fewer than three wheels touch the ground " + where + "; rehearsal stopped");
             return false;
         }
@@ -328,36 +334,112 @@ private:
             for (const Zone& z : *opt_.keepout) {
                 if (contains(z, Vec2(state_.pose.x_m, state_.pose.y_m))) {
                     s.flags |= kFlagKeepOut;
-                    event(Event::Kind::Violation, command, "keepout",
+                    event(Event::Kind::Violation, who, "keepout",
                           "the rover centre entered keep-out zone '" + z.name + "' " + where +
                               "; the rover would halt here");
                     return false;
                 }
             }
         }
-        if (!last_.converged) {
-            ++out_.not_converged;
-            if (!entered_[0])
-                event(Event::Kind::Warning, command, "not_converged",
-                      "the wheel-terrain contacts could not all be met " + where +
-                          " (rough terrain or joint limits); the pose is the best compromise");
-            entered_[0] = true;
-        }
-        auto once = [&](int slot, uint32_t flag, Event::Kind kind, const char* code, std::string msg) {
-            if ((s.flags & flag) && !entered_[slot]) {
-                entered_[slot] = true;
-                event(kind, command, code, std::move(msg));
-            }
-        };
-        once(1, kFlagTiltLimit, Event::Kind::Violation, "tilt",
-             "tilt " + std::to_string(int(std::round(rad_to_deg(tilt_rad(state_))))) +
-                 " deg exceeds the rover's " + std::to_string(int(std::round(rad_to_deg(rover_.max_tilt_rad)))) +
-                 " deg limit " + where);
-        once(2, kFlagUnstable, Event::Kind::Violation, "unstable",
-             "the centre of mass is outside the wheels' support polygon " + where + " (tip-over risk)");
-        once(3, kFlagJointLimit, Event::Kind::Warning, "joint_limit", "a suspension joint reached its limit " + where);
-        once(4, kFlagLiftOff, Event::Kind::Info, "lift_off", "a wheel lifted off the ground " + where);
+        if (!last_.converged) ++out_.not_converged;
+        conditions(who, where);
         return true;
+    }
+
+    // Conditions that persist over many poses: one event when a condition
+    // starts, one ("<code>_end", with its worst value) when it has been absent
+    // kConditionGapSamples samples. Decided from the recorded samples alone,
+    // so that rehearse_from continues exactly as the full run.
+    void conditions(int who, const std::string& where) {
+        const std::vector<Sample>& S = out_.samples;
+        const size_t n = S.size() - 1;
+        const size_t gap = size_t(kConditionGapSamples);
+        struct Condition {
+            uint32_t flag;
+            Event::Kind kind;
+            const char* code;
+        };
+        static const Condition kConditions[] = {
+            {kFlagTiltLimit, Event::Kind::Violation, "tilt"},
+            {kFlagUnstable, Event::Kind::Violation, "unstable"},
+            {kFlagHighCentre, Event::Kind::Violation, "high_centre"},
+            {kFlagNotConverged, Event::Kind::Warning, "not_converged"},
+            {kFlagJointLimit, Event::Kind::Warning, "joint_limit"},
+            {kFlagLiftOff, Event::Kind::Info, "lift_off"},
+        };
+        for (const Condition& c : kConditions) {
+            auto has = [&](size_t i) { return (S[i].flags & c.flag) != 0; };
+            auto absent = [&](size_t from, size_t to) {  // [from, to]
+                for (size_t i = from; i <= to; ++i)
+                    if (has(i)) return false;
+                return true;
+            };
+            if (has(n)) {
+                // Starts: not seen in the previous `gap` samples.
+                if (n == 0 || absent(n >= gap ? n - gap : 0, n - 1)) start_event(c.flag, c.kind, c.code, who, where);
+            } else if (n > gap && has(n - gap - 1) && absent(n - gap, n)) {
+                end_event(c.flag, c.code, who, n - gap);
+            }
+        }
+    }
+
+    void start_event(uint32_t flag, Event::Kind kind, const char* code, int who, const std::string& where) {
+        char b[320];
+        switch (flag) {
+            case kFlagTiltLimit:
+                std::snprintf(b, sizeof b, "tilt %.1f deg exceeds the rover's %.0f deg limit %s", rad_to_deg(tilt_rad(state_)),
+                              rad_to_deg(rover_.max_tilt_rad), where.c_str());
+                break;
+            case kFlagUnstable:
+                std::snprintf(b, sizeof b, "the centre of mass is outside the wheels' support polygon %s (tip-over risk)",
+                              where.c_str());
+                break;
+            case kFlagHighCentre:
+                std::snprintf(b, sizeof b,
+                              "the body touches the terrain at {at}: the ground is %.1f cm inside the chassis "
+                              "(high-centred: the wheels would lose their load)",
+                              -100.0 * out_.samples.back().clearance_m);
+                event_at(kind, who, code, b, clearance_at_);
+                return;
+            case kFlagNotConverged:
+                std::snprintf(b, sizeof b,
+                              "the wheel-terrain contacts could not all be met %s (rough terrain or joint limits); "
+                              "the pose is the best compromise",
+                              where.c_str());
+                break;
+            case kFlagJointLimit: std::snprintf(b, sizeof b, "a suspension joint reached its limit %s", where.c_str()); break;
+            default: std::snprintf(b, sizeof b, "a wheel lifted off the ground %s", where.c_str()); break;
+        }
+        event(kind, who, code, b);
+    }
+
+    // The end of a condition that was last seen before sample `first_clear`.
+    void end_event(uint32_t flag, const char* code, int who, size_t first_clear) {
+        const std::vector<Sample>& S = out_.samples;
+        size_t from = first_clear;
+        while (from > 0 && (S[from - 1].flags & flag)) --from;
+        double worst_tilt = 0.0, worst_clearance = std::numeric_limits<double>::infinity();
+        for (size_t i = from; i < first_clear; ++i) {
+            worst_tilt = std::max(worst_tilt, tilt_rad(S[i].state));
+            worst_clearance = std::min(worst_clearance, S[i].clearance_m);
+        }
+        const double metres = S[first_clear].wheel_distance_m - S[from].wheel_distance_m;
+        char b[320];
+        switch (flag) {
+            case kFlagTiltLimit:
+                std::snprintf(b, sizeof b, "tilt back within the limit at {at} (at most %.1f deg, over %.2f m)",
+                              rad_to_deg(worst_tilt), metres);
+                break;
+            case kFlagHighCentre:
+                std::snprintf(b, sizeof b, "the body clears the terrain again at {at} (up to %.1f cm inside, over %.2f m)",
+                              -100.0 * worst_clearance, metres);
+                break;
+            default:
+                std::snprintf(b, sizeof b, "ended at {at} (after %.2f m)", metres);
+                break;
+        }
+        out_.events.push_back({Event::Kind::Info, who, first_clear, std::string(code) + "_end", b,
+                               p_site_rover(S[first_clear].state)});
     }
 
     const RoverModel& rover_;
@@ -372,7 +454,7 @@ private:
     double time_s_ = 0.0, distance_m_ = 0.0;
     double total_motion_ = 0.0;
     size_t steps_ = 0;
-    std::array<bool, 5> entered_{};
+    Vec3 clearance_at_{0, 0, 0};  // where the last pose's body clearance is smallest
     int jumped_wheel_ = -1;  // wheel whose centre jumped in the last step
     double jump_m_ = 0.0;
 };
@@ -433,7 +515,7 @@ std::string flag_names(uint32_t flags) {
     static const std::pair<uint32_t, const char*> kNames[] = {
         {kFlagLiftOff, "lift-off"},     {kFlagJointLimit, "joint-limit"}, {kFlagTiltLimit, "tilt-limit"},
         {kFlagKeepOut, "keep-out"},     {kFlagOffTerrain, "off-terrain"}, {kFlagNotConverged, "not-converged"},
-        {kFlagUnstable, "unstable"}};
+        {kFlagUnstable, "unstable"},    {kFlagHighCentre, "high-centre"}};
     std::string out;
     for (const auto& [bit, name] : kNames)
         if (flags & bit) {

@@ -12,6 +12,7 @@
 #include "sim/zones.hpp"
 
 #include <functional>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -68,17 +69,25 @@ struct Sample {
     std::array<Vec3, kWheels> contact_m{};  // contact point (or wheel centre minus radius when airborne)
     uint8_t contact_mask = 0;               // bit i: wheel i touches
     uint32_t flags = 0;                     // PoseFlag bits
+    double clearance_m = std::numeric_limits<double>::infinity();  // body to terrain (sim/clearance.hpp); < 0: inside
 };
 
 struct Event {
     enum class Kind { Info, Warning, Violation, Stop };
     Kind kind = Kind::Info;
-    int command = -1;
+    int command = -1;     // -1: the start pose, before the first command
     size_t sample = 0;
-    std::string code;     // stable id: off_terrain, hole, keepout, tilt, unstable, not_converged, nan, joint_limit, lift_off
+    // Stable id: off_terrain, hole, keepout, blocked, drop, no_support, nan, effects, turn_not_converged
+    // (stops); tilt, unstable, high_centre, not_converged, joint_limit, lift_off (conditions, reported when
+    // they start; "<code>_end", an Info event, when they have been absent for kConditionGapSamples samples).
+    std::string code;
     std::string message;  // for a rover driver; "{at}" stands for at_m in the user's frame
     Vec3 at_m{0, 0, 0};   // where it happened, site frame
 };
+
+// A condition (tilt, lift-off, ...) counts as ended once it has been absent
+// this many samples: a wheel that flickers on and off the ground is one episode.
+constexpr int kConditionGapSamples = 10;
 
 struct Rehearsal {
     std::vector<Sample> samples;

@@ -56,6 +56,15 @@ struct RoverModel {
     // Rendering: the chassis body as a box (used when no meshes are given).
     Vec3 chassis_centre_m{0, 0, 0.25};
     Vec3 chassis_size_m{1.0, 0.9, 0.25};
+    // Collision geometry of the body (chassis and what it carries; not the
+    // suspension or the wheels): boxes fixed to the chassis, rover frame.
+    // Empty: the chassis box above. The rehearsal reports the clearance
+    // between them and the terrain at every pose (sim/clearance.hpp).
+    struct BodyBox {
+        Vec3 centre_m{0, 0, 0};
+        Vec3 size_m{0, 0, 0};  // full extents along the rover axes
+    };
+    std::vector<BodyBox> body_boxes;
     // The centre of mass, rover frame, for the static-stability check.
     Vec3 centre_of_mass_m{0, 0, 0.2};
     std::vector<RoverVisual> visuals;

@@ -32,6 +32,7 @@ enum PoseFlag : uint32_t {
     kFlagOffTerrain = 1u << 4,   // a wheel or the reference point has no terrain under it
     kFlagNotConverged = 1u << 5, // the contact equations could not be solved
     kFlagUnstable = 1u << 6,     // centre of mass outside the support polygon
+    kFlagHighCentre = 1u << 7,   // the body touches or enters the terrain (sim/clearance.hpp)
 };
 
 struct SettleOptions {
@@ -76,5 +77,15 @@ RoverState initial_guess(const RoverModel& model, const Terrain& terrain, Pose2 
 // Settles the rover at the commanded pose, starting from (and writing back to) state.
 SettleResult settle(const RoverModel& model, const Terrain& terrain, Pose2 commanded,
                     RoverState& state, SettleScratch& scratch, const SettleOptions& options = {});
+
+// Testing hook: the contact equations at a state as settle() evaluates them (the
+// same code), so a test can check the analytic Jacobian against finite differences.
+struct ContactEquations {
+    std::array<double, kWheels> residual_m{};                // distance(centre, surface) - radius
+    std::array<std::array<double, 6>, kWheels> gradient{};   // d residual / d (z, roll, pitch, rocker, bogie_l, bogie_r)
+    std::array<WheelContact, kWheels> wheels{};
+};
+ContactEquations contact_equations(const RoverModel& model, const Terrain& terrain, const RoverState& state,
+                                   const SettleOptions& options = {});
 
 }  // namespace traverse

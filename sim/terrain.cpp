@@ -234,6 +234,25 @@ double Terrain::closest_on_triangle(uint32_t t, const Vec3& p, Vec3* q) const {
     return (p - *q).norm();
 }
 
+void Terrain::for_each_triangle_in(double x0, double y0, double x1, double y1,
+                                   const std::function<void(const Vec3&, const Vec3&, const Vec3&)>& f) const {
+    const double lx0 = x0 - origin_.x(), ly0 = y0 - origin_.y(), lx1 = x1 - origin_.x(), ly1 = y1 - origin_.y();
+    if (lx1 < min_local_.x() || lx0 > max_local_.x() || ly1 < min_local_.y() || ly0 > max_local_.y()) return;
+    const int qi0 = std::clamp(int(std::floor((lx0 - grid_x0_) / cell_)), 0, nx_ - 1);
+    const int qj0 = std::clamp(int(std::floor((ly0 - grid_y0_) / cell_)), 0, ny_ - 1);
+    for_cells(lx0, ly0, lx1, ly1, [&](size_t c) {
+        const int ci = int(c % size_t(nx_)), cj = int(c / size_t(nx_));
+        for (uint32_t e = cell_start_[c]; e < cell_start_[c + 1]; ++e) {
+            const uint32_t t = cell_tris_[e];
+            // Once per triangle: in the first visited cell it overlaps.
+            const auto [ti, tj] = home_cell_[t];
+            if (std::max(ti, qi0) != ci || std::max(tj, qj0) != cj) continue;
+            const Corners& k = tri_[t];
+            f(origin_ + k.a.cast<double>(), origin_ + k.b.cast<double>(), origin_ + k.c.cast<double>());
+        }
+    });
+}
+
 void Terrain::gather(const Vec3& p, double radius, ContactCache& cache) const {
     cache.triangles.clear();
     cache.lower_bound_m.clear();

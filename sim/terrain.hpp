@@ -21,6 +21,7 @@
 #include "sim/zones.hpp"
 
 #include <cstdint>
+#include <functional>
 #include <optional>
 #include <string>
 #include <vector>
@@ -75,6 +76,11 @@ public:
     Vec3 origin_m() const { return origin_; }
     size_t triangle_count() const { return tri_.size(); }
     double cell_size_m() const { return cell_; }
+
+    // Calls f(a, b, c) with the site-frame corners of every triangle whose x-y
+    // box overlaps [x0, x1] x [y0, y1] (each triangle once).
+    void for_each_triangle_in(double x0, double y0, double x1, double y1,
+                              const std::function<void(const Vec3&, const Vec3&, const Vec3&)>& f) const;
 
     // Render access: vertices relative to origin_m(), and triangle corners.
     const std::vector<Eigen::Vector3f>& local_vertices() const { return vertices_; }

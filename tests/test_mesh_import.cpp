@@ -102,6 +102,9 @@ TEST(MeshImport, AssimpCrashInTheChildIsAnErrorNamingTheFile) {
     EXPECT_EQ(r.errors[0].file, kBadPly.string());
     EXPECT_TRUE(has(r.errors, "assimp crashed (signal 6")) << errors_of(r.errors);
     EXPECT_TRUE(has(r.errors, "malformed")) << errors_of(r.errors);
+    // The import server died with it; the next import forks a new one.
+    const Loaded<ImportedMesh> next = import_mesh((kShared / "meshes-assimp/OBJ/box.obj").string());
+    EXPECT_TRUE(next.ok()) << errors_of(next.errors);
 }
 
 // With the pre-checks, the same file never reaches assimp: a precise reason.
@@ -130,6 +133,8 @@ TEST(MeshImport, AHangingImportIsStoppedAtTheTimeout) {
                 has(r.errors, "mesh import"))
         << errors_of(r.errors);
     EXPECT_LT(s, 30.0);
+    const Loaded<ImportedMesh> next = import_mesh((kShared / "meshes-assimp/OBJ/box.obj").string());
+    EXPECT_TRUE(next.ok()) << errors_of(next.errors);
 }
 
 TEST(MeshImport, ChildAndInProcessGiveTheSameTriangles) {

@@ -1,0 +1,113 @@
+// Chassis clearance (sim/clearance.hpp) and how persistent conditions are
+// reported: once when they start, once when they end, the start pose's as
+// the start's. Expected values come from the rover's geometry, not from runs.
+#include "assets/rover_io.hpp"
+#include "sim/clearance.hpp"
+#include "sim/rehearsal.hpp"
+#include "sim/settle.hpp"
+#include "sim/synthetic_terrain.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+namespace traverse {
+namespace {
+
+// MER on level ground: the rover origin is one wheel radius up (the middle
+// wheel centres), the chassis box's bottom is centre.z - size.z / 2 above it.
+double level_clearance(const RoverModel& m) {
+    return m.wheel_radius_m + m.chassis_centre_m.z() - 0.5 * m.chassis_size_m.z();
+}
+
+RoverState settled(const RoverModel& m, const Terrain& t, Pose2 p) {
+    RoverState s = initial_guess(m, t, p);
+    SettleScratch scratch;
+    settle(m, t, p, s, scratch);
+    settle(m, t, p, s, scratch);
+    return s;
+}
+
+int count_code(const Rehearsal& r, const std::string& code) {
+    int n = 0;
+    for (const Event& e : r.events) n += e.code == code;
+    return n;
+}
+
+TEST(Clearance, OnLevelGroundItIsTheChassisHeightAboveTheWheelContacts) {
+    const RoverModel m = builtin_mer();
+    const Terrain t = build_or_die(tilted_plane(0.0, 0.0, 5.0, 0.2));
+    const BodyClearance c = body_clearance(m, t, settled(m, t, {0, 0, 0.3}));
+    EXPECT_NEAR(c.min_m, level_clearance(m), 1e-6);
+    EXPECT_NEAR(c.min_m, 0.30, 0.02) << "MER's published ground clearance is about 30 cm";
+}
+
+TEST(Clearance, OnATiltedPlaneItIsTheSameDistanceAlongTheChassisAxis) {
+    const RoverModel m = builtin_mer();
+    for (double slope : {10.0, 20.0})
+        for (double yaw : {0.0, 0.7, 2.0}) {
+            const Terrain t = build_or_die(tilted_plane(deg_to_rad(slope), deg_to_rad(40.0), 6.0, 0.2));
+            EXPECT_NEAR(body_clearance(m, t, settled(m, t, {0, 0, yaw})).min_m, level_clearance(m), 2e-3)
+                << slope << " deg, yaw " << yaw;
+        }
+}
+
+// A ridge 20 cm wide under the middle of the rover, between its wheels,
+// along the drive: the wheels roll on level ground on either side of it.
+Terrain ridge(double height_m) {
+    return build_or_die(grid_mesh(-3, -3, 240, 120, 0.05, [height_m](double x, double y) {
+        return (std::abs(y) < 0.1 && x > 0.5 && x < 2.5) ? height_m : 0.0;
+    }));
+}
+
+TEST(Clearance, ARidgeBetweenTheWheelsHighCentresTheRoverAndSaysHowDeep) {
+    const RoverModel m = builtin_mer();
+    const double limit = level_clearance(m);
+    const Terrain t = ridge(0.45);
+    const Rehearsal r = rehearse(m, t, {arc_command(2.0), arc_command(2.0), arc_command(2.0)}, {-1.5, 0, 0});
+    ASSERT_EQ(count_code(r, "high_centre"), 1) << "one episode across three commands, reported once";
+    EXPECT_EQ(count_code(r, "high_centre_end"), 1) << "and once when the body clears the ridge";
+    double deepest = 0.0;
+    for (const Sample& s : r.samples) deepest = std::min(deepest, s.clearance_m);
+    EXPECT_NEAR(-deepest, 0.45 - limit, 0.01) << "the ridge is 45 cm, the body 30 cm up";
+    for (const Event& e : r.events)
+        if (e.code == "high_centre") {
+            EXPECT_EQ(e.kind, Event::Kind::Violation);
+            EXPECT_NEAR(e.at_m.y(), 0.0, 0.1) << "where: on the ridge";
+            EXPECT_NE(e.message.find("cm inside the chassis"), std::string::npos) << e.message;
+        }
+}
+
+TEST(Clearance, JustBelowTheClearanceIsFineJustAboveIsAViolation) {
+    const RoverModel m = builtin_mer();
+    const double limit = level_clearance(m);
+    const Rehearsal below = rehearse(m, ridge(limit - 0.01), {arc_command(5.0)}, {-1.5, 0, 0});
+    const Rehearsal above = rehearse(m, ridge(limit + 0.01), {arc_command(5.0)}, {-1.5, 0, 0});
+    EXPECT_EQ(count_code(below, "high_centre"), 0);
+    EXPECT_EQ(count_code(above, "high_centre"), 1);
+    double min_below = 1e9;
+    for (const Sample& s : below.samples) min_below = std::min(min_below, s.clearance_m);
+    EXPECT_NEAR(min_below, 0.01, 0.005);
+}
+
+TEST(Events, ATiltBeyondTheLimitFromTheStartIsTheStartsAndReportedOnce) {
+    const RoverModel m = builtin_mer();
+    const double over = rad_to_deg(m.max_tilt_rad) + 2.0;
+    const Terrain t = build_or_die(tilted_plane(deg_to_rad(over), deg_to_rad(90.0), 8.0, 0.25));
+    const Rehearsal r = rehearse(m, t, {arc_command(1.0), turn_command(20, false), arc_command(1.0)}, {0, 0, 0});
+    ASSERT_EQ(count_code(r, "tilt"), 1) << "a condition that persists is reported when it starts";
+    for (const Event& e : r.events)
+        if (e.code == "tilt") EXPECT_EQ(e.command, -1) << "it started at the start pose, not in command 1";
+}
+
+TEST(Events, ATiltJustInsideTheLimitIsNoViolation) {
+    const RoverModel m = builtin_mer();
+    const double under = rad_to_deg(m.max_tilt_rad) - 0.5, over = rad_to_deg(m.max_tilt_rad) + 0.5;
+    const Terrain a = build_or_die(tilted_plane(deg_to_rad(under), deg_to_rad(90.0), 8.0, 0.25));
+    const Terrain b = build_or_die(tilted_plane(deg_to_rad(over), deg_to_rad(90.0), 8.0, 0.25));
+    EXPECT_EQ(count_code(rehearse(m, a, {arc_command(1.0)}, {0, 0, 0}), "tilt"), 0);
+    EXPECT_EQ(count_code(rehearse(m, b, {arc_command(1.0)}, {0, 0, 0}), "tilt"), 1);
+}
+
+}  // namespace
+}  // namespace traverse
