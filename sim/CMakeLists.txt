@@ -2,7 +2,7 @@
 pkg_check_modules(MUPARSER REQUIRED IMPORTED_TARGET muparser)
 add_library(traverse_sim STATIC
   terrain.cpp settle.cpp rehearsal.cpp rover_model.cpp zones.cpp synthetic_terrain.cpp effects.cpp
-  compare.cpp fit.cpp diagnose.cpp)
+  compare.cpp fit.cpp diagnose.cpp clearance.cpp)
 target_include_directories(traverse_sim PUBLIC ${CMAKE_SOURCE_DIR})
 # Model-vs-measurement fitting: Ceres Solver (least squares, robust losses, bounds).
 find_package(Ceres REQUIRED)
