@@ -12,8 +12,14 @@ namespace {
 
 // How far a wheel may sink into an obstacle before the drive counts as blocked.
 constexpr double kBlockedDepthM = 0.005;
-// The largest wheel-centre move in one step that still counts as climbing.
-constexpr double kMaxWheelJumpM = 0.05;
+// Sub-steps: the finest motion a step is halved to, the wheel reach that
+// converts a heading change to motion, and how far a contact direction may
+// turn within a sub-step before it is halved again.
+constexpr double kMinSubstepM = 0.001;
+// A contact this far from straight below the axle is an obstacle's edge or face.
+const double kJamFaceAngleRad = deg_to_rad(30.0);
+constexpr double kTurnReachM = 1.0;
+const double kContactTurnCos = std::cos(deg_to_rad(10.0));
 
 bool state_finite(const RoverState& s) {
     return std::isfinite(s.pose.x_m) && std::isfinite(s.pose.y_m) && std::isfinite(s.pose.yaw_rad) &&
@@ -71,15 +77,28 @@ private:
         const double dir = c.length_m < 0 ? -1.0 : 1.0;
         const int n = std::max(1, int(std::ceil(L / opt_.step_m - 1e-9)));
         const double curvature = std::isfinite(c.radius_m) ? 1.0 / c.radius_m : 0.0;
-        double prev_pitch = state_.pitch_rad;
+        double prev_pitch = state_.pitch_rad, prev_roll = state_.roll_rad;
         for (int k = 1; k <= n; ++k) {
             const double done = L * (k - 1) / n;
             const double ds = L * k / n - done;  // wheel distance this step
             // Horizontal advance for a surface distance ds: the origin moves
             // along the chassis x axis, so use the pitch extrapolated to mid-step.
             const double pitch_mid = state_.pitch_rad + 0.5 * (state_.pitch_rad - prev_pitch);
+            const double roll_mid = state_.roll_rad + 0.5 * (state_.roll_rad - prev_roll);
             StepMotion m;
-            m.dyaw_rad = dir * ds * curvature;
+            // The arc's radius is in the chassis plane (the wheels steer and
+            // roll on the terrain): the rover turns ds / R about its own z
+            // axis, the seed paper's heading rate from the wheel velocities
+            // projected on the terrain (eq 6-7). With Z-Y-X angles (pitch nose
+            // up) the body-z rate is r = cos(roll) cos(pitch) dyaw + sin(roll) dpitch, so
+            //   dyaw = (ds / R - sin(roll) dpitch) / (cos(roll) cos(pitch)),
+            // dpitch extrapolated from the last step: on a plane that is
+            // cos(roll) / cos(pitch) times ds / R (a circle in the plane), on
+            // a crater wall's contour 1 / cos(roll) (the wall's geodesic
+            // curvature), ds / R on level ground.
+            const double dpitch = state_.pitch_rad - prev_pitch;
+            m.dyaw_rad = (dir * ds * curvature - std::sin(roll_mid) * dpitch) / (std::cos(roll_mid) * std::cos(pitch_mid));
+            if (curvature == 0.0) m.dyaw_rad = 0.0;  // a straight ARC keeps its heading whatever the ground
             const double h = ds * std::cos(pitch_mid);
             // A chord of the circle (exact on flat ground) in the mid-step heading.
             const double chord = std::abs(m.dyaw_rad) > 1e-12 ? h * std::sin(0.5 * m.dyaw_rad) / (0.5 * m.dyaw_rad) : h;
@@ -88,6 +107,7 @@ private:
             ctx.command_progress = double(k - 1) / n;
             if (opt_.effects && !apply_effects(i, ctx, m, ds)) return false;
             prev_pitch = state_.pitch_rad;
+            prev_roll = state_.roll_rad;
             if (!step(m, ds / rover_.drive_speed_mps)) return false;
             wheel_distance_m += ds;
             record(i, double(k) / n, ds / rover_.drive_speed_mps, 0.0);
@@ -206,30 +226,131 @@ private:
     }
 
     // Applies a horizontal motion in the mid-step heading frame and settles.
+    // Applies a horizontal motion in the mid-step heading frame and settles.
+    //
+    // Sub-stepping: where the configuration changes fast within the step --
+    // a wheel moves much further than the step, starts or stops touching, or
+    // its contact turns (onto an edge, a face) -- the step is halved, down to
+    // kMinSubstepM of motion. The verdicts are taken at that resolution, so
+    // they do not depend on the rehearsal's step: a wheel that still jumps
+    // within kMinSubstepM is a discontinuity (blocked up, or a drop), and a
+    // wheel pushed against a contact steeper than kMaxClimbAngleRad from
+    // straight below its centre is blocked. The output keeps one sample per
+    // rehearsal step.
     bool step(const StepMotion& m, double /*dt*/) {
+        prev_origin_ = p_site_rover(state_);
+        jumped_wheel_ = -1;
+        blocked_wheel_ = -1;
+        dropped_wheel_ = -1;
+        ground_before_ = ground_under_wheels();
+        advance(m, 0);
+        return true;
+    }
+
+    std::array<double, kWheels> ground_under_wheels() const {
+        std::array<double, kWheels> g{};
+        for (int w = 0; w < kWheels; ++w) {
+            const Vec3& c = last_.wheels[w].centre_m;
+            g[w] = terrain_.height_at(c.x(), c.y()).value_or(c.z() - rover_.wheel_radius_m);
+        }
+        return g;
+    }
+
+    void move_and_settle(const StepMotion& m) {
         const double yaw_mid = state_.pose.yaw_rad + 0.5 * m.dyaw_rad;
         const double c = std::cos(yaw_mid), s = std::sin(yaw_mid);
         Pose2 p = state_.pose;
         p.x_m += c * m.along_m - s * m.left_m;
         p.y_m += s * m.along_m + c * m.left_m;
         p.yaw_rad = wrap_angle_rad(p.yaw_rad + m.dyaw_rad);
-        prev_origin_ = p_site_rover(state_);
-        std::array<Vec3, kWheels> before;
-        for (int w = 0; w < kWheels; ++w) before[w] = last_.wheels[w].centre_m;
         last_ = settle(rover_, terrain_, p, state_, scratch_, opt_.settle);
-        // Configuration kinematics can "solve" a wheel onto the top of a wall
-        // it could never climb; continuity catches it: no wheel may jump much
-        // further than the step itself.
-        const double step_m = std::hypot(m.along_m, m.left_m) + std::abs(m.dyaw_rad) * 1.5;
-        jumped_wheel_ = -1;
+    }
+
+    // A wheel pressed deeper than kBlockedDepthM into an edge or face (its
+    // contact more than kJamFaceAngleRad from straight below): an obstacle
+    // the suspension cannot lift it onto. Pressed into gentle ground it is the
+    // solver's compromise where the contacts conflict (not_converged).
+    static bool jammed(const WheelContact& wc) {
+        return wc.has_surface && wc.gap_m < -kBlockedDepthM && wc.normal.z() < std::cos(kJamFaceAngleRad);
+    }
+
+    // The horizontal motion of a point carried rigidly with the rover by m.
+    static Vec2 commanded_motion(const RoverState& s, const StepMotion& m, const Vec3& point) {
+        const double yaw_mid = s.pose.yaw_rad + 0.5 * m.dyaw_rad;
+        const double c = std::cos(yaw_mid), sn = std::sin(yaw_mid);
+        const Vec2 r(point.x() - s.pose.x_m, point.y() - s.pose.y_m);
+        return Vec2(c * m.along_m - sn * m.left_m, sn * m.along_m + c * m.left_m) + m.dyaw_rad * Vec2(-r.y(), r.x());
+    }
+
+    void advance(const StepMotion& m, int depth) {
+        const RoverState s0 = state_;
+        const SettleResult c0 = last_;
+        move_and_settle(m);
+        const double nominal = std::hypot(m.along_m, m.left_m) + std::abs(m.dyaw_rad) * kTurnReachM;
+        double worst = 0.0;
+        int worst_w = -1;
+        bool changed = false;
         for (int w = 0; w < kWheels; ++w) {
-            const Vec3 d = last_.wheels[w].centre_m - before[w];
-            if (d.norm() > std::max(kMaxWheelJumpM, 4.0 * step_m)) {
-                jumped_wheel_ = w;
-                jump_m_ = d.z();  // > 0: up a wall; < 0: down a drop
+            const WheelContact& a = c0.wheels[w];
+            const WheelContact& b = last_.wheels[w];
+            const double d = (b.centre_m - a.centre_m).norm();
+            if (d > worst) {
+                worst = d;
+                worst_w = w;
             }
+            changed |= a.in_contact != b.in_contact;
+            changed |= a.in_contact && b.in_contact && a.normal.dot(b.normal) < kContactTurnCos;
+            // A wheel starting to sink into the terrain (a contact the solver cannot meet).
+            changed |= b.has_surface && b.gap_m < -kBlockedDepthM && !(a.has_surface && a.gap_m < -kBlockedDepthM);
         }
-        return true;
+        const bool fast = worst > 2.0 * nominal + 0.002;
+        if ((fast || changed) && nominal > 2.0 * kMinSubstepM && depth < 16) {
+            state_ = s0;
+            last_ = c0;
+            const StepMotion half{0.5 * m.along_m, 0.5 * m.left_m, 0.5 * m.dyaw_rad};
+            advance(half, depth + 1);
+            if (jumped_wheel_ >= 0 || blocked_wheel_ >= 0 || dropped_wheel_ >= 0) return;
+            advance(half, depth + 1);
+            return;
+        }
+        // At the finest resolution a wheel may still move fast: rolling up or
+        // down a face just inside the climbing limit raises it up to
+        // 1 / cos(kMaxClimbAngleRad) times the motion. Further than that is a
+        // discontinuity -- the solution jumped onto something or off it.
+        // (A wheel that jumps into the air is the rover rocking onto another
+        // set of wheels where a joint reaches its limit: no obstacle.)
+        const bool lands = worst_w >= 0 && last_.wheels[worst_w].has_surface &&
+                           last_.wheels[worst_w].gap_m <= opt_.settle.contact_gap_m;
+        if (worst > 2.0 * nominal / std::cos(kMaxClimbAngleRad) + 0.005 && lands && jumped_wheel_ < 0) {
+            jumped_wheel_ = worst_w;
+            jump_m_ = last_.wheels[worst_w].centre_m.z() - c0.wheels[worst_w].centre_m.z();
+        }
+        // A wheel pressed into the terrain that no suspension motion lifts out
+        // (the contact equations have no solution with it on the surface): a
+        // jam, whatever its contact angle.
+        if (!last_.converged)
+            for (int w = 0; w < kWheels && blocked_wheel_ < 0; ++w)
+                if (jammed(last_.wheels[w])) blocked_wheel_ = w;
+        // A wheel pushed into a contact steeper than kMaxClimbAngleRad from
+        // straight below its axle is blocked; one going down beside a contact
+        // level with its axle has left a ledge higher than its radius (rolling
+        // off a lower one it meets the ground before the contact gets there).
+        for (int w = 0; w < kWheels && blocked_wheel_ < 0 && dropped_wheel_ < 0; ++w) {
+            const WheelContact& b = last_.wheels[w];
+            // Touching or pressed in (a contact the solver could not meet is not in_contact).
+            const bool touching = b.in_contact || (b.has_surface && b.gap_m <= opt_.settle.contact_gap_m);
+            if (!touching || b.normal.z() >= std::cos(kMaxClimbAngleRad)) continue;
+            const Vec3 u = b.centre_m - c0.wheels[w].centre_m;  // this wheel's motion
+            // Where the drive pushes it: its mount carried rigidly with the
+            // commanded motion (the solver may slide a frictionless wheel up
+            // a wall it is pushed into; gravity would not).
+            const Vec2 nh(b.normal.x(), b.normal.y());
+            const Vec2 push = commanded_motion(s0, m, c0.wheels[w].centre_m);
+            if (push.dot(nh) < -0.1 * push.norm() * nh.norm())
+                blocked_wheel_ = w;
+            else if (u.z() < -0.5 * nominal && b.normal.z() < std::cos(kMaxDescendAngleRad))
+                dropped_wheel_ = w;
+        }
     }
 
     void record(int command, double progress, double dt, double /*turned*/) {
@@ -265,6 +386,69 @@ private:
         out_.events.push_back({kind, command, out_.samples.size() - 1, std::move(code), std::move(message), at_m});
     }
 
+    // The terrain's highest and lowest points on the 0.5 m from p along dir.
+    std::pair<double, double> height_range_ahead(const Vec3& p, Vec2 dir) const {
+        double top = -std::numeric_limits<double>::infinity(), low = std::numeric_limits<double>::infinity();
+        for (double d = 0.0; d <= 0.5 + 1e-9; d += 0.01)
+            if (const auto h = terrain_.height_at(p.x() + d * dir.x(), p.y() + d * dir.y())) {
+                top = std::max(top, *h);
+                low = std::min(low, *h);
+            }
+        return {top, low};
+    }
+
+    Vec2 heading_dir() const { return Vec2(std::cos(state_.pose.yaw_rad), std::sin(state_.pose.yaw_rad)); }
+
+    double climb_limit_m() const { return rover_.wheel_radius_m * (1.0 - std::cos(kMaxClimbAngleRad)); }
+
+    // "wheel lf is blocked by a 20 cm step or rock ...": the obstacle's real
+    // height, from the terrain ahead of the wheel, not from how far it moved.
+    std::string blocked_message(int w) const {
+        const WheelContact& wc = last_.wheels[w];
+        Vec2 ahead(wc.point_m.x() - wc.centre_m.x(), wc.point_m.y() - wc.centre_m.y());
+        if (ahead.norm() < 1e-6) ahead = heading_dir();
+        const double size = height_range_ahead(wc.point_m, ahead.normalized()).first - ground_before_[w];
+        const double angle = std::acos(std::clamp(wc.normal.z(), -1.0, 1.0));
+        char buf[400];
+        if (angle < kMaxClimbAngleRad) {
+            std::snprintf(buf, sizeof buf,
+                          "wheel %s is blocked by a %.0f cm step or rock at {at}: pressed %.0f mm into it (contact %.0f "
+                          "deg from straight below the axle), the suspension cannot lift it onto the obstacle while "
+                          "the other wheels keep the ground (a kinematic jam: this model has no wheel traction to "
+                          "push it up); rehearsal stopped",
+                          kWheelNames[w], 100.0 * std::max(size, 0.0), -1000.0 * wc.gap_m, rad_to_deg(angle));
+            return buf;
+        }
+        std::snprintf(buf, sizeof buf,
+                      "wheel %s is blocked by a %.0f cm step or rock at {at}: its contact is %.0f deg from straight "
+                      "below the axle, beyond the %.0f deg this model can roll up (a vertical step of %.1f cm for "
+                      "this wheel); rehearsal stopped",
+                      kWheelNames[w], 100.0 * std::max(size, 0.0), rad_to_deg(angle), rad_to_deg(kMaxClimbAngleRad),
+                      100.0 * climb_limit_m());
+        return buf;
+    }
+
+    // "wheel lf drops off a 20 cm ledge ...": from the edge the wheel hangs
+    // on down to the ground beyond it.
+    std::string drop_message(int w) const {
+        const WheelContact& wc = last_.wheels[w];
+        Vec2 beyond(wc.centre_m.x() - wc.point_m.x(), wc.centre_m.y() - wc.point_m.y());
+        if (beyond.norm() < 1e-6) beyond = heading_dir();
+        beyond.normalize();
+        // The ledge's top: the highest ground within a wheel radius behind the edge.
+        double top = wc.point_m.z();
+        for (double d = 0.0; d <= rover_.wheel_radius_m + 1e-9; d += 0.01)
+            if (const auto h = terrain_.height_at(wc.point_m.x() - d * beyond.x(), wc.point_m.y() - d * beyond.y()))
+                top = std::max(top, *h);
+        const double depth = top - height_range_ahead(wc.point_m, beyond).second;
+        char buf[400];
+        std::snprintf(buf, sizeof buf,
+                      "wheel %s drops off a %.0f cm ledge at {at}: higher than it can roll down (its radius, %.0f "
+                      "cm); rehearsal stopped",
+                      kWheelNames[w], 100.0 * std::max(depth, 0.0), 100.0 * rover_.wheel_radius_m);
+        return buf;
+    }
+
     // Checks the last sample; records events. False when the drive must stop.
     bool check(int command, bool at_start) {
         Sample& s = out_.samples.back();
@@ -294,33 +478,23 @@ private:
                 }
             }
         }
-        if (jumped_wheel_ >= 0) {
-            char buf[220];
-            if (jump_m_ >= 0)
-                std::snprintf(buf, sizeof buf,
-                              "wheel %s is blocked by an obstacle at {at}: it would have to jump %.2f m up in one "
-                              "step, higher than the suspension can climb; rehearsal stopped",
-                              kWheelNames[jumped_wheel_], jump_m_);
-            else
-                std::snprintf(buf, sizeof buf,
-                              "wheel %s drops %.2f m in one step at {at}: a ledge or hole deeper than the wheel "
-                              "can roll down; rehearsal stopped",
-                              kWheelNames[jumped_wheel_], -jump_m_);
-            event_at(Event::Kind::Stop, who, jump_m_ >= 0 ? "blocked" : "drop", buf,
-                     last_.wheels[jumped_wheel_].point_m);
+        if (blocked_wheel_ >= 0 || (jumped_wheel_ >= 0 && jump_m_ >= 0)) {
+            const int w = blocked_wheel_ >= 0 ? blocked_wheel_ : jumped_wheel_;
+            event_at(Event::Kind::Stop, who, "blocked", blocked_message(w), last_.wheels[w].point_m);
+            return false;
+        }
+        if (dropped_wheel_ >= 0 || jumped_wheel_ >= 0) {
+            const int w = dropped_wheel_ >= 0 ? dropped_wheel_ : jumped_wheel_;
+            event_at(Event::Kind::Stop, who, "drop", drop_message(w), last_.wheels[w].point_m);
             return false;
         }
         if (!last_.converged) {
-            // A wheel pressed into the terrain that no suspension motion can
-            // lift out: a step or wall higher than the wheel can climb.
+            // A wheel pressed into the face of an obstacle that no suspension
+            // motion can lift out: a step or wall higher than it can climb.
             for (int w = 0; w < kWheels; ++w) {
                 const WheelContact& wc = last_.wheels[w];
-                if (wc.has_surface && wc.gap_m < -kBlockedDepthM) {
-                    event_at(Event::Kind::Stop, who, "blocked",
-                             std::string("wheel ") + kWheelNames[w] +
-                                 " is blocked by an obstacle at {at}: a step or wall higher than the suspension "
-                                 "can climb; rehearsal stopped",
-                             wc.point_m);
+                if (jammed(wc)) {
+                    event_at(Event::Kind::Stop, who, "blocked", blocked_message(w), wc.point_m);
                     return false;
                 }
             }
@@ -438,7 +612,10 @@ private:
                 std::snprintf(b, sizeof b, "ended at {at} (after %.2f m)", metres);
                 break;
         }
-        out_.events.push_back({Event::Kind::Info, who, first_clear, std::string(code) + "_end", b,
+        // The command of the sample where it ended, not of the one that confirmed it.
+        (void)who;
+        const int command = first_clear == 0 ? -1 : S[first_clear].command;
+        out_.events.push_back({Event::Kind::Info, command, first_clear, std::string(code) + "_end", b,
                                p_site_rover(S[first_clear].state)});
     }
 
@@ -455,7 +632,10 @@ private:
     double total_motion_ = 0.0;
     size_t steps_ = 0;
     Vec3 clearance_at_{0, 0, 0};  // where the last pose's body clearance is smallest
-    int jumped_wheel_ = -1;  // wheel whose centre jumped in the last step
+    int jumped_wheel_ = -1;  // wheel whose centre jumped in the last step (a discontinuity)
+    int blocked_wheel_ = -1; // wheel pushed into a contact steeper than kMaxClimbAngleRad
+    int dropped_wheel_ = -1; // wheel going down beside a contact steeper than that
+    std::array<double, kWheels> ground_before_{};  // terrain height under each wheel before the step
     double jump_m_ = 0.0;
 };
 

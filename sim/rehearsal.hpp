@@ -85,6 +85,19 @@ struct Event {
     Vec3 at_m{0, 0, 0};   // where it happened, site frame
 };
 
+// The kinematic climbing limit: a wheel rolls onto an edge or face whose
+// contact lies less than this from straight below its axle; pushed into a
+// steeper one it is blocked. A wheel alone then climbs a vertical step of up
+// to r (1 - cos 85 deg) = 0.91 r (11.9 cm for MER's 13 cm wheels); the whole
+// rover may stop lower, where its suspension jams (docs/kinematics.md). MER
+// climbs rocks of about a wheel diameter, but by wheel traction pushing the
+// wheel up the face; configuration kinematics has no forces, so it is
+// conservative. Down, a wheel rolls off any ledge lower than its radius; off
+// a higher one its contact reaches the level of the axle
+// (kMaxDescendAngleRad) and it would fall: a drop.
+constexpr double kMaxClimbAngleRad = 85.0 * 3.14159265358979323846 / 180.0;
+constexpr double kMaxDescendAngleRad = 89.0 * 3.14159265358979323846 / 180.0;
+
 // A condition (tilt, lift-off, ...) counts as ended once it has been absent
 // this many samples: a wheel that flickers on and off the ground is one episode.
 constexpr int kConditionGapSamples = 10;

@@ -377,8 +377,13 @@ TEST_F(TruthGenerator, ScaleFactorsComeFirstAdditiveTermsFollowTheCommandedTrave
 TEST_F(TruthGenerator, EffectsOnTheWallOfACrater) {
     // Along the 20-degree wall at its mid radius (facing CCW, the crater
     // centre on the left = down-slope): the slide pulls the rover inwards.
+    // The ARC's radius is in the rover's plane: the contour (a horizontal
+    // circle of radius 10 on a wall sloping 20 degrees) has geodesic
+    // curvature cos(20) / 10, so the arc that follows it has R = 10 / cos 20.
     const Json crater = {{"kind", "crater"}, {"radius_m", 10}, {"wall_deg", 20}, {"wall_width_m", 6}};
-    Json base = plain_case(crater, 10, 0, 90, {"ARC length=3 radius=10"});
+    char arc[80];
+    std::snprintf(arc, sizeof arc, "ARC length=3 radius=%.4f", 10.0 / std::cos(rad(20)));
+    Json base = plain_case(crater, 10, 0, 90, {arc});
     const Json b = final_pose(generate("base", base));
     Json c = base;
     c["effects"] = {{{"effect", "downslope_slide"}, {"params", {{"beta", 0.6}}}}};

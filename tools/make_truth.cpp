@@ -40,7 +40,10 @@
 // rocker-bogie's chassis (the kinematic-agreement test measures how much).
 //
 // THE MOTION. ARC length L (radius R, + = left): the wheels drive L along the
-// surface. Per step of commanded wheel distance ds: heading change dir * ds / R,
+// surface. Per step of commanded wheel distance ds: a turn of dir * ds / R about
+// the chassis normal (the radius is in the rover's plane), i.e. a heading change
+// dyaw with cos(roll) cos(pitch) dyaw + sin(roll) dpitch = dir * ds / R (on a
+// plane dir * ds / R * cos(roll) / cos(pitch); a straight ARC keeps its heading),
 // horizontal advance ds * cos(slope along the heading) (pitch), as a chord of
 // the step's circle in the mid-step heading. TURN by=a rotates in place about
 // the rover origin by a; TURN heading=h turns the shortest way to h and ends
@@ -847,6 +850,8 @@ struct StepIn {
     double turn_rad = 0;     // TURN: commanded heading change this step (signed)
     double command_m = 0;    // wheel distance done in this command before the step
     double total_m = 0;      // in the drive
+    // The chassis pitch at a horizontal pose (the wheel plane fitted there).
+    std::function<double(double x, double y, double yaw)> pitch_at;
 };
 
 // The motion in the site frame.
@@ -868,7 +873,21 @@ public:
         if (in.cmd->arc) {
             // Nominal: the wheels roll wheel_m along the surface.
             double along = in.dir * in.wheel_m * std::cos(p.pitch_rad), left = 0;
-            double dyaw = in.dir * in.wheel_m * in.curvature;
+            // The radius is in the rover's own plane: a turn of ds / R about
+            // the chassis normal. With Z-Y-X angles (pitch nose up) the body-z
+            // turn is cos(roll) cos(pitch) dyaw + sin(roll) dpitch, and dpitch (the
+            // wheel plane's pitch at the step's end minus here) depends on
+            // dyaw: solved by fixed-point iteration from the plane's answer.
+            double dyaw = in.dir * in.wheel_m * in.curvature * std::cos(p.roll_rad) / std::cos(p.pitch_rad);
+            if (in.curvature != 0.0 && in.pitch_at) {
+                for (int it = 0; it < 3; ++it) {
+                    const double yaw_end = p.yaw_rad + dyaw, yaw_mid = p.yaw_rad + 0.5 * dyaw;
+                    const double dpitch = in.pitch_at(p.x_m + along * std::cos(yaw_mid), p.y_m + along * std::sin(yaw_mid),
+                                                      yaw_end) - p.pitch_rad;
+                    dyaw = (in.dir * in.wheel_m * in.curvature - std::sin(p.roll_rad) * dpitch) /
+                           (std::cos(p.roll_rad) * std::cos(p.pitch_rad));
+                }
+            }
             // Stage 1: scale factors on what the wheels achieve.
             double f = 1.0;
             const double travel_slope_deg = in.dir * sl.along_deg;  // uphill in the direction of travel +
@@ -972,7 +991,8 @@ Drive drive(const Surface& ground, const RoverGeometry& rover, const Truth& trut
     out.rows.push_back({0.0, 0, 0.0, state});
 
     // The midpoint rule: the step's motion from the half-step state.
-    auto step = [&](const StepIn& in, int ci) {
+    auto step = [&](StepIn in, int ci) {
+        in.pitch_at = [&, ci](double x, double y, double yaw) { return settle_at(x, y, yaw, state, ci).pitch_rad; };
         const StepOut k1 = truth.motion(state, in, state.yaw_rad);
         const Pose mid = settle_at(state.x_m + 0.5 * k1.dx_m, state.y_m + 0.5 * k1.dy_m, state.yaw_rad + 0.5 * k1.dyaw_rad, state, ci);
         const StepOut k2 = truth.motion(mid, in, state.yaw_rad);

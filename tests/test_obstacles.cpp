@@ -1,0 +1,123 @@
+// Obstacles on rough ground: every verdict (climbed, or the one stop event)
+// must be the same at 0.5, 1, 2 and 5 cm steps, and follow the kinematic
+// limit: a wheel rolls onto an edge whose contact lies less than
+// kMaxClimbAngle from straight below its centre -- a vertical step up to
+// r (1 - cos kMaxClimbAngle) -- and is blocked by anything steeper.
+#include "assets/rover_io.hpp"
+#include "sim/rehearsal.hpp"
+#include "sim/synthetic_terrain.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <functional>
+#include <optional>
+
+namespace traverse {
+namespace {
+
+// A terrain extruded along y from a profile z(x) given as corners; two
+// corners at the same x make a vertical face. Cells of at most 0.1 m.
+Terrain profile_terrain(const std::vector<std::pair<double, double>>& corners, double y0 = -3.0, double y1 = 3.0) {
+    std::vector<std::pair<double, double>> pts;
+    for (size_t k = 0; k + 1 < corners.size(); ++k) {
+        const auto [xa, za] = corners[k];
+        const auto [xb, zb] = corners[k + 1];
+        const int n = std::max(1, int(std::ceil(std::abs(xb - xa) / 0.1)));
+        for (int i = 0; i < n; ++i) pts.push_back({xa + (xb - xa) * i / n, za + (zb - za) * i / n});
+    }
+    pts.push_back(corners.back());
+    const int ny = int(std::ceil((y1 - y0) / 0.1));
+    TerrainMesh m;
+    for (const auto& [x, z] : pts)
+        for (int j = 0; j <= ny; ++j) m.vertices_m.emplace_back(x, y0 + (y1 - y0) * j / ny, z);
+    const uint32_t w = uint32_t(ny + 1);
+    for (uint32_t i = 0; i + 1 < pts.size(); ++i)
+        for (uint32_t j = 0; j < uint32_t(ny); ++j) {
+            const uint32_t a = i * w + j, b = (i + 1) * w + j;
+            m.triangles.push_back({a, b, b + 1});
+            m.triangles.push_back({a, b + 1, a + 1});
+        }
+    return build_or_die(m);
+}
+
+struct Verdict {
+    bool completed = false;
+    std::string stop;     // the stop event's code, "" when completed
+    std::string message;
+};
+
+Verdict drive(const Terrain& t, double start_x, double yaw_deg, double length, double step_m) {
+    RehearsalOptions o;
+    o.step_m = step_m;
+    const Rehearsal r = rehearse(builtin_mer(), t, {arc_command(length)}, {start_x, 0.0, deg_to_rad(yaw_deg)}, o);
+    Verdict v;
+    v.completed = r.completed;
+    for (const Event& e : r.events)
+        if (e.kind == Event::Kind::Stop) {
+            v.stop = e.code;
+            v.message = e.message;
+        }
+    return v;
+}
+
+struct Obstacle {
+    std::string name;
+    std::function<Terrain()> terrain;
+    double start_x, yaw_deg, length;
+    // By the kinematic limit; unset where the suspension, not one wheel,
+    // decides (a step between the rover's jam height and the wheel's limit).
+    std::optional<bool> climbable;
+};
+
+double limit_height_m() { return builtin_mer().wheel_radius_m * (1.0 - std::cos(kMaxClimbAngleRad)); }
+
+std::vector<Obstacle> obstacles() {
+    const double r = builtin_mer().wheel_radius_m;
+    std::vector<Obstacle> o;
+    for (double h : {0.05, 0.10, 0.12, 0.20}) {
+        const std::string n = std::to_string(int(std::lround(h * 100)));
+        // Up: a 5 cm step is far below any jam; one higher than a wheel can
+        // roll onto stops the front wheels whatever the suspension does.
+        std::optional<bool> up;
+        if (h <= 0.05) up = true;
+        if (h > limit_height_m()) up = false;
+        o.push_back({"step up " + n + " cm", [h] { return profile_terrain({{-4, 0}, {1, 0}, {1, h}, {6, h}}); }, -2.0, 0, 5.0,
+                     up});
+        // Down: the rover drives off the ledge; below a wheel radius it rolls down.
+        o.push_back({"step down " + n + " cm", [h] { return profile_terrain({{-4, h}, {1, h}, {1, 0}, {6, 0}}); }, -2.0, 0,
+                     5.0, h < r});
+    }
+    o.push_back({"45-degree face, 20 cm", [] { return profile_terrain({{-4, 0}, {1, 0}, {1.2, 0.2}, {6, 0.2}}); }, -2.0, 0,
+                 5.0, true});
+    o.push_back({"63-degree face, 20 cm", [] { return profile_terrain({{-4, 0}, {1, 0}, {1.102, 0.2}, {6, 0.2}}); }, -2.0,
+                 0, 5.0, true});
+    // A ditch 40 cm wide and 20 cm deep with vertical walls: each wheel drops in
+    // and must climb out of 20 cm -- more than it can.
+    const auto ditch = [] { return profile_terrain({{-4, 0}, {1, 0}, {1, -0.2}, {1.4, -0.2}, {1.4, 0}, {6, 0}}); };
+    o.push_back({"ditch 40 cm head-on", ditch, -2.0, 0, 5.0, false});
+    o.push_back({"ditch 40 cm at 30 degrees", ditch, -2.0, 30, 5.0, false});
+    // A ridge 45 cm tall across the path: no wheel climbs it.
+    o.push_back({"ridge 45 cm", [] { return profile_terrain({{-4, 0}, {1, 0}, {1, 0.45}, {1.3, 0.45}, {1.3, 0}, {6, 0}}); },
+                 -2.0, 0, 5.0, false});
+    return o;
+}
+
+TEST(Obstacles, EveryVerdictIsTheSameAtEveryStepSizeAndFollowsTheKinematicLimit) {
+    for (const Obstacle& ob : obstacles()) {
+        const Terrain t = ob.terrain();
+        std::vector<Verdict> v;
+        for (double step : {0.005, 0.01, 0.02, 0.05}) v.push_back(drive(t, ob.start_x, ob.yaw_deg, ob.length, step));
+        std::printf("[ obstacle ] %-28s %s\n", ob.name.c_str(),
+                    v[1].completed ? "climbed" : (v[1].stop + ": " + v[1].message).c_str());
+        for (size_t k = 1; k < v.size(); ++k) {
+            EXPECT_EQ(v[k].completed, v[0].completed) << ob.name << " at step " << k;
+            EXPECT_EQ(v[k].stop, v[0].stop) << ob.name << " at step " << k << ": " << v[k].message;
+        }
+        if (ob.climbable) EXPECT_EQ(v[1].completed, *ob.climbable) << ob.name << ": " << v[1].message;
+    }
+}
+
+}  // namespace
+}  // namespace traverse
