@@ -416,4 +416,19 @@ SettleResult settle(const RoverModel& model, const Terrain& terrain, Pose2 comma
     return result;
 }
 
+ContactEquations contact_equations(const RoverModel& model, const Terrain& terrain, const RoverState& state,
+                                   const SettleOptions& options) {
+    SettleScratch scratch;
+    ContactSystem sys(model, terrain, state.pose, scratch, options);
+    Evaluation ev;
+    sys.evaluate(to_q(state), ev);
+    ContactEquations out;
+    for (int i = 0; i < kWheels; ++i) {
+        out.residual_m[i] = ev.residual[i];
+        for (int j = 0; j < 6; ++j) out.gradient[i][j] = ev.gradient[i][j];
+    }
+    out.wheels = ev.wheel;
+    return out;
+}
+
 }  // namespace traverse

@@ -64,11 +64,18 @@ TEST(Paper, SyntheticFourteenDegreeSlope) {
     std::printf("[paper] 14 deg ramp: downhill %.1f %%, uphill %.1f %%, side forth %.1f %%, side back %.1f %% "
                 "(down-slope slip, of the 3 m driven)\n",
                 100 * downhill, 100 * uphill, 100 * side_fwd, 100 * side_back);
-    EXPECT_NEAR(downhill, 0.14, 0.015);                       // Fig 2: "14 % slip"
-    EXPECT_GT(uphill, 0.13);                                  // Fig 3: "14-16 % slip"
+    // Calibration: the defaults were fitted to these two rows (docs/effects.md),
+    // alpha + beta = 1 to Fig 2's 14 % and beta = 0.71 to Fig 4's 10 %, so on
+    // this plane they must come back to the rounding of the fitted values:
+    // (0.29 + 0.71) * S(14) = 14.0 % and 0.71 * S(14) = 9.94 %.
+    EXPECT_NEAR(downhill, 0.14, 0.002);                       // Fig 2: "14 % slip"
+    EXPECT_NEAR(side_fwd, 0.10, 0.002);                       // Fig 4: "about 10 %"
+    // Consistency (same two parameters, other rows): the paper's ranges, read
+    // to the half per cent they are quoted in.
+    EXPECT_GT(uphill, 0.135);                                 // Fig 3: "14-16 % slip"
     EXPECT_LT(uphill, 0.165);
-    EXPECT_NEAR(side_fwd, 0.10, 0.015);                       // Figs 4-5: "about 10 %"
-    EXPECT_NEAR(side_back, 0.10, 0.015);
+    EXPECT_NEAR(side_back, 0.10, 0.005);                      // Fig 5: "about 10 %"
+    EXPECT_NEAR(side_back, side_fwd, 0.002) << "forth and back across the slope slide alike";
     // Across the slope, the slip is down-slope, not along the track.
     const Vec3 d = displacement(slip, 3) - displacement(rigid, 3);
     EXPECT_GT(d.normalized().dot(down), 0.98);
@@ -99,27 +106,62 @@ TEST(Paper, VictoriaCraterLikeDrive) {
     EXPECT_LT(b.y(), a.y() - 0.4);  // the slip is down-slope (south)
 }
 
-// Fig 7: Opportunity sol 304, Endurance Crater: 8 m west gaining 0.9 m of
-// elevation on a 15-18 degree slope; "with 14 % slip".
-TEST(Paper, EnduranceCraterLikeDrive) {
+// Fig 7: Opportunity sol 304, Endurance Crater. What the paper measured is
+// the drive achieved: "The rover drove 8 meters west and gained 0.9 meters in
+// elevation using VisOdom on the slope about 15-18 degrees", "with 14 % slip",
+// while "the rover drivers planned the sequence with preempted corrections".
+// So the commanded ARC is longer than 8 m and aimed up-slope of the target,
+// and the slip-model rehearsal of it must end where VisOdom put the rover; the
+// no-slip one must not.
+//
+// The scene: a 16.5-degree plane (the middle of 15-18) whose fall line is at
+// acos(0.1125 / tan 16.5) = 67.7 degrees from west, so that a track due west
+// climbs 0.9 m in 8 m (straight up a 15-18 degree slope, 8 m would climb
+// 2.1-2.6 m). The command, from the paper's numbers alone: its slip is 14 % of
+// its length L, down the slope (the paper's slip is a slide down-slope, Figs
+// 2-5); with A the achieved displacement (-8, 0, +0.9) and d the unit
+// down-slope vector in the plane, the command C = A - 0.14 L d has |C| = L:
+//   (1 - 0.14^2) L^2 + 2 (0.14) (A.d) L - |A|^2 = 0,   L = 8.60 m
+// (A.d = -0.9 / sin 16.5 = -3.17 m). Its heading is C's, 5.4 degrees up-slope
+// of west. The tolerance: the paper's "15-18 degrees" alone moves the model's
+// slide (beta * S(tilt), 12.2-14.6 % of L) by +-0.10 m about 16.5 degrees, and
+// its "14 %" (read to +-0.5 %) by +-0.04 m: 0.15 m. No-slip misses by 0.14 L =
+// 1.2 m, eight times that.
+TEST(Paper, EnduranceCraterSol304SlipModelReachesWhereVisOdomPutTheRover) {
     const double slope = deg_to_rad(16.5);
-    // Climbing 0.9 m over 8 m means a track at acos(0.1125 / tan(slope)) from the fall line.
     const double from_uphill = std::acos(0.9 / 8.0 / std::tan(slope));
-    const double uphill = kPi - from_uphill;  // the track heads west (180 deg)
+    const double uphill = kPi - from_uphill;  // the fall line rises to the north-north-west
     const Terrain t = build_or_die(tilted_plane(slope, uphill, 14.0, 0.25));
-    const double L = std::hypot(8.0, 0.9);  // wheel (surface) distance
+    const Vec3 down(-std::cos(slope) * std::cos(uphill), -std::cos(slope) * std::sin(uphill), -std::sin(slope));
+    const Vec3 A(-8.0, 0.0, 0.9);  // VisOdom: 8 m west, 0.9 m up
+    ASSERT_NEAR(A.z(), std::tan(slope) * std::cos(uphill) * A.x(), 1e-9) << "the track lies in the plane";
+    const double k = 0.14;
+    const double Ad = A.dot(down);
+    ASSERT_NEAR(Ad, -0.9 / std::sin(slope), 1e-9);
+    const double L = (-2 * k * Ad + std::sqrt(4 * k * k * Ad * Ad + 4 * (1 - k * k) * A.squaredNorm())) / (2 * (1 - k * k));
+    const Vec3 C = A - k * L * down;
+    ASSERT_NEAR(C.norm(), L, 1e-9);
+    const double heading = std::atan2(C.y(), C.x());
+    std::printf("[paper] Endurance sol 304: commanded ARC %.2f m at heading %.1f deg (west = 180)\n", L,
+                rad_to_deg(heading));
+
+    const Pose2 start{4.0, 0.0, heading};
     const std::vector<Command> cmds = {arc(L)};
-    const Pose2 start{4.0, 0.0, kPi};
     auto fx = bundled("paper-mer.json");
     const Rehearsal rigid = run(t, cmds, start, nullptr);
     const Rehearsal slip = run(t, cmds, start, fx.get());
     const Vec3 p0 = p_site_rover(rigid.samples.front().state);
+    const Vec3 visodom = p0 + A;
     const Vec3 a = p_site_rover(rigid.samples.back().state), b = p_site_rover(slip.samples.back().state);
-    EXPECT_NEAR(a.x() - p0.x(), -8.0, 0.05);
-    EXPECT_NEAR(a.z() - p0.z(), 0.9, 0.03);
-    const double slip_pct = (a - b).norm() / L;
-    std::printf("[paper] Endurance-like 8 m west +0.9 m at 16.5 deg: slip %.1f %% of the distance; slip-model end "
-                "%.2f m west, %+.2f m elevation\n",
-                100 * slip_pct, p0.x() - b.x(), b.z() - p0.z());
-    EXPECT_NEAR(slip_pct, 0.14, 0.02);
+    // The no-slip rehearsal drives the command exactly (a plane: ARC length along the surface).
+    EXPECT_NEAR((a - (p0 + C)).norm(), 0.0, 0.01);
+    const double slip_miss = (b - visodom).norm(), rigid_miss = (a - visodom).norm();
+    std::printf("[paper] Endurance sol 304: slip model ends %.2f m west, %+.2f m up (VisOdom: 8 m, +0.9 m), "
+                "%.2f m from VisOdom; no-slip %.2f m from it; slip %.1f %% of the distance\n",
+                p0.x() - b.x(), b.z() - p0.z(), slip_miss, rigid_miss, 100 * (a - b).norm() / L);
+    EXPECT_LT(slip_miss, 0.15) << "the slip model reproduces the drive achieved";
+    EXPECT_NEAR(rigid_miss, k * L, 0.01);
+    EXPECT_GT(rigid_miss, 1.0) << "without slip the prediction misses the rover";
+    EXPECT_NEAR(b.x() - p0.x(), -8.0, 0.15);
+    EXPECT_NEAR(b.z() - p0.z(), 0.9, 0.05);
 }

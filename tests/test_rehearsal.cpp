@@ -170,11 +170,13 @@ TEST(Rehearsal, DrivingOffTheTerrainStopsAndKeepsThePath) {
     ASSERT_FALSE(r.events.empty());
     EXPECT_EQ(r.events.back().kind, Event::Kind::Stop);
     EXPECT_TRUE(r.events.back().code == "hole" || r.events.back().code == "off_terrain");
-    // Stopped when the front wheels left the map (front wheel 0.66 m ahead, map edge at x = 3).
+    // Stopped at the first 1 cm step that put the front wheel centres past
+    // the map's edge (x = 3; the front wheels are 0.66 m ahead of the origin,
+    // and on level ground the origin advances the wheel distance exactly).
+    const double edge = 3.0, front = m.wheels[0].centre_rover_m.x();
     const double x_end = r.samples.back().state.pose.x_m;
-    EXPECT_GT(x_end, 3.0 - 0.66 - 0.2);
-    EXPECT_LT(x_end, 3.0);
-    EXPECT_GT(r.samples.size(), 200u);
+    EXPECT_GT(x_end + front, edge);
+    EXPECT_LE(x_end + front, edge + 0.01 + 1e-9);
 }
 
 TEST(Rehearsal, EnteringAKeepOutZoneIsAViolationAndHalts) {
@@ -204,7 +206,7 @@ TEST(Rehearsal, RoughTerrainWithStepsStaysOnTheSurfaceAndReports) {
         return rock + (x > 2.0 ? 0.08 : 0.0);
     }));
     const Rehearsal r = rehearse(m, t, {arc(6.0), turn_by(45), arc(2.0, 3.0)}, {-4, 0.1, 0.0});
-    ASSERT_TRUE(r.completed);
+    ASSERT_TRUE(r.completed) << r.events.back().message;
     size_t converged = 0;
     for (const Sample& s : r.samples) {
         ASSERT_TRUE(std::isfinite(s.state.z_m) && std::isfinite(s.state.roll_rad) && std::isfinite(s.state.pitch_rad));
@@ -229,10 +231,15 @@ TEST(Rehearsal, AWallHigherThanTheWheelsCanClimbBlocksTheDrive) {
     ASSERT_FALSE(r.events.empty());
     EXPECT_EQ(r.events.back().kind, Event::Kind::Stop);
     EXPECT_EQ(r.events.back().code, "blocked") << r.events.back().message;
-    // Stopped with the front wheels at the foot of the wall, not through it.
+    // Stopped with the front wheels against the wall, not through it and not
+    // short of it: the grid puts the face between x = 1.98 and 2.02 (the cell
+    // either side of x = 2), so a wheel touching it has its centre one radius
+    // before the face, give or take the 5 mm the check allows and one 1 cm step.
     const auto centres = wheel_centres(m, r.samples.back().state);
-    EXPECT_LT(centres[0].x(), 2.0);
-    EXPECT_GT(centres[0].x(), 2.0 - m.wheel_radius_m - 0.05);
+    for (int w : {0, 3}) {
+        EXPECT_LT(centres[w].x(), 2.02 - m.wheel_radius_m + 0.005) << kWheelNames[w];
+        EXPECT_GT(centres[w].x(), 1.98 - m.wheel_radius_m - 0.01 - 0.005) << kWheelNames[w];
+    }
 }
 
 TEST(Rehearsal, RerunFromACommandThatStartsWithALiftedWheelIsBitIdentical) {

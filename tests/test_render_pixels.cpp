@@ -1,28 +1,20 @@
 // Pixels from the off-screen renderer (OSMesa, no display): on a top view of
 // a known drive the path is blue where the trajectory projects, the keep-out
-// outline is red, the terrain is shaded (not one flat colour), the picture
-// matches a small stored reference within a tolerance, and renders repeat
-// bit for bit.
-//
-// Refresh the reference after an intended change of look:
-//   TRAVERSE_UPDATE_REFERENCE=1 build/tests/traverse_tests --gtest_filter='RenderPixels.*'
+// outline is red, the terrain is shaded (not one flat colour), a thumbnail
+// has those colours where the drive and the zone are and ground everywhere
+// else, and renders repeat bit for bit.
 #include "render_scenario.hpp"
 
 #include "render/offscreen.hpp"
 
 #include <gtest/gtest.h>
-#include <stb_image.h>
 
 #include <cstdlib>
-#include <filesystem>
 
 using namespace traverse;
 using namespace traverse::render_test;
 
 namespace {
-
-const std::string kReference =
-    (std::filesystem::path(__FILE__).parent_path() / "data" / "render_top_160x120.png").string();
 
 const Fixture& fixture() {
     static const Fixture f(hills());
@@ -155,29 +147,97 @@ TEST(RenderPixels, RendersAreDeterministic) {
     EXPECT_TRUE(a.image.rgba == b.image.rgba);
 }
 
-TEST(RenderPixels, MatchesTheStoredReferenceImage) {
+// What a thumbnail must show, pixel by pixel, from the drive and the zone
+// alone (no stored picture: a reference the program wrote itself only says
+// the picture has not changed, not that it is right). Blue only on the
+// centre path and all along it, red only on the zone's outline, and the
+// ground elsewhere: away from every overlay and rover, no pixel is blue, red
+// or track-green, and each is lit terrain.
+TEST(RenderPixels, AThumbnailShowsThePathTheZoneAndTheGroundWhereTheyAre) {
     const Rendered r = render_top(160, 120);
     ASSERT_FALSE(r.image.rgba.empty());
-    if (std::getenv("TRAVERSE_UPDATE_REFERENCE")) {
-        ASSERT_EQ(write_png(kReference, r.image), "");
-        GTEST_SKIP() << "reference written: " << kReference;
+    const Fixture& f = fixture();
+    using P2 = Eigen::Vector2d;
+    auto px = [&](const Vec3& p) {
+        const auto [x, y] = pixel_of(r, p);
+        return P2(x + 0.5, y + 0.5);
+    };
+    auto seg_distance = [](const P2& p, const P2& a, const P2& b) {
+        const P2 ab = b - a;
+        const double t = ab.squaredNorm() > 0 ? std::clamp((p - a).dot(ab) / ab.squaredNorm(), 0.0, 1.0) : 0.0;
+        return (a + t * ab - p).norm();
+    };
+    auto line_distance = [&](const P2& p, const std::vector<P2>& line, bool closed) {
+        double d = 1e9;
+        for (size_t i = 0; i + 1 < line.size(); ++i) d = std::min(d, seg_distance(p, line[i], line[i + 1]));
+        if (closed && line.size() > 2) d = std::min(d, seg_distance(p, line.back(), line.front()));
+        return d;
+    };
+    const auto& S = f.rehearsal.samples;
+    std::vector<P2> path, track_l, track_r, zone, rovers;
+    for (const Sample& s : S) {
+        path.push_back(px(p_site_rover(s.state)));
+        track_l.push_back(px(s.contact_m[1]));
+        track_r.push_back(px(s.contact_m[4]));
     }
-    int w = 0, h = 0, ch = 0;
-    unsigned char* ref = stbi_load(kReference.c_str(), &w, &h, &ch, 3);
-    ASSERT_NE(ref, nullptr) << kReference << " missing (see this file's header to create it)";
-    ASSERT_EQ(w, 160);
-    ASSERT_EQ(h, 120);
-    double total = 0;
-    int far_off = 0;
-    for (int i = 0; i < w * h; ++i) {
-        int d = 0;
-        for (int c = 0; c < 3; ++c) d = std::max(d, std::abs(int(ref[i * 3 + c]) - int(r.image.rgba[i * 4 + c])));
-        total += d;
-        far_off += d > 48;
+    for (const Vec2& v : f.zones[0].parts[0].outer) zone.push_back(px(Vec3(v.x(), v.y(), *f.terrain.height_at(v.x(), v.y()))));
+    for (size_t c = 0; c < f.rehearsal.command_first_sample.size(); ++c) {
+        const size_t e = c + 1 < f.rehearsal.command_first_sample.size() ? f.rehearsal.command_first_sample[c + 1]
+                                                                        : S.size() - 1;
+        rovers.push_back(px(p_site_rover(S[e].state)));
     }
-    stbi_image_free(ref);
-    EXPECT_LT(total / (w * h), 3.0);     // mean max-channel difference
-    EXPECT_LT(far_off, w * h / 100);     // under 1 % of pixels clearly different
+    rovers.push_back(px(p_site_rover(S.front().state)));
+    // The rover's half-diagonal (about 1 m) in pixels, from the image scale along the path.
+    const double px_per_m = (path.back() - px(p_site_rover(S.back().state) + Vec3(1, 0, 0))).norm();
+    ASSERT_GT(px_per_m, 3.0) << "the drive must be more than a few pixels across";
+    const double rover_px = 1.1 * px_per_m + 2.0;
+    auto near_rover = [&](const P2& p) {
+        for (const P2& q : rovers)
+            if ((p - q).norm() < rover_px) return true;
+        return false;
+    };
+    auto green = [](Px p) { return p.g > 150 && p.g > p.r + 60 && p.g > p.b + 60; };
+    int blue_px = 0, red_px = 0, ground_px = 0;
+    for (int y = 0; y < r.image.height; ++y)
+        for (int x = 0; x < r.image.width; ++x) {
+            const P2 p(x + 0.5, y + 0.5);
+            const Px c = at(r.image, x, y);
+            const double d_path = line_distance(p, path, false);
+            const double d_zone = line_distance(p, zone, true);
+            const double d_track = std::min(line_distance(p, track_l, false), line_distance(p, track_r, false));
+            const bool rover = near_rover(p);
+            if (blue(c)) {
+                ++blue_px;
+                EXPECT_TRUE(d_path < 2.5 || rover) << "blue off the path at " << x << "," << y;
+            }
+            if (red(c)) {
+                ++red_px;
+                EXPECT_TRUE(d_zone < 2.5 || rover) << "red off the zone outline at " << x << "," << y;
+            }
+            if (d_path > 4 && d_zone > 4 && d_track > 4 && !rover) {
+                ++ground_px;
+                EXPECT_FALSE(blue(c) || red(c) || green(c)) << "overlay colour on bare ground at " << x << "," << y;
+                const double lum = 0.3 * c.r + 0.59 * c.g + 0.11 * c.b;
+                EXPECT_GT(lum, 30.0) << "unlit ground at " << x << "," << y;
+                EXPECT_GE(c.r + 8, c.b) << "the ground is warm (tan), not the blue-black background, at " << x << "," << y;
+            }
+        }
+    EXPECT_GT(ground_px, 160 * 120 / 2) << "most of a top view is ground";
+    // Blue all along the path (away from the rovers drawn over it), red on every edge.
+    int checked = 0, hits = 0;
+    for (size_t i = 0; i < S.size(); i += 10) {
+        if (near_rover(path[i])) continue;
+        ++checked;
+        hits += near(r.image, int(path[i].x()), int(path[i].y()), 1, blue);
+    }
+    ASSERT_GT(checked, 10);
+    EXPECT_EQ(hits, checked);
+    for (size_t i = 0; i < zone.size(); ++i) {
+        const P2 m = 0.5 * (zone[i] + zone[(i + 1) % zone.size()]);
+        EXPECT_TRUE(near(r.image, int(m.x()), int(m.y()), 1, red)) << "zone edge " << i;
+    }
+    EXPECT_GT(blue_px, checked);
+    EXPECT_GT(red_px, 4);
 }
 
 TEST(RenderPixels, SizesFromThumbnailToLarge) {

@@ -4,6 +4,7 @@
 #include "sim/types.hpp"
 
 #include <cmath>
+#include <limits>
 
 #include <gtest/gtest.h>
 
@@ -58,16 +59,53 @@ TEST(Sequence, KeywordsAreCaseInsensitiveAndSpacingIsFree) {
 }
 
 TEST(Sequence, RoundTripsThroughText) {
-    const auto a = parse("ARC length=1.25 radius=-3\nTURN heading=-170\nTURN by=33.3\nARC length=-2\n");
+    // Every field of every command survives text -> commands -> text ->
+    // commands bit for bit (radii both finite and absent, both TURN forms,
+    // awkward decimals), and equals what the source text says.
+    const std::string source =
+        "ARC length=1.25 radius=-3\nTURN heading=-170\nTURN by=33.3\nARC length=-2\n"
+        "ARC length=0.1 radius=7.3\nARC length=-4.4 radius=0.35\nTURN heading=90\nTURN by=-0.5\n";
+    const auto a = parse(source);
     ASSERT_TRUE(a.ok());
-    const auto b = parse(to_seq_text(a.value->commands));
-    ASSERT_TRUE(b.ok());
-    ASSERT_EQ(a.value->commands.size(), b.value->commands.size());
-    for (size_t i = 0; i < a.value->commands.size(); ++i) {
-        EXPECT_EQ(a.value->commands[i].length_m, b.value->commands[i].length_m);
-        EXPECT_EQ(a.value->commands[i].turn_rad, b.value->commands[i].turn_rad);
-        EXPECT_EQ(a.value->commands[i].turn_absolute, b.value->commands[i].turn_absolute);
+    const auto& ca = a.value->commands;
+    ASSERT_EQ(ca.size(), 8u);
+    struct Expect {
+        Command::Kind kind;
+        double length_m, radius_m, turn_deg;
+        bool absolute;
+    };
+    const double inf = std::numeric_limits<double>::infinity();
+    const Expect expected[] = {
+        {Command::Kind::Arc, 1.25, -3.0, 0, false},  {Command::Kind::Turn, 0, inf, -170, true},
+        {Command::Kind::Turn, 0, inf, 33.3, false},  {Command::Kind::Arc, -2.0, inf, 0, false},
+        {Command::Kind::Arc, 0.1, 7.3, 0, false},    {Command::Kind::Arc, -4.4, 0.35, 0, false},
+        {Command::Kind::Turn, 0, inf, 90, true},     {Command::Kind::Turn, 0, inf, -0.5, false},
+    };
+    for (size_t i = 0; i < ca.size(); ++i) {
+        const Expect& e = expected[i];
+        EXPECT_EQ(ca[i].kind, e.kind) << i;
+        if (e.kind == Command::Kind::Arc) {
+            EXPECT_EQ(ca[i].length_m, e.length_m) << i;
+            EXPECT_EQ(ca[i].radius_m, e.radius_m) << i;
+        } else {
+            EXPECT_EQ(ca[i].turn_absolute, e.absolute) << i;
+            EXPECT_NEAR(ca[i].turn_rad, e.turn_deg * kPi / 180.0, 1e-15) << i;
+        }
     }
+    const std::string text = to_seq_text(ca);
+    const auto b = parse(text);
+    ASSERT_TRUE(b.ok()) << text;
+    const auto& cb = b.value->commands;
+    ASSERT_EQ(ca.size(), cb.size());
+    for (size_t i = 0; i < ca.size(); ++i) {
+        EXPECT_EQ(ca[i].kind, cb[i].kind) << i;
+        EXPECT_EQ(ca[i].length_m, cb[i].length_m) << i;
+        EXPECT_EQ(ca[i].radius_m, cb[i].radius_m) << i << ": " << text;
+        EXPECT_EQ(ca[i].turn_rad, cb[i].turn_rad) << i;
+        EXPECT_EQ(ca[i].turn_absolute, cb[i].turn_absolute) << i;
+    }
+    // The canonical text is a fixed point.
+    EXPECT_EQ(to_seq_text(cb), text);
 }
 
 TEST(Sequence, EveryMistakeIsLocatedAndExplained) {

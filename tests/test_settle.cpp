@@ -22,6 +22,34 @@ double angle_to_normal(const RoverState& s, const Vec3& n) {
     return std::acos(std::clamp(z.dot(n.normalized()), -1.0, 1.0));
 }
 
+// Forward kinematics written again in the test from the rover's pivot
+// geometry, as a chain of rigid transforms (not sim's code): each rocker turns
+// about the joint axis through its pivot, the right one by minus the left
+// (the differential); each bogie turns, relative to its rocker, about the
+// axis through its own pivot; the chassis is placed by yaw, then pitch
+// (nose up = negative rotation about y), then roll (sim/types.hpp).
+std::array<Vec3, kWheels> independent_wheel_centres(const RoverModel& m, const RoverState& s) {
+    using Affine = Eigen::Affine3d;
+    auto turn_about = [&](const Vec3& pivot, double angle) {
+        return Affine(Eigen::Translation3d(pivot) * Eigen::AngleAxisd(angle, m.joint_axis) *
+                      Eigen::Translation3d(-pivot));
+    };
+    const Affine chassis = Eigen::Translation3d(s.pose.x_m, s.pose.y_m, s.z_m) *
+                           Eigen::AngleAxisd(s.pose.yaw_rad, Vec3::UnitZ()) *
+                           Eigen::AngleAxisd(-s.pitch_rad, Vec3::UnitY()) * Eigen::AngleAxisd(s.roll_rad, Vec3::UnitX());
+    const double rocker[2] = {s.rocker_rad, -s.rocker_rad};
+    const double bogie[2] = {s.bogie_left_rad, s.bogie_right_rad};
+    std::array<Vec3, kWheels> out;
+    for (int i = 0; i < kWheels; ++i) {
+        const WheelMount& w = m.wheels[i];
+        const int side = int(w.side);
+        Affine link = turn_about(m.rocker_pivot_m[side], rocker[side]);
+        if (w.link == Link::Bogie) link = link * turn_about(m.bogie_pivot_m[side], bogie[side]);
+        out[i] = chassis * (link * w.centre_rover_m);
+    }
+    return out;
+}
+
 }  // namespace
 
 TEST(Settle, FlatGroundIsLevelWithAllWheelsDown) {
@@ -119,13 +147,79 @@ TEST(Settle, BumpUnderLeftFrontRaisesThatRockerAndTheDifferentialHolds) {
     for (int i = 1; i < kWheels; ++i) EXPECT_NEAR(r.wheels[i].centre_m.z(), m.wheel_radius_m, 1e-5) << i;
     // The chassis splits the difference: the left side rises, so roll is right side down (positive).
     EXPECT_GT(s.roll_rad, 0.0);
-    // Differential exact: recomputing the wheels with right = -left reproduces the contacts.
-    const auto centres = wheel_centres(m, s);
-    for (int i = 0; i < kWheels; ++i) EXPECT_NEAR((centres[i] - r.wheels[i].centre_m).norm(), 0.0, 1e-12);
+    // Differential exact: the test's own kinematics, with the right rocker at
+    // minus the left, puts the wheels of the solved state where the ground is:
+    // left front on the bump top, the other five on the flat, one radius up.
+    // (Six heights, six unknowns: this pins the whole state, and a right
+    // rocker not at exactly -left would put the right wheels off the ground.)
+    const auto mine = independent_wheel_centres(m, s);
+    EXPECT_NEAR(mine[0].z(), h + m.wheel_radius_m, 1e-5);
+    for (int i = 1; i < kWheels; ++i) EXPECT_NEAR(mine[i].z(), m.wheel_radius_m, 1e-5) << kWheelNames[i];
+    for (int i = 0; i < kWheels; ++i) EXPECT_NEAR((mine[i] - r.wheels[i].centre_m).norm(), 0.0, 1e-9) << kWheelNames[i];
 }
 
 TEST(Settle, AnalyticJacobianMatchesFiniteDifferences) {
-    // Independent route: move one coordinate a little and watch the wheel centres move.
+    // Two routes to d residual / d q: the solver's analytic Jacobian (through
+    // contact_equations, the very evaluation settle() iterates on) and central
+    // differences of its residuals. On a plane the distance is linear in the
+    // wheel centre, so the comparison tests the kinematic derivatives; on the
+    // bumps the closest points lie on faces, edges and vertices of the mesh.
+    const RoverModel m = builtin_mer();
+    const Terrain plane = build_or_die(tilted_plane(deg_to_rad(12.0), deg_to_rad(70.0), 5.0, 0.25));
+    const Terrain bumps = build_or_die(grid_mesh(-4, -4, 160, 160, 0.05, [](double x, double y) {
+        return 0.12 * std::sin(2.3 * x + 0.4) * std::cos(1.7 * y) + 0.05 * x;
+    }));
+    const char* names[6] = {"z", "roll", "pitch", "rocker", "bogie_left", "bogie_right"};
+    auto coord = [](RoverState& s, int j) -> double& {
+        double* q[6] = {&s.z_m, &s.roll_rad, &s.pitch_rad, &s.rocker_rad, &s.bogie_left_rad, &s.bogie_right_rad};
+        return *q[j];
+    };
+    int compared = 0;
+    for (const Terrain* t : {&plane, &bumps})
+        for (double yaw : {0.0, 0.7, 2.9}) {
+            // A settled pose, then moved off it (joints bent, chassis lifted and
+            // rolled) so every wheel is a few millimetres to centimetres from the
+            // ground: a generic point of the equations, inside the search range.
+            RoverState s;
+            settle_cold(m, *t, {0.3, -0.2, yaw}, s);
+            s.z_m += 0.01;
+            s.roll_rad += 0.03;
+            s.pitch_rad -= 0.02;
+            s.rocker_rad += 0.05;
+            s.bogie_left_rad -= 0.04;
+            s.bogie_right_rad += 0.06;
+            const ContactEquations e = contact_equations(m, *t, s);
+            for (int i = 0; i < kWheels; ++i) {
+                ASSERT_TRUE(e.wheels[i].has_surface);
+                ASSERT_LT(std::abs(e.residual_m[i]), 0.05) << "keep the wheel within the exact-distance range";
+            }
+            const double h = 1e-6;
+            for (int j = 0; j < 6; ++j) {
+                RoverState a = s, b = s;
+                coord(a, j) += h;
+                coord(b, j) -= h;
+                const ContactEquations ea = contact_equations(m, *t, a), eb = contact_equations(m, *t, b);
+                for (int i = 0; i < kWheels; ++i) {
+                    const double fd = (ea.residual_m[i] - eb.residual_m[i]) / (2 * h);
+                    EXPECT_NEAR(e.gradient[i][j], fd, 1e-6) << names[j] << " wheel " << kWheelNames[i] << " yaw " << yaw;
+                    ++compared;
+                }
+            }
+            // The comparison has teeth: every coordinate moves some wheel
+            // (z, roll, pitch and the rocker all six; each bogie its two wheels).
+            for (int j = 0; j < 6; ++j) {
+                double largest = 0.0;
+                for (int i = 0; i < kWheels; ++i) largest = std::max(largest, std::abs(e.gradient[i][j]));
+                EXPECT_GT(largest, 0.1) << names[j];
+            }
+            for (int i : {0, 3}) EXPECT_EQ(e.gradient[i][4] + e.gradient[i][5], 0.0) << "front wheels ride the rocker";
+            EXPECT_EQ(e.gradient[1][5], 0.0) << "the right bogie does not move a left wheel";
+            EXPECT_EQ(e.gradient[4][4], 0.0) << "the left bogie does not move a right wheel";
+        }
+    EXPECT_EQ(compared, 2 * 3 * 6 * kWheels);
+}
+
+TEST(Settle, WheelSpacingOnEachLinkIsRigidAndTheRockerMovesTheSidesOppositely) {
     const RoverModel m = builtin_mer();
     RoverState s;
     s.pose = {1.0, 2.0, 0.7};
@@ -135,16 +229,17 @@ TEST(Settle, AnalyticJacobianMatchesFiniteDifferences) {
     s.rocker_rad = 0.15;
     s.bogie_left_rad = -0.1;
     s.bogie_right_rad = 0.25;
-    // The rocker moves the left wheels one way and the right wheels the other.
     RoverState up = s;
     up.rocker_rad += 1e-6;
     const auto a = wheel_centres(m, s), b = wheel_centres(m, up);
     const Vec3 z = R_site_rover(s) * Vec3::UnitZ();
     EXPECT_GT((b[0] - a[0]).dot(z), 0.0);  // left front up
     EXPECT_LT((b[3] - a[3]).dot(z), 0.0);  // right front down
-    // Wheel spacing on each link is rigid under any joint motion.
     EXPECT_NEAR((a[1] - a[2]).norm(), (m.wheels[1].centre_rover_m - m.wheels[2].centre_rover_m).norm(), 1e-12);
     EXPECT_NEAR((a[4] - a[5]).norm(), (m.wheels[4].centre_rover_m - m.wheels[5].centre_rover_m).norm(), 1e-12);
+    // Same state through the test's own kinematics.
+    const auto mine = independent_wheel_centres(m, s);
+    for (int i = 0; i < kWheels; ++i) EXPECT_NEAR((mine[i] - a[i]).norm(), 0.0, 1e-12) << kWheelNames[i];
 }
 
 TEST(Settle, WheelOverAHoleIsReportedNotDiverged) {
