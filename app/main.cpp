@@ -17,6 +17,9 @@ int main(int argc, char** argv) {
         traverse::add_diagnose_verb(app),
         traverse::add_fit_verb(app),
         traverse::add_history_verb(app),
+        traverse::add_check_verb(app),
+        traverse::add_export_verb(app),
+        traverse::add_merge_dispersion_verb(app),
     };
     if (argc > 1 && argv[1][0] != '-') {
         const std::string verb = argv[1];
@@ -27,9 +30,7 @@ int main(int argc, char** argv) {
             names += (names.empty() ? "" : ", ") + v.command->get_name();
         }
         if (!known) {
-            const bool planned = verb == "check" || verb == "export";
-            std::fprintf(stderr, "traverse: %s '%s'; available verbs: %s (traverse --help)\n",
-                         planned ? "this version does not have the verb yet:" : "unknown verb", verb.c_str(),
+            std::fprintf(stderr, "traverse: unknown verb '%s'; available verbs: %s (traverse --help)\n", verb.c_str(),
                          names.c_str());
             return 2;
         }

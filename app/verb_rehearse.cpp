@@ -1,9 +1,13 @@
 // traverse rehearse SCENARIO [--model M.json | --no-slip] [--step-m 0.01] [--out DIR]
+#include "app/check_run.hpp"  // record replay, command table (issue 11)
 #include "app/verbs.hpp"
 #include "app/world.hpp"
 
 #include "assets/model_io.hpp"
 #include "assets/trajectory_io.hpp"
+#include "sequence/command_rules.hpp"
+#include "sequence/record.hpp"
+#include "sim/check.hpp"
 #include "sim/rehearsal.hpp"
 
 #include <cstdio>
@@ -26,6 +30,9 @@ struct RehearseArgs {
 };
 
 int run_rehearse(const RehearseArgs& a) {
+    // A validated sequence record (traverse export) re-runs its recorded inputs.
+    if (Loaded<Json> j = read_json_file(a.scenario); j.ok() && is_record(*j.value))
+        return replay_record(a.scenario, a.out, a.quiet);
     WorldOptions wo;
     wo.frame = a.frame == "mer" ? FrameConvention::Mer : FrameConvention::Site;
     wo.quiet = a.quiet;
@@ -74,6 +81,9 @@ int run_rehearse(const RehearseArgs& a) {
     s["slip"] = slip;
     s["model"] = slip ? model_path : std::string();
     s["effects"] = slip ? model_to_json(model->model->spec())["effects"] : Json::array();
+    s["command_table"] = command_table_json(  // per command, as check's "commands" ("commands" here is the count)
+        command_table(r), w->sequence.text,
+        commanded_durations_s(w->sequence.commands, w->rover, w->scenario.start.yaw_rad), wo.frame);
     if (err.empty()) err = write_text_file(summ, s.dump(2) + "\n");
     if (!err.empty()) {
         std::fprintf(stderr, "%s\n", err.c_str());
@@ -96,8 +106,9 @@ int run_rehearse(const RehearseArgs& a) {
 Verb add_rehearse_verb(CLI::App& app) {
     auto args = std::make_shared<RehearseArgs>();
     CLI::App* sub = app.add_subcommand("rehearse", "drive the scenario's sequence over its terrain; "
-                                                   "writes DIR/trajectory.csv and DIR/summary.json");
-    sub->add_option("scenario", args->scenario, "scenario.json")->required()->check(CLI::ExistingFile);
+                                                   "writes DIR/trajectory.csv and DIR/summary.json. Given a "
+                                                   "record of traverse export, re-runs its inputs and verifies them");
+    sub->add_option("scenario", args->scenario, "scenario.json (or a record written by traverse export)")->required()->check(CLI::ExistingFile);
     auto* model = sub->add_option("--model", args->model, "effects model (slip) JSON");
     sub->add_flag("--no-slip", args->no_slip, "rigid no-slip kinematics (ignore the scenario's model)")->excludes(model);
     sub->add_option("--step-m", args->step_m, "drive step along the surface, metres")->check(kFiniteNumber)->check(CLI::Range(1e-4, 1.0));

@@ -4,6 +4,7 @@
 #include "app/verbs.hpp"
 #include "app/world.hpp"
 
+#include "assets/check_io.hpp"  // render --dispersion (issue 11)
 #include "assets/mesh_io.hpp"
 #if __has_include("assets/model_io.hpp")
 #include "assets/model_io.hpp"  // effects model files (issue 3)
@@ -40,6 +41,7 @@ struct RenderArgs {
     std::string out;
     std::string frame = "site";
     std::string telemetry_frame;  // "" = as --frame
+    std::string dispersion;       // a check report with a dispersion, drawn over the drive
     bool no_labels = false;
     bool quiet = false;
 };
@@ -241,6 +243,27 @@ int run_render(const RenderArgs& a) {
             if (i < measured.outlier.size()) measured.outlier[i] = 1;
         in.measured = &measured;
     }
+    DispersionLayer dispersion;
+    if (!a.dispersion.empty()) {  // the report of traverse check --dispersion N (or merge-dispersion)
+        Loaded<Json> j = read_json_file(a.dispersion, 1u << 30);
+        Loaded<DispersionFile> d = j.ok() ? dispersion_from_json(*j.value, a.dispersion) : Loaded<DispersionFile>{};
+        if (!j.ok() || !d.ok() || d.value->shard_count > 0) {
+            print_diagnostics(j.ok() ? d.errors : j.errors);
+            if (j.ok() && d.ok())
+                std::fprintf(stderr, "%s: a shard holds only some samples: merge the shards first (merge-dispersion)\n",
+                             a.dispersion.c_str());
+            return 2;
+        }
+        const DispersionSummary s = summarize(d.value->results, d.value->zones, d.value->codes, d.value->max_probability);
+        for (const SampleResult& r : d.value->results) dispersion.end_points_m.push_back(Vec2(r.end.x_m, r.end.y_m));
+        dispersion.ellipse_centre_m = Vec2(s.ellipse.x_m, s.ellipse.y_m);
+        dispersion.semi_major_m = s.ellipse.semi_major_m;
+        dispersion.semi_minor_m = s.ellipse.semi_minor_m;
+        dispersion.angle_deg = s.ellipse.angle_deg;
+        dispersion.samples = s.samples;
+        for (const auto& [name, p] : s.zones) dispersion.zones.push_back({name, p.probability, p.lo, p.hi});
+        in.dispersion = &dispersion;
+    }
     {
         char title[256];
         const double dist = shown.samples.empty() ? 0.0 : shown.samples.back().distance_m;
@@ -317,6 +340,10 @@ Verb add_render_verb(CLI::App& app) {
         ->check(CLI::IsMember({"shaded", "slope", "material"}));
     sub->add_option("--samples", args->samples, "anti-aliasing samples per pixel (1 = none)")->check(CLI::Range(1, 16));
     sub->add_flag("--no-labels", args->no_labels, "leave out the command numbers");
+    sub->add_option("--dispersion", args->dispersion,
+                    "a check report with a dispersion (check --dispersion N --json FILE): draw the sampled end "
+                    "poses, the 95 % ellipse and each zone's probability")
+        ->check(CLI::ExistingFile);
     sub->add_option("--telemetry-frame", args->telemetry_frame,
                     "pose convention of the telemetry when it differs from the scenario's (default: --frame)")
         ->check(CLI::IsMember({"site", "mer"}));

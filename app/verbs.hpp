@@ -34,5 +34,8 @@ Verb add_compare_verb(CLI::App& app);
 Verb add_diagnose_verb(CLI::App& app);
 Verb add_fit_verb(CLI::App& app);
 Verb add_history_verb(CLI::App& app);
+Verb add_check_verb(CLI::App& app);
+Verb add_export_verb(CLI::App& app);
+Verb add_merge_dispersion_verb(CLI::App& app);
 
 }  // namespace traverse

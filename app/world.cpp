@@ -90,6 +90,11 @@ std::optional<World> load_world(const std::string& scenario_path, const WorldOpt
         if (z.ok()) w.keepout = *z.value;
         errors.insert(errors.end(), z.errors.begin(), z.errors.end());
     }
+    if (!w.scenario.keepin_path.empty()) {
+        Loaded<std::vector<Zone>> z = load_zones(w.scenario.keepin_path, "name");
+        if (z.ok()) w.keepin = *z.value;
+        errors.insert(errors.end(), z.errors.begin(), z.errors.end());
+    }
     MaterialMap materials;
     if (!w.scenario.materials_path.empty()) {
         Loaded<std::vector<Zone>> z = load_zones(w.scenario.materials_path, "material");

@@ -20,6 +20,7 @@ struct World {
     RoverModel rover;
     Sequence sequence;
     std::vector<Zone> keepout;
+    std::vector<Zone> keepin;  // keep-in corridors (scenario "keepin"), for traverse check
 };
 
 struct WorldOptions {

@@ -21,3 +21,7 @@ target_sources(traverse_assets PRIVATE model_io.cpp)  # effects model files (iss
 pkg_check_modules(URDFDOM REQUIRED IMPORTED_TARGET urdfdom)
 target_sources(traverse_assets PRIVATE urdf_io.cpp)
 target_link_libraries(traverse_assets PRIVATE PkgConfig::URDFDOM)
+# traverse check / export (issue 11): rules files, check reports, input fingerprints (SHA-256 by libcrypto).
+find_package(OpenSSL REQUIRED COMPONENTS Crypto)
+target_sources(traverse_assets PRIVATE rules_io.cpp check_io.cpp sha256.cpp)
+target_link_libraries(traverse_assets PRIVATE OpenSSL::Crypto)

@@ -85,9 +85,10 @@ Loaded<ModelFile> model_from_json(const Json& j, const std::string& file) {
         effects = nullptr;
     }
     for (auto it = j.begin(); it != j.end(); ++it)
-        if (it.key() != "effects" && it.key() != "fit")
+        if (it.key() != "effects" && it.key() != "fit" && it.key() != "covariance")
             out.warnings.push_back({file, 0, 0, "/" + it.key(), "unknown field \"" + it.key() + "\" ignored"});
     if (const Json* fit = r.member(j, "", "fit", false)) mf.fit = *fit;
+    if (const Json* cov = r.member(j, "", "covariance", false)) mf.covariance = *cov;
     if (effects) {
         for (size_t i = 0; i < effects->size(); ++i) {
             const Json& e = (*effects)[i];

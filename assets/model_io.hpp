@@ -19,6 +19,9 @@ struct ModelFile {
     ModelSpec spec;
     std::vector<ParamList> std;  // per effect (empty list when absent); same size as spec.effects
     Json fit;                    // the "fit" block as read (null when absent)
+    // The "covariance" block as read (null when absent): {"params": [names],
+    // "matrix": [[...], ...]}, read by check --dispersion (assets/check_io.hpp).
+    Json covariance;
 };
 
 struct LoadedModel {

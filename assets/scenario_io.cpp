@@ -88,6 +88,7 @@ Loaded<Scenario> load_scenario(const std::string& path, FrameConvention frame) {
     file_field("keepout", false, s.keepout_path);
     file_field("materials", false, s.materials_path);
     file_field("model", false, s.model_path);
+    file_field("keepin", false, s.keepin_path);
     if (auto v = r.string(root, "", "rover", true)) {
         if (v->find('/') == std::string::npos && v->find('.') == std::string::npos) s.rover = *v;
         else s.rover = resolve_path(dir, *v);
@@ -108,8 +109,33 @@ Loaded<Scenario> load_scenario(const std::string& path, FrameConvention frame) {
             warn_unknown_keys(*st, "/start", {"x", "y", "yaw_deg", "z"}, path, out.warnings);
         }
     }
+    if (const Json* g = r.member(root, "", "goal", false)) {  // optional (traverse check)
+        if (!g->is_object()) {
+            r.error("/goal", "expected {\"x\": ..., \"y\": ..., \"tolerance_m\": ...}");
+        } else {
+            auto x = r.number(*g, "/goal", "x", true);
+            auto y = r.number(*g, "/goal", "y", true);
+            auto tol = r.number(*g, "/goal", "tolerance_m", false);
+            auto yaw = r.number(*g, "/goal", "yaw_deg", false);
+            auto yaw_tol = r.number(*g, "/goal", "yaw_tolerance_deg", false);
+            if (tol && !(*tol > 0)) r.error("/goal/tolerance_m", "must be above zero");
+            if (yaw_tol && *yaw_tol < 0) r.error("/goal/yaw_tolerance_deg", "must not be negative");
+            if (yaw_tol && !yaw) r.error("/goal/yaw_tolerance_deg", "needs yaw_deg, the goal heading");
+            if (x && y) {
+                Goal goal;
+                const Vec3 p = from_convention(Vec3(*x, *y, 0.0), frame);
+                goal.p_m = Vec2(p.x(), p.y());
+                if (tol) goal.tolerance_m = *tol;
+                if (yaw) goal.yaw_rad = yaw_from_convention_rad(*yaw, frame);
+                goal.yaw_tolerance_rad = deg_to_rad(yaw_tol ? *yaw_tol : 10.0);
+                s.goal = goal;
+            }
+            warn_unknown_keys(*g, "/goal", {"x", "y", "tolerance_m", "yaw_deg", "yaw_tolerance_deg"}, path,
+                              out.warnings);
+        }
+    }
     warn_unknown_keys(root, "", {"terrain", "rover", "start", "sequence", "keepout", "materials", "model", "name",
-                                 "description"},
+                                 "description", "keepin", "goal"},
                       path, out.warnings);
     if (out.errors.empty()) out.value = s;
     return out;

@@ -4,8 +4,11 @@
 #pragma once
 
 #include "assets/diagnostics.hpp"
+#include "sim/check.hpp"  // Goal
 #include "sim/types.hpp"
 #include "sim/zones.hpp"
+
+#include <optional>
 
 #include <string>
 #include <vector>
@@ -26,7 +29,9 @@ struct Scenario {
     std::string keepout_path;    // "" when absent
     std::string materials_path;  // "" when absent
     std::string model_path;      // "" when absent
+    std::string keepin_path;     // "" when absent: keep-in corridors (GeoJSON, like keepout)
     Pose2 start;                 // our site frame
+    std::optional<Goal> goal;    // optional end-pose goal ("goal": {"x", "y", "tolerance_m", ...}), site frame
 };
 
 Loaded<Scenario> load_scenario(const std::string& path, FrameConvention frame = FrameConvention::Site);

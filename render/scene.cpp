@@ -1074,6 +1074,7 @@ Scene build_scene(const SceneInputs& in, const SceneOptions& o) {
         }
         drive_points.insert(drive_points.end(), extra.begin(), extra.end());
     }
+    if (in.dispersion) add_dispersion_layer(sc, *in.dispersion, t, in.keepout, drive_points);
     sc.camera = fit_camera(drive_points, t, o, O, last_state);
     const GroundRect ground = visible_ground(sc.camera, aspect, t, O);
 

@@ -182,6 +182,22 @@ struct MeasuredPath {
     std::string label = "measured (telemetry)";
 };
 
+// A Monte Carlo dispersion (traverse check --dispersion): the sampled end
+// positions, their 95 % ellipse and each keep-out zone's probability of being
+// entered, drawn over the drive (render/dispersion_layer.cpp).
+struct DispersionLayer {
+    std::vector<Vec2> end_points_m;     // site frame, one per sample
+    Vec2 ellipse_centre_m{0, 0};        // site frame
+    double semi_major_m = 0.0, semi_minor_m = 0.0;
+    double angle_deg = 0.0;             // major axis, CCW from east
+    struct ZoneProbability {
+        std::string zone;               // keep-out zone name (SceneInputs::keepout)
+        double probability = 0.0, lo = 0.0, hi = 0.0;  // with its 95 % interval
+    };
+    std::vector<ZoneProbability> zones;
+    int samples = 0;
+};
+
 enum class ViewKind { Top, Oblique, Chase, Explicit };
 enum class TerrainColouring { Shaded, Slope, Material };
 
@@ -207,9 +223,16 @@ struct SceneInputs {
     const std::vector<Zone>* keepout = nullptr;
     const std::vector<VisualMesh>* visual_meshes = nullptr;  // empty/null: built-in box geometry
     const MeasuredPath* measured = nullptr;
+    const DispersionLayer* dispersion = nullptr;  // null: none
 };
 
 Scene build_scene(const SceneInputs& in, const SceneOptions& options);
+
+// Adds a dispersion's sampled ends (small diamonds), its 95 % ellipse and the
+// zones' probabilities (a tag under each zone's name) to a scene being built;
+// `frame_points_m` receives the ellipse so the camera frames it.
+void add_dispersion_layer(Scene& scene, const DispersionLayer& layer, const Terrain& terrain,
+                          const std::vector<Zone>* keepout, std::vector<Vec3>& frame_points_m);
 
 // Pieces of build_scene, exposed for tests and the editor.
 SceneMesh terrain_mesh(const Terrain& terrain, TerrainColouring colouring, double slope_red_deg);

@@ -276,21 +276,45 @@ Loaded<Sequence> parse_sequence(std::string_view text, const std::string& file, 
     return out;
 }
 
+namespace {
+
+std::string shortest(double v) {
+    char buf[64];
+    const auto r = std::to_chars(buf, buf + sizeof buf, v);
+    return std::string(buf, r.ptr);
+}
+
+// Degrees the parser turns into exactly `rad` (it computes deg * pi / 180),
+// the shortest such decimal among the doubles next to rad * 180 / pi.
+std::string turn_degrees(double rad) {
+    constexpr double kPi = 3.14159265358979323846;
+    const double d0 = rad * 180.0 / kPi;
+    std::string best;
+    double lo = d0, hi = d0;
+    for (int k = 0; k < 8; ++k) {
+        for (double d : {lo, hi}) {
+            if (d * kPi / 180.0 != rad) continue;
+            std::string t = shortest(d);
+            if (best.empty() || t.size() < best.size()) best = std::move(t);
+        }
+        lo = std::nextafter(lo, -HUGE_VAL);
+        hi = std::nextafter(hi, HUGE_VAL);
+    }
+    return best.empty() ? shortest(d0) : best;  // not reachable from text: the nearest degrees
+}
+
+}  // namespace
+
+std::string canonical_text(const Command& c) {
+    if (c.kind == Command::Kind::Arc)
+        return std::isfinite(c.radius_m) ? "ARC length=" + shortest(c.length_m) + " radius=" + shortest(c.radius_m)
+                                         : "ARC length=" + shortest(c.length_m);
+    return std::string("TURN ") + (c.turn_absolute ? "heading=" : "by=") + turn_degrees(c.turn_rad);
+}
+
 std::string to_seq_text(const std::vector<Command>& commands) {
     std::string out;
-    char buf[128];
-    for (const Command& c : commands) {
-        if (c.kind == Command::Kind::Arc) {
-            if (std::isfinite(c.radius_m))
-                std::snprintf(buf, sizeof buf, "ARC length=%.17g radius=%.17g\n", c.length_m, c.radius_m);
-            else
-                std::snprintf(buf, sizeof buf, "ARC length=%.17g\n", c.length_m);
-        } else {
-            std::snprintf(buf, sizeof buf, "TURN %s=%.17g\n", c.turn_absolute ? "heading" : "by",
-                          c.turn_rad * 180.0 / 3.14159265358979323846);
-        }
-        out += buf;
-    }
+    for (const Command& c : commands) out += canonical_text(c) + "\n";
     return out;
 }
 

@@ -41,4 +41,12 @@ Loaded<Sequence> parse_sequence(std::string_view text, const std::string& file,
 // Writes commands back as `.seq` text (round-trips through parse_sequence).
 std::string to_seq_text(const std::vector<Command>& commands);
 
+// A command's canonical text: the keyword in capitals, parameters in a fixed
+// order, numbers in their shortest form that parses back to the same double
+// ("ARC length=2.5 radius=-4", "TURN by=-30"), so parsing the canonical text
+// gives the command bit for bit. A TURN is kept in radians; its degrees are
+// the shortest decimal whose conversion gives those radians back (a turn
+// parsed from text always has one: the degrees it was written in).
+std::string canonical_text(const Command& command);
+
 }  // namespace traverse

@@ -8,3 +8,5 @@ target_include_directories(traverse_sim PUBLIC ${CMAKE_SOURCE_DIR})
 find_package(Ceres REQUIRED)
 find_package(Threads REQUIRED)
 target_link_libraries(traverse_sim PUBLIC Eigen3::Eigen Threads::Threads PRIVATE PkgConfig::MUPARSER Ceres::ceres)
+# Flight-rule checks and the Monte Carlo dispersion (issue 11).
+target_sources(traverse_sim PRIVATE check.cpp dispersion.cpp)

@@ -94,6 +94,9 @@ TEST(Regressions, ValidSeedsLoad) {
     EXPECT_TRUE(run("mesh", "quad.obj"));
     EXPECT_TRUE(run("mesh", "tri.ply"));
     EXPECT_TRUE(run("mesh", "tri.stl"));
+    EXPECT_TRUE(run("rules", "full.json"));
+    EXPECT_TRUE(run("rules", "minimal.json"));
+    EXPECT_TRUE(run("record", "record.json"));
 }
 
 }  // namespace

@@ -15,6 +15,8 @@ if(TRAVERSE_BENCH)
   target_compile_definitions(bench_mesh_import PRIVATE TRAVERSE_SHARED_DIR="${TRAVERSE_SHARED_DIR}")
   add_executable(bench_fit bench_fit.cpp)  # issue 9: diagnose, fit, a 20-drive campaign on 1 and 2 threads
   target_link_libraries(bench_fit PRIVATE traverse_assets traverse_sim benchmark::benchmark)
+  add_executable(bench_check bench_check.cpp)  # issue 11: check, dispersion on 1 and 2 threads
+  target_link_libraries(bench_check PRIVATE traverse_assets traverse_sequence traverse_sim benchmark::benchmark)
 endif()
 
 add_executable(make_dem make_dem.cpp)

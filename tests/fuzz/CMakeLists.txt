@@ -1,7 +1,8 @@
 # libFuzzer targets, one per input reader (README.md here). Configured only
 # with -DTRAVERSE_FUZZ=ON and clang; the whole build is then instrumented for
 # coverage and ASan+UBSan (top-level CMakeLists.txt). `fuzz_all` builds them.
-set(TRAVERSE_FUZZ_TARGETS sequence scenario rover model telemetry geojson dem_descriptor dem_png mesh campaign history)
+set(TRAVERSE_FUZZ_TARGETS sequence scenario rover model telemetry geojson dem_descriptor dem_png mesh campaign history
+  rules record)
 add_custom_target(fuzz_all)
 foreach(t IN LISTS TRAVERSE_FUZZ_TARGETS)
   add_executable(fuzz_${t} fuzz_${t}.cpp)

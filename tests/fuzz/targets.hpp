@@ -11,11 +11,13 @@
 #include "assets/json_util.hpp"
 #include "assets/model_io.hpp"
 #include "assets/rover_io.hpp"
+#include "assets/rules_io.hpp"
 #include "assets/scenario_io.hpp"
 #include "assets/telemetry_io.hpp"
 #include "assets/dem_write.hpp"
 #include "assets/terrain_io.hpp"
 #include "sequence/parser.hpp"
+#include "sequence/record.hpp"
 
 #include <unistd.h>
 
@@ -300,6 +302,40 @@ inline Outcome mesh(const uint8_t* data, size_t size) {
     return outcome_of(r);
 }
 
+// A flight-rules file (traverse check --rules). One that loads must write
+// back (rules_to_json) and load again to the same rules.
+inline Outcome rules(const uint8_t* data, size_t size) {
+    static const RoverModel mer = builtin_mer();
+    const auto r = load_rules_text(as_text(data, size), "fuzz.rules.json", mer);
+    if (r.ok()) {
+        const Json j = rules_to_json(*r.value);
+        const auto again = rules_from_json(j, "fuzz-again.rules.json", mer);
+        if (!again.ok() || rules_to_json(*again.value) != j) {
+            std::fprintf(stderr, "traverse fuzz: rules_to_json output does not load back the same\n");
+            std::abort();
+        }
+    }
+    return outcome_of(r);
+}
+
+// A sequence record (traverse export). One that loads must write back
+// (record_to_json) and load again to the same record, and its .seq text
+// must parse to as many commands as it lists.
+inline Outcome record(const uint8_t* data, size_t size) {
+    const auto r = parse_record(as_text(data, size), "fuzz.record.json");
+    if (r.ok()) {
+        const Json j = record_to_json(*r.value);
+        const auto again = parse_record(j.dump(), "fuzz-again.record.json");
+        const auto seq = parse_sequence(record_seq_text(*r.value), "fuzz-record.seq");
+        if (!again.ok() || record_to_json(*again.value) != j || !seq.ok() ||
+            seq.value->commands.size() != r.value->commands.size()) {
+            std::fprintf(stderr, "traverse fuzz: a record does not write back the same, or its .seq text is wrong\n");
+            std::abort();
+        }
+    }
+    return outcome_of(r);
+}
+
 // Name -> entry point, for the regression replay.
 struct Target {
     const char* name;
@@ -313,7 +349,8 @@ inline const std::vector<Target>& targets() {
         {"sequence", sequence},   {"scenario", scenario},     {"rover", rover},
         {"model", model},         {"telemetry", telemetry},   {"geojson", geojson},
         {"dem_descriptor", dem_descriptor}, {"dem_png", dem_png}, {"mesh", mesh},
-        {"campaign", campaign},   {"history", history},
+        {"campaign", campaign},   {"history", history},       {"rules", rules},
+        {"record", record},
     };
     return all;
 }

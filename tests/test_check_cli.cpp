@@ -1,0 +1,247 @@
+// traverse check / export / merge-dispersion and the record replay as a user
+// meets them: exit codes, the report's fields, the refusal and --force, the
+// record reproducing bit for bit and refusing a changed input, shards merging
+// to the single run's bits, and bad input (exit 2, nothing written).
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace {
+
+struct CliRun {
+    int code = -1;
+    std::string output;
+};
+
+CliRun run(const std::string& args) {
+    const std::string cmd = std::string(TRAVERSE_BINARY) + " " + args + " 2>&1";
+    CliRun r;
+    FILE* p = popen(cmd.c_str(), "r");
+    char buf[4096];
+    size_t n;
+    while ((n = fread(buf, 1, sizeof buf, p)) > 0) r.output.append(buf, n);
+    const int status = pclose(p);
+    r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+    return r;
+}
+
+std::string slurp(const fs::path& p) {
+    std::ifstream f(p, std::ios::binary);
+    std::stringstream ss;
+    ss << f.rdbuf();
+    return ss.str();
+}
+
+class CheckCli : public ::testing::Test {
+protected:
+    void SetUp() override {
+        dir_ = fs::temp_directory_path() / ("traverse_check_" + std::to_string(::getpid()) + "_" +
+                                            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+        fs::remove_all(dir_);
+        fs::create_directories(dir_);
+        std::ofstream(dir_ / "flat.obj") << "v -10 -10 0\nv 10 -10 0\nv 10 10 0\nv -10 10 0\nf 1 2 3\nf 1 3 4\n";
+        std::ofstream(dir_ / "zones.geojson")
+            << R"({"type": "FeatureCollection", "features": [{"type": "Feature", "properties": {"name": "dune"},)"
+            << R"( "geometry": {"type": "Polygon", "coordinates": [[[0, -1], [2, -1], [2, 1], [0, 1], [0, -1]]]}}]})";
+        // Odometry scale 1 with a 5 % standard deviation (a fitted model's "std").
+        std::ofstream(dir_ / "model.json")
+            << R"({"effects": [{"effect": "odometry_scale", "params": {"scale": 1.0}, "std": {"scale": 0.05}}]})";
+    }
+    void TearDown() override { fs::remove_all(dir_); }
+
+    // Starts at x = -5 heading east; the dune is x 0..2.
+    std::string scenario(const std::string& seq, const std::string& extra = "") {
+        std::ofstream(dir_ / "drive.seq") << seq;
+        std::ofstream(dir_ / "scenario.json") << R"({"terrain": "flat.obj", "rover": "mer", "sequence": "drive.seq",)"
+                                              << R"( "keepout": "zones.geojson",)" << extra
+                                              << R"( "start": {"x": -5, "y": 0, "yaw_deg": 0}})";
+        return (dir_ / "scenario.json").string();
+    }
+    std::string p(const char* name) const { return (dir_ / name).string(); }
+    fs::path dir_;
+};
+
+}  // namespace
+
+TEST_F(CheckCli, CleanSequencePassesWithItsCommandTable) {
+    const std::string sc = scenario("ARC length=3\nTURN by=90\nARC length=1\n");
+    const CliRun r = run("check " + sc + " --json " + p("c.json"));
+    ASSERT_EQ(r.code, 0) << r.output;
+    EXPECT_NE(r.output.find("PASSED"), std::string::npos);
+    const json j = json::parse(slurp(dir_ / "c.json"));
+    EXPECT_TRUE(j["passed"].get<bool>());
+    EXPECT_TRUE(j["violations"].empty());
+    ASSERT_EQ(j["commands"].size(), 3u);
+    const json& c0 = j["commands"][0];
+    EXPECT_EQ(c0["index"], 0);
+    EXPECT_EQ(c0["text"], "ARC length=3");
+    EXPECT_NEAR(c0["end"]["x"].get<double>(), -2.0, 1e-6);
+    EXPECT_NEAR(c0["duration_s"].get<double>(), 80.0, 1e-6);  // 3 m at 0.0375 m/s
+    for (const char* k : {"change", "max_tilt_deg", "min_clearance_m", "events", "distance_m"})
+        EXPECT_TRUE(c0.contains(k)) << k;
+    // rehearse's summary.json carries the same table.
+    ASSERT_EQ(run("rehearse " + sc + " -q --out " + p("out")).code, 0);
+    const json s = json::parse(slurp(dir_ / "out/summary.json"));
+    ASSERT_EQ(s["command_table"].size(), 3u);
+    EXPECT_EQ(s["command_table"][2]["text"], "ARC length=1");
+}
+
+TEST_F(CheckCli, ViolationsNameCommandProgressPoseAndSentence) {
+    const std::string sc = scenario("ARC length=2\nARC length=4\n");
+    std::ofstream(dir_ / "rules.json") << R"({"commands": {"max_arc_m": 3.5}})";
+    const CliRun r = run("check " + sc + " --rules " + p("rules.json") + " --json " + p("c.json"));
+    EXPECT_EQ(r.code, 1) << r.output;
+    EXPECT_NE(r.output.find("command 2 of 2"), std::string::npos) << r.output;
+    const json j = json::parse(slurp(dir_ / "c.json"));
+    EXPECT_FALSE(j["passed"].get<bool>());
+    bool keepout = false, arc = false;
+    for (const json& v : j["violations"]) {
+        for (const char* k : {"code", "command", "progress", "x", "y", "message", "text"}) EXPECT_TRUE(v.contains(k)) << k;
+        if (v["code"] == "keepout") {
+            keepout = true;
+            EXPECT_EQ(v["command"], 1);
+            EXPECT_EQ(v["text"], "ARC length=4");
+            EXPECT_EQ(v["zone"], "dune");
+            EXPECT_NEAR(v["progress"].get<double>(), 0.75, 0.01);  // x = -3 + 4 * 0.75 = 0
+            EXPECT_GE(v["x"].get<double>(), 0.0);
+        }
+        if (v["code"] == "arc_length") arc = v["command"] == 1;
+    }
+    EXPECT_TRUE(keepout) << j["violations"].dump();
+    EXPECT_TRUE(arc);
+}
+
+TEST_F(CheckCli, ExportRefusesThenForceIsRecorded) {
+    const std::string sc = scenario("ARC length=6\n");
+    CliRun r = run("export " + sc + " --out " + p("rec.json"));
+    EXPECT_EQ(r.code, 1) << r.output;
+    EXPECT_NE(r.output.find("export refused"), std::string::npos) << r.output;
+    EXPECT_FALSE(fs::exists(dir_ / "rec.json"));
+    EXPECT_FALSE(fs::exists(dir_ / "rec.geojson"));
+    r = run("export " + sc + " --force --out " + p("rec.json"));
+    ASSERT_EQ(r.code, 0) << r.output;
+    const json j = json::parse(slurp(dir_ / "rec.json"));
+    EXPECT_TRUE(j["forced"].get<bool>());
+    EXPECT_FALSE(j["passed"].get<bool>());
+    bool failed_keepout = false;
+    for (const json& c : j["checks"]) failed_keepout |= c["code"] == "keepout" && !c["passed"].get<bool>();
+    EXPECT_TRUE(failed_keepout);
+    EXPECT_TRUE(fs::exists(dir_ / "rec.geojson"));
+}
+
+TEST_F(CheckCli, RecordRoundTripReproducesAndRefusesAChangedTerrain) {
+    const std::string sc = scenario("ARC length=2.5\nTURN by=-30\nARC length=1.5 radius=4\n", R"( "model": "model.json",)");
+    // Clear of the dune (it is ahead at x 0..2): drive south of it.
+    std::ofstream(dir_ / "scenario.json") << R"({"terrain": "flat.obj", "rover": "mer", "sequence": "drive.seq",)"
+                                          << R"( "keepout": "zones.geojson", "model": "model.json",)"
+                                          << R"( "start": {"x": -5, "y": -4, "yaw_deg": 0}})";
+    CliRun r = run("export " + sc + " --out " + p("rec/rec.json"));
+    ASSERT_EQ(r.code, 0) << r.output;
+    const json j = json::parse(slurp(dir_ / "rec/rec.json"));
+    EXPECT_FALSE(j["forced"].get<bool>());
+    EXPECT_EQ(j["seq_text"], "ARC length=2.5\nTURN by=-30\nARC length=1.5 radius=4\n");
+    EXPECT_EQ(j["format"], "traverse-sequence-record");
+    for (const char* k : {"inputs", "checks", "rules_used", "model_used", "predictions", "tool", "created_utc"})
+        EXPECT_TRUE(j.contains(k)) << k;
+    EXPECT_TRUE(j["predictions"]["slip"].is_object());
+    EXPECT_EQ(j["inputs"][0]["sha256"].get<std::string>().size(), 64u);
+    // Re-running the record reproduces it.
+    r = run("rehearse " + p("rec/rec.json") + " --out " + p("replay"));
+    ASSERT_EQ(r.code, 0) << r.output;
+    EXPECT_NE(r.output.find("reproduced bit for bit"), std::string::npos) << r.output;
+    const json s = json::parse(slurp(dir_ / "replay/summary.json"));
+    EXPECT_TRUE(s["record"]["reproduced"].get<bool>());
+    // One byte of the terrain changed (a '0' becomes a '1'): the record refuses.
+    std::string obj = slurp(dir_ / "flat.obj");
+    obj[obj.find('0')] = '1';
+    std::ofstream(dir_ / "flat.obj", std::ios::binary) << obj;
+    r = run("rehearse " + p("rec/rec.json") + " --out " + p("replay2"));
+    EXPECT_EQ(r.code, 2) << r.output;
+    EXPECT_NE(r.output.find("terrain"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("changed since the record was made"), std::string::npos) << r.output;
+    EXPECT_FALSE(fs::exists(dir_ / "replay2/summary.json"));
+    // A missing input.
+    fs::remove(dir_ / "model.json");
+    r = run("rehearse " + p("rec/rec.json") + " --out " + p("replay3"));
+    EXPECT_EQ(r.code, 2) << r.output;
+    EXPECT_NE(r.output.find("missing"), std::string::npos) << r.output;
+}
+
+TEST_F(CheckCli, ShardsMergeToTheSingleRunBitForBit) {
+    // Drives 4.5 m towards the dune's west edge at x = 0 from x = -5: the
+    // rover enters when 4.5 s >= 5, P = 1 - Phi((5/4.5 - 1)/0.05) ~ 0.013.
+    const std::string sc = scenario("ARC length=4.5\n", R"( "model": "model.json",)");
+    const std::string common = "check " + sc + " --dispersion 12 --seed 5 -q --step-m 0.05";
+    CliRun one = run(common + " --threads 1 --json " + p("one.json"));
+    ASSERT_LE(one.code, 1) << one.output;
+    CliRun two = run(common + " --threads 2 --json " + p("two.json"));
+    ASSERT_LE(two.code, 1) << two.output;
+    for (int i = 1; i <= 3; ++i) {
+        const CliRun s = run(common + " --shard " + std::to_string(i) + "/3 --json " + p(("s" + std::to_string(i) + ".json").c_str()));
+        ASSERT_LE(s.code, 1) << s.output;
+    }
+    const CliRun m = run("merge-dispersion " + p("s3.json") + " " + p("s1.json") + " " + p("s2.json") + " --json " + p("merged.json"));
+    ASSERT_LE(m.code, 1) << m.output;
+    const json a = json::parse(slurp(dir_ / "one.json")), b = json::parse(slurp(dir_ / "two.json")),
+               c = json::parse(slurp(dir_ / "merged.json"));
+    EXPECT_EQ(a["dispersion"].dump(), b["dispersion"].dump());
+    EXPECT_EQ(a["dispersion"].dump(), c["dispersion"].dump());
+    EXPECT_EQ(a["passed"], c["passed"]);
+    const json& d = a["dispersion"];
+    EXPECT_EQ(d["samples"], 12);
+    for (const char* k : {"zones", "rules", "end_ellipse_95", "seed"}) EXPECT_TRUE(d.contains(k)) << k;
+    EXPECT_EQ(d["zones"][0]["name"], "dune");
+    EXPECT_EQ(d["zones"][0]["ci95"].size(), 2u);
+    EXPECT_GT(d["end_ellipse_95"]["semi_major_m"].get<double>(), 0.0);
+    // A missing shard, and a shard of another run, are refused.
+    CliRun bad = run("merge-dispersion " + p("s1.json") + " " + p("s2.json"));
+    EXPECT_EQ(bad.code, 2) << bad.output;
+    EXPECT_NE(bad.output.find("missing shard 3/3"), std::string::npos) << bad.output;
+    ASSERT_LE(run("check " + sc + " --dispersion 12 --seed 6 -q --step-m 0.05 --shard 3/3 --json " + p("other.json")).code, 1);
+    bad = run("merge-dispersion " + p("s1.json") + " " + p("s2.json") + " " + p("other.json"));
+    EXPECT_EQ(bad.code, 2) << bad.output;
+    EXPECT_NE(bad.output.find("/dispersion/config"), std::string::npos) << bad.output;
+}
+
+TEST_F(CheckCli, BadInputIsExit2AndWritesNothing) {
+    const std::string sc = scenario("ARC length=1\n");
+    struct Case {
+        std::string args, words;
+    };
+    std::ofstream(dir_ / "typo.json") << R"({"tilt": {"max_dg": 20}})";
+    std::ofstream(dir_ / "negative.json") << R"({"lift_off": {"max_distance_m": -0.5}})";
+    std::ofstream(dir_ / "nan.json") << R"({"tilt": {"max_deg": NaN}})";
+    std::ofstream(dir_ / "zone.json") << R"({"keepout": {"zones": {"dunes": {"margin_m": 1}}}})";
+    std::ofstream(dir_ / "param.json") << R"({"dispersion": {"params": {"odometry_scale.scael": {"std": 0.1}}}})";
+    const std::vector<Case> cases = {
+        {"--rules " + p("typo.json"), "typo.json: at /tilt/max_dg: unknown key \"max_dg\"; did you mean \"max_deg\"?"},
+        {"--rules " + p("negative.json"), "/lift_off/max_distance_m: must not be negative"},
+        {"--rules " + p("nan.json"), "nan.json:1:"},
+        {"--rules " + p("zone.json"), "did you mean 'dune'?"},
+        {"--rules " + p("param.json") + " --model " + p("model.json") + " --dispersion 4",
+         "unknown parameter 'odometry_scale.scael'"},
+        {"--dispersion 0", "--dispersion 0: the number of Monte Carlo samples must be a whole number"},
+        {"--dispersion 1e9", "--dispersion 1e9"},
+        {"--dispersion 2.5", "--dispersion 2.5"},
+        {"--dispersion 4 --shard 4/3", "--shard 4/3"},
+        {"--shard 1/2", "needs --dispersion"},
+    };
+    for (const Case& c : cases) {
+        const CliRun r = run("check " + sc + " " + c.args + " --json " + p("out.json"));
+        EXPECT_EQ(r.code, 2) << c.args << "\n" << r.output;
+        EXPECT_NE(r.output.find(c.words), std::string::npos) << c.args << "\n" << r.output;
+        EXPECT_FALSE(fs::exists(dir_ / "out.json")) << c.args;
+    }
+    // A record whose inputs are missing; a file that is not a record.
+    std::ofstream(dir_ / "notrec.json") << R"({"format": "traverse-sequence-record", "version": 1})";
+    const CliRun r = run("rehearse " + p("notrec.json") + " --out " + p("o"));
+    EXPECT_EQ(r.code, 2) << r.output;
+    EXPECT_NE(r.output.find("notrec.json: at /tool: missing"), std::string::npos) << r.output;
+}
