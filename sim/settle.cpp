@@ -260,6 +260,8 @@ private:
     std::array<double, kWheels> ground_below_{};
 };
 
+bool base_has_surface(const Evaluation& ev, int i) { return ev.wheel[i].has_surface; }
+
 // Is p inside the convex hull of the n <= 6 points (2-D)? Monotone-chain hull, then side tests.
 bool inside_support(std::array<Vec2, kWheels> pts, size_t n, Vec2 p) {
     if (n < 3) return false;
@@ -380,6 +382,79 @@ SettleResult settle(const RoverModel& model, const Terrain& terrain, Pose2 comma
                 }
             if (lift < 0) break;  // all conflicting wheels penetrate: no consistent support
             enabled[lift] = false;
+        }
+    }
+
+    // The contact set gravity chooses. Where joints at their limits leave
+    // wheels relaxed, other sets of wheels may hold the rover too: try
+    // bringing each relaxed wheel down, alone or in place of one that
+    // carries, or lifting one that carries; among the sets that meet their
+    // contacts with no other wheel in the ground, keep the statically stable
+    // one with the lowest centre of mass (the current one unless another is
+    // lower by more than 0.01 mm: no flicker between equals).
+    if (feasible) {
+        bool relaxed = false;
+        for (int i = 0; i < kWheels; ++i) relaxed |= !enabled[i] && ev.wheel[i].has_surface && !sys.over_hole(i);
+        if (relaxed) {
+            struct Choice {
+                Vec6 q;
+                Evaluation ev;
+                std::array<bool, kWheels> enabled;
+                bool stable = false;
+                double com_z = 0.0;
+            };
+            auto judge = [&](Choice& c) {
+                RoverState st = state;
+                from_q(c.q, st);
+                const Vec3 com = p_site_rover(st) + R_site_rover(st) * model.centre_of_mass_m;
+                c.com_z = com.z();
+                std::array<Vec2, kWheels> pts;
+                size_t n = 0;
+                for (int i = 0; i < kWheels; ++i) {
+                    const WheelContact& w = c.ev.wheel[i];
+                    const bool touching = w.has_surface && (c.enabled[i] ? std::abs(c.ev.residual[i]) <= 10 * options.tolerance_m
+                                                                         : w.gap_m <= options.contact_gap_m);
+                    if (touching) pts[n++] = Vec2(w.point_m.x(), w.point_m.y());
+                }
+                c.stable = inside_support(pts, n, com.head<2>());
+            };
+            Choice best{q, ev, enabled};
+            judge(best);
+            const Vec6 q0 = q;  // every alternative starts from the same pose
+            auto consider = [&](std::array<bool, kWheels> set) {
+                if (std::count(set.begin(), set.end(), true) < 3) return;
+                Choice c{q0, Evaluation{}, set};
+                sys.evaluate(c.q, c.ev);
+                const int used = sys.solve(c.q, c.ev, set, options.max_iterations);
+                result.iterations += used;
+                if (ContactSystem::max_abs_residual(c.ev, set) > 10 * options.tolerance_m) return;
+                for (int i = 0; i < kWheels; ++i)
+                    if (!set[i] && c.ev.wheel[i].has_surface && c.ev.wheel[i].gap_m < -options.contact_gap_m) return;
+                judge(c);
+                if ((c.stable && !best.stable) || (c.stable == best.stable && c.com_z < best.com_z - 1e-5)) best = c;
+            };
+            const std::array<bool, kWheels> base = enabled;
+            for (int i = 0; i < kWheels; ++i) {
+                if (!base[i] && base_has_surface(ev, i) && !sys.over_hole(i)) {
+                    std::array<bool, kWheels> with = base;
+                    with[i] = true;
+                    consider(with);
+                    for (int j = 0; j < kWheels; ++j)
+                        if (base[j]) {
+                            std::array<bool, kWheels> swap = with;
+                            swap[j] = false;
+                            consider(swap);
+                        }
+                }
+                if (base[i]) {
+                    std::array<bool, kWheels> without = base;
+                    without[i] = false;
+                    consider(without);
+                }
+            }
+            q = best.q;
+            ev = best.ev;
+            enabled = best.enabled;
         }
     }
 

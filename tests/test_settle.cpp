@@ -6,6 +6,9 @@
 
 #include <gtest/gtest.h>
 
+#include <functional>
+#include <optional>
+
 using namespace traverse;
 
 namespace {
@@ -297,4 +300,139 @@ TEST(Settle, ScratchReusedOnAnotherTerrainGivesTheSameAnswerAsAFreshOne) {
     EXPECT_EQ(s1.z_m, s2.z_m);
     EXPECT_EQ(s1.roll_rad, s2.roll_rad);
     EXPECT_NEAR(tilt_rad(s1), deg_to_rad(20.0), 1e-6);
+}
+
+// The contact set gravity chooses. With the rockers and bogies locked
+// (limits of +-0.001 degree) the rover is a rigid body on six wheels; with
+// one wheel on a block (4, 10 or 20 cm; under lf, lm, lr or rf) it can rest
+// on several triples of wheels. Gravity picks, among the triples that hold every other wheel out
+// of the ground and have the centre of mass over their triangle, the one with
+// the lowest centre of mass. The test finds it by brute force over all
+// twenty triples with its own forward kinematics, then asks the settle.
+namespace {
+
+RoverModel locked_mer() {
+    RoverModel m = builtin_mer();
+    m.rocker_min_rad = m.bogie_min_rad = deg_to_rad(-0.001);
+    m.rocker_max_rad = m.bogie_max_rad = deg_to_rad(0.001);
+    return m;
+}
+
+struct Support {
+    std::array<int, 3> w{};
+    RoverState s;
+    double com_z = 0;
+};
+
+// Gravity's answer for a rigid rover at a pose on ground made of flat
+// patches (heights `ground`), by brute force over all twenty triples.
+std::optional<Support> gravity_support(const RoverModel& m, const std::function<double(double, double)>& ground,
+                                       Pose2 pose) {
+    const double r = m.wheel_radius_m;
+    std::optional<Support> best;
+    for (int i = 0; i < kWheels; ++i)
+        for (int j = i + 1; j < kWheels; ++j)
+            for (int k = j + 1; k < kWheels; ++k) {
+                // z, roll, pitch with those three centres one radius above their ground (Newton, numeric Jacobian).
+                RoverState s;
+                s.pose = pose;
+                s.z_m = r;
+                auto residual = [&](const RoverState& st) {
+                    const auto c = independent_wheel_centres(m, st);
+                    return Vec3(c[i].z() - ground(c[i].x(), c[i].y()) - r, c[j].z() - ground(c[j].x(), c[j].y()) - r,
+                                c[k].z() - ground(c[k].x(), c[k].y()) - r);
+                };
+                bool solved = false;
+                for (int it = 0; it < 30 && !solved; ++it) {
+                    const Vec3 f = residual(s);
+                    if (f.norm() < 1e-12) solved = true;
+                    Eigen::Matrix3d J;
+                    for (int q = 0; q < 3; ++q) {
+                        RoverState d = s;
+                        double* v = q == 0 ? &d.z_m : q == 1 ? &d.roll_rad : &d.pitch_rad;
+                        *v += 1e-7;
+                        J.col(q) = (residual(d) - f) / 1e-7;
+                    }
+                    if (std::abs(J.determinant()) < 1e-9) break;  // collinear wheels: no unique support
+                    const Vec3 dq = J.lu().solve(-f);
+                    s.z_m += dq[0];
+                    s.roll_rad += dq[1];
+                    s.pitch_rad += dq[2];
+                }
+                if (!solved) continue;
+                const auto c = independent_wheel_centres(m, s);
+                bool clear = true;  // no other wheel below its ground
+                for (int w = 0; w < kWheels; ++w) clear &= c[w].z() - ground(c[w].x(), c[w].y()) - r > -1e-6;
+                if (!clear) continue;
+                const Vec3 com = Vec3(s.pose.x_m, s.pose.y_m, s.z_m) + R_site_rover(s) * m.centre_of_mass_m;
+                // Over the triangle of the three contacts (straight below their centres on flat patches).
+                auto side = [&](int a, int b) {
+                    const Vec2 u = c[b].head<2>() - c[a].head<2>(), v = com.head<2>() - c[a].head<2>();
+                    return u.x() * v.y() - u.y() * v.x();
+                };
+                const double s1 = side(i, j), s2 = side(j, k), s3 = side(k, i);
+                if (!((s1 > 0 && s2 > 0 && s3 > 0) || (s1 < 0 && s2 < 0 && s3 < 0))) continue;
+                if (!best || com.z() < best->com_z) best = Support{{i, j, k}, s, com.z()};
+            }
+    return best;
+}
+
+void expect_support(const Support& want, const RoverState& s, const SettleResult& res) {
+    EXPECT_NEAR(s.z_m, want.s.z_m, 1e-4);
+    EXPECT_NEAR(rad_to_deg(s.roll_rad), rad_to_deg(want.s.roll_rad), 0.01);
+    EXPECT_NEAR(rad_to_deg(s.pitch_rad), rad_to_deg(want.s.pitch_rad), 0.01);
+    for (int w : want.w) EXPECT_TRUE(res.wheels[w].in_contact) << kWheelNames[w] << " carries the rover";
+    EXPECT_FALSE(res.flags & kFlagUnstable);
+}
+
+// A block of `h` under the wheel `under` of a rover at the origin.
+std::function<double(double, double)> block_under(const RoverModel& m, int under, double h) {
+    const Vec3 at = m.wheels[under].centre_rover_m;
+    return [at, h](double x, double y) { return (std::abs(x - at.x()) < 0.25 && std::abs(y - at.y()) < 0.25) ? h : 0.0; };
+}
+
+}  // namespace
+
+TEST(Settle, WithJointsLockedGravityChoosesTheStableSupportWithTheLowestCentreOfMass) {
+    const RoverModel m = locked_mer();
+    for (int under : {0, 1, 2, 4})
+        for (double h : {0.04, 0.1, 0.2}) {
+            SCOPED_TRACE(std::to_string(h) + " m under " + kWheelNames[under]);
+            const auto ground = block_under(m, under, h);
+            const Terrain t = build_or_die(grid_mesh(-3, -3, 300, 300, 0.02, ground));
+            const auto want = gravity_support(m, ground, {0, 0, 0});
+            ASSERT_TRUE(want) << "the scene has a stable support";
+            RoverState s;
+            expect_support(*want, s, settle_cold(m, t, {0, 0, 0}, s));
+        }
+}
+
+// The same while driving: each pose settled warm from the last (as the
+// rehearsal does) over and off a block, so a support that was right at one
+// pose must give way to gravity's at the next.
+TEST(Settle, DrivingOverABlockWithJointsLockedEveryPoseRestsWhereGravityPutsIt) {
+    const RoverModel m = locked_mer();
+    for (int under : {0, 1}) {
+        const auto ground = block_under(m, under, 0.1);
+        const Terrain t = build_or_die(grid_mesh(-4, -3, 400, 300, 0.02, ground));
+        RoverState s = initial_guess(m, t, {-1.2, 0, 0});
+        SettleScratch scratch;
+        for (double x = -1.2; x <= 1.2 + 1e-9; x += 0.02) {
+            SCOPED_TRACE("block under " + std::string(kWheelNames[under]) + ", rover at x = " + std::to_string(x));
+            const Pose2 p{x, 0.0, 0.0};
+            const SettleResult res = settle(m, t, p, s, scratch);
+            // Poses with a wheel within reach of the block's edge (a wheel is
+            // round: it meets the edge before its centre is over the block)
+            // are not flat patches: skip them.
+            bool on_rim = false;
+            const double reach = m.wheel_radius_m + 0.03;
+            for (const Vec3& c : independent_wheel_centres(m, s))
+                for (double dx : {-reach, 0.0, reach})
+                    for (double dy : {-reach, 0.0, reach}) on_rim |= ground(c.x() + dx, c.y() + dy) != ground(c.x(), c.y());
+            if (on_rim) continue;
+            const auto want = gravity_support(m, ground, p);
+            ASSERT_TRUE(want);
+            expect_support(*want, s, res);
+        }
+    }
 }
