@@ -194,12 +194,39 @@ Loaded<RoverModel> rover_from_json(const Json& j, const std::string& file) {
         if (auto v = r.vec3(*c, "/chassis", "centre_m", false)) m.chassis_centre_m = *v;
         if (auto v = r.vec3(*c, "/chassis", "size_m", false)) m.chassis_size_m = *v;
     }
+    // "collision": boxes of the body for chassis clearance (default: the chassis box).
+    if (const Json* col = r.member(j, "", "collision", false)) {
+        if (!col->is_array() || col->empty()) {
+            r.error("/collision", "expected a non-empty array of boxes {\"centre_m\": [x, y, z], \"size_m\": [l, w, h]}");
+        } else {
+            for (size_t i = 0; i < col->size(); ++i) {
+                const std::string path = "/collision/" + std::to_string(i);
+                const Json& e = (*col)[i];
+                if (!e.is_object()) {
+                    r.error(path, "expected a box {\"centre_m\": [x, y, z], \"size_m\": [l, w, h]}");
+                    continue;
+                }
+                RoverModel::BodyBox b;
+                const auto c = r.vec3(e, path, "centre_m", true);
+                const auto z = r.vec3(e, path, "size_m", true);
+                if (!c || !z) continue;
+                if (!(z->minCoeff() > 0.0)) {
+                    r.error(path + "/size_m", "every extent must be positive (metres along the rover's x, y, z)");
+                    continue;
+                }
+                b.centre_m = *c;
+                b.size_m = *z;
+                m.body_boxes.push_back(b);
+                warn_unknown_keys(e, path, {"centre_m", "size_m", "name"}, file, out.warnings);
+            }
+        }
+    }
     if (const Json* vis = r.member(j, "", "visuals", false)) read_visuals(r, *vis, directory_of(file), m);
     if (auto f = r.string(j, "", "format", false); f && *f != "traverse-rover/1")
         r.error("/format", "unsupported rover-model format \"" + *f + "\"; this version reads \"traverse-rover/1\"");
     warn_unknown_keys(j, "", {"format", "name", "wheel_radius_m", "wheel_width_m", "joint_axis", "rocker_pivot_m",
                               "bogie_pivot_m", "wheels", "limits_deg", "max_tilt_deg", "drive_speed_mps",
-                              "turn_rate_deg_s", "centre_of_mass_m", "chassis", "visuals", "description"},
+                              "turn_rate_deg_s", "centre_of_mass_m", "chassis", "collision", "visuals", "description"},
                       file, out.warnings);
     if (!out.errors.empty()) return out;
     for (const std::string& p : validate(m)) r.error("", p);
@@ -258,6 +285,11 @@ Json rover_to_json(const RoverModel& m) {
     j["turn_rate_deg_s"] = rad_to_deg(m.turn_rate_radps);
     j["centre_of_mass_m"] = v3(m.centre_of_mass_m);
     j["chassis"] = {{"centre_m", v3(m.chassis_centre_m)}, {"size_m", v3(m.chassis_size_m)}};
+    if (!m.body_boxes.empty()) {
+        Json col = Json::array();
+        for (const RoverModel::BodyBox& b : m.body_boxes) col.push_back({{"centre_m", v3(b.centre_m)}, {"size_m", v3(b.size_m)}});
+        j["collision"] = col;
+    }
     return j;
 }
 

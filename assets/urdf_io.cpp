@@ -626,6 +626,36 @@ Loaded<RoverModel> urdf_rover_from_string(const std::string& xml, const std::str
     const double front_x = m.wheels[0].centre_rover_m.x(), rear_x = m.wheels[2].centre_rover_m.x();
     m.chassis_centre_m = Vec3(0.5 * (front_x + rear_x), 0.0, pivot_z);
     m.chassis_size_m = Vec3(0.75 * (front_x - rear_x), 1.6 * half_y, std::max(0.1, 0.5 * (pivot_z + m.wheel_radius_m) - m.wheel_radius_m));
+    // Collision geometry of the body: every <collision> box of the chassis
+    // link and of the links fixed to it (not those of the rockers, bogies or
+    // wheels, which move), as its bounding box in our frame.
+    {
+        std::vector<int> body{chassis};
+        for (size_t k = 0; k < body.size(); ++k)
+            for (int c : N[body[k]].children)
+                if (N[c].joint && N[c].joint->type == urdf::Joint::FIXED) body.push_back(c);
+        int other = 0;
+        for (int i : body)
+            for (const urdf::CollisionSharedPtr& col : N[i].link->collision_array) {
+                if (!col || !col->geometry) continue;
+                if (col->geometry->type != urdf::Geometry::BOX) {
+                    ++other;
+                    continue;
+                }
+                const auto* box = static_cast<const urdf::Box*>(col->geometry.get());
+                const Iso T = T_ours_root * N[i].T_root_link * to_iso(col->origin);
+                const Vec3 h(0.5 * box->dim.x, 0.5 * box->dim.y, 0.5 * box->dim.z);
+                const Mat3 A = T.rotation().cwiseAbs();  // half extents of the rotated box
+                m.body_boxes.push_back({T.translation(), 2.0 * (A * h)});
+            }
+        if (!m.body_boxes.empty())
+            notes.push_back("chassis clearance from the URDF's " + std::to_string(m.body_boxes.size()) +
+                            " body <collision> box(es)" +
+                            (other ? " (" + std::to_string(other) + " non-box collision shapes ignored)" : ""));
+        else if (other)
+            notes.push_back("the body's " + std::to_string(other) +
+                            " <collision> shapes are not boxes; chassis clearance uses a box estimated from the pivots");
+    }
     if (sc.centre_of_mass_m) {
         m.centre_of_mass_m = *sc.centre_of_mass_m;
     } else {

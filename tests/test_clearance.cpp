@@ -2,6 +2,7 @@
 // reported: once when they start, once when they end, the start pose's as
 // the start's. Expected values come from the rover's geometry, not from runs.
 #include "assets/rover_io.hpp"
+#include "assets/urdf_io.hpp"
 #include "sim/clearance.hpp"
 #include "sim/rehearsal.hpp"
 #include "sim/settle.hpp"
@@ -10,6 +11,9 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
 
 namespace traverse {
 namespace {
@@ -50,6 +54,62 @@ TEST(Clearance, OnATiltedPlaneItIsTheSameDistanceAlongTheChassisAxis) {
             EXPECT_NEAR(body_clearance(m, t, settled(m, t, {0, 0, yaw})).min_m, level_clearance(m), 2e-3)
                 << slope << " deg, yaw " << yaw;
         }
+}
+
+// The rover JSON's "collision" boxes replace the chassis box: the
+// clearance is the lowest box bottom above the ground (origin one wheel
+// radius up on level ground), and they survive a save and reload.
+TEST(Clearance, TheRoverFilesCollisionBoxesAreWhatClears) {
+    Json j = rover_to_json(builtin_mer());
+    j["collision"] = Json::array({Json{{"centre_m", {0.0, 0.0, 0.25}}, {"size_m", {0.8, 0.6, 0.2}}},
+                                  Json{{"centre_m", {0.3, 0.0, 0.10}}, {"size_m", {0.2, 0.2, 0.1}}}});  // a low mast foot
+    const Loaded<RoverModel> r = rover_from_json(j, "rover.json");
+    ASSERT_TRUE(r.value) << (r.errors.empty() ? "" : r.errors.front().message);
+    ASSERT_EQ(r.value->body_boxes.size(), 2u);
+    const RoverModel& m = *r.value;
+    const Terrain t = build_or_die(tilted_plane(0.0, 0.0, 5.0, 0.2));
+    const BodyClearance c = body_clearance(m, t, settled(m, t, {0, 0, 0.3}));
+    EXPECT_NEAR(c.min_m, m.wheel_radius_m + 0.10 - 0.05, 1e-6) << "the lower box decides";
+    EXPECT_EQ(c.box, 1);
+    const Loaded<RoverModel> again = rover_from_json(rover_to_json(m), "again.json");
+    ASSERT_TRUE(again.value);
+    EXPECT_EQ(again.value->body_boxes.size(), 2u);
+    // A box with a zero or negative extent is an error naming the field.
+    j["collision"][1]["size_m"] = {0.2, -0.2, 0.1};
+    const Loaded<RoverModel> bad = rover_from_json(j, "rover.json");
+    EXPECT_FALSE(bad.value);
+    ASSERT_FALSE(bad.errors.empty());
+    EXPECT_NE(format(bad.errors.front()).find("/collision/1/size_m"), std::string::npos) << format(bad.errors.front());
+}
+
+// A URDF's <collision> box on the chassis link becomes the body's collision
+// geometry: M2020's Body_Chassis is RSVP's navigation frame (origin on the
+// ground, z down), so a box centred 0.9 m up with 0.4 m of height clears
+// level ground by 0.9 - 0.2 = 0.7 m whatever our frame's origin is.
+TEST(Clearance, AUrdfsChassisCollisionBoxIsWhatClears) {
+    const std::filesystem::path src = TRAVERSE_SHARED_DIR "/data/m2020-rsvp/m2020.urdf";
+    std::ifstream in(src);
+    ASSERT_TRUE(in) << src;
+    std::stringstream ss;
+    ss << in.rdbuf();
+    std::string xml = ss.str();
+    const std::string chassis = "<link name=\"Body_Chassis\">";
+    const size_t at = xml.find(chassis);
+    ASSERT_NE(at, std::string::npos);
+    xml.insert(at + chassis.size(),
+               "<collision><origin xyz=\"0.1 0 -0.9\" rpy=\"0 0 0\"/><geometry><box size=\"1.0 0.8 0.4\"/></geometry></collision>");
+    const std::filesystem::path dir = std::filesystem::temp_directory_path() / "traverse_urdf_collision";
+    std::filesystem::create_directories(dir);
+    const std::filesystem::path file = dir / "m2020_collision.urdf";
+    std::ofstream(file) << xml;
+    const Loaded<RoverModel> r = load_urdf_rover(file.string());
+    ASSERT_TRUE(r.value) << (r.errors.empty() ? "" : r.errors.front().message);
+    ASSERT_EQ(r.value->body_boxes.size(), 1u);
+    const RoverModel& m = *r.value;
+    EXPECT_NEAR(r.value->body_boxes[0].size_m.z(), 0.4, 1e-9);
+    const Terrain t = build_or_die(tilted_plane(0.0, 0.0, 8.0, 0.2));
+    EXPECT_NEAR(body_clearance(m, t, settled(m, t, {0, 0, 0.0})).min_m, 0.7, 1e-3);
+    std::filesystem::remove_all(dir);
 }
 
 // A ridge 20 cm wide under the middle of the rover, between its wheels,
