@@ -242,18 +242,16 @@ private:
         jumped_wheel_ = -1;
         blocked_wheel_ = -1;
         dropped_wheel_ = -1;
-        ground_before_ = ground_under_wheels();
+        for (int w = 0; w < kWheels; ++w) centre_before_[w] = last_.wheels[w].centre_m;
         advance(m, 0);
         return true;
     }
 
-    std::array<double, kWheels> ground_under_wheels() const {
-        std::array<double, kWheels> g{};
-        for (int w = 0; w < kWheels; ++w) {
-            const Vec3& c = last_.wheels[w].centre_m;
-            g[w] = terrain_.height_at(c.x(), c.y()).value_or(c.z() - rover_.wheel_radius_m);
-        }
-        return g;
+    // The terrain height under wheel w before the step (for messages only:
+    // not paid on every step).
+    double ground_before(int w) const {
+        const Vec3& c = centre_before_[w];
+        return terrain_.height_at(c.x(), c.y()).value_or(c.z() - rover_.wheel_radius_m);
     }
 
     void move_and_settle(const StepMotion& m) {
@@ -407,7 +405,7 @@ private:
         const WheelContact& wc = last_.wheels[w];
         Vec2 ahead(wc.point_m.x() - wc.centre_m.x(), wc.point_m.y() - wc.centre_m.y());
         if (ahead.norm() < 1e-6) ahead = heading_dir();
-        const double size = height_range_ahead(wc.point_m, ahead.normalized()).first - ground_before_[w];
+        const double size = height_range_ahead(wc.point_m, ahead.normalized()).first - ground_before(w);
         const double angle = std::acos(std::clamp(wc.normal.z(), -1.0, 1.0));
         char buf[400];
         if (angle < kMaxClimbAngleRad) {
@@ -635,7 +633,7 @@ private:
     int jumped_wheel_ = -1;  // wheel whose centre jumped in the last step (a discontinuity)
     int blocked_wheel_ = -1; // wheel pushed into a contact steeper than kMaxClimbAngleRad
     int dropped_wheel_ = -1; // wheel going down beside a contact steeper than that
-    std::array<double, kWheels> ground_before_{};  // terrain height under each wheel before the step
+    std::array<Vec3, kWheels> centre_before_{};  // wheel centres before the step
     double jump_m_ = 0.0;
 };
 

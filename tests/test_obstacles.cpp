@@ -101,7 +101,40 @@ std::vector<Obstacle> obstacles() {
     // A ridge 45 cm tall across the path: no wheel climbs it.
     o.push_back({"ridge 45 cm", [] { return profile_terrain({{-4, 0}, {1, 0}, {1, 0.45}, {1.3, 0.45}, {1.3, 0}, {6, 0}}); },
                  -2.0, 0, 5.0, false});
+    // Single rocks under the left wheels only (their track is y = 0.53):
+    // 30 cm square blocks on a 2 cm grid. One low enough for any wheel; one
+    // higher than a wheel can roll onto (its face is steeper than the limit).
+    const auto rock = [](double h) {
+        return [h] {
+            return build_or_die(grid_mesh(-4, -2, 500, 200, 0.02, [h](double x, double y) {
+                return (x > 1.0 && x < 1.3 && std::abs(y - 0.53) < 0.15) ? h : 0.0;
+            }));
+        };
+    };
+    o.push_back({"rock 5 cm under the left wheels", rock(0.05), -2.0, 0, 5.0, true});
+    o.push_back({"rock 25 cm under the left wheels", rock(0.25), -2.0, 0, 5.0, false});
     return o;
+}
+
+// A DEM hole (cells without data) across the path: the first wheel over it
+// stops the drive with "hole" at every step size, at the hole's edge.
+TEST(Obstacles, AHoleInTheTerrainStopsTheDriveAtItsEdgeAtEveryStepSize) {
+    const Terrain t = build_or_die(grid_mesh(
+        -4, -3, 400, 300, 0.02, [](double, double) { return 0.0; },
+        [](double x, double) { return !(x > 1.0 && x < 1.6); }));
+    const double front = builtin_mer().wheels[0].centre_rover_m.x(), r = builtin_mer().wheel_radius_m;
+    for (double step : {0.005, 0.01, 0.02, 0.05}) {
+        RehearsalOptions o;
+        o.step_m = step;
+        const Rehearsal d = rehearse(builtin_mer(), t, {arc_command(4.0)}, {-2.0, 0.0, 0.0}, o);
+        EXPECT_FALSE(d.completed) << step;
+        ASSERT_FALSE(d.events.empty());
+        EXPECT_EQ(d.events.back().code, "hole") << step << ": " << d.events.back().message;
+        // Stopped with the front wheels at the edge, not beyond it by more than a step.
+        const double front_x = d.samples.back().state.pose.x_m + front;
+        EXPECT_GT(front_x, 1.0 - r - step) << step;
+        EXPECT_LT(front_x, 1.0 + step + 1e-9) << step;
+    }
 }
 
 TEST(Obstacles, EveryVerdictIsTheSameAtEveryStepSizeAndFollowsTheKinematicLimit) {
