@@ -97,6 +97,12 @@ TEST(Regressions, ValidSeedsLoad) {
     EXPECT_TRUE(run("rules", "full.json"));
     EXPECT_TRUE(run("rules", "minimal.json"));
     EXPECT_TRUE(run("record", "record.json"));
+    EXPECT_TRUE(run("urdf", "tiny.urdf"));
+    EXPECT_TRUE(run("urdf", "tiny-collision.urdf"));
+    EXPECT_TRUE(run("geotiff", "small.tif"));
+    EXPECT_TRUE(run("geotiff", "nodata.tif"));
+    EXPECT_TRUE(run("rover_file", "collision.json"));
+    EXPECT_TRUE(run("rover_file", "mer.json"));
 }
 
 }  // namespace

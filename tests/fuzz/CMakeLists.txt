@@ -2,7 +2,7 @@
 # with -DTRAVERSE_FUZZ=ON and clang; the whole build is then instrumented for
 # coverage and ASan+UBSan (top-level CMakeLists.txt). `fuzz_all` builds them.
 set(TRAVERSE_FUZZ_TARGETS sequence scenario rover model telemetry geojson dem_descriptor dem_png mesh campaign history
-  rules record)
+  rules record urdf geotiff rover_file)
 add_custom_target(fuzz_all)
 foreach(t IN LISTS TRAVERSE_FUZZ_TARGETS)
   add_executable(fuzz_${t} fuzz_${t}.cpp)

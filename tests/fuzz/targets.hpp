@@ -14,6 +14,7 @@
 #include "assets/rules_io.hpp"
 #include "assets/scenario_io.hpp"
 #include "assets/telemetry_io.hpp"
+#include "assets/urdf_io.hpp"
 #include "assets/dem_write.hpp"
 #include "assets/terrain_io.hpp"
 #include "sequence/parser.hpp"
@@ -337,6 +338,27 @@ inline Outcome record(const uint8_t* data, size_t size) {
 }
 
 // Name -> entry point, for the regression replay.
+// A URDF's text, with a fixed sidecar giving the wheel size (meshes it names
+// are missing: the importer warns and draws boxes).
+inline Outcome urdf(const uint8_t* data, size_t size) {
+    static const Json sidecar = {{"wheel_diameter_m", 0.2}};
+    const std::string dir = scratch_dir().string();
+    return outcome_of(urdf_rover_from_string(as_text(data, size), dir + "/fuzz.urdf", &sidecar, dir + "/fuzz.rover.json"));
+}
+
+// The bytes as a GeoTIFF DEM file (GDAL reads it).
+inline Outcome geotiff(const uint8_t* data, size_t size) {
+    const std::string path = write_scratch("fuzz.tif", data, size);
+    return outcome_of(load_terrain(path, fuzz_terrain_limits()));
+}
+
+// load_rover as a whole: a rover file read from disk (its visuals' meshes
+// resolved beside it), not only the JSON reader.
+inline Outcome rover_file(const uint8_t* data, size_t size) {
+    const std::string path = write_scratch("fuzz-file.rover.json", data, size);
+    return outcome_of(load_rover(path, scratch_dir().string()));
+}
+
 struct Target {
     const char* name;
     Outcome (*run)(const uint8_t*, size_t);
@@ -350,7 +372,8 @@ inline const std::vector<Target>& targets() {
         {"model", model},         {"telemetry", telemetry},   {"geojson", geojson},
         {"dem_descriptor", dem_descriptor}, {"dem_png", dem_png}, {"mesh", mesh},
         {"campaign", campaign},   {"history", history},       {"rules", rules},
-        {"record", record},
+        {"record", record},       {"urdf", urdf},             {"geotiff", geotiff},
+        {"rover_file", rover_file},
     };
     return all;
 }
