@@ -392,7 +392,9 @@ SettleResult settle(const RoverModel& model, const Terrain& terrain, Pose2 comma
     // contacts with no other wheel in the ground, keep the statically stable
     // one with the lowest centre of mass (the current one unless another is
     // lower by more than 0.01 mm: no flicker between equals).
-    if (feasible) {
+    bool at_limit = false;
+    for (int j = kRocker; j <= kBogieR; ++j) at_limit |= q[j] <= sys.lo()[j] + 1e-9 || q[j] >= sys.hi()[j] - 1e-9;
+    if (feasible && at_limit) {
         bool relaxed = false;
         for (int i = 0; i < kWheels; ++i) relaxed |= !enabled[i] && ev.wheel[i].has_surface && !sys.over_hole(i);
         if (relaxed) {
