@@ -226,17 +226,18 @@ private:
     }
 
     // Applies a horizontal motion in the mid-step heading frame and settles.
-    // Applies a horizontal motion in the mid-step heading frame and settles.
     //
     // Sub-stepping: where the configuration changes fast within the step --
-    // a wheel moves much further than the step, starts or stops touching, or
-    // its contact turns (onto an edge, a face) -- the step is halved, down to
-    // kMinSubstepM of motion. The verdicts are taken at that resolution, so
-    // they do not depend on the rehearsal's step: a wheel that still jumps
-    // within kMinSubstepM is a discontinuity (blocked up, or a drop), and a
-    // wheel pushed against a contact steeper than kMaxClimbAngleRad from
-    // straight below its centre is blocked. The output keeps one sample per
-    // rehearsal step.
+    // a wheel moves much further than the step, starts or stops touching,
+    // starts to sink, or its contact turns (onto an edge, a face) -- the step
+    // is halved, down to kMinSubstepM of motion. The verdicts are taken at
+    // that resolution, so they do not depend on the rehearsal's step: a wheel
+    // that still jumps onto the ground within kMinSubstepM is a discontinuity
+    // (blocked up, or a drop); one pushed against a contact steeper than
+    // kMaxClimbAngleRad from straight below its centre is blocked; one going
+    // down beside a contact level with its axle drops; one pressed into a
+    // face the suspension cannot lift it onto is jammed (blocked). The output
+    // keeps one sample per rehearsal step (docs/kinematics.md).
     bool step(const StepMotion& m, double /*dt*/) {
         prev_origin_ = p_site_rover(state_);
         jumped_wheel_ = -1;
@@ -323,9 +324,9 @@ private:
             jumped_wheel_ = worst_w;
             jump_m_ = last_.wheels[worst_w].centre_m.z() - c0.wheels[worst_w].centre_m.z();
         }
-        // A wheel pressed into the terrain that no suspension motion lifts out
-        // (the contact equations have no solution with it on the surface): a
-        // jam, whatever its contact angle.
+        // A wheel pressed into an edge or face that no suspension motion lifts
+        // it out of (the contact equations have no solution with it on the
+        // surface): a jam (see jammed()).
         if (!last_.converged)
             for (int w = 0; w < kWheels && blocked_wheel_ < 0; ++w)
                 if (jammed(last_.wheels[w])) blocked_wheel_ = w;
