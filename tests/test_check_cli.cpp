@@ -245,3 +245,21 @@ TEST_F(CheckCli, BadInputIsExit2AndWritesNothing) {
     EXPECT_EQ(r.code, 2) << r.output;
     EXPECT_NE(r.output.find("notrec.json: at /tool: missing"), std::string::npos) << r.output;
 }
+
+// render --dispersion draws a check's samples, ellipse and zone
+// probabilities over the map: the picture changes where they are drawn, and
+// a file that is not a check report with a dispersion is a clear error.
+TEST_F(CheckCli, RenderDrawsTheDispersionAndRefusesAReportWithoutOne) {
+    const std::string sc = scenario("ARC length=4.5\n", R"( "model": "model.json",)");
+    ASSERT_LE(run("check " + sc + " --dispersion 30 --seed 3 -q --step-m 0.05 --json " + p("d.json")).code, 1);
+    ASSERT_LE(run("check " + sc + " -q --step-m 0.05 --json " + p("plain.json")).code, 1);
+    const CliRun with = run("render " + sc + " --dispersion " + p("d.json") + " --view top --size 640x360 --out " + p("with.png"));
+    ASSERT_EQ(with.code, 0) << with.output;
+    const CliRun without = run("render " + sc + " --view top --size 640x360 --out " + p("without.png"));
+    ASSERT_EQ(without.code, 0) << without.output;
+    EXPECT_NE(slurp(dir_ / "with.png"), slurp(dir_ / "without.png")) << "the dispersion layer drew nothing";
+    const CliRun bad = run("render " + sc + " --dispersion " + p("plain.json") + " --view top --size 640x360 --out " + p("bad.png"));
+    EXPECT_EQ(bad.code, 2) << bad.output;
+    EXPECT_NE(bad.output.find("plain.json"), std::string::npos) << bad.output;
+    EXPECT_FALSE(fs::exists(dir_ / "bad.png"));
+}
