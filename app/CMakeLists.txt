@@ -15,3 +15,23 @@ if(NOT git_rc EQUAL 0 OR TRAVERSE_GIT_DESCRIBE STREQUAL "")
   set(TRAVERSE_GIT_DESCRIBE "unknown")
 endif()
 set_source_files_properties(check_run.cpp PROPERTIES COMPILE_DEFINITIONS "TRAVERSE_GIT_DESCRIBE=\"${TRAVERSE_GIT_DESCRIBE}\"")
+
+# The editor (issue 12). traverse_editor_core: the session, its actions, the
+# rehearsal worker, the script runner and the session's scene -- no ImGui and
+# no GL, so the tests drive it directly. traverse-editor: the ImGui panels and
+# the two front ends (headless OSMesa, GLFW window) around it.
+find_package(Threads REQUIRED)
+add_library(traverse_editor_core STATIC editor/session.cpp editor/rehearser.cpp editor/script.cpp
+  editor/editor_scene.cpp)
+target_link_libraries(traverse_editor_core PUBLIC traverse_app Threads::Threads)
+
+pkg_check_modules(IMGUI REQUIRED IMPORTED_TARGET imgui)
+pkg_check_modules(GLFW3 REQUIRED IMPORTED_TARGET glfw3)
+pkg_check_modules(X11 REQUIRED IMPORTED_TARGET x11)
+find_library(MESHOPTIMIZER_LIB meshoptimizer REQUIRED)
+add_library(traverse_editor_gui STATIC editor/gui.cpp editor/panel_files.cpp editor/panel_sequence.cpp
+  editor/panel_effects.cpp editor/panel_validation.cpp editor/panel_measurement.cpp editor/panel_timeline.cpp
+  editor/panel_help.cpp)
+target_link_libraries(traverse_editor_gui PUBLIC traverse_editor_core traverse_render PkgConfig::IMGUI ${MESHOPTIMIZER_LIB})
+add_executable(traverse-editor editor/main.cpp)
+target_link_libraries(traverse-editor PRIVATE traverse_editor_gui PkgConfig::GLFW3 PkgConfig::X11)

@@ -51,13 +51,18 @@ void Progress::done() {
     enabled_ = false;
 }
 
-std::optional<World> load_world(const std::string& scenario_path, const WorldOptions& opt) {
+Loaded<World> load_world_diagnosed(const std::string& scenario_path, const WorldOptions& opt) {
+    Loaded<World> out;
+    auto fail = [&](const std::vector<Diagnostic>& errors) {
+        out.errors.insert(out.errors.end(), errors.begin(), errors.end());
+        return std::move(out);
+    };
+    auto warn = [&](const std::vector<Diagnostic>& warnings) {
+        out.warnings.insert(out.warnings.end(), warnings.begin(), warnings.end());
+    };
     Loaded<Scenario> sc = load_scenario(scenario_path, opt.frame);
-    print_diagnostics(sc.warnings, "warning");
-    if (!sc.ok()) {
-        print_diagnostics(sc.errors);
-        return std::nullopt;
-    }
+    warn(sc.warnings);
+    if (!sc.ok()) return fail(sc.errors);
     World w;
     w.scenario = *sc.value;
     std::vector<Diagnostic> errors;
@@ -65,15 +70,12 @@ std::optional<World> load_world(const std::string& scenario_path, const WorldOpt
     Loaded<RoverModel> rover = load_rover(w.scenario.rover, "");
     if (rover.ok()) w.rover = *rover.value;
     errors.insert(errors.end(), rover.errors.begin(), rover.errors.end());
-    print_diagnostics(rover.warnings, "warning");
-    if (rover.ok() && !opt.quiet)  // what an importer assumed (a URDF's limits, rates, ...)
-        for (const std::string& n : w.rover.notes)
-            std::fprintf(stderr, "note: %s: assumed: %s\n", w.scenario.rover.c_str(), n.c_str());
+    warn(rover.warnings);
 
     Loaded<std::string> text = read_text_file(w.scenario.sequence_path);
     if (text.ok()) {
         Loaded<Sequence> seq = parse_sequence(*text.value, w.scenario.sequence_path);
-        print_diagnostics(seq.warnings, "warning");
+        warn(seq.warnings);
         if (seq.ok()) w.sequence = *seq.value;
         // An absolute TURN heading is a pose: in MER's frame it is clockwise
         // from north. Relative turns and arc radii keep the spec's meaning
@@ -101,19 +103,13 @@ std::optional<World> load_world(const std::string& scenario_path, const WorldOpt
         if (z.ok()) materials.zones = *z.value;
         errors.insert(errors.end(), z.errors.begin(), z.errors.end());
     }
-    if (!errors.empty()) {  // report cheap problems before the expensive terrain load
-        print_diagnostics(errors);
-        return std::nullopt;
-    }
+    if (!errors.empty()) return fail(errors);  // report cheap problems before the expensive terrain load
     {
         Progress p("loading terrain", opt.quiet);
         p.update(0.0);
         Loaded<Terrain> t = load_terrain(w.scenario.terrain_path);
-        print_diagnostics(t.warnings, "warning");
-        if (!t.ok()) {
-            print_diagnostics(t.errors);
-            return std::nullopt;
-        }
+        warn(t.warnings);
+        if (!t.ok()) return fail(t.errors);
         w.terrain = std::move(*t.value);
         w.terrain->materials = std::move(materials);
     }
@@ -129,19 +125,31 @@ std::optional<World> load_world(const std::string& scenario_path, const WorldOpt
                       "the start (%.2f, %.2f) is not on the terrain (it spans %s, site frame); "
                       "move the start or check --frame",
                       p.x(), p.y(), extent);
-        print_diagnostics({{w.scenario.file, 0, 0, "/start", msg}});
-        return std::nullopt;
+        return fail({{w.scenario.file, 0, 0, "/start", msg}});
     }
     auto check_zones = [&](const std::vector<Zone>& zones, const std::string& file, const char* what) {
         for (const Zone& z : zones)
             if (z.max_m.x() < lo.x() || z.min_m.x() > hi.x() || z.max_m.y() < lo.y() || z.min_m.y() > hi.y())
-                print_diagnostics({{file, 0, 0, "", std::string(what) + " '" + z.name + "' lies wholly outside the terrain (" +
-                                                        extent + "): coordinates must be site-frame metres, not longitude/latitude"}},
-                                  "warning");
+                warn({{file, 0, 0, "", std::string(what) + " '" + z.name + "' lies wholly outside the terrain (" + extent +
+                                           "): coordinates must be site-frame metres, not longitude/latitude"}});
     };
     check_zones(w.keepout, w.scenario.keepout_path, "keep-out zone");
     check_zones(w.terrain->materials.zones, w.scenario.materials_path, "material zone");
-    return w;
+    out.value = std::move(w);
+    return out;
+}
+
+std::optional<World> load_world(const std::string& scenario_path, const WorldOptions& opt) {
+    Loaded<World> w = load_world_diagnosed(scenario_path, opt);
+    print_diagnostics(w.warnings, "warning");
+    if (!w.ok()) {
+        print_diagnostics(w.errors);
+        return std::nullopt;
+    }
+    if (!opt.quiet)  // what an importer assumed (a URDF's limits, rates, ...)
+        for (const std::string& n : w.value->rover.notes)
+            std::fprintf(stderr, "note: %s: assumed: %s\n", w.value->scenario.rover.c_str(), n.c_str());
+    return std::move(*w.value);
 }
 
 }  // namespace traverse

@@ -28,6 +28,8 @@ struct WorldOptions {
     bool quiet = false;
 };
 
+// Loads the world, returning every problem as a value (the editor shows them).
+Loaded<World> load_world_diagnosed(const std::string& scenario_path, const WorldOptions& options);
 // Loads the world; on failure prints the diagnostics to stderr and returns nullopt.
 std::optional<World> load_world(const std::string& scenario_path, const WorldOptions& options);
 

@@ -848,7 +848,7 @@ Scene build_scene(const SceneInputs& in, const SceneOptions& o) {
     Scene sc;
     sc.origin_m = t.origin_m();
     sc.title = o.title;
-    sc.meshes.push_back(terrain_mesh(t, o.colouring, o.slope_red_deg));
+    if (in.terrain_mesh) sc.meshes.push_back(terrain_mesh(t, o.colouring, o.slope_red_deg));
     const Vec3& O = sc.origin_m;
     const double cell = std::max(0.02, std::min(0.25, t.cell_size_m() * 0.5));
     const double lift = 0.02;  // lines ride 2 cm above the ground

@@ -224,6 +224,9 @@ struct SceneInputs {
     const std::vector<VisualMesh>* visual_meshes = nullptr;  // empty/null: built-in box geometry
     const MeasuredPath* measured = nullptr;
     const DispersionLayer* dispersion = nullptr;  // null: none
+    // false: no terrain mesh in the scene (the editor keeps its own, built once
+    // per terrain and colouring, and puts it in before drawing).
+    bool terrain_mesh = true;
 };
 
 Scene build_scene(const SceneInputs& in, const SceneOptions& options);

@@ -1,0 +1,529 @@
+#include "app/editor/gui.hpp"
+
+#include "app/editor/editor_scene.hpp"
+
+#define GL_GLEXT_PROTOTYPES 1
+#include <GL/gl.h>
+#include <GL/glext.h>
+#include <imgui.h>
+#include <backends/imgui_impl_opengl2.h>
+#include <meshoptimizer.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+
+namespace traverse::editor {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double ms_since(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
+
+// A colour texture with a depth buffer to draw into.
+struct TargetFbo {
+    GLuint fbo = 0, colour = 0, depth = 0;
+    int width = 0, height = 0;
+    void release() {
+        if (fbo) glDeleteFramebuffers(1, &fbo);
+        if (colour) glDeleteTextures(1, &colour);
+        if (depth) glDeleteRenderbuffers(1, &depth);
+        fbo = colour = depth = 0;
+        width = height = 0;
+    }
+    bool ensure(int w, int h) {
+        if (fbo && w == width && h == height) return true;
+        release();
+        width = w;
+        height = h;
+        glGenTextures(1, &colour);
+        glBindTexture(GL_TEXTURE_2D, colour);
+        glTexImage2D(GL_TEXTURE_2D, 0, GL_RGBA8, w, h, 0, GL_RGBA, GL_UNSIGNED_BYTE, nullptr);
+        glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_LINEAR);
+        glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
+        glBindTexture(GL_TEXTURE_2D, 0);
+        glGenRenderbuffers(1, &depth);
+        glBindRenderbuffer(GL_RENDERBUFFER, depth);
+        glRenderbufferStorage(GL_RENDERBUFFER, GL_DEPTH24_STENCIL8, w, h);
+        glGenFramebuffers(1, &fbo);
+        glBindFramebuffer(GL_FRAMEBUFFER, fbo);
+        glFramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_TEXTURE_2D, colour, 0);
+        glFramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_STENCIL_ATTACHMENT, GL_RENDERBUFFER, depth);
+        const bool ok = glCheckFramebufferStatus(GL_FRAMEBUFFER) == GL_FRAMEBUFFER_COMPLETE;
+        glBindFramebuffer(GL_FRAMEBUFFER, 0);
+        return ok;
+    }
+};
+
+struct TerrainMeshCache {
+    const Terrain* terrain = nullptr;
+    TerrainColouring colouring = TerrainColouring::Shaded;
+    SceneMesh full, lod;  // lod.indices empty: the full mesh is small enough
+    double lod_build_ms = 0.0;
+};
+
+Vec3 site(const Vec3f& p_local, const Vec3& origin) { return origin + p_local.cast<double>(); }
+
+}  // namespace
+
+struct EditorGui::Impl {
+    GlRenderer renderer;
+    TargetFbo window, views[2];
+    TerrainMeshCache terrain;
+    struct ViewCache {
+        uint64_t key_revision = ~0ull;
+        int w = 0, h = 0;
+        size_t overlay_hash = 0;
+        Scene scene;  // without the terrain mesh
+        bool drawn = false;
+    } view_cache[2];
+    bool imgui_ready = false;
+
+    void ensure_terrain(const Session& s) {
+        const Terrain* t = s.document().terrain.get();
+        if (t == terrain.terrain && s.colouring() == terrain.colouring) return;
+        terrain.terrain = t;
+        terrain.colouring = s.colouring();
+        terrain.full = t ? terrain_mesh(*t, s.colouring(), 30.0) : SceneMesh{};
+        terrain.lod = SceneMesh{};
+        if (t && t->triangle_count() > kLodTriangles) {
+            const auto t0 = Clock::now();
+            SceneMesh& f = terrain.full;
+            std::vector<uint32_t> idx(f.indices.size());
+            const size_t n = meshopt_simplify(idx.data(), f.indices.data(), f.indices.size(), &f.positions[0].x(),
+                                              f.positions.size(), sizeof(Vec3f), kLodTriangles * 3, 0.02f, 0, nullptr);
+            idx.resize(n);
+            terrain.lod = f;  // the vertices stay; fewer triangles reference them
+            terrain.lod.indices = std::move(idx);
+            terrain.lod.revision = f.revision + 0x100000000ull;
+            terrain.lod_build_ms = ms_since(t0);
+        }
+    }
+    SceneMesh& terrain_for(bool lod) { return lod && !terrain.lod.indices.empty() ? terrain.lod : terrain.full; }
+
+    // Draws a scene with the cached terrain mesh put in first (no copy of the mesh).
+    void draw_with_terrain(Scene& scene, SceneMesh& mesh, int w, int h) {
+        const bool has = !mesh.indices.empty();
+        if (has) scene.meshes.insert(scene.meshes.begin(), std::move(mesh));
+        renderer.draw(scene, w, h);
+        if (has) {
+            mesh = std::move(scene.meshes.front());
+            scene.meshes.erase(scene.meshes.begin());
+        }
+    }
+};
+
+EditorGui::EditorGui() : impl_(std::make_unique<Impl>()) {
+    // Recent files: kept between runs in the user's config folder.
+    const char* xdg = std::getenv("XDG_CONFIG_HOME");
+    const char* home = std::getenv("HOME");
+    const std::string dir = xdg && *xdg ? std::string(xdg) : home ? std::string(home) + "/.config" : std::string();
+    if (!dir.empty()) {
+        std::ifstream in(dir + "/traverse/editor-recent.txt");
+        std::string line;
+        while (std::getline(in, line) && ui_.recent.size() < 10)
+            if (!line.empty()) ui_.recent.push_back(line);
+    }
+}
+
+EditorGui::~EditorGui() { shutdown(); }
+
+bool EditorGui::init(std::string* error, bool) {
+    if (!impl_->renderer.init(error)) return false;
+    IMGUI_CHECKVERSION();
+    if (!ImGui::GetCurrentContext()) ImGui::CreateContext();
+    ImGuiIO& io = ImGui::GetIO();
+    io.IniFilename = nullptr;  // the layout is the editor's (tiled), saved with the session
+    ImGui::StyleColorsDark();
+    ImGui::GetStyle().WindowRounding = 0.0f;
+    if (!ImGui_ImplOpenGL2_Init()) {
+        *error = "ImGui's OpenGL2 backend did not initialise";
+        return false;
+    }
+    impl_->imgui_ready = true;
+    return true;
+}
+
+void EditorGui::shutdown() {
+    if (!impl_ || !impl_->imgui_ready) return;
+    ImGui_ImplOpenGL2_Shutdown();
+    impl_->renderer.release();
+    impl_->window.release();
+    for (TargetFbo& v : impl_->views) v.release();
+    impl_->imgui_ready = false;
+}
+
+void EditorGui::remember_recent(const std::string& path) {
+    std::error_code ec;
+    const std::string abs = std::filesystem::absolute(path, ec).string();
+    std::erase(ui_.recent, abs);
+    ui_.recent.push_front(abs);
+    while (ui_.recent.size() > 10) ui_.recent.pop_back();
+    const char* xdg = std::getenv("XDG_CONFIG_HOME");
+    const char* home = std::getenv("HOME");
+    const std::string dir = xdg && *xdg ? std::string(xdg) : home ? std::string(home) + "/.config" : std::string();
+    if (dir.empty()) return;
+    std::filesystem::create_directories(dir + "/traverse", ec);
+    std::ofstream out(dir + "/traverse/editor-recent.txt");
+    for (const std::string& r : ui_.recent) out << r << "\n";
+}
+
+void EditorGui::act(Session& s, const Action& a) {
+    const ActionResult r = s.apply(a);
+    ui_.status = r.ok ? std::string() : r.message;
+    if (r.ok && (a.kind == Action::Kind::Open || a.kind == Action::Kind::Load)) remember_recent(a.path);
+}
+
+Image EditorGui::viewport_image(Session& s, int w, int h, std::string* error) {
+    s.wait();
+    impl_->ensure_terrain(s);
+    EditorSceneOptions o;
+    o.width_px = w;
+    o.height_px = h;
+    o.terrain_mesh = false;
+    o.handles = false;
+    o.contours = ui_.contours;
+    Scene scene = editor_scene(s, o);
+    SceneMesh& mesh = impl_->terrain_for(false);
+    const bool has = !mesh.indices.empty();
+    if (has) scene.meshes.insert(scene.meshes.begin(), std::move(mesh));
+    RenderOptions ro;
+    ro.width_px = w;
+    ro.height_px = h;
+    Image img = render_image(impl_->renderer, scene, ro, error);
+    if (has) mesh = std::move(scene.meshes.front());
+    return img;
+}
+
+namespace {
+
+// Camera helpers: what the viewport's mouse does to the camera it shows.
+Action camera_action(const Vec3& eye, const Vec3& target, double fov) {
+    Action a;
+    a.kind = Action::Kind::Camera;
+    a.eye_m = eye;
+    a.target_m = target;
+    a.value = fov;
+    return a;
+}
+
+// The shown camera as a perspective eye/target in the site frame (a top view
+// becomes a perspective camera high above, looking almost straight down).
+void seen_camera(const Camera& c, const Vec3& origin, Vec3& eye, Vec3& target, double& fov) {
+    target = site(c.target, origin);
+    fov = c.fov_y_deg;
+    if (c.projection == Camera::Projection::Orthographic) {
+        fov = 40.0;
+        const double h = c.ortho_half_height_m / std::tan(deg_to_rad(fov) * 0.5);
+        eye = target + Vec3(0, -0.02 * h, h);
+    } else {
+        eye = site(c.eye, origin);
+    }
+}
+
+}  // namespace
+
+void EditorGui::frame(Session& s, int W, int H, double dt_s, Image* out) {
+    const auto t_frame = Clock::now();
+    s.poll();
+    ImGuiIO& io = ImGui::GetIO();
+    io.DisplaySize = ImVec2(float(W), float(H));
+    io.DeltaTime = dt_s > 0 ? float(dt_s) : 1.0f / 60.0f;
+    ImGui_ImplOpenGL2_NewFrame();
+    ImGui::NewFrame();
+
+    // Shortcuts (not while typing).
+    if (!io.WantTextInput) {
+        const bool ctrl = io.KeyCtrl, shift = io.KeyShift;
+        auto simple = [&](Action::Kind k) {
+            Action a;
+            a.kind = k;
+            act(s, a);
+        };
+        if (ctrl && ImGui::IsKeyPressed('Z', false)) simple(shift ? Action::Kind::Redo : Action::Kind::Undo);
+        if (ctrl && ImGui::IsKeyPressed('Y', false)) simple(Action::Kind::Redo);
+        if (!ctrl) {
+            if (ImGui::IsKeyPressed('G', false)) ui_.tool = GuiState::Tool::Goto;
+            if (ImGui::IsKeyPressed('M', false)) ui_.tool = GuiState::Tool::Measure;
+            if (ImGui::IsKeyPressed('K', false)) ui_.tool = GuiState::Tool::KeepOut;
+            if (ImGui::IsKeyPressed(ImGui::GetKeyIndex(ImGuiKey_Escape), false)) ui_.tool = GuiState::Tool::Navigate;
+            if (ImGui::IsKeyPressed(ImGui::GetKeyIndex(ImGuiKey_Space), false)) ui_.playing = !ui_.playing;
+            const char* views[] = {"top", "oblique", "chase"};
+            for (int k = 0; k < 3; ++k)
+                if (ImGui::IsKeyPressed('1' + k, false)) {
+                    Action a;
+                    a.kind = Action::Kind::View;
+                    a.what = views[k];
+                    act(s, a);
+                }
+            if (ImGui::IsKeyPressed(290 /* F1 */, false) || ImGui::IsKeyPressed('H', false)) ui_.show_help = !ui_.show_help;
+            if (ImGui::IsKeyPressed(ImGui::GetKeyIndex(ImGuiKey_Delete), false) && s.selected() > 0) {
+                Action a;
+                a.kind = Action::Kind::Delete;
+                a.index = s.selected();
+                act(s, a);
+            }
+        }
+    }
+
+    // Tiled layout: files + sequence on the left, the viewport(s) in the
+    // middle, effects / validation / measurement on the right, the timeline
+    // and the log along the bottom.
+    const float left = std::round(W * 0.24f), right = std::round(W * 0.22f), bottom = std::round(H * 0.24f);
+    const ImGuiWindowFlags tile = ImGuiWindowFlags_NoMove | ImGuiWindowFlags_NoResize | ImGuiWindowFlags_NoCollapse |
+                                  ImGuiWindowFlags_NoSavedSettings;
+    auto place = [&](float x, float y, float w, float h) {
+        ImGui::SetNextWindowPos(ImVec2(x, y), ImGuiCond_Always);
+        ImGui::SetNextWindowSize(ImVec2(std::max(w, 10.0f), std::max(h, 10.0f)), ImGuiCond_Always);
+    };
+    place(0, 0, left, H - bottom);
+    ImGui::Begin("Sequence", nullptr, tile);
+    draw_files_panel(*this, s);
+    draw_sequence_panel(*this, s);
+    ImGui::End();
+
+    place(W - right, 0, right, H - bottom);
+    ImGui::Begin("Model and checks", nullptr, tile);
+    draw_effects_panel(*this, s);
+    draw_validation_panel(*this, s);
+    draw_measurement_panel(*this, s);
+    ImGui::End();
+
+    place(0, H - bottom, float(W), bottom);
+    ImGui::Begin("Timeline", nullptr, tile);
+    draw_timeline_panel(*this, s, dt_s);
+    ImGui::End();
+
+    // The viewport(s).
+    impl_->ensure_terrain(s);
+    const float vx = left, vw = W - left - right, vh = H - bottom;
+    const int nviews = ui_.second_viewport ? 2 : 1;
+    for (int v = 0; v < nviews; ++v) {
+        const float w_each = vw / nviews;
+        place(vx + v * w_each, 0, w_each, vh);
+        ImGui::PushStyleVar(ImGuiStyleVar_WindowPadding, ImVec2(2, 2));
+        ImGui::Begin(v == 0 ? "Viewport" : "Second view", nullptr, tile | ImGuiWindowFlags_NoScrollbar);
+        ImGui::PopStyleVar();
+        if (v == 0) {
+            const char* tools[] = {"Navigate", "Goto (G)", "Measure (M)", "Keep-out (K)"};
+            for (int k = 0; k < 4; ++k) {
+                if (k) ImGui::SameLine();
+                if (ImGui::RadioButton(tools[k], int(ui_.tool) == k)) ui_.tool = GuiState::Tool(k);
+            }
+            ImGui::SameLine();
+            const char* views[] = {"top", "oblique", "chase"};
+            for (const char* name : views) {
+                ImGui::SameLine();
+                if (ImGui::SmallButton(name)) {
+                    Action a;
+                    a.kind = Action::Kind::View;
+                    a.what = name;
+                    act(s, a);
+                }
+            }
+        } else {
+            ImGui::Combo("view", &ui_.second_view, "top\0oblique\0chase\0");
+        }
+        const ImVec2 avail = ImGui::GetContentRegionAvail();
+        const int iw = std::max(16, int(avail.x)), ih = std::max(16, int(avail.y));
+        TargetFbo& fbo = impl_->views[v];
+        if (!s.has_world()) {
+            ImGui::TextWrapped("No scenario is open. Type a scenario path in Files (left) and press Open, or drop a "
+                               "scenario.json onto the window.");
+            ImGui::End();
+            continue;
+        }
+        // The scene: rebuilt when what it shows changed; drawn when the scene or the size did.
+        Impl::ViewCache& vc = impl_->view_cache[v];
+        size_t overlay = std::hash<int>()(int(ui_.measure_m.size())) ^ std::hash<int>()(ui_.second_view << 4) ^
+                         std::hash<bool>()(ui_.contours);
+        for (const Vec3& p : ui_.measure_m) overlay ^= std::hash<double>()(p.x() * 31 + p.y());
+        if (vc.key_revision != s.view_revision() || vc.w != iw || vc.h != ih || vc.overlay_hash != overlay) {
+            const auto t0 = Clock::now();
+            EditorSceneOptions o;
+            o.width_px = iw;
+            o.height_px = ih;
+            o.terrain_mesh = false;
+            o.contours = ui_.contours;
+            CameraState second;
+            if (v == 1) {  // one of the framed views, whatever the first shows
+                second.view = ui_.second_view == 0 ? ViewKind::Top : ui_.second_view == 1 ? ViewKind::Oblique : ViewKind::Chase;
+                o.camera = &second;
+            }
+            vc.scene = editor_scene(s, o);
+            // The measure tool's points and line.
+            if (!ui_.measure_m.empty()) {
+                ScenePolyline pl;
+                pl.name = "measure";
+                pl.colour = Rgba{1, 1, 1, 1};
+                pl.width_px = 3.0f;
+                pl.on_top = true;
+                for (const Vec3& p : ui_.measure_m) pl.points.push_back((p + Vec3(0, 0, 0.05) - vc.scene.origin_m).cast<float>());
+                if (pl.points.size() == 1) pl.points.push_back(pl.points.front() + Vec3f(0, 0, 0.5f));
+                vc.scene.polylines.push_back(std::move(pl));
+            }
+            vc.key_revision = s.view_revision();
+            vc.w = iw;
+            vc.h = ih;
+            vc.overlay_hash = overlay;
+            vc.drawn = false;
+            ui_.last_scene_ms = ms_since(t0);
+        }
+        if (!vc.drawn) {
+            const auto t0 = Clock::now();
+            fbo.ensure(iw, ih);
+            glBindFramebuffer(GL_FRAMEBUFFER, fbo.fbo);
+            impl_->draw_with_terrain(vc.scene, impl_->terrain_for(true), iw, ih);
+            glBindFramebuffer(GL_FRAMEBUFFER, 0);
+            vc.drawn = true;
+            ui_.last_draw_ms = ms_since(t0);
+        }
+        const ImVec2 p0 = ImGui::GetCursorScreenPos();
+        ImGui::Image((ImTextureID)(intptr_t)fbo.colour, ImVec2(float(iw), float(ih)), ImVec2(0, 1), ImVec2(1, 0));
+        if (v == 0) {
+            // Mouse: the readout under it, and what the tool does.
+            const bool hovered = ImGui::IsItemHovered();
+            const float aspect = float(iw) / float(ih);
+            const Camera& cam = vc.scene.camera;
+            const double x01 = (io.MousePos.x - p0.x) / iw, y01 = (io.MousePos.y - p0.y) / ih;
+            ui_.hover_m = hovered ? s.pick(cam, aspect, x01, y01) : std::nullopt;
+            if (hovered) {
+                Vec3 eye, target;
+                double fov;
+                seen_camera(cam, vc.scene.origin_m, eye, target, fov);
+                if (io.MouseWheel != 0.0f) {
+                    const double f = std::pow(0.85, io.MouseWheel);
+                    act(s, camera_action(target + (eye - target) * f, target, fov));
+                }
+                const bool drag_l = ImGui::IsMouseDragging(ImGuiMouseButton_Left, 2.0f);
+                const bool drag_r = ImGui::IsMouseDragging(ImGuiMouseButton_Right, 2.0f) ||
+                                    ImGui::IsMouseDragging(ImGuiMouseButton_Middle, 2.0f);
+                const ImVec2 d = io.MouseDelta;
+                if (drag_r && (d.x != 0 || d.y != 0)) {
+                    const Vec3 fwd = (target - eye).normalized();
+                    Vec3 rightv = fwd.cross(Vec3::UnitZ());
+                    if (rightv.norm() < 1e-6) rightv = Vec3::UnitX();
+                    rightv.normalize();
+                    const Vec3 upv = rightv.cross(fwd);
+                    const double scale = 2.0 * (eye - target).norm() * std::tan(deg_to_rad(fov) * 0.5) / ih;
+                    const Vec3 shift = (-d.x * rightv + d.y * upv) * scale;
+                    act(s, camera_action(eye + shift, target + shift, fov));
+                }
+                if (ui_.tool == GuiState::Tool::Navigate && drag_l && (d.x != 0 || d.y != 0)) {
+                    const Vec3 off = eye - target;
+                    const double r = off.norm();
+                    double az = std::atan2(off.y(), off.x()) - deg_to_rad(d.x * 0.4);
+                    double el = std::asin(std::clamp(off.z() / r, -1.0, 1.0)) + deg_to_rad(d.y * 0.3);
+                    el = std::clamp(el, deg_to_rad(3.0), deg_to_rad(89.0));
+                    const Vec3 e = target + r * Vec3(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el));
+                    act(s, camera_action(e, target, fov));
+                }
+                const bool click = ImGui::IsMouseReleased(ImGuiMouseButton_Left) &&
+                                   io.MouseDragMaxDistanceSqr[ImGuiMouseButton_Left] < 9.0f;
+                if (click && ui_.hover_m && ui_.tool == GuiState::Tool::Goto) {
+                    Action a;
+                    a.kind = Action::Kind::Goto;
+                    a.point = ui_.hover_m->head<2>();
+                    act(s, a);
+                }
+                if (click && ui_.hover_m && ui_.tool == GuiState::Tool::Measure) {
+                    if (ui_.measure_m.size() >= 2) ui_.measure_m.clear();
+                    ui_.measure_m.push_back(*ui_.hover_m);
+                }
+                if (ui_.tool == GuiState::Tool::KeepOut) {
+                    // Press near a vertex (12 px) to drag it; the whole drag is one undo step.
+                    if (ImGui::IsMouseClicked(ImGuiMouseButton_Left)) {
+                        double best = 12.0;
+                        ui_.drag_zone.clear();
+                        for (const Zone& z : s.document().keepout) {
+                            int k = 0;
+                            for (const PolygonPart& p : z.parts)
+                                for (const Vec2& q : p.outer) {
+                                    ++k;
+                                    const double zq = s.document().terrain->height_at(q.x(), q.y()).value_or(0.0);
+                                    const auto n = project_ndc(cam, aspect, (Vec3(q.x(), q.y(), zq) - vc.scene.origin_m).cast<float>());
+                                    if (!n) continue;
+                                    const double px = p0.x + (n->x() * 0.5 + 0.5) * iw, py = p0.y + (0.5 - n->y() * 0.5) * ih;
+                                    const double dist = std::hypot(px - io.MousePos.x, py - io.MousePos.y);
+                                    if (dist < best) {
+                                        best = dist;
+                                        ui_.drag_zone = z.name;
+                                        ui_.drag_vertex = k;
+                                    }
+                                }
+                        }
+                        ++ui_.drag_serial;
+                    }
+                    if (!ui_.drag_zone.empty() && ImGui::IsMouseDown(ImGuiMouseButton_Left) && ui_.hover_m &&
+                        (d.x != 0 || d.y != 0)) {
+                        Action a;
+                        a.kind = Action::Kind::KeepoutMove;
+                        a.name = ui_.drag_zone;
+                        a.index = ui_.drag_vertex;
+                        a.point = ui_.hover_m->head<2>();
+                        a.merge_key = "drag " + std::to_string(ui_.drag_serial);
+                        act(s, a);
+                    }
+                    if (ImGui::IsMouseReleased(ImGuiMouseButton_Left)) ui_.drag_zone.clear();
+                } else if (ui_.tool == GuiState::Tool::Navigate && drag_l) {
+                    // orbit handled above
+                }
+            }
+            // The readout of the point under the mouse, in the viewport's corner.
+            ImDrawList* dl = ImGui::GetWindowDrawList();
+            char buf[200];
+            if (ui_.hover_m) {
+                Vec3 n;
+                const auto z = s.document().terrain->height_at(ui_.hover_m->x(), ui_.hover_m->y(), &n);
+                const double slope = z ? rad_to_deg(std::acos(std::clamp(std::abs(n.z()), 0.0, 1.0))) : 0.0;
+                std::snprintf(buf, sizeof buf, "x %.2f  y %.2f  z %.2f m  slope %.1f deg", ui_.hover_m->x(),
+                              ui_.hover_m->y(), ui_.hover_m->z(), slope);
+                dl->AddRectFilled(ImVec2(p0.x + 4, p0.y + ih - 22), ImVec2(p0.x + 330, p0.y + ih - 4), IM_COL32(0, 0, 0, 170));
+                dl->AddText(ImVec2(p0.x + 8, p0.y + ih - 20), IM_COL32(255, 255, 255, 255), buf);
+            }
+            if (ui_.measure_m.size() == 2) {
+                const Vec3 a = ui_.measure_m[0], b = ui_.measure_m[1];
+                const double horiz = (b - a).head<2>().norm(), dz = b.z() - a.z();
+                std::snprintf(buf, sizeof buf, "measure: %.2f m (horizontal %.2f m), height %+.2f m, slope %.1f deg",
+                              (b - a).norm(), horiz, dz, rad_to_deg(std::atan2(std::abs(dz), horiz)));
+                dl->AddRectFilled(ImVec2(p0.x + 4, p0.y + 4), ImVec2(p0.x + 470, p0.y + 22), IM_COL32(0, 0, 0, 170));
+                dl->AddText(ImVec2(p0.x + 8, p0.y + 6), IM_COL32(255, 255, 255, 255), buf);
+            }
+            if (s.busy()) {
+                std::snprintf(buf, sizeof buf, "rehearsing %.0f%%", 100.0 * s.rehearsal_progress());
+                dl->AddText(ImVec2(p0.x + iw - 130, p0.y + 6), IM_COL32(255, 220, 90, 255), buf);
+            }
+        }
+        ImGui::End();
+    }
+    if (ui_.show_help) draw_help_window(*this);
+
+    ImGui::Render();
+    impl_->window.ensure(W, H);
+    glBindFramebuffer(GL_FRAMEBUFFER, impl_->window.fbo);
+    glViewport(0, 0, W, H);
+    glClearColor(0.10f, 0.10f, 0.12f, 1.0f);
+    glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
+    glBindVertexArray(0);
+    glUseProgram(0);
+    glBindBuffer(GL_ARRAY_BUFFER, 0);
+    glBindBuffer(GL_ELEMENT_ARRAY_BUFFER, 0);
+    ImGui_ImplOpenGL2_RenderDrawData(ImGui::GetDrawData());
+    if (out) {
+        out->width = W;
+        out->height = H;
+        out->rgba.resize(size_t(W) * H * 4);
+        glPixelStorei(GL_PACK_ALIGNMENT, 1);
+        std::vector<uint8_t> rows(out->rgba.size());
+        glReadPixels(0, 0, W, H, GL_RGBA, GL_UNSIGNED_BYTE, rows.data());
+        for (int y = 0; y < H; ++y)
+            std::memcpy(&out->rgba[size_t(y) * W * 4], &rows[size_t(H - 1 - y) * W * 4], size_t(W) * 4);
+    }
+    glBindFramebuffer(GL_FRAMEBUFFER, 0);
+    ui_.last_frame_ms = ms_since(t_frame);
+}
+
+}  // namespace traverse::editor

@@ -1,0 +1,109 @@
+// The editor's window contents: Dear ImGui panels that draw the Session and
+// emit its actions (one file per panel: panel_*.cpp), and the 3-D viewport,
+// which is the project's GlRenderer drawing the session's scene into a
+// texture. The same code draws into the headless editor's OSMesa framebuffer
+// and into the window (the window shows the frame the OSMesa context drew:
+// see main.cpp for why one context serves both).
+//
+// GL: one OSMesa 4.5 compatibility-profile context holds the renderer
+// (GL 3.3 shaders) and ImGui's OpenGL2 backend (platform-notes.md: the
+// OpenGL3 backend cannot load GL under OSMesa).
+//
+// Level of detail: a terrain of more than kLodTriangles triangles is drawn in
+// the interactive viewport as a meshoptimizer simplification (built once per
+// terrain and colouring); snapshots (`screenshot ... viewport`) draw the full
+// mesh.
+#pragma once
+
+#include "app/editor/session.hpp"
+#include "render/gl_renderer.hpp"
+#include "render/offscreen.hpp"
+
+#include <array>
+#include <deque>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace traverse::editor {
+
+constexpr size_t kLodTriangles = 300'000;
+
+// UI state that is not the document: text being typed, tool modes, play.
+struct GuiState {
+    enum class Tool { Navigate, Goto, Measure, KeepOut };
+    Tool tool = Tool::Navigate;
+    std::string seq_buffer;             // the text view's content
+    uint64_t seq_buffer_generation = ~0ull;
+    bool seq_typing = false;            // the text view has the keyboard
+    std::string seq_error;              // parse error of the text view, shown under it
+    std::string custom_formula = "custom:yaw_rate=k*curvature";
+    std::string custom_error;
+    std::array<std::string, 7> paths;   // typed paths: scenario, terrain, sequence, keepout, materials, model, telemetry
+    std::string save_path = "edited";
+    std::string snapshot_path = "snapshot.png";
+    int snapshot_w = 1920, snapshot_h = 1080;
+    bool snapshot_viewport = true;
+    std::deque<std::string> recent;     // recently opened files, newest first
+    bool playing = false;
+    float play_speed = 4.0f;            // drive seconds per wall second
+    bool second_viewport = false;
+    int second_view = 2;                // 0 top, 1 oblique, 2 chase
+    bool show_help = false;
+    bool contours = true;
+    // Mouse over the viewport: the site point under it.
+    std::optional<Vec3> hover_m;
+    std::vector<Vec3> measure_m;        // the measure tool's two points
+    // Dragging a keep-out vertex.
+    std::string drag_zone;
+    int drag_vertex = 0;
+    int drag_serial = 0;
+    std::string status;                 // last action's failure, shown in the log
+    double last_frame_ms = 0.0, last_scene_ms = 0.0, last_draw_ms = 0.0;
+};
+
+class EditorGui {
+public:
+    EditorGui();
+    ~EditorGui();
+    // Creates the ImGui context and the GL objects in the current context.
+    bool init(std::string* error, bool install_glfw_callbacks_for = false);
+    void shutdown();
+
+    // One frame of the whole window (width x height pixels) into the current
+    // GL context; the pixels end up in `out` (top row first). `dt_s` advances
+    // the timeline when playing. The platform layer (GLFW) has called its
+    // NewFrame before, or nothing (headless).
+    void frame(Session& session, int width_px, int height_px, double dt_s, Image* out);
+    // The 3-D view alone at full resolution (no level of detail), for snapshots.
+    Image viewport_image(Session& session, int width_px, int height_px, std::string* error);
+
+    GuiState& state() { return ui_; }
+    void remember_recent(const std::string& path);
+    // Actions the panels emitted are applied through here (failures go to the log).
+    void act(Session& session, const Action& a);
+
+private:
+    struct Impl;
+    std::unique_ptr<Impl> impl_;
+    GuiState ui_;
+};
+
+// Panels (panel_*.cpp): each draws part of the session and emits actions.
+void draw_files_panel(EditorGui& gui, Session& s);
+void draw_sequence_panel(EditorGui& gui, Session& s);
+void draw_effects_panel(EditorGui& gui, Session& s);
+void draw_validation_panel(EditorGui& gui, Session& s);
+void draw_measurement_panel(EditorGui& gui, Session& s);
+void draw_timeline_panel(EditorGui& gui, Session& s, double dt_s);
+void draw_help_window(EditorGui& gui);
+
+// Keyboard shortcuts, listed in the help window.
+struct Shortcut {
+    const char* keys;
+    const char* what;
+};
+const std::vector<Shortcut>& shortcuts();
+
+}  // namespace traverse::editor

@@ -1,0 +1,918 @@
+#include "app/editor/session.hpp"
+
+#include "app/investigate.hpp"  // measured_poses
+#include "app/world.hpp"
+#include "assets/json_util.hpp"
+#include "assets/model_io.hpp"
+#include "assets/terrain_io.hpp"
+#include "assets/trajectory_io.hpp"
+#include "sequence/parser.hpp"
+
+#include <algorithm>
+#include <atomic>
+#include <thread>
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <sstream>
+
+namespace traverse::editor {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+std::string number(double v) {
+    std::ostringstream s;
+    s.precision(10);
+    s << v;
+    return s.str();
+}
+
+// Labels of a spec's effects as EffectsModel names them (name, else effect; repeats get "#2").
+std::vector<std::string> labels_of(const ModelSpec& spec) {
+    std::vector<std::string> out;
+    std::map<std::string, int> seen;
+    for (const EffectSpec& e : spec.effects) {
+        const std::string base = e.name.empty() ? e.effect : e.name;
+        const int n = ++seen[base];
+        out.push_back(n == 1 ? base : base + "#" + std::to_string(n));
+    }
+    return out;
+}
+
+const EffectInfo* catalogue_entry(const std::string& name) {
+    for (const EffectInfo& e : effect_catalogue())
+        if (name == e.name) return &e;
+    return nullptr;
+}
+
+// Builds the model to validate it; "" or the first problem, for the driver.
+std::string model_problem(const ModelSpec& spec) {
+    std::vector<EffectsError> errors;
+    if (EffectsModel::build(spec, &errors)) return "";
+    if (errors.empty()) return "the model does not build";
+    const EffectsError& e = errors.front();
+    const std::vector<std::string> labels = labels_of(spec);
+    std::string who = e.effect >= 0 && size_t(e.effect) < labels.size() ? labels[e.effect] : "model";
+    return who + (e.field.empty() ? "" : "." + e.field) + ": " + e.message;
+}
+
+std::optional<double> parse_number(const std::string& s) {
+    if (s.empty()) return std::nullopt;
+    char* end = nullptr;
+    const double v = std::strtod(s.c_str(), &end);
+    if (end != s.c_str() + s.size() || !std::isfinite(v)) return std::nullopt;
+    return v;
+}
+
+Json zones_geojson(const std::vector<Zone>& zones) {
+    Json features = Json::array();
+    for (const Zone& z : zones) {
+        Json polys = Json::array();
+        for (const PolygonPart& p : z.parts) {
+            Json rings = Json::array();
+            auto ring_json = [](const Ring& r) {
+                Json a = Json::array();
+                for (const Vec2& q : r) a.push_back({q.x(), q.y()});
+                if (!r.empty()) a.push_back({r.front().x(), r.front().y()});  // GeoJSON rings are closed
+                return a;
+            };
+            rings.push_back(ring_json(p.outer));
+            for (const Ring& h : p.holes) rings.push_back(ring_json(h));
+            polys.push_back(rings);
+        }
+        features.push_back({{"type", "Feature"},
+                            {"properties", {{"name", z.name}}},
+                            {"geometry", {{"type", "MultiPolygon"}, {"coordinates", polys}}}});
+    }
+    return {{"type", "FeatureCollection"}, {"features", features}};
+}
+
+// A path as the saved file should name it: relative to the file's folder when it can be.
+std::string relative_to(const std::string& path, const fs::path& folder) {
+    std::error_code ec;
+    const fs::path abs = fs::absolute(path, ec);
+    const fs::path rel = fs::relative(abs, fs::absolute(folder, ec), ec);
+    return ec || rel.empty() ? abs.string() : rel.string();
+}
+
+Json camera_json(const CameraState& c) {
+    static const char* kViews[] = {"top", "oblique", "chase", "explicit"};
+    return {{"view", kViews[int(c.view)]},
+            {"eye", {c.eye_m.x(), c.eye_m.y(), c.eye_m.z()}},
+            {"target", {c.target_m.x(), c.target_m.y(), c.target_m.z()}},
+            {"fov_deg", c.fov_deg}};
+}
+
+std::optional<CameraState> camera_from_json(const Json& j) {
+    if (!j.is_object()) return std::nullopt;
+    CameraState c;
+    const std::string v = j.value("view", "top");
+    c.view = v == "oblique" ? ViewKind::Oblique : v == "chase" ? ViewKind::Chase : v == "explicit" ? ViewKind::Explicit
+                                                                                                    : ViewKind::Top;
+    auto vec = [](const Json& a, Vec3& out) {
+        if (a.is_array() && a.size() == 3 && a[0].is_number() && a[1].is_number() && a[2].is_number())
+            out = Vec3(a[0].get<double>(), a[1].get<double>(), a[2].get<double>());
+    };
+    if (j.contains("eye")) vec(j["eye"], c.eye_m);
+    if (j.contains("target")) vec(j["target"], c.target_m);
+    if (j.contains("fov_deg") && j["fov_deg"].is_number()) c.fov_deg = std::clamp(j["fov_deg"].get<double>(), 5.0, 120.0);
+    return c;
+}
+
+}  // namespace
+
+std::string command_label(const Command& c) { return canonical_text(c); }
+
+// A diagnosis or a fit, on its own thread (seconds of rehearsals), with what
+// it was started from.
+struct Session::Job {
+    std::thread thread;
+    std::atomic<bool> done{false};
+    bool is_fit = false;
+    std::string what;                 // "diagnose", "fit downslope_slide"
+    uint64_t generation = 0;          // of the document it started from
+    ModelSpec start_model;
+    std::vector<FitDrive> drives;     // pointers into `terrain` and `rover`
+    std::shared_ptr<const Terrain> terrain;
+    std::shared_ptr<const RoverModel> rover;
+    std::optional<Diagnosis> diagnosis;
+    std::optional<FitResult> fit;
+    std::string error;
+    ~Job() {
+        if (thread.joinable()) thread.join();
+    }
+};
+
+Session::Session() : rehearser_(std::make_unique<Rehearser>()) {}
+Session::~Session() = default;
+
+ActionResult Session::start_investigation(const Action& a) {
+    if (!doc_.telemetry) return fail(std::string(a.kind == Action::Kind::Fit ? "fit" : "diagnose") +
+                                     ": load telemetry first (load telemetry FILE)");
+    if (job_ && !job_->done) return fail(job_->what + " is still running; wait for it");
+    if (job_) job_.reset();
+    auto job = std::make_unique<Job>();
+    job->is_fit = a.kind == Action::Kind::Fit;
+    job->generation = generation_;
+    job->terrain = doc_.terrain;
+    job->rover = rover_ptr_;
+    job->start_model = doc_.model;
+    FitDrive d;
+    d.name = scenario_.file;
+    d.rover = job->rover.get();
+    d.terrain = job->terrain.get();
+    d.commands = doc_.commands;
+    d.start = start_;
+    d.measured = measured_ ? *measured_ : measured_poses(*doc_.telemetry);
+    job->drives.push_back(std::move(d));
+    if (job->is_fit) {
+        ModelSpec spec = doc_.model;
+        if (!a.name.empty()) {
+            Loaded<EffectSpec> e = effect_from_argument(a.name, labels_of(spec));
+            if (!e.ok()) return fail("fit " + a.name + ": " + (e.errors.empty() ? "not an effect" : e.errors.front().message));
+            spec.effects.push_back(*e.value);
+        }
+        if (spec.effects.empty()) return fail("fit: the model has no effects; name one to add (fit downslope_slide)");
+        if (std::string p = model_problem(spec); !p.empty()) return fail("fit " + a.name + ": " + p);
+        job->start_model = spec;
+        job->what = a.name.empty() ? "fit" : "fit " + a.name;
+    } else {
+        job->what = "diagnose";
+    }
+    Job* j = job.get();
+    j->thread = std::thread([j] {
+        try {
+            if (j->is_fit) {
+                FitOptions fo;
+                j->fit = fit_model(j->start_model, default_free_parameters(j->start_model), j->drives, fo);
+            } else {
+                DiagnoseOptions o;
+                j->diagnosis = diagnose(j->start_model, j->drives, o);
+            }
+        } catch (const std::exception& e) {
+            j->error = e.what();
+        }
+        j->done = true;
+    });
+    investigation_.running = true;
+    investigation_.running_what = job->what;
+    log_.push_back({LogLine::Level::Info, job->what + ": started"});
+    job_ = std::move(job);
+    return {};
+}
+
+bool Session::finish_investigation() {
+    if (!job_ || !job_->done || !investigation_.running) return false;
+    if (job_->thread.joinable()) job_->thread.join();
+    investigation_.running = false;
+    Job& j = *job_;
+    char buf[400];
+    if (!j.error.empty()) {
+        log_.push_back({LogLine::Level::Error, j.what + ": " + j.error});
+    } else if (j.diagnosis) {
+        investigation_.diagnosis = std::make_shared<const Diagnosis>(std::move(*j.diagnosis));
+        investigation_.last_message = investigation_.diagnosis->finding;
+        log_.push_back({LogLine::Level::Info, "diagnose: " + investigation_.diagnosis->finding});
+    } else if (j.fit) {
+        const FitResult& f = *j.fit;
+        std::snprintf(buf, sizeof buf, "%s: RMS position error %.3f m -> %.3f m (%d rehearsals, %.1f s)%s", j.what.c_str(),
+                      f.before.overall.position_m.rms, f.after.overall.position_m.rms, f.rehearsals, f.seconds,
+                      f.converged ? "" : "; the solver did not converge");
+        investigation_.last_message = buf;
+        for (const std::string& w : f.warnings) log_.push_back({LogLine::Level::Warning, j.what + ": " + w});
+        if (j.generation != generation_) {
+            log_.push_back({LogLine::Level::Warning, std::string(buf) + " -- not applied: the sequence or model changed "
+                                                                        "while it ran; fit again"});
+        } else {
+            log_.push_back({LogLine::Level::Info, buf});
+            investigation_.history.push_back({j.what, f.after.overall.position_m.rms,
+                                              rad_to_deg(f.after.overall.heading_rad.rms)});
+            Document d = doc_;
+            d.model = f.spec;
+            commit(std::move(d), "");
+        }
+    }
+    ++view_revision_;
+    return true;
+}
+
+ActionResult Session::fail(const std::string& message) {
+    log_.push_back({LogLine::Level::Error, message});
+    return {false, message};
+}
+
+const Rehearsal* Session::current() const { return result_ ? result_->shown() : nullptr; }
+
+bool Session::result_is_current() const { return result_ && result_->generation == generation_; }
+
+bool Session::slip_shown() const { return result_ && result_->slip != nullptr; }
+
+std::string Session::sequence_text() const { return to_seq_text(doc_.commands); }
+
+bool Session::busy() const { return !rehearser_->idle() || !result_is_current() || investigation_.running; }
+
+double Session::rehearsal_progress() const { return result_is_current() ? 1.0 : rehearser_->progress(); }
+
+const Sample* Session::scrub_sample() const {
+    const Rehearsal* r = current();
+    if (!r || r->samples.empty()) return nullptr;
+    const double t_end = r->samples.back().time_s, t = scrub_ * t_end;
+    auto it = std::lower_bound(r->samples.begin(), r->samples.end(), t,
+                               [](const Sample& s, double v) { return s.time_s < v; });
+    if (it == r->samples.end()) --it;
+    return &*it;
+}
+
+std::vector<std::string> Session::effect_labels() const { return labels_of(doc_.model); }
+
+bool Session::poll() {
+    const bool finished = finish_investigation();
+    std::shared_ptr<const RehearsalResult> r = rehearser_->latest();
+    if (!r || r == result_) return finished;
+    if (r->generation != generation_) return finished;  // stale: of a document that is no longer current
+    result_ = std::move(r);
+    if (!result_->model_error.empty()) log_.push_back({LogLine::Level::Error, "model: " + result_->model_error});
+    if (history_pending_ && result_->comparison) {
+        history_pending_ = false;
+        investigation_.history.push_back({"start: " + std::to_string(doc_.model.effects.size()) + " effects",
+                                          result_->comparison->overall.position_m.rms,
+                                          rad_to_deg(result_->comparison->overall.heading_rad.rms)});
+    }
+    ++view_revision_;
+    return true;
+}
+
+void Session::wait() {
+    if (!has_world()) return;
+    if (job_ && investigation_.running) {
+        if (job_->thread.joinable()) job_->thread.join();
+        finish_investigation();
+    }
+    rehearser_->wait_for(generation_);
+    poll();
+}
+
+void Session::restart_rehearsal() {
+    ++generation_;
+    ++view_revision_;
+    if (!has_world()) return;
+    RehearsalJob job;
+    job.generation = generation_;
+    job.terrain = doc_.terrain;
+    job.rover = rover_ptr_;
+    job.start = start_;
+    job.commands = doc_.commands;
+    job.keepout = doc_.keepout;
+    job.model = doc_.model;
+    job.slip = doc_.slip;
+    if (doc_.telemetry != measured_source_) {
+        measured_source_ = doc_.telemetry;
+        measured_ = doc_.telemetry ? std::make_shared<const std::vector<MeasuredPose>>(measured_poses(*doc_.telemetry))
+                                   : nullptr;
+    }
+    job.measured = measured_;
+    rehearser_->submit(std::move(job));
+}
+
+void Session::commit(Document d, const std::string& merge_key) {
+    if (merge_key.empty() || merge_key != last_merge_key_ || undo_.empty()) undo_.push_back(std::move(doc_));
+    last_merge_key_ = merge_key;
+    redo_.clear();
+    doc_ = std::move(d);
+    selected_ = std::min<int>(selected_, int(doc_.commands.size()));
+    restart_rehearsal();
+}
+
+ActionResult Session::open(const std::string& path) {
+    std::error_code ec;
+    if (fs::is_directory(path, ec)) return fail(path + ": is a folder; open a scenario.json (or an editor session file)");
+    // An editor session file names its scenario and what else was open.
+    if (Loaded<Json> j = read_json_file(path); j.ok() && j.value->is_object() && j.value->contains("traverse_editor_session")) {
+        const Json& s = *j.value;
+        if (!s.contains("scenario") || !s["scenario"].is_string())
+            return fail(path + ": /scenario: an editor session names its scenario (a path)");
+        const fs::path folder = fs::path(path).parent_path();
+        const std::string scen = (folder / s["scenario"].get<std::string>()).string();
+        ActionResult r = open(scen);
+        if (!r.ok) return fail(path + ": " + r.message);
+        if (s.contains("telemetry") && s["telemetry"].is_string()) {
+            ActionResult t = load("telemetry", (folder / s["telemetry"].get<std::string>()).string());
+            if (!t.ok) return t;
+            undo_.clear();
+        }
+        if (s.contains("camera"))
+            if (auto c = camera_from_json(s["camera"])) camera_ = *c;
+        if (s.contains("views") && s["views"].is_object())
+            for (auto it = s["views"].begin(); it != s["views"].end(); ++it)
+                if (auto c = camera_from_json(it.value())) views_[it.key()] = *c;
+        if (s.contains("colouring") && s["colouring"].is_string()) {
+            const std::string c = s["colouring"].get<std::string>();
+            colouring_ = c == "slope" ? TerrainColouring::Slope : c == "material" ? TerrainColouring::Material
+                                                                                   : TerrainColouring::Shaded;
+        }
+        if (s.contains("scrub") && s["scrub"].is_number()) scrub_ = std::clamp(s["scrub"].get<double>(), 0.0, 1.0);
+        layout_ = s.contains("layout") && s["layout"].is_object() ? s["layout"] : Json::object();
+        session_path_ = path;
+        ++view_revision_;
+        return {};
+    }
+    WorldOptions wo;
+    wo.quiet = true;
+    Loaded<World> w = load_world_diagnosed(path, wo);
+    for (const Diagnostic& d : w.warnings) log_.push_back({LogLine::Level::Warning, format(d)});
+    if (!w.ok()) {
+        std::string msg;
+        for (const Diagnostic& d : w.errors) msg += (msg.empty() ? "" : "\n") + format(d);
+        return fail(msg.empty() ? path + ": cannot open" : msg);
+    }
+    World& world = *w.value;
+    // What the scenario names for the model is loaded too; a model that does not load is an error, the world stays.
+    Document d;
+    std::string model_message;
+    if (!world.scenario.model_path.empty()) {
+        Loaded<LoadedModel> lm = load_model(world.scenario.model_path);
+        for (const Diagnostic& g : lm.warnings) log_.push_back({LogLine::Level::Warning, format(g)});
+        if (lm.ok()) d.model = lm.value->file.spec;
+        else model_message = lm.errors.empty() ? world.scenario.model_path + ": cannot read" : format(lm.errors.front());
+    }
+    job_.reset();  // a diagnosis or fit of the old scenario finishes first (its result is dropped)
+    investigation_ = Investigation{};
+    history_pending_ = false;
+    scenario_ = world.scenario;
+    rover_ = world.rover;
+    rover_ptr_ = std::make_shared<const RoverModel>(world.rover);
+    start_ = world.scenario.start;
+    materials_path_ = world.scenario.materials_path;
+    d.terrain = std::make_shared<const Terrain>(std::move(*world.terrain));
+    d.commands = world.sequence.commands;
+    d.keepout = world.keepout;
+    doc_ = std::move(d);
+    undo_.clear();
+    redo_.clear();
+    last_merge_key_.clear();
+    result_.reset();
+    camera_ = CameraState{};
+    views_.clear();
+    scrub_ = 1.0;
+    selected_ = 0;
+    session_path_.clear();
+    log_.push_back({LogLine::Level::Info, "opened " + path + " (" + std::to_string(doc_.terrain->triangle_count()) +
+                                              " triangles, " + std::to_string(doc_.commands.size()) + " commands)"});
+    restart_rehearsal();
+    if (!model_message.empty()) return fail(model_message + " (the scenario is open without its model)");
+    return {};
+}
+
+ActionResult Session::load(const std::string& what, const std::string& path) {
+    if (what != "telemetry" && what != "model" && what != "keepout" && what != "materials" && what != "sequence" &&
+        what != "terrain")
+        return fail("load " + what + ": expected telemetry, model, keepout, materials, sequence or terrain");
+    if (!has_world() && what != "sequence") return fail("load " + what + ": open a scenario first");
+    Document d = doc_;
+    auto errors_text = [&](const std::vector<Diagnostic>& errs) {
+        std::string msg;
+        for (size_t i = 0; i < errs.size() && i < 5; ++i) msg += (msg.empty() ? "" : "\n") + format(errs[i]);
+        if (errs.size() > 5) msg += "\n(" + std::to_string(errs.size() - 5) + " more)";
+        return msg.empty() ? path + ": cannot read" : msg;
+    };
+    if (what == "sequence") {
+        Loaded<std::string> text = read_text_file(path);
+        if (!text.ok()) return fail(errors_text(text.errors));
+        Loaded<Sequence> seq = parse_sequence(*text.value, path);
+        if (!seq.ok()) return fail(errors_text(seq.errors));
+        d.commands = seq.value->commands;
+    } else if (what == "keepout") {
+        Loaded<std::vector<Zone>> z = load_zones(path, "name");
+        if (!z.ok()) return fail(errors_text(z.errors));
+        d.keepout = *z.value;
+    } else if (what == "materials") {
+        Loaded<std::vector<Zone>> z = load_zones(path, "material");
+        if (!z.ok()) return fail(errors_text(z.errors));
+        auto t = std::make_shared<Terrain>(*doc_.terrain);
+        t->materials.zones = *z.value;
+        d.terrain = std::move(t);
+        materials_path_ = path;
+    } else if (what == "terrain") {
+        Loaded<Terrain> t = load_terrain(path);
+        if (!t.ok()) return fail(errors_text(t.errors));
+        if (!t.value->height_at(start_.x_m, start_.y_m))
+            return fail(path + ": the start (" + number(start_.x_m) + ", " + number(start_.y_m) +
+                        ") is not on this terrain; the old terrain stays");
+        t.value->materials = doc_.terrain->materials;
+        d.terrain = std::make_shared<const Terrain>(std::move(*t.value));
+        scenario_.terrain_path = path;
+    } else if (what == "model") {
+        Loaded<LoadedModel> lm = load_model(path);
+        for (const Diagnostic& g : lm.warnings) log_.push_back({LogLine::Level::Warning, format(g)});
+        if (!lm.ok()) return fail(errors_text(lm.errors));
+        d.model = lm.value->file.spec;
+        d.parked.clear();
+        for (const Diagnostic& g : check_model_materials(d.model, doc_.terrain->materials, path))
+            log_.push_back({LogLine::Level::Warning, format(g)});
+    } else {  // telemetry
+        TelemetryExpectations ex;
+        ex.commands = int(doc_.commands.size());
+        ex.start = start_;
+        Loaded<Telemetry> t = load_telemetry(path, FrameConvention::Site, ex);
+        for (const Diagnostic& g : t.warnings) log_.push_back({LogLine::Level::Warning, format(g)});
+        if (!t.ok()) return fail(errors_text(t.errors));
+        d.telemetry = std::make_shared<const Telemetry>(std::move(*t.value));
+        telemetry_path_ = path;
+        investigation_ = Investigation{};
+        history_pending_ = true;
+    }
+    log_.push_back({LogLine::Level::Info, "loaded " + what + " " + path});
+    commit(std::move(d), "");
+    return {};
+}
+
+ActionResult Session::save(const std::string& what, const std::string& path) {
+    if (!has_world()) return fail("save " + what + ": nothing is open");
+    std::string err;
+    if (what == "sequence") {
+        err = write_text_file(path, sequence_text());
+    } else if (what == "model") {
+        err = write_model_file(path, doc_.model);
+    } else if (what == "scenario" || what == "session") {
+        // A scenario with its own copies of what the session edited (sequence,
+        // keep-out, model) beside it, and the rest named where it is.
+        // Names: X.json (or X.scenario.json / X.session.json) -> X.scenario.json, X.seq, X.keepout.geojson, X.model.json.
+        const fs::path given = path;
+        std::string base = given.filename().string();
+        for (const char* ext : {".session.json", ".scenario.json", ".json"})
+            if (base.size() > std::strlen(ext) && base.compare(base.size() - std::strlen(ext), std::strlen(ext), ext) == 0) {
+                base.resize(base.size() - std::strlen(ext));
+                break;
+            }
+        const fs::path folder = given.parent_path().empty() ? fs::path(".") : given.parent_path();
+        const fs::path file = what == "session" ? folder / (base + ".scenario.json") : given;
+        const std::string stem = base;
+        Json s;
+        s["terrain"] = relative_to(scenario_.terrain_path, folder);
+        std::error_code ec;
+        s["rover"] = fs::exists(scenario_.rover, ec) ? relative_to(scenario_.rover, folder) : scenario_.rover;
+        s["start"] = {{"x", start_.x_m}, {"y", start_.y_m}, {"yaw_deg", rad_to_deg(start_.yaw_rad)}};
+        const std::string seq = stem + ".seq";
+        s["sequence"] = seq;
+        err = write_text_file((folder / seq).string(), sequence_text());
+        if (err.empty() && !doc_.keepout.empty()) {
+            const std::string ko = stem + ".keepout.geojson";
+            s["keepout"] = ko;
+            err = write_text_file((folder / ko).string(), zones_geojson(doc_.keepout).dump(2) + "\n");
+        }
+        if (err.empty() && !doc_.model.effects.empty()) {
+            const std::string mo = stem + ".model.json";
+            s["model"] = mo;
+            err = write_model_file((folder / mo).string(), doc_.model);
+        }
+        if (!materials_path_.empty()) s["materials"] = relative_to(materials_path_, folder);
+        if (!scenario_.keepin_path.empty()) s["keepin"] = relative_to(scenario_.keepin_path, folder);
+        if (scenario_.goal)
+            s["goal"] = {{"x", scenario_.goal->p_m.x()}, {"y", scenario_.goal->p_m.y()},
+                         {"tolerance_m", scenario_.goal->tolerance_m}};
+        if (err.empty()) err = write_text_file(file.string(), s.dump(2) + "\n");
+        if (err.empty() && what == "session") {
+            Json j;
+            j["traverse_editor_session"] = 1;
+            j["scenario"] = file.filename().string();
+            if (doc_.telemetry) j["telemetry"] = relative_to(telemetry_path_, folder);
+            j["camera"] = camera_json(camera_);
+            Json views = Json::object();
+            for (const auto& [name, c] : views_) views[name] = camera_json(c);
+            j["views"] = views;
+            j["colouring"] = colouring_ == TerrainColouring::Slope      ? "slope"
+                             : colouring_ == TerrainColouring::Material ? "material"
+                                                                        : "shaded";
+            j["scrub"] = scrub_;
+            j["layout"] = layout_;
+            err = write_text_file(path, j.dump(2) + "\n");
+        }
+    } else {
+        return fail("save " + what + ": expected sequence, scenario, model or session");
+    }
+    if (!err.empty()) return fail(err);
+    log_.push_back({LogLine::Level::Info, "saved " + what + " " + path});
+    return {};
+}
+
+std::vector<Command> Session::commands_to_reach(const Vec2& p_m, std::string* error) const {
+    const Rehearsal* r = current();
+    Pose2 from = start_;
+    if (r && !r->samples.empty()) from = r->samples.back().state.pose;
+    const Terrain& t = *doc_.terrain;
+    if (!t.height_at(p_m.x(), p_m.y())) {
+        *error = "goto " + number(p_m.x()) + " " + number(p_m.y()) + ": that point is not on the terrain";
+        return {};
+    }
+    const Vec2 d = p_m - Vec2(from.x_m, from.y_m);
+    const double dist = d.norm();
+    if (dist < 0.01) {
+        *error = "goto " + number(p_m.x()) + " " + number(p_m.y()) + ": the rover is already there";
+        return {};
+    }
+    // The ARC's length is wheel distance along the ground: the terrain's profile
+    // along the straight line, sampled every 5 cm (horizontal where there is no surface).
+    const int n = std::max(1, int(std::ceil(dist / 0.05)));
+    double length = 0.0;
+    std::optional<double> z0 = t.height_at(from.x_m, from.y_m);
+    for (int i = 1; i <= n; ++i) {
+        const Vec2 q = Vec2(from.x_m, from.y_m) + d * (double(i) / n);
+        const std::optional<double> z1 = t.height_at(q.x(), q.y());
+        const double h = dist / n;
+        length += z0 && z1 ? std::hypot(h, *z1 - *z0) : h;
+        z0 = z1;
+    }
+    const double heading_deg = rad_to_deg(std::atan2(d.y(), d.x()));
+    // Rounded as a driver would type them (0.1 degree, 1 cm).
+    Command turn = turn_command(std::round(heading_deg * 10.0) / 10.0, true);
+    Command arc = arc_command(std::round(length * 100.0) / 100.0);
+    return {turn, arc};
+}
+
+std::optional<Vec3> Session::pick(const Camera& camera, float aspect, double x01, double y01) const {
+    if (!has_world()) return std::nullopt;
+    const Terrain& t = *doc_.terrain;
+    const Mat4f inv = (projection_matrix(camera, aspect) * view_matrix(camera)).inverse();
+    const float nx = float(2.0 * x01 - 1.0), ny = float(1.0 - 2.0 * y01);
+    const Eigen::Vector4f a = inv * Eigen::Vector4f(nx, ny, -1, 1), b = inv * Eigen::Vector4f(nx, ny, 1, 1);
+    const Vec3 o = t.origin_m();
+    const Vec3 p0 = o + (a.head<3>() / a.w()).cast<double>(), p1 = o + (b.head<3>() / b.w()).cast<double>();
+    const Vec3 dir = (p1 - p0).normalized();
+    // March the ray through the terrain's box; bisect the first crossing below the surface.
+    const Vec3 lo = t.min_m(), hi = t.max_m();
+    double s0 = 0.0, s1 = (p1 - p0).norm();
+    for (int k = 0; k < 3; ++k) {  // clip to the box (slab method)
+        if (std::abs(dir[k]) < 1e-12) {
+            if (p0[k] < lo[k] - 1 || p0[k] > hi[k] + 1) return std::nullopt;
+            continue;
+        }
+        double ta = (lo[k] - 1 - p0[k]) / dir[k], tb = (hi[k] + 1 - p0[k]) / dir[k];
+        if (ta > tb) std::swap(ta, tb);
+        s0 = std::max(s0, ta);
+        s1 = std::min(s1, tb);
+    }
+    if (s0 > s1) return std::nullopt;
+    const double step = std::max(0.01, t.cell_size_m() * 0.5);
+    auto below = [&](double s) {
+        const Vec3 p = p0 + s * dir;
+        const std::optional<double> z = t.height_at(p.x(), p.y());
+        return z && p.z() <= *z;
+    };
+    double prev = s0;
+    for (double s = s0; s <= s1 + step; s += step) {
+        const double sc = std::min(s, s1);
+        if (below(sc)) {
+            double lo_s = prev, hi_s = sc;
+            for (int i = 0; i < 40; ++i) {
+                const double mid = 0.5 * (lo_s + hi_s);
+                (below(mid) ? hi_s : lo_s) = mid;
+            }
+            const Vec3 p = p0 + hi_s * dir;
+            const std::optional<double> z = t.height_at(p.x(), p.y());
+            return Vec3(p.x(), p.y(), z ? *z : p.z());
+        }
+        prev = sc;
+        if (sc >= s1) break;
+    }
+    return std::nullopt;
+}
+
+ActionResult Session::edit_document(const Action& a, Document& d) {
+    const int n = int(d.commands.size());
+    auto check_index = [&](int i, int hi, const char* what) -> std::string {
+        if (i < 1 || i > hi)
+            return std::string(what) + " " + std::to_string(i) + ": the sequence has " + std::to_string(n) +
+                   " command" + (n == 1 ? "" : "s") + " (numbered from 1)";
+        return "";
+    };
+    switch (a.kind) {
+    case Action::Kind::Append:
+        d.commands.push_back(a.command);
+        return {};
+    case Action::Kind::Insert:
+        if (std::string e = check_index(a.index, n + 1, "insert"); !e.empty()) return {false, e};
+        d.commands.insert(d.commands.begin() + (a.index - 1), a.command);
+        return {};
+    case Action::Kind::Delete:
+        if (std::string e = check_index(a.index, n, "delete"); !e.empty()) return {false, e};
+        d.commands.erase(d.commands.begin() + (a.index - 1));
+        return {};
+    case Action::Kind::Move: {
+        if (std::string e = check_index(a.index, n, "move"); !e.empty()) return {false, e};
+        if (std::string e = check_index(a.index2, n, "move to"); !e.empty()) return {false, e};
+        const Command c = d.commands[a.index - 1];
+        d.commands.erase(d.commands.begin() + (a.index - 1));
+        d.commands.insert(d.commands.begin() + (a.index2 - 1), c);
+        return {};
+    }
+    case Action::Kind::Edit: {
+        if (std::string e = check_index(a.index, n, "edit"); !e.empty()) return {false, e};
+        // The command's canonical text with the edited keys replaced, parsed
+        // again: the same rules and messages as a typed sequence.
+        const Command& c = d.commands[a.index - 1];
+        std::vector<std::pair<std::string, std::string>> kv;
+        std::istringstream in(canonical_text(c));
+        std::string keyword, tok;
+        in >> keyword;
+        while (in >> tok) {
+            const size_t eq = tok.find('=');
+            kv.emplace_back(tok.substr(0, eq), tok.substr(eq + 1));
+        }
+        for (const auto& [k, v] : a.params) {
+            std::string key = k;
+            for (char& ch : key) ch = char(std::tolower(static_cast<unsigned char>(ch)));
+            if (c.kind == Command::Kind::Turn && (key == "heading" || key == "by"))
+                kv.clear();  // a TURN is either absolute or relative
+            bool found = false;
+            for (auto& [kk, vv] : kv)
+                if (kk == key) vv = v, found = true;
+            if (!found) kv.emplace_back(key, v);
+        }
+        std::string text = keyword;
+        for (const auto& [k, v] : kv)
+            if (!(k == "radius" && (v == "inf" || v == "straight" || v == "none"))) text += " " + k + "=" + v;
+        Loaded<Sequence> s = parse_sequence(text, "edit " + std::to_string(a.index));
+        if (!s.ok() || s.value->commands.size() != 1) {
+            std::string msg = s.errors.empty() ? "not one command" : s.errors.front().message;
+            return {false, "edit " + std::to_string(a.index) + ": " + text + ": " + msg};
+        }
+        d.commands[a.index - 1] = s.value->commands.front();
+        return {};
+    }
+    case Action::Kind::Text: {
+        // No command at all (blank, or only comments) is an empty sequence: where a drive is built from nothing.
+        bool blank = true;
+        std::istringstream lines(a.text);
+        for (std::string l; std::getline(lines, l);) {
+            const size_t b = l.find_first_not_of(" \t\r");
+            if (b != std::string::npos && l[b] != '#') blank = false;
+        }
+        if (blank) {
+            d.commands.clear();
+            return {};
+        }
+        Loaded<Sequence> s = parse_sequence(a.text, "sequence text");
+        if (!s.ok()) {
+            std::string msg;
+            for (size_t i = 0; i < s.errors.size() && i < 3; ++i) msg += (msg.empty() ? "" : "\n") + format(s.errors[i]);
+            return {false, msg};
+        }
+        d.commands = s.value->commands;
+        return {};
+    }
+    case Action::Kind::Goto: {
+        std::string error;
+        std::vector<Command> add = commands_to_reach(a.point, &error);
+        if (add.empty()) return {false, error};
+        d.commands.insert(d.commands.end(), add.begin(), add.end());
+        return {};
+    }
+    case Action::Kind::KeepoutAdd: {
+        if (a.name.empty()) return {false, "keepout add: name the zone"};
+        for (const Zone& z : d.keepout)
+            if (z.name == a.name) return {false, "keepout add " + a.name + ": a zone of that name exists"};
+        if (a.points.size() < 3) return {false, "keepout add " + a.name + ": a zone needs at least 3 vertices"};
+        Zone z;
+        z.name = a.name;
+        z.parts.push_back({a.points, {}});
+        update_bounds(z);
+        d.keepout.push_back(std::move(z));
+        return {};
+    }
+    case Action::Kind::KeepoutMove:
+    case Action::Kind::KeepoutDelete: {
+        auto it = std::find_if(d.keepout.begin(), d.keepout.end(), [&](const Zone& z) { return z.name == a.name; });
+        if (it == d.keepout.end()) {
+            std::string names;
+            for (const Zone& z : d.keepout) names += (names.empty() ? "" : ", ") + z.name;
+            return {false, "keepout " + a.name + ": no such zone (zones: " + (names.empty() ? "none" : names) + ")"};
+        }
+        if (a.kind == Action::Kind::KeepoutDelete) {
+            d.keepout.erase(it);
+            return {};
+        }
+        int k = a.index;
+        for (PolygonPart& p : it->parts) {
+            if (k >= 1 && k <= int(p.outer.size())) {
+                p.outer[k - 1] = a.point;
+                update_bounds(*it);
+                return {};
+            }
+            k -= int(p.outer.size());
+        }
+        size_t count = 0;
+        for (const PolygonPart& p : it->parts) count += p.outer.size();
+        return {false, "keepout move " + a.name + " " + std::to_string(a.index) + ": the zone has " +
+                           std::to_string(count) + " vertices (numbered from 1)"};
+    }
+    case Action::Kind::EffectOn: {
+        std::vector<std::string> labels = labels_of(d.model);
+        EffectSpec e;
+        int existing = -1;
+        if (a.name.rfind("custom:", 0) == 0) {
+            Loaded<EffectSpec> le = effect_from_argument(a.name, labels);
+            if (!le.ok()) return {false, "effect on " + a.name + ": " + (le.errors.empty() ? "bad effect" : le.errors.front().message)};
+            e = *le.value;
+        } else {
+            for (size_t i = 0; i < labels.size(); ++i)
+                if (labels[i] == a.name) existing = int(i);
+            if (existing >= 0) {
+                e = d.model.effects[existing];
+            } else if (auto p = d.parked.find(a.name); p != d.parked.end()) {
+                e = p->second;
+            } else {
+                const EffectInfo* info = catalogue_entry(a.name);
+                if (!info) return {false, "effect on " + a.name + ": not a catalogue effect (" + catalogue_names() +
+                                              ", or custom:TARGET=FORMULA)"};
+                e.effect = info->name;
+                for (const ParamInfo& p : info->params)
+                    if (p.primary) e.params.emplace_back(p.name, p.default_value);
+            }
+        }
+        for (const auto& [k, v] : a.params) {
+            const std::optional<double> x = parse_number(v);
+            if (!x) return {false, "effect on " + a.name + ": " + k + "=" + v + ": expected a number"};
+            bool found = false;
+            for (auto& [pk, pv] : e.params)
+                if (pk == k) pv = *x, found = true;
+            if (!found) e.params.emplace_back(k, *x);
+        }
+        if (existing >= 0) d.model.effects[existing] = e;
+        else d.model.effects.push_back(e);
+        d.parked.erase(a.name);
+        if (std::string p = model_problem(d.model); !p.empty()) return {false, "effect on " + a.name + ": " + p};
+        return {};
+    }
+    case Action::Kind::EffectOff: {
+        std::vector<std::string> labels = labels_of(d.model);
+        for (size_t i = 0; i < labels.size(); ++i)
+            if (labels[i] == a.name) {
+                d.parked[a.name] = d.model.effects[i];
+                d.model.effects.erase(d.model.effects.begin() + long(i));
+                return {};
+            }
+        std::string on;
+        for (const std::string& l : labels) on += (on.empty() ? "" : ", ") + l;
+        return {false, "effect off " + a.name + ": not on (on: " + (on.empty() ? "none" : on) + ")"};
+    }
+    case Action::Kind::Param: {
+        const size_t dot = a.name.rfind('.');
+        const std::vector<std::string> labels = labels_of(d.model);
+        std::string names;
+        for (size_t i = 0; i < labels.size(); ++i)
+            for (const auto& [k, v] : d.model.effects[i].params) names += (names.empty() ? "" : ", ") + labels[i] + "." + k;
+        const std::string bad = "param " + a.name + ": no such parameter (the model has: " +
+                                (names.empty() ? "none; turn an effect on first" : names) + ")";
+        if (dot == std::string::npos) return {false, bad};
+        const std::string label = a.name.substr(0, dot), param = a.name.substr(dot + 1);
+        for (size_t i = 0; i < labels.size(); ++i) {
+            if (labels[i] != label) continue;
+            for (auto& [k, v] : d.model.effects[i].params)
+                if (k == param) {
+                    v = a.value;
+                    if (std::string p = model_problem(d.model); !p.empty()) return {false, "param " + a.name + ": " + p};
+                    return {};
+                }
+        }
+        return {false, bad};
+    }
+    case Action::Kind::Slip:
+        d.slip = a.flag;
+        return {};
+    default:
+        return {false, "not an edit"};
+    }
+}
+
+ActionResult Session::apply(const Action& a) {
+    using K = Action::Kind;
+    switch (a.kind) {
+    case K::Open:
+        return open(a.path);
+    case K::Load:
+        return load(a.what, a.path);
+    case K::Save:
+        return save(a.what, a.path);
+    case K::Diagnose:
+    case K::Fit:
+        if (!has_world()) return fail("open a scenario first");
+        return start_investigation(a);
+    case K::Undo:
+        if (undo_.empty()) return fail("undo: nothing to undo");
+        redo_.push_back(std::move(doc_));
+        doc_ = std::move(undo_.back());
+        undo_.pop_back();
+        last_merge_key_.clear();
+        selected_ = std::min<int>(selected_, int(doc_.commands.size()));
+        restart_rehearsal();
+        return {};
+    case K::Redo:
+        if (redo_.empty()) return fail("redo: nothing to redo");
+        undo_.push_back(std::move(doc_));
+        doc_ = std::move(redo_.back());
+        redo_.pop_back();
+        last_merge_key_.clear();
+        restart_rehearsal();
+        return {};
+    case K::View:
+        if (a.what == "top" || a.what == "oblique" || a.what == "chase") {
+            camera_.view = a.what == "top" ? ViewKind::Top : a.what == "oblique" ? ViewKind::Oblique : ViewKind::Chase;
+        } else if (auto it = views_.find(a.what); it != views_.end()) {
+            camera_ = it->second;
+        } else {
+            std::string names;
+            for (const auto& [n, c] : views_) names += ", " + n;
+            return fail("view " + a.what + ": expected top, oblique, chase" + names + " (a saved view)");
+        }
+        ++view_revision_;
+        return {};
+    case K::SaveView:
+        if (a.name.empty() || a.name == "top" || a.name == "oblique" || a.name == "chase")
+            return fail("view save: give the view a name other than top, oblique or chase");
+        views_[a.name] = camera_;
+        return {};
+    case K::Camera:
+        if (!a.eye_m.allFinite() || !a.target_m.allFinite() || (a.eye_m - a.target_m).norm() < 1e-6)
+            return fail("camera: the eye and the target must be two different points");
+        camera_.view = ViewKind::Explicit;
+        camera_.eye_m = a.eye_m;
+        camera_.target_m = a.target_m;
+        if (a.value > 0) {
+            if (a.value >= 170) return fail("camera: the field of view must be below 170 degrees");
+            camera_.fov_deg = a.value;
+        }
+        ++view_revision_;
+        return {};
+    case K::Scrub:
+        if (!std::isfinite(a.value) || a.value < 0 || a.value > 1) return fail("scrub: expected a fraction 0..1");
+        scrub_ = a.value;
+        ++view_revision_;
+        return {};
+    case K::Select:
+        if (a.index < 0 || a.index > int(doc_.commands.size()))
+            return fail("select " + std::to_string(a.index) + ": no such command");
+        selected_ = a.index;
+        ++view_revision_;
+        return {};
+    case K::Colour:
+        if (a.what == "shaded") colouring_ = TerrainColouring::Shaded;
+        else if (a.what == "slope") colouring_ = TerrainColouring::Slope;
+        else if (a.what == "material") colouring_ = TerrainColouring::Material;
+        else return fail("colour " + a.what + ": expected shaded, slope or material");
+        ++view_revision_;
+        return {};
+    default:
+        break;
+    }
+    if (!has_world()) return fail("open a scenario first");
+    if (a.kind == K::Goto) wait();  // the TURN and ARC start where the drive now ends
+    Document d = doc_;
+    ActionResult r = edit_document(a, d);
+    if (!r.ok) return fail(r.message);
+    commit(std::move(d), a.merge_key);
+    return r;
+}
+
+}  // namespace traverse::editor
