@@ -8,8 +8,9 @@ target_link_libraries(traverse_tests PRIVATE traverse_app traverse_editor_core t
 target_compile_definitions(traverse_tests PRIVATE
   TRAVERSE_SHARED_DIR="${TRAVERSE_SHARED_DIR}"
   TRAVERSE_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
-  TRAVERSE_BINARY="$<TARGET_FILE:traverse>")
-add_dependencies(traverse_tests traverse)
+  TRAVERSE_BINARY="$<TARGET_FILE:traverse>"
+  TRAVERSE_EDITOR_BINARY="$<TARGET_FILE:traverse-editor>")
+add_dependencies(traverse_tests traverse traverse-editor)
 # The mesh-terrain cache (assets/terrain_cache.hpp) of the tests and the CLI
 # runs they start lives in the build tree, not the user's ~/.cache.
 gtest_discover_tests(traverse_tests DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 600

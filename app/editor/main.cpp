@@ -54,7 +54,11 @@ public:
         const int w = shot.width_px ? shot.width_px : w_, h = shot.height_px ? shot.height_px : h_;
         Image img;
         std::string err;
-        if (shot.viewport_only) {
+        if (capture && !shot.viewport_only && !shot.width_px) {
+            // In a window, the whole window as the screen shows it.
+            img = capture();
+            if (img.rgba.empty()) return "screenshot " + shot.path + ": the window could not be read back";
+        } else if (shot.viewport_only) {
             img = gui_.viewport_image(s_, w, h, &err);
             if (img.rgba.empty()) return "screenshot " + shot.path + ": " + err;
         } else {
@@ -74,6 +78,7 @@ public:
         if (present) present();
     }
     std::function<void()> present;  // the window draws after each step
+    std::function<Image()> capture; // the window's pixels as shown
 
 private:
     EditorGui& gui_;
@@ -119,6 +124,27 @@ public:
         }
         XPutImage(dpy_, win_, gc_, image_, 0, 0, 0, 0, unsigned(img.width), unsigned(img.height));
         XFlush(dpy_);
+    }
+    // What the window shows, read back from the X server.
+    Image grab(int w, int h) {
+        Image out;
+        XSync(dpy_, False);
+        XImage* x = XGetImage(dpy_, win_, 0, 0, unsigned(w), unsigned(h), AllPlanes, ZPixmap);
+        if (!x) return out;
+        out.width = w;
+        out.height = h;
+        out.rgba.resize(size_t(w) * h * 4);
+        for (int y = 0; y < h; ++y)
+            for (int i = 0; i < w; ++i) {
+                const unsigned long p = XGetPixel(x, i, y);
+                uint8_t* o = &out.rgba[(size_t(y) * w + i) * 4];
+                o[0] = uint8_t((p & x->red_mask) >> __builtin_ctzl(x->red_mask));
+                o[1] = uint8_t((p & x->green_mask) >> __builtin_ctzl(x->green_mask));
+                o[2] = uint8_t((p & x->blue_mask) >> __builtin_ctzl(x->blue_mask));
+                o[3] = 255;
+            }
+        XDestroyImage(x);
+        return out;
     }
 
 private:
@@ -244,6 +270,12 @@ int run(const Args& a) {
             host.present = [&] {
                 glfwPollEvents();
                 draw_window();
+            };
+            host.capture = [&] {
+                draw_window();
+                int w = 0, h = 0;
+                glfwGetWindowSize(window, &w, &h);
+                return presenter->grab(w, h);
             };
         }
         if (code == 0 && !steps.empty()) {

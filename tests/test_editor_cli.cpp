@@ -1,0 +1,257 @@
+// traverse-editor as a user meets it: scripted sessions run headless (a drive
+// built from nothing by clicks, edited, a keep-out vertex moved until the
+// drive violates it), checked by the session's expects, by the files saved
+// and by the screenshots' pixels; the exit codes and messages of the script
+// spec; and the windowed editor under Xvfb running a script in its window.
+#include "cli_run.hpp"
+
+#include <gtest/gtest.h>
+#include <stb_image.h>
+
+#include <chrono>
+#include <csignal>
+#include <cmath>
+#include <thread>
+
+namespace fs = std::filesystem;
+using traverse::testing_cli::CliRun;
+using traverse::testing_cli::ScratchDir;
+using traverse::testing_cli::slurp;
+
+namespace {
+
+CliRun editor(const std::string& args, const std::string& env = "") {
+    return traverse::testing_cli::run_program(TRAVERSE_EDITOR_BINARY, args, env);
+}
+
+struct Picture {
+    int w = 0, h = 0;
+    std::vector<unsigned char> rgb;
+    bool ok() const { return w > 0; }
+    const unsigned char* at(int x, int y) const { return &rgb[(size_t(y) * w + x) * 3]; }
+};
+
+Picture load(const std::string& path) {
+    Picture p;
+    int ch = 0;
+    unsigned char* d = stbi_load(path.c_str(), &p.w, &p.h, &ch, 3);
+    if (!d) return {};
+    p.rgb.assign(d, d + size_t(p.w) * p.h * 3);
+    stbi_image_free(d);
+    return p;
+}
+
+// Pixels of the centre path's blue (palette::kCentrePath 0.10, 0.35, 1.00) in a rectangle.
+int blue_pixels(const Picture& p, int x0, int y0, int x1, int y1) {
+    int n = 0;
+    for (int y = std::max(0, y0); y < std::min(p.h, y1); ++y)
+        for (int x = std::max(0, x0); x < std::min(p.w, x1); ++x) {
+            const unsigned char* c = p.at(x, y);
+            if (c[2] > 190 && c[0] < 90 && c[1] > 50 && c[1] < 140) ++n;
+        }
+    return n;
+}
+
+// Strong red (keep-out outlines, stop and violation marks and labels).
+int red_pixels(const Picture& p) {
+    int n = 0;
+    for (int y = 0; y < p.h; ++y)
+        for (int x = 0; x < p.w; ++x) {
+            const unsigned char* c = p.at(x, y);
+            if (c[0] > 190 && c[1] < 70 && c[2] < 70) ++n;
+        }
+    return n;
+}
+
+int distinct_colours(const Picture& p) {
+    std::vector<char> seen(1 << 15, 0);
+    int n = 0;
+    for (size_t i = 0; i + 2 < p.rgb.size(); i += 3) {
+        const int key = ((p.rgb[i] >> 3) << 10) | ((p.rgb[i + 1] >> 3) << 5) | (p.rgb[i + 2] >> 3);
+        if (!seen[key]) seen[key] = 1, ++n;
+    }
+    return n;
+}
+
+class EditorCli : public ::testing::Test {
+protected:
+    EditorCli() : dir_("traverse_editor") {}
+    void SetUp() override {
+        // A flat 40 m square (two triangles), the MER model, a start at the origin heading east.
+        dir_.write("flat.obj", "v -20 -20 0\nv 20 -20 0\nv 20 20 0\nv -20 20 0\nf 1 2 3\nf 1 3 4\n");
+        dir_.write("drive.seq", "ARC length=1\n");
+        dir_.write("scenario.json", R"({"terrain": "flat.obj", "rover": "mer", "start": {"x": 0, "y": 0, "yaw_deg": 0},
+                                       "sequence": "drive.seq"})");
+    }
+    std::string p(const std::string& name) const { return dir_.p(name); }
+    CliRun script(const std::string& text, const std::string& extra = "") {
+        dir_.write("s.txt", text);
+        return editor("--headless --script " + p("s.txt") + " " + p("scenario.json") + " " + extra);
+    }
+    ScratchDir dir_;
+};
+
+// The top-down camera these tests use: 25 m above the origin, 40 degrees, so
+// site (x, y) is at pixel (W/2 + x * s, H/2 - y * s) with s = H / (2 * 25 tan 20deg).
+constexpr const char* kCamera = "camera 0 -0.01 25 0 0 0 40\n";
+int px(double x_m, int W, int H) { return int(std::lround(W / 2.0 + x_m * H / (2 * 25 * std::tan(20 * M_PI / 180)))); }
+int py(double y_m, int /*W*/, int H) { return int(std::lround(H / 2.0 - y_m * H / (2 * 25 * std::tan(20 * M_PI / 180)))); }
+
+}  // namespace
+
+TEST_F(EditorCli, ADriveBuiltByClicksEndsWhereClickedAndThePictureFollowsAnEdit) {
+    const CliRun r = script(std::string("text \"\"\nexpect commands 0\n") +
+                            "goto 4 0\n"      // east 4 m: TURN heading=0 + ARC 4
+                            "goto 4 5\n"      // then north 5 m
+                            "expect commands 4\n"
+                            "expect end 4 5 0.05\n"
+                            "expect yaw 90 1\n" +
+                            kCamera + "screenshot a.png 640x360 viewport\n"
+                            "edit 4 length=2\n"
+                            "expect end 4 2 0.05\n"
+                            "screenshot b.png 640x360 viewport\n"
+                            "screenshot w.png 960x540\n"
+                            "save sequence out.seq\n");
+    ASSERT_EQ(r.code, 0) << r.output;
+    const Picture a = load(p("a.png")), b = load(p("b.png")), w = load(p("w.png"));
+    ASSERT_TRUE(a.ok() && b.ok() && w.ok());
+    EXPECT_EQ(w.w, 960);
+    EXPECT_EQ(w.h, 540);
+    // The northward leg along x = 4: from y = 0.5 to 5 in the first picture (the rover covers its
+    // last metre), to 2 in the second.
+    const int x0 = px(4, 640, 360) - 6, x1 = px(4, 640, 360) + 7;
+    const int top_a = blue_pixels(a, x0, py(4.0, 640, 360), x1, py(3.0, 640, 360));
+    const int top_b = blue_pixels(b, x0, py(4.0, 640, 360), x1, py(3.0, 640, 360));
+    const int low_b = blue_pixels(b, x0, py(1.8, 640, 360), x1, py(0.6, 640, 360));
+    EXPECT_GE(top_a, 12) << "the path's second leg is drawn where it was driven";
+    EXPECT_LT(top_b, top_a / 5) << "after the edit the leg stops at y = 2";
+    EXPECT_GE(low_b, 12);
+    // The window: panels around the 3-D view, many colours (not a blank frame).
+    EXPECT_GT(distinct_colours(w), 60);
+    // What the list holds is what was saved.
+    EXPECT_EQ(slurp(p("out.seq")).find("ARC length=2") != std::string::npos, true) << slurp(p("out.seq"));
+}
+
+TEST_F(EditorCli, MovingAKeepOutVertexOntoThePathIsAViolationDrawnRed) {
+    const CliRun r = script(std::string("text \"ARC length=6\"\n") +
+                            "keepout add rock 3 2 4 2 4 3 3 3\n"  // a square beside the path (y = 0)
+                            "expect clean\n" +
+                            kCamera + "screenshot clean.png 640x360 viewport\n"
+                            "keepout move rock 1 3 -0.5\n"        // drag a corner across the path
+                            "keepout move rock 2 4 -0.5\n"
+                            "expect violation keepout\n"
+                            "screenshot bad.png 640x360 viewport\n"
+                            "undo\nundo\n"
+                            "expect clean\n"
+                            "redo\nredo\n"
+                            "expect violation keepout\n");
+    ASSERT_EQ(r.code, 0) << r.output;
+    const Picture clean = load(p("clean.png")), bad = load(p("bad.png"));
+    ASSERT_TRUE(clean.ok() && bad.ok());
+    // The zone's outline is red in both; the stop mark and its tag add red in the second.
+    EXPECT_GT(red_pixels(clean), 50);
+    EXPECT_GT(red_pixels(bad), red_pixels(clean) + 100);
+    // The drive stops at the zone: no path east of it.
+    const int east = blue_pixels(bad, px(4.6, 640, 360), py(0.4, 640, 360), px(5.8, 640, 360), py(-0.4, 640, 360));
+    EXPECT_EQ(east, 0);
+}
+
+TEST_F(EditorCli, BrokenFilesAreMessagesAndTheSessionGoesOn) {
+    dir_.write("bad_model.json", R"({"effects": [{"effect": "no_such_effect"}]})");
+    dir_.write("bad.csv", "time_s,command,progress,x,y,z\n0,0,0,0,0,0\nthis,is,not,a,row,\n");
+    const CliRun r = script("load model missing.json\nexpect error\n"
+                            "load model bad_model.json\nexpect error\n"
+                            "load telemetry bad.csv\nexpect error\n"
+                            "load sequence nowhere.seq\nexpect error\n"
+                            "edit 9 length=2\nexpect error\n"
+                            "append ARC length=2\n"
+                            "expect commands 2\n"
+                            "expect end 3 0 0.05\n");
+    ASSERT_EQ(r.code, 0) << r.output;
+    // Each failure was printed with the file it came from.
+    EXPECT_NE(r.output.find("missing.json"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("bad_model.json"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("bad.csv"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("nowhere.seq"), std::string::npos) << r.output;
+}
+
+TEST_F(EditorCli, ExitCodesAndMessagesFollowTheScriptSpec) {
+    // Bad syntax: exit 2 with FILE:LINE:COL, before anything runs (no picture).
+    CliRun r = script("append ARC length=1\nscreenshot early.png 64x64\n   bogus 1 2\n");
+    EXPECT_EQ(r.code, 2) << r.output;
+    EXPECT_NE(r.output.find("s.txt:3:4:"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("bogus"), std::string::npos);
+    EXPECT_FALSE(fs::exists(p("early.png")));
+    r = script("goto 1 x\n");
+    EXPECT_EQ(r.code, 2);
+    EXPECT_NE(r.output.find("s.txt:1:8:"), std::string::npos) << r.output;
+    r = script("text \"ARC length=1\n");
+    EXPECT_EQ(r.code, 2);
+    EXPECT_NE(r.output.find("s.txt:1:6:"), std::string::npos) << r.output;
+    // A failed expect: exit 1, "FILE:LINE: expected ..., found ...".
+    r = script("append ARC length=1\nexpect commands 5\n");
+    EXPECT_EQ(r.code, 1);
+    EXPECT_NE(r.output.find("s.txt:2: expected 5 commands, found 2"), std::string::npos) << r.output;
+    // A failed action without `expect error` stops the script with exit 1.
+    r = script("load telemetry missing.csv\nexpect commands 1\n");
+    EXPECT_EQ(r.code, 1);
+    EXPECT_NE(r.output.find("s.txt:1:"), std::string::npos) << r.output;
+    // `expect error` after an action that worked is a failed expect.
+    r = script("append ARC length=1\nexpect error\n");
+    EXPECT_EQ(r.code, 1);
+    EXPECT_NE(r.output.find("s.txt:2:"), std::string::npos) << r.output;
+    // --headless without a script says what it needs.
+    r = editor("--headless " + p("scenario.json"));
+    EXPECT_EQ(r.code, 2);
+    EXPECT_NE(r.output.find("--script"), std::string::npos) << r.output;
+}
+
+TEST_F(EditorCli, ASavedSessionReopensWithItsSequenceZonesModelAndViews) {
+    CliRun r = script("text \"ARC length=3\\nTURN by=45\\nARC length=2\"\n"
+                      "keepout add pit 8 8 9 8 9 9\n"
+                      "effect on odometry_scale scale=0.9\n"
+                      "camera 2 -6 4 2 0 0 35\nview save behind\nview top\n"
+                      "save session my.session.json\n");
+    ASSERT_EQ(r.code, 0) << r.output;
+    ASSERT_TRUE(fs::exists(p("my.session.json")));
+    ASSERT_TRUE(fs::exists(p("my.scenario.json")));
+    ASSERT_TRUE(fs::exists(p("my.seq")));
+    // The end pose with the model, from the first session.
+    dir_.write("s2.txt", "expect commands 3\n");
+    r = editor("--headless --script " + p("s2.txt") + " " + p("my.session.json"));
+    EXPECT_EQ(r.code, 0) << r.output;
+    // The model came back: with odometry_scale 0.9 the first ARC covers 0.9 of 3 m.
+    dir_.write("s3.txt", "text \"ARC length=3\"\nexpect end 2.7 0 0.02\nslip off\nexpect end 3 0 0.02\nview behind\n"
+                         "keepout move pit 1 8.5 8\n");
+    r = editor("--headless --script " + p("s3.txt") + " " + p("my.session.json"));
+    EXPECT_EQ(r.code, 0) << r.output;
+}
+
+TEST_F(EditorCli, TheWindowedEditorRunsAScriptUnderXvfbAndClosesCleanly) {
+    const std::string xvfb = "/usr/bin/Xvfb";
+    ASSERT_TRUE(fs::exists(xvfb)) << "tools/install-deps installs xvfb";
+    const int display = 90 + int(::getpid() % 500);
+    const pid_t server = fork();
+    if (server == 0) {
+        const std::string d = ":" + std::to_string(display);
+        execl(xvfb.c_str(), "Xvfb", d.c_str(), "-screen", "0", "1280x800x24", "-nolisten", "tcp", (char*)nullptr);
+        _exit(127);
+    }
+    ASSERT_GT(server, 0);
+    // Wait for the server's socket.
+    const fs::path sock = "/tmp/.X11-unix/X" + std::to_string(display);
+    for (int i = 0; i < 100 && !fs::exists(sock); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    dir_.write("w.txt", std::string("text \"\"\ngoto 3 0\ngoto 3 3\nexpect end 3 3 0.05\n") + kCamera +
+                            "screenshot win.png\n");
+    const CliRun r = editor("--script " + p("w.txt") + " --size 1024x640 " + p("scenario.json"),
+                            "DISPLAY=:" + std::to_string(display));
+    kill(server, SIGTERM);
+    waitpid(server, nullptr, 0);
+    ASSERT_EQ(r.code, 0) << r.output;
+    // The screenshot is the window as the X server shows it.
+    const Picture w = load(p("win.png"));
+    ASSERT_TRUE(w.ok());
+    EXPECT_EQ(w.w, 1024);
+    EXPECT_EQ(w.h, 640);
+    EXPECT_GT(distinct_colours(w), 60);
+}
