@@ -17,6 +17,8 @@ if(TRAVERSE_BENCH)
   target_link_libraries(bench_fit PRIVATE traverse_assets traverse_sim benchmark::benchmark)
   add_executable(bench_check bench_check.cpp)  # issue 11: check, dispersion on 1 and 2 threads
   target_link_libraries(bench_check PRIVATE traverse_assets traverse_sequence traverse_sim benchmark::benchmark)
+  add_executable(bench_editor bench_editor.cpp)  # issue 12: open to first frame, edit + redraw, orbit frame
+  target_link_libraries(bench_editor PRIVATE traverse_editor_gui traverse_dem_write benchmark::benchmark)
 endif()
 
 add_executable(make_dem make_dem.cpp)

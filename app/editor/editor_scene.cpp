@@ -67,6 +67,7 @@ Scene editor_scene(const Session& s, const EditorSceneOptions& o) {
     so.height_px = o.height_px;
     so.colouring = s.colouring();
     so.contours = o.contours;
+    so.contour_samples = o.contour_samples;
     so.grid = o.grid;
     so.labels = o.labels;
     so.margin_m = 3.0;

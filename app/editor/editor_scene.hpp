@@ -16,6 +16,7 @@ struct EditorSceneOptions {
     bool terrain_mesh = true;   // false: the caller puts in its cached terrain mesh
     bool handles = true;        // keep-out vertex handles (the viewport), off in clean snapshots
     bool contours = true;
+    int contour_samples = 320;  // height samples along the longer side (the viewport uses fewer)
     bool grid = true;
     bool labels = true;
     const CameraState* camera = nullptr;  // null: the session's camera (a second viewport has its own)

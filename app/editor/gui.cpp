@@ -96,7 +96,24 @@ struct EditorGui::Impl {
             const size_t n = meshopt_simplify(idx.data(), f.indices.data(), f.indices.size(), &f.positions[0].x(),
                                               f.positions.size(), sizeof(Vec3f), kLodTriangles * 3, 0.02f, 0, nullptr);
             idx.resize(n);
-            terrain.lod = f;  // the vertices stay; fewer triangles reference them
+            // A compact copy: only the vertices the simplified triangles use (the GPU
+            // then transforms 150k-odd vertices, not the full mesh's).
+            std::vector<uint32_t> remap(f.positions.size());
+            const size_t used = meshopt_optimizeVertexFetchRemap(remap.data(), idx.data(), idx.size(), f.positions.size());
+            SceneMesh& l = terrain.lod;
+            l.name = f.name;
+            l.lit = f.lit;
+            l.alpha = f.alpha;
+            l.positions.resize(used);
+            l.normals.resize(used);
+            l.colours.resize(used);
+            for (size_t v = 0; v < f.positions.size(); ++v)
+                if (remap[v] != ~0u) {
+                    l.positions[remap[v]] = f.positions[v];
+                    l.normals[remap[v]] = f.normals[v];
+                    l.colours[remap[v]] = f.colours[v];
+                }
+            for (uint32_t& i : idx) i = remap[i];
             terrain.lod.indices = std::move(idx);
             terrain.lod.revision = f.revision + 0x100000000ull;
             terrain.lod_build_ms = ms_since(t0);
@@ -348,6 +365,7 @@ void EditorGui::frame(Session& s, int W, int H, double dt_s, Image* out) {
             o.height_px = ih;
             o.terrain_mesh = false;
             o.contours = ui_.contours;
+            o.contour_samples = 200;  // interactive: about 40k height queries; snapshots use the full 320
             CameraState second;
             if (v == 1) {  // one of the framed views, whatever the first shows
                 second.view = ui_.second_view == 0 ? ViewKind::Top : ui_.second_view == 1 ? ViewKind::Oblique : ViewKind::Chase;
@@ -501,6 +519,7 @@ void EditorGui::frame(Session& s, int W, int H, double dt_s, Image* out) {
     }
     if (ui_.show_help) draw_help_window(*this);
 
+    const auto t_ui = Clock::now();
     ImGui::Render();
     impl_->window.ensure(W, H);
     glBindFramebuffer(GL_FRAMEBUFFER, impl_->window.fbo);
@@ -512,6 +531,8 @@ void EditorGui::frame(Session& s, int W, int H, double dt_s, Image* out) {
     glBindBuffer(GL_ARRAY_BUFFER, 0);
     glBindBuffer(GL_ELEMENT_ARRAY_BUFFER, 0);
     ImGui_ImplOpenGL2_RenderDrawData(ImGui::GetDrawData());
+    ui_.last_ui_ms = ms_since(t_ui);
+    const auto t_read = Clock::now();
     if (out) {
         out->width = W;
         out->height = H;
@@ -523,6 +544,7 @@ void EditorGui::frame(Session& s, int W, int H, double dt_s, Image* out) {
             std::memcpy(&out->rgba[size_t(y) * W * 4], &rows[size_t(H - 1 - y) * W * 4], size_t(W) * 4);
     }
     glBindFramebuffer(GL_FRAMEBUFFER, 0);
+    ui_.last_readback_ms = ms_since(t_read);
     ui_.last_frame_ms = ms_since(t_frame);
 }
 

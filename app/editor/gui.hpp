@@ -28,7 +28,7 @@
 
 namespace traverse::editor {
 
-constexpr size_t kLodTriangles = 300'000;
+constexpr size_t kLodTriangles = 150'000;
 
 // UI state that is not the document: text being typed, tool modes, play.
 struct GuiState {
@@ -60,7 +60,9 @@ struct GuiState {
     int drag_vertex = 0;
     int drag_serial = 0;
     std::string status;                 // last action's failure, shown in the log
-    double last_frame_ms = 0.0, last_scene_ms = 0.0, last_draw_ms = 0.0;
+    // Where a frame's time went: the whole frame, the scene build, the 3-D draw,
+    // ImGui's panels, reading the pixels back.
+    double last_frame_ms = 0.0, last_scene_ms = 0.0, last_draw_ms = 0.0, last_ui_ms = 0.0, last_readback_ms = 0.0;
 };
 
 class EditorGui {

@@ -93,7 +93,8 @@ std::string fmt(double v, int decimals = 3) {
 
 class LineParser {
 public:
-    LineParser(std::vector<Token> tokens, std::string base) : t_(std::move(tokens)), base_(std::move(base)) {}
+    LineParser(std::vector<Token> tokens, std::string base, std::string line)
+        : t_(std::move(tokens)), base_(std::move(base)), line_(std::move(line)) {}
 
     // Parses one line into a step; false with error_ set on bad syntax.
     bool parse(ScriptStep& step);
@@ -134,8 +135,8 @@ private:
     // A .seq command from tokens [from, end).
     bool command(size_t from, Command& out) {
         if (from >= t_.size()) return fail(from, "missing the command (ARC length=L [radius=R] or TURN heading=H|by=D)");
-        std::string text;
-        for (size_t i = from; i < t_.size(); ++i) text += (i > from ? " " : "") + t_[i].text;
+        std::string text = line_.substr(size_t(t_[from].column - 1));
+        if (const size_t hash = text.find('#'); hash != std::string::npos) text.resize(hash);
         Loaded<Sequence> s = parse_sequence(text, "command");
         if (!s.ok() || s.value->commands.size() != 1) {
             const std::string msg = s.errors.empty() ? "expected one command" : s.errors.front().message;
@@ -158,6 +159,7 @@ private:
 
     std::vector<Token> t_;
     std::string base_;
+    std::string line_;  // as written: a command's text is parsed as typed, so its columns are the line's
 };
 
 bool LineParser::parse(ScriptStep& step) {
@@ -395,7 +397,7 @@ Loaded<std::vector<ScriptStep>> parse_script(const std::string& text, const std:
         step.line = number;
         const size_t b = line.find_first_not_of(" \t"), e = line.find_last_not_of(" \t\r");
         step.source = line.substr(b, e - b + 1);
-        LineParser p(std::move(tokens), base_dir);
+        LineParser p(std::move(tokens), base_dir, line);
         if (!p.parse(step)) {
             out.errors.push_back({file, number, p.error_.column, "", p.error_.message});
             continue;

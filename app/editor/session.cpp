@@ -251,7 +251,9 @@ bool Session::slip_shown() const { return result_ && result_->slip != nullptr; }
 
 std::string Session::sequence_text() const { return to_seq_text(doc_.commands); }
 
-bool Session::busy() const { return !rehearser_->idle() || !result_is_current() || investigation_.running; }
+bool Session::busy() const {
+    return has_world() && (!rehearser_->idle() || !result_is_current() || investigation_.running);
+}
 
 double Session::rehearsal_progress() const { return result_is_current() ? 1.0 : rehearser_->progress(); }
 
@@ -384,7 +386,8 @@ ActionResult Session::open(const std::string& path) {
     rover_ = world.rover;
     rover_ptr_ = std::make_shared<const RoverModel>(world.rover);
     start_ = world.scenario.start;
-    materials_path_ = world.scenario.materials_path;
+    d.materials_path = world.scenario.materials_path;
+    d.terrain_path = world.scenario.terrain_path;
     d.terrain = std::make_shared<const Terrain>(std::move(*world.terrain));
     d.commands = world.sequence.commands;
     d.keepout = world.keepout;
@@ -433,7 +436,7 @@ ActionResult Session::load(const std::string& what, const std::string& path) {
         auto t = std::make_shared<Terrain>(*doc_.terrain);
         t->materials.zones = *z.value;
         d.terrain = std::move(t);
-        materials_path_ = path;
+        d.materials_path = path;
     } else if (what == "terrain") {
         Loaded<Terrain> t = load_terrain(path);
         if (!t.ok()) return fail(errors_text(t.errors));
@@ -442,7 +445,7 @@ ActionResult Session::load(const std::string& what, const std::string& path) {
                         ") is not on this terrain; the old terrain stays");
         t.value->materials = doc_.terrain->materials;
         d.terrain = std::make_shared<const Terrain>(std::move(*t.value));
-        scenario_.terrain_path = path;
+        d.terrain_path = path;
     } else if (what == "model") {
         Loaded<LoadedModel> lm = load_model(path);
         for (const Diagnostic& g : lm.warnings) log_.push_back({LogLine::Level::Warning, format(g)});
@@ -459,7 +462,7 @@ ActionResult Session::load(const std::string& what, const std::string& path) {
         for (const Diagnostic& g : t.warnings) log_.push_back({LogLine::Level::Warning, format(g)});
         if (!t.ok()) return fail(errors_text(t.errors));
         d.telemetry = std::make_shared<const Telemetry>(std::move(*t.value));
-        telemetry_path_ = path;
+        d.telemetry_path = path;
         investigation_ = Investigation{};
         history_pending_ = true;
     }
@@ -490,7 +493,7 @@ ActionResult Session::save(const std::string& what, const std::string& path) {
         const fs::path file = what == "session" ? folder / (base + ".scenario.json") : given;
         const std::string stem = base;
         Json s;
-        s["terrain"] = relative_to(scenario_.terrain_path, folder);
+        s["terrain"] = relative_to(doc_.terrain_path, folder);
         std::error_code ec;
         s["rover"] = fs::exists(scenario_.rover, ec) ? relative_to(scenario_.rover, folder) : scenario_.rover;
         s["start"] = {{"x", start_.x_m}, {"y", start_.y_m}, {"yaw_deg", rad_to_deg(start_.yaw_rad)}};
@@ -507,17 +510,22 @@ ActionResult Session::save(const std::string& what, const std::string& path) {
             s["model"] = mo;
             err = write_model_file((folder / mo).string(), doc_.model);
         }
-        if (!materials_path_.empty()) s["materials"] = relative_to(materials_path_, folder);
+        if (!doc_.materials_path.empty()) s["materials"] = relative_to(doc_.materials_path, folder);
         if (!scenario_.keepin_path.empty()) s["keepin"] = relative_to(scenario_.keepin_path, folder);
-        if (scenario_.goal)
-            s["goal"] = {{"x", scenario_.goal->p_m.x()}, {"y", scenario_.goal->p_m.y()},
-                         {"tolerance_m", scenario_.goal->tolerance_m}};
+        if (scenario_.goal) {
+            const Goal& g = *scenario_.goal;
+            s["goal"] = {{"x", g.p_m.x()}, {"y", g.p_m.y()}, {"tolerance_m", g.tolerance_m}};
+            if (g.yaw_rad) {
+                s["goal"]["yaw_deg"] = rad_to_deg(*g.yaw_rad);
+                s["goal"]["yaw_tolerance_deg"] = rad_to_deg(g.yaw_tolerance_rad);
+            }
+        }
         if (err.empty()) err = write_text_file(file.string(), s.dump(2) + "\n");
         if (err.empty() && what == "session") {
             Json j;
             j["traverse_editor_session"] = 1;
             j["scenario"] = file.filename().string();
-            if (doc_.telemetry) j["telemetry"] = relative_to(telemetry_path_, folder);
+            if (doc_.telemetry) j["telemetry"] = relative_to(doc_.telemetry_path, folder);
             j["camera"] = camera_json(camera_);
             Json views = Json::object();
             for (const auto& [name, c] : views_) views[name] = camera_json(c);
@@ -854,6 +862,7 @@ ActionResult Session::apply(const Action& a) {
         doc_ = std::move(redo_.back());
         redo_.pop_back();
         last_merge_key_.clear();
+        selected_ = std::min<int>(selected_, int(doc_.commands.size()));
         restart_rehearsal();
         return {};
     case K::View:

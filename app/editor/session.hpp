@@ -47,6 +47,8 @@ struct Document {
     std::map<std::string, EffectSpec> parked;   // effects switched off, by label, kept with their parameters
     bool slip = true;                           // show the drive with the model (when it has effects)
     std::shared_ptr<const Telemetry> telemetry; // null: none loaded
+    // Where the terrain, materials and telemetry came from (what a saved scenario or session names).
+    std::string terrain_path, materials_path, telemetry_path;
 };
 
 // The viewport's camera: a framed view, or an explicit eye and target (orbit, pan, zoom, `camera`).
@@ -201,7 +203,7 @@ private:
     Scenario scenario_;
     RoverModel rover_;
     std::shared_ptr<const RoverModel> rover_ptr_;  // the rehearser's copy
-    std::string materials_path_, telemetry_path_, session_path_;
+    std::string session_path_;
     Json layout_ = Json::object();                 // the window's layout, kept in session files
     std::shared_ptr<const Telemetry> measured_source_;
     std::shared_ptr<const std::vector<MeasuredPose>> measured_;

@@ -1,0 +1,995 @@
+// The editor's session (app/editor/session.hpp) as the window and the
+// scripts drive it: typed actions, undo/redo of every edit, the text view
+// and the command list being one sequence, keep-out editing seen by the
+// rehearsal, broken files refused without losing the session, slip on/off,
+// no stale rehearsal ever shown as current, rehearse_from reuse exact, and
+// save/open round trips. The expected values come from driving laws (a goto
+// on flat ground ends at the point; uphill slip loses distance by the slip
+// table) or from an independent full rehearsal, never from a run of the
+// session itself.
+#include "app/editor/session.hpp"
+
+#include "assets/dem_write.hpp"
+#include "assets/model_io.hpp"
+#include "sequence/parser.hpp"
+#include "sim/effects.hpp"
+#include "sim/rehearsal.hpp"
+
+#include <gtest/gtest.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <unistd.h>
+#include <vector>
+
+namespace fs = std::filesystem;
+using namespace traverse;
+using traverse::editor::Action;
+using traverse::editor::ActionResult;
+using traverse::editor::Session;
+using K = traverse::editor::Action::Kind;
+
+namespace {
+
+const std::string kDefaultScenario = TRAVERSE_SOURCE_DIR "/assets/data/scenarios/default/scenario.json";
+const std::string kDefaultDir = TRAVERSE_SOURCE_DIR "/assets/data/scenarios/default";
+
+// A scratch folder with a plane DEM z = slope * x (16 m x 16 m, 0.2 m cells,
+// centred on the origin) and scenarios written on it.
+class Site {
+public:
+    explicit Site(double slope = 0.0) {
+        dir_ = fs::temp_directory_path() /
+               ("traverse_editor_session_" + std::to_string(::getpid()) + "_" +
+                ::testing::UnitTest::GetInstance()->current_test_info()->name());
+        fs::remove_all(dir_);
+        fs::create_directories(dir_);
+        ok_ = dem("plane", slope);
+    }
+    // Writes PREFIX.png and PREFIX.dem.json: the plane z = slope * x.
+    bool dem(const std::string& prefix, double slope) const {
+        DemGrid g;
+        g.width = g.height = 81;
+        g.cell_m = 0.2;
+        g.origin_m = {-8.0, -8.0};
+        g.heights_m.resize(size_t(g.width) * size_t(g.height));
+        for (int r = 0; r < g.height; ++r)
+            for (int c = 0; c < g.width; ++c)
+                g.heights_m[size_t(r) * size_t(g.width) + size_t(c)] = slope * (g.origin_m[0] + c * g.cell_m);
+        std::string error;
+        const bool ok = write_dem((dir_ / prefix).string(), g, &error);
+        EXPECT_TRUE(ok) << error;
+        return ok;
+    }
+    ~Site() { fs::remove_all(dir_); }
+    Site(const Site&) = delete;
+    Site& operator=(const Site&) = delete;
+
+    std::string write(const std::string& name, const std::string& text) const {
+        std::ofstream(dir_ / name, std::ios::binary) << text;
+        return (dir_ / name).string();
+    }
+    std::string path(const std::string& name) const { return (dir_ / name).string(); }
+
+    // A scenario on the plane: start (x, y, yaw), the sequence, optional extra JSON fields.
+    std::string scenario(const std::string& seq, double x = 0, double y = 0, double yaw_deg = 0,
+                         const std::string& extra = "", const std::string& name = "scenario") const {
+        write(name + ".seq", seq);
+        std::ostringstream s;
+        s << R"({"terrain": "plane.dem.json", "rover": "mer", "sequence": ")" << name << R"(.seq", )" << extra
+          << R"("start": {"x": )" << x << R"(, "y": )" << y << R"(, "yaw_deg": )" << yaw_deg << "}}";
+        return write(name + ".json", s.str());
+    }
+    // One square keep-out zone "rock", x 1..2, y 1..2: off a drive east along y = 0.
+    std::string rock_zone() const {
+        return write("keepout.geojson",
+                     R"({"type": "FeatureCollection", "features": [{"type": "Feature", "properties": {"name": "rock"},)"
+                     R"( "geometry": {"type": "Polygon", "coordinates": [[[1, 1], [2, 1], [2, 2], [1, 2], [1, 1]]]}}]})");
+    }
+    bool ok() const { return ok_; }
+    const fs::path& dir() const { return dir_; }
+
+private:
+    fs::path dir_;
+    bool ok_ = false;
+};
+
+// ---- Actions, as the panels build them --------------------------------------
+
+Action make(K kind) {
+    Action a;
+    a.kind = kind;
+    return a;
+}
+Action open_action(const std::string& path) {
+    Action a = make(K::Open);
+    a.path = path;
+    return a;
+}
+Action load_action(const std::string& what, const std::string& path) {
+    Action a = make(K::Load);
+    a.what = what;
+    a.path = path;
+    return a;
+}
+Action save_action(const std::string& what, const std::string& path) {
+    Action a = make(K::Save);
+    a.what = what;
+    a.path = path;
+    return a;
+}
+Action append_action(const Command& c) {
+    Action a = make(K::Append);
+    a.command = c;
+    return a;
+}
+Action edit_action(int index, std::vector<std::pair<std::string, std::string>> params) {
+    Action a = make(K::Edit);
+    a.index = index;
+    a.params = std::move(params);
+    return a;
+}
+Action delete_action(int index) {
+    Action a = make(K::Delete);
+    a.index = index;
+    return a;
+}
+Action move_action(int from, int to) {
+    Action a = make(K::Move);
+    a.index = from;
+    a.index2 = to;
+    return a;
+}
+Action text_action(const std::string& text) {
+    Action a = make(K::Text);
+    a.text = text;
+    return a;
+}
+Action goto_action(double x, double y) {
+    Action a = make(K::Goto);
+    a.point = Vec2(x, y);
+    return a;
+}
+Action keepout_add(const std::string& name, std::vector<Vec2> points) {
+    Action a = make(K::KeepoutAdd);
+    a.name = name;
+    a.points = std::move(points);
+    return a;
+}
+Action keepout_move(const std::string& name, int vertex, double x, double y) {
+    Action a = make(K::KeepoutMove);
+    a.name = name;
+    a.index = vertex;
+    a.point = Vec2(x, y);
+    return a;
+}
+Action effect_on(const std::string& name, std::vector<std::pair<std::string, std::string>> params = {}) {
+    Action a = make(K::EffectOn);
+    a.name = name;
+    a.params = std::move(params);
+    return a;
+}
+Action effect_off(const std::string& name) {
+    Action a = make(K::EffectOff);
+    a.name = name;
+    return a;
+}
+Action param_action(const std::string& name, double value, const std::string& merge_key = "") {
+    Action a = make(K::Param);
+    a.name = name;
+    a.value = value;
+    a.merge_key = merge_key;
+    return a;
+}
+Action slip_action(bool on) {
+    Action a = make(K::Slip);
+    a.flag = on;
+    return a;
+}
+
+// ---- What a document holds, as comparable text ------------------------------
+
+std::string num(double v) {
+    char b[40];
+    std::snprintf(b, sizeof b, "%.17g", v);
+    return b;
+}
+
+std::string zones_text(const std::vector<Zone>& zones) {
+    std::string s;
+    for (const Zone& z : zones) {
+        s += z.name + ":";
+        for (const PolygonPart& p : z.parts) {
+            for (const Vec2& q : p.outer) s += " " + num(q.x()) + "," + num(q.y());
+            for (const Ring& h : p.holes) {
+                s += " hole";
+                for (const Vec2& q : h) s += " " + num(q.x()) + "," + num(q.y());
+            }
+        }
+        s += "\n";
+    }
+    return s;
+}
+
+std::string commands_text(const std::vector<Command>& cs) {
+    std::string s;
+    for (const Command& c : cs) s += canonical_text(c) + "\n";
+    return s;
+}
+
+struct State {
+    std::string sequence, zones, model;
+    bool slip = true;
+    bool operator==(const State&) const = default;
+};
+
+State state_of(const Session& s) {
+    return {s.sequence_text(), zones_text(s.document().keepout), model_to_json(s.document().model).dump(),
+            s.document().slip};
+}
+
+std::ostream& operator<<(std::ostream& o, const State& s) {
+    return o << "{sequence:\n" << s.sequence << "zones:\n" << s.zones << "model: " << s.model << ", slip " << s.slip << "}";
+}
+
+const Pose2& end_pose(const Rehearsal& r) { return r.samples.back().state.pose; }
+
+bool has_event(const Rehearsal& r, const std::string& code) {
+    for (const Event& e : r.events)
+        if (e.code == code) return true;
+    return false;
+}
+
+// A full rehearsal of the session's document now, independent of the
+// session's worker and of rehearse_from.
+Rehearsal fresh_rehearsal(const Session& s, bool with_model) {
+    RehearsalOptions o;
+    o.keepout = &s.document().keepout;
+    std::unique_ptr<EffectsModel> model;
+    if (with_model && !s.document().model.effects.empty()) {
+        std::vector<EffectsError> errors;
+        model = EffectsModel::build(s.document().model, &errors);
+        EXPECT_TRUE(model) << (errors.empty() ? "" : errors.front().message);
+        if (model) {
+            model->bind(s.document().terrain->materials);
+            o.effects = model.get();
+        }
+    }
+    return rehearse(s.rover(), *s.document().terrain, s.commands(), s.start(), o);
+}
+
+// Every sample's configuration equal bit for bit.
+void expect_same_samples(const Rehearsal& a, const Rehearsal& b) {
+    ASSERT_EQ(a.samples.size(), b.samples.size());
+    EXPECT_EQ(a.completed, b.completed);
+    for (size_t i = 0; i < a.samples.size(); ++i) {
+        const RoverState &x = a.samples[i].state, &y = b.samples[i].state;
+        ASSERT_TRUE(x.pose.x_m == y.pose.x_m && x.pose.y_m == y.pose.y_m && x.pose.yaw_rad == y.pose.yaw_rad &&
+                    x.z_m == y.z_m && x.roll_rad == y.roll_rad && x.pitch_rad == y.pitch_rad &&
+                    x.rocker_rad == y.rocker_rad && x.bogie_left_rad == y.bogie_left_rad &&
+                    x.bogie_right_rad == y.bogie_right_rad)
+            << "sample " << i << " of " << a.samples.size();
+    }
+    ASSERT_EQ(a.events.size(), b.events.size());
+    for (size_t i = 0; i < a.events.size(); ++i) EXPECT_EQ(a.events[i].code, b.events[i].code);
+}
+
+double wrap_deg(double d) { return rad_to_deg(wrap_angle_rad(deg_to_rad(d))); }
+
+// Opens and waits; fails the test when the open fails.
+void open_and_wait(Session& s, const std::string& path) {
+    const ActionResult r = s.apply(open_action(path));
+    ASSERT_TRUE(r.ok) << r.message;
+    s.wait();
+    ASSERT_TRUE(s.result_is_current());
+    ASSERT_NE(s.current(), nullptr);
+}
+
+}  // namespace
+
+// ---- goto: building a sequence from clicks ----------------------------------
+
+TEST(EditorSession, GotoOnFlatGroundReachesThePointFacingAwayFromThePreviousEnd) {
+    Site site;
+    ASSERT_TRUE(site.ok());
+    Session s;
+    // A scenario's sequence cannot be empty; delete its one command to start from nothing.
+    open_and_wait(s, site.scenario("ARC length=0.5\n", 0, 0, 0));
+    ASSERT_TRUE(s.apply(delete_action(1)).ok);
+    ASSERT_TRUE(s.commands().empty());
+    s.wait();
+
+    const Vec2 p1(2.0, 1.5), p2(2.0, -1.0);
+    ActionResult r = s.apply(goto_action(p1.x(), p1.y()));
+    ASSERT_TRUE(r.ok) << r.message;
+    ASSERT_EQ(s.commands().size(), 2u);
+    EXPECT_EQ(s.commands()[0].kind, Command::Kind::Turn);
+    EXPECT_EQ(s.commands()[1].kind, Command::Kind::Arc);
+    s.wait();
+    ASSERT_TRUE(s.result_is_current());
+    const Pose2 e1 = end_pose(*s.current());
+    // On flat ground the drive ends at the clicked point, facing from the start to it.
+    EXPECT_NEAR(std::hypot(e1.x_m - p1.x(), e1.y_m - p1.y()), 0.0, 0.03);
+    EXPECT_NEAR(wrap_deg(rad_to_deg(e1.yaw_rad) - rad_to_deg(std::atan2(p1.y(), p1.x()))), 0.0, 0.2);
+
+    r = s.apply(goto_action(p2.x(), p2.y()));
+    ASSERT_TRUE(r.ok) << r.message;
+    ASSERT_EQ(s.commands().size(), 4u);
+    EXPECT_EQ(s.commands()[2].kind, Command::Kind::Turn);
+    EXPECT_EQ(s.commands()[3].kind, Command::Kind::Arc);
+    s.wait();
+    const Pose2 e2 = end_pose(*s.current());
+    EXPECT_NEAR(std::hypot(e2.x_m - p2.x(), e2.y_m - p2.y()), 0.0, 0.03);
+    // The second leg's heading points from the first leg's end to the new point (due south here).
+    const double want = rad_to_deg(std::atan2(p2.y() - e1.y_m, p2.x() - e1.x_m));
+    EXPECT_NEAR(wrap_deg(want - (-90.0)), 0.0, 1.0);
+    EXPECT_NEAR(wrap_deg(rad_to_deg(e2.yaw_rad) - want), 0.0, 0.2);
+    EXPECT_TRUE(s.current()->completed);
+
+    // A click off the terrain is refused and adds nothing.
+    r = s.apply(goto_action(100.0, 100.0));
+    EXPECT_FALSE(r.ok);
+    EXPECT_FALSE(r.message.empty());
+    EXPECT_EQ(s.commands().size(), 4u);
+}
+
+TEST(EditorSession, GotoOnASlopeDrivesTheSurfaceLengthAndStillReachesThePoint) {
+    // A 10 degree ramp up +x. The ARC's length is wheel distance along the
+    // surface: 4 m horizontal is 4 / cos 10 deg = 4.06 m of surface; a goto
+    // that used the horizontal distance would stop 6 cm short.
+    Site site(std::tan(deg_to_rad(10.0)));
+    ASSERT_TRUE(site.ok());
+    Session s;
+    open_and_wait(s, site.scenario("TURN by=0\n", -2, 0, 0));
+    ASSERT_TRUE(s.apply(goto_action(2.0, 0.0)).ok);
+    ASSERT_EQ(s.commands().size(), 3u);
+    EXPECT_NEAR(s.commands()[2].length_m, 4.0 / std::cos(deg_to_rad(10.0)), 0.02);
+    s.wait();
+    const Pose2 e = end_pose(*s.current());
+    EXPECT_NEAR(e.x_m, 2.0, 0.02);
+    EXPECT_NEAR(e.y_m, 0.0, 0.02);
+}
+
+// ---- undo / redo ---------------------------------------------------------------
+
+TEST(EditorSession, UndoAllTheWayRestoresTheOriginalAndRedoTheEdited) {
+    Site site;
+    ASSERT_TRUE(site.ok());
+    site.rock_zone();
+    Session s;
+    open_and_wait(s, site.scenario("ARC length=1\nTURN by=45\nARC length=1\n", 0, 0, 0, R"("keepout": "keepout.geojson", )"));
+    const State original = state_of(s);
+    const Pose2 original_end = end_pose(*s.current());
+    ASSERT_EQ(s.undo_depth(), 0u);
+
+    const std::vector<Action> chain = {
+        append_action(arc_command(0.5, 2.0)),
+        edit_action(1, {{"length", "1.5"}}),
+        delete_action(2),
+        move_action(3, 1),
+        text_action("ARC length=2\nTURN heading=90\nARC length=1\nARC length=-0.5\n"),
+        keepout_add("pit", {Vec2(-2, -2), Vec2(-1, -2), Vec2(-1, -1)}),
+        keepout_move("rock", 2, 3.5, 1.0),
+        effect_on("wheel_slip"),
+        param_action("wheel_slip.alpha", 0.5),
+        slip_action(false),
+        effect_off("wheel_slip"),
+    };
+    std::vector<State> states = {original};
+    for (size_t i = 0; i < chain.size(); ++i) {
+        const ActionResult r = s.apply(chain[i]);
+        ASSERT_TRUE(r.ok) << "action " << i << ": " << r.message;
+        states.push_back(state_of(s));
+        // Every action of the chain changes the document, or undoing it would prove nothing.
+        EXPECT_FALSE(states[i + 1] == states[i]) << "action " << i;
+        EXPECT_EQ(s.undo_depth(), i + 1);
+    }
+    const State edited = states.back();
+
+    for (size_t k = chain.size(); k-- > 0;) {
+        const ActionResult r = s.apply(make(K::Undo));
+        ASSERT_TRUE(r.ok) << r.message;
+        EXPECT_EQ(state_of(s), states[k]) << "after undoing action " << k;
+    }
+    EXPECT_EQ(state_of(s), original);
+    EXPECT_EQ(s.sequence_text(), original.sequence);  // the exact text
+    EXPECT_EQ(s.undo_depth(), 0u);
+    // Undoing the edits gives the drive of the original document, bit for bit.
+    s.wait();
+    ASSERT_TRUE(s.result_is_current());
+    EXPECT_EQ(end_pose(*s.current()).x_m, original_end.x_m);
+    EXPECT_EQ(end_pose(*s.current()).y_m, original_end.y_m);
+    EXPECT_EQ(end_pose(*s.current()).yaw_rad, original_end.yaw_rad);
+
+    // Nothing more to undo: a failure with a message, and nothing changes.
+    const ActionResult none = s.apply(make(K::Undo));
+    EXPECT_FALSE(none.ok);
+    EXPECT_FALSE(none.message.empty());
+    EXPECT_EQ(state_of(s), original);
+
+    for (size_t k = 1; k <= chain.size(); ++k) {
+        const ActionResult r = s.apply(make(K::Redo));
+        ASSERT_TRUE(r.ok) << r.message;
+        EXPECT_EQ(state_of(s), states[k]) << "after redoing action " << k - 1;
+    }
+    EXPECT_EQ(state_of(s), edited);
+    EXPECT_FALSE(s.apply(make(K::Redo)).ok);
+    s.wait();
+    EXPECT_TRUE(s.result_is_current());
+}
+
+TEST(EditorSession, UndoWithNothingToUndoFailsAndANewEditClearsRedo) {
+    Site site;
+    ASSERT_TRUE(site.ok());
+    Session s;
+    open_and_wait(s, site.scenario("ARC length=1\n"));
+    const State original = state_of(s);
+    ActionResult r = s.apply(make(K::Undo));
+    EXPECT_FALSE(r.ok);
+    EXPECT_NE(r.message.find("undo"), std::string::npos) << r.message;
+    EXPECT_EQ(state_of(s), original);
+    r = s.apply(make(K::Redo));
+    EXPECT_FALSE(r.ok);
+    EXPECT_NE(r.message.find("redo"), std::string::npos) << r.message;
+
+    ASSERT_TRUE(s.apply(append_action(arc_command(0.5))).ok);
+    ASSERT_TRUE(s.apply(append_action(arc_command(0.25))).ok);
+    ASSERT_TRUE(s.apply(make(K::Undo)).ok);
+    EXPECT_EQ(s.redo_depth(), 1u);
+    EXPECT_EQ(s.commands().size(), 2u);
+    // A new edit after an undo starts a new branch: the undone edit cannot be redone.
+    ASSERT_TRUE(s.apply(append_action(turn_command(30, false))).ok);
+    EXPECT_EQ(s.redo_depth(), 0u);
+    r = s.apply(make(K::Redo));
+    EXPECT_FALSE(r.ok);
+    ASSERT_EQ(s.commands().size(), 3u);
+    EXPECT_EQ(s.commands()[2].kind, Command::Kind::Turn);
+    // A failed edit is not an undo step.
+    const size_t depth = s.undo_depth();
+    EXPECT_FALSE(s.apply(delete_action(9)).ok);
+    EXPECT_EQ(s.undo_depth(), depth);
+}
+
+TEST(EditorSession, MergeKeyMakesASliderDragOneUndoStep) {
+    Site site;
+    ASSERT_TRUE(site.ok());
+    Session s;
+    open_and_wait(s, site.scenario("ARC length=1\n"));
+    ASSERT_TRUE(s.apply(effect_on("wheel_slip", {{"alpha", "0.2"}})).ok);
+    const State before_drag = state_of(s);
+    const size_t depth = s.undo_depth();
+    auto alpha = [&] {
+        for (const auto& [k, v] : s.document().model.effects.at(0).params)
+            if (k == "alpha") return v;
+        return -1.0;
+    };
+    for (double v : {0.3, 0.4, 0.5, 0.6})
+        ASSERT_TRUE(s.apply(param_action("wheel_slip.alpha", v, "slider:wheel_slip.alpha")).ok);
+    EXPECT_EQ(alpha(), 0.6);
+    EXPECT_EQ(s.undo_depth(), depth + 1);
+    ASSERT_TRUE(s.apply(make(K::Undo)).ok);
+    EXPECT_EQ(alpha(), 0.2);  // the value before the drag, not 0.5
+    EXPECT_EQ(state_of(s), before_drag);
+    ASSERT_TRUE(s.apply(make(K::Redo)).ok);
+    EXPECT_EQ(alpha(), 0.6);
+
+    // Without a key every change is its own step; another action ends a drag.
+    ASSERT_TRUE(s.apply(param_action("wheel_slip.alpha", 0.7)).ok);
+    ASSERT_TRUE(s.apply(param_action("wheel_slip.alpha", 0.8)).ok);
+    EXPECT_EQ(s.undo_depth(), depth + 3);
+    ASSERT_TRUE(s.apply(param_action("wheel_slip.alpha", 0.1, "k")).ok);
+    ASSERT_TRUE(s.apply(append_action(arc_command(0.1))).ok);
+    ASSERT_TRUE(s.apply(param_action("wheel_slip.alpha", 0.15, "k")).ok);
+    EXPECT_EQ(s.undo_depth(), depth + 6);
+    // A value outside the parameter's range is refused and changes nothing.
+    const State now = state_of(s);
+    EXPECT_FALSE(s.apply(param_action("wheel_slip.alpha", 5.0, "k")).ok);
+    EXPECT_FALSE(s.apply(param_action("wheel_slip.nope", 0.5)).ok);
+    EXPECT_EQ(state_of(s), now);
+}
+
+// ---- the text view and the command list --------------------------------------
+
+TEST(EditorSession, TextViewAndCommandListAreOneSequence) {
+    Site site;
+    ASSERT_TRUE(site.ok());
+    Session s;
+    open_and_wait(s, site.scenario("ARC length=1\n"));
+    ASSERT_TRUE(s.apply(text_action("ARC length=1.25\n# a comment\nTURN by=-30\nARC length=0.5 radius=2\n"
+                                    "TURN heading=135\n"))
+                    .ok);
+    const std::vector<Command>& c = s.commands();
+    ASSERT_EQ(c.size(), 4u);
+    EXPECT_EQ(c[0].kind, Command::Kind::Arc);
+    EXPECT_EQ(c[0].length_m, 1.25);
+    EXPECT_TRUE(std::isinf(c[0].radius_m));
+    EXPECT_EQ(c[1].kind, Command::Kind::Turn);
+    EXPECT_FALSE(c[1].turn_absolute);
+    EXPECT_NEAR(rad_to_deg(c[1].turn_rad), -30.0, 1e-12);
+    EXPECT_EQ(c[2].radius_m, 2.0);
+    EXPECT_TRUE(c[3].turn_absolute);
+
+    // The text view shows what the list holds: it parses back to the same commands, bit for bit.
+    Loaded<Sequence> back = parse_sequence(s.sequence_text(), "view");
+    ASSERT_TRUE(back.ok());
+    ASSERT_EQ(back.value->commands.size(), c.size());
+    for (size_t i = 0; i < c.size(); ++i) {
+        EXPECT_EQ(back.value->commands[i].kind, c[i].kind);
+        EXPECT_EQ(back.value->commands[i].length_m, c[i].length_m);
+        EXPECT_EQ(back.value->commands[i].radius_m, c[i].radius_m);
+        EXPECT_EQ(back.value->commands[i].turn_absolute, c[i].turn_absolute);
+        EXPECT_EQ(back.value->commands[i].turn_rad, c[i].turn_rad);
+    }
+    // An edit in the list shows in the text.
+    ASSERT_TRUE(s.apply(edit_action(3, {{"radius", "-4"}})).ok);
+    EXPECT_NE(s.sequence_text().find("radius=-4"), std::string::npos) << s.sequence_text();
+    EXPECT_EQ(s.commands()[2].radius_m, -4.0);
+    EXPECT_EQ(s.commands()[2].length_m, 0.5);  // the other key is kept
+
+    // A bad text names line and column and leaves the sequence as it was.
+    const State before = state_of(s);
+    const size_t depth = s.undo_depth();
+    const ActionResult r = s.apply(text_action("ARC length=1\nARC lenth=2\n"));
+    EXPECT_FALSE(r.ok);
+    EXPECT_NE(r.message.find(":2:5:"), std::string::npos) << r.message;  // 'lenth' starts at column 5 of line 2
+    EXPECT_EQ(state_of(s), before);
+    EXPECT_EQ(s.undo_depth(), depth);
+    const ActionResult r2 = s.apply(text_action("TURN by=10\nTURN by=20\nARC length=x\n"));
+    EXPECT_FALSE(r2.ok);
+    EXPECT_NE(r2.message.find(":3:12:"), std::string::npos) << r2.message;  // the value 'x'
+    EXPECT_EQ(state_of(s), before);
+}
+
+// ---- keep-out ------------------------------------------------------------------
+
+TEST(EditorSession, MovingAKeepOutVertexOntoThePathIsAViolationAndBackIsClean) {
+    Site site;
+    ASSERT_TRUE(site.ok());
+    site.rock_zone();
+    Session s;
+    open_and_wait(s, site.scenario("ARC length=3\n", 0, 0, 0, R"("keepout": "keepout.geojson", )"));
+    ASSERT_TRUE(s.current()->completed);
+    EXPECT_FALSE(has_event(*s.current(), "keepout"));
+
+    // Vertex 1 (1, 1) to (1, -0.5): the zone now covers y = 0 for x in 1 .. 1.33.
+    ActionResult r = s.apply(keepout_move("rock", 1, 1.0, -0.5));
+    ASSERT_TRUE(r.ok) << r.message;
+    s.wait();
+    ASSERT_TRUE(s.result_is_current());
+    const Rehearsal& hit = *s.current();
+    ASSERT_TRUE(has_event(hit, "keepout"));
+    for (const Event& e : hit.events)
+        if (e.code == "keepout") {
+            EXPECT_EQ(e.kind, Event::Kind::Violation);
+            EXPECT_EQ(e.command, 0);
+            EXPECT_NE(e.message.find("rock"), std::string::npos) << e.message;
+        }
+    // The rover halts where it enters the zone, at its west edge x = 1.
+    EXPECT_FALSE(hit.completed);
+    EXPECT_NEAR(end_pose(hit).x_m, 1.0, 0.02);
+
+    ASSERT_TRUE(s.apply(keepout_move("rock", 1, 1.0, 1.0)).ok);
+    s.wait();
+    EXPECT_FALSE(has_event(*s.current(), "keepout"));
+    EXPECT_TRUE(s.current()->completed);
+    EXPECT_NEAR(end_pose(*s.current()).x_m, 3.0, 0.01);
+
+    // A zone or vertex that does not exist is refused, naming the zone.
+    r = s.apply(keepout_move("boulders", 1, 0, 0));
+    EXPECT_FALSE(r.ok);
+    EXPECT_NE(r.message.find("boulders"), std::string::npos) << r.message;
+    EXPECT_NE(r.message.find("rock"), std::string::npos) << r.message;  // and the zones there are
+    r = s.apply(keepout_move("rock", 5, 0, 0));
+    EXPECT_FALSE(r.ok);
+    EXPECT_NE(r.message.find("rock"), std::string::npos) << r.message;
+    r = s.apply(keepout_move("rock", 0, 0, 0));
+    EXPECT_FALSE(r.ok);
+    EXPECT_NE(r.message.find("rock"), std::string::npos) << r.message;
+}
+
+TEST(EditorSession, KeepOutOnTheDefaultSiteFollowsTheMovedVertex) {
+    // The bundled site: the first ARC drives east along y = -8.5 from x = -10.
+    // Moving the boulder field's first vertex (-12, 6) to (-8, -10) stretches
+    // the zone across that leg (it covers x -8.3 .. -7.9 at y = -8.5).
+    Session s;
+    open_and_wait(s, kDefaultScenario);
+    ASSERT_EQ(s.document().keepout.size(), 2u);
+    EXPECT_FALSE(has_event(*s.current(), "keepout"));
+    const Pose2 clean_end = end_pose(*s.current());
+    ASSERT_TRUE(s.apply(keepout_move("boulder field", 1, -8.0, -10.0)).ok);
+    s.wait();
+    ASSERT_TRUE(has_event(*s.current(), "keepout"));
+    for (const Event& e : s.current()->events)
+        if (e.code == "keepout") EXPECT_EQ(e.command, 0) << e.message;
+    EXPECT_NEAR(end_pose(*s.current()).x_m, -8.3, 0.1);
+    ASSERT_TRUE(s.apply(keepout_move("boulder field", 1, -12.0, 6.0)).ok);
+    s.wait();
+    EXPECT_FALSE(has_event(*s.current(), "keepout"));
+    EXPECT_EQ(end_pose(*s.current()).x_m, clean_end.x_m);
+    EXPECT_EQ(end_pose(*s.current()).y_m, clean_end.y_m);
+}
+
+// ---- broken files ----------------------------------------------------------------
+
+TEST(EditorSession, BrokenFilesAreRefusedNamingTheFileAndTheSessionGoesOn) {
+    Site site;
+    ASSERT_TRUE(site.ok());
+    site.rock_zone();
+    Session s;
+    open_and_wait(s, site.scenario("ARC length=1\nTURN by=20\n", 0, 0, 0, R"("keepout": "keepout.geojson", )"));
+    ASSERT_TRUE(s.apply(effect_on("wheel_slip")).ok);
+    s.wait();
+    const State before = state_of(s);
+    const size_t depth = s.undo_depth();
+    const std::string scenario_file = s.scenario_path();
+
+    struct Case {
+        Action action;
+        std::string file;  // the message names it
+    };
+    const std::vector<Case> cases = {
+        {load_action("sequence", site.path("missing.seq")), "missing.seq"},
+        {load_action("sequence", site.write("bad.seq", "ARC length=1\nARC length=abc\n")), "bad.seq:2:"},
+        {load_action("model", site.write("bad_model.json", "{\"effects\": [{\"effect\": \"wheel_slip\", ")),
+         "bad_model.json"},
+        {load_action("model", site.write("wrong_model.json", R"({"effects": [{"effect": "warp_drive"}]})")),
+         "wrong_model.json"},
+        {load_action("telemetry",
+                     site.write("bad.csv", "time_s,command,progress,x,y,z,roll_deg,pitch_deg,yaw_deg\n"
+                                           "0,0,0,0,0,0,0,0,0\n"
+                                           "1,0,abc,0.5,0,0,0,0,0\n"
+                                           "2,0,1,1,0,0,0,0,0\n")),
+         "bad.csv:3:"},
+        {load_action("keepout", site.write("bad.geojson", "{\"type\": \"FeatureCollection\", \"features\": [")),
+         "bad.geojson"},
+        {load_action("model", site.path("no_model.json")), "no_model.json"},
+        {open_action(site.path("no_scenario.json")), "no_scenario.json"},
+        {open_action(site.write("bad_scenario.json", "{\"terrain\": \"plane.dem.json\", \"rover\": ")),
+         "bad_scenario.json"},
+    };
+    for (const Case& c : cases) {
+        const ActionResult r = s.apply(c.action);
+        EXPECT_FALSE(r.ok) << c.file;
+        EXPECT_NE(r.message.find(c.file), std::string::npos) << "message: " << r.message;
+        // The session keeps everything it had.
+        EXPECT_EQ(state_of(s), before) << c.file;
+        EXPECT_EQ(s.undo_depth(), depth) << c.file;
+        EXPECT_EQ(s.scenario_path(), scenario_file) << c.file;
+        EXPECT_TRUE(s.has_world());
+        EXPECT_TRUE(s.document().telemetry == nullptr) << c.file;
+        // The driver sees the message in the log.
+        ASSERT_FALSE(s.log().empty());
+        EXPECT_EQ(s.log().back().level, editor::LogLine::Level::Error);
+    }
+    // And keeps working: an edit goes through and is rehearsed.
+    ASSERT_TRUE(s.apply(append_action(arc_command(0.5))).ok);
+    EXPECT_EQ(s.commands().size(), 3u);
+    s.wait();
+    ASSERT_TRUE(s.result_is_current());
+    EXPECT_EQ(s.current()->samples.size(), fresh_rehearsal(s, true).samples.size());
+    ASSERT_TRUE(s.apply(make(K::Undo)).ok);
+    EXPECT_EQ(state_of(s), before);
+}
+
+// ---- slip on / off -----------------------------------------------------------------
+
+TEST(EditorSession, UphillSlipFallsShortDownhillSkidsAheadAndSlipOffShowsTheRigidDrive) {
+    // A 10 degree ramp rising to +x. wheel_slip's default table gives 10 %
+    // slip at 10 deg (SlipTable::paper_default, the paper's ~1 %/deg), times
+    // alpha (0.29 by default): driving straight uphill each wheel makes
+    // 1 - 0.029 of its nominal progress, downhill 1 + 0.029; no side slope, so
+    // no lateral drift and no heading change.
+    const double slope_deg = 10.0, L = 3.0, alpha = 0.29, table = 0.10;
+    Site site(std::tan(deg_to_rad(slope_deg)));
+    ASSERT_TRUE(site.ok());
+    for (const double yaw_deg : {0.0, 180.0}) {  // uphill, then downhill
+        SCOPED_TRACE(yaw_deg == 0.0 ? "uphill" : "downhill");
+        const double x0 = yaw_deg == 0.0 ? -2.0 : 2.0;
+        Session s;
+        open_and_wait(s, site.scenario("ARC length=" + num(L) + "\n", x0, 0, yaw_deg));
+        EXPECT_FALSE(s.slip_shown());
+        const Pose2 rigid = end_pose(*s.current());
+        const Vec2 dir(std::cos(deg_to_rad(yaw_deg)), std::sin(deg_to_rad(yaw_deg)));
+        const double rigid_along = (Vec2(rigid.x_m, rigid.y_m) - Vec2(x0, 0)).dot(dir);
+        // The rigid drive covers L along the surface: L cos(slope) horizontally.
+        EXPECT_NEAR(rigid_along, L * std::cos(deg_to_rad(slope_deg)), 0.01);
+
+        ASSERT_TRUE(s.apply(effect_on("wheel_slip")).ok);
+        s.wait();
+        ASSERT_TRUE(s.result_is_current());
+        ASSERT_TRUE(s.slip_shown());
+        ASSERT_NE(s.result()->slip, nullptr);
+        ASSERT_NE(s.result()->rigid, nullptr);
+        const Pose2 slip = end_pose(*s.current());
+        EXPECT_EQ(s.current(), s.result()->slip.get());
+        const double slip_along = (Vec2(slip.x_m, slip.y_m) - Vec2(x0, 0)).dot(dir);
+        const double ratio = slip_along / rigid_along;
+        if (yaw_deg == 0.0) EXPECT_LT(slip_along, rigid_along - 0.05);  // slip loses distance
+        else EXPECT_GT(slip_along, rigid_along + 0.05);                  // downhill skid gains it
+        EXPECT_NEAR(ratio, yaw_deg == 0.0 ? 1.0 - alpha * table : 1.0 + alpha * table, 0.004);
+        EXPECT_NEAR(slip.y_m, 0.0, 0.005);
+        EXPECT_NEAR(wrap_deg(rad_to_deg(slip.yaw_rad) - yaw_deg), 0.0, 0.1);
+        // The rigid drive beside it is the slip-off drive.
+        const Pose2 rigid_beside = end_pose(*s.result()->rigid);
+        EXPECT_EQ(rigid_beside.x_m, rigid.x_m);
+        EXPECT_EQ(rigid_beside.y_m, rigid.y_m);
+
+        ASSERT_TRUE(s.apply(slip_action(false)).ok);
+        s.wait();
+        EXPECT_FALSE(s.slip_shown());
+        EXPECT_EQ(end_pose(*s.current()).x_m, rigid.x_m);
+        EXPECT_EQ(end_pose(*s.current()).y_m, rigid.y_m);
+        // And the model's drive equals a full rehearsal with it.
+        ASSERT_TRUE(s.apply(slip_action(true)).ok);
+        s.wait();
+        ASSERT_TRUE(s.slip_shown());
+        expect_same_samples(*s.current(), fresh_rehearsal(s, true));
+    }
+}
+
+TEST(EditorSession, PerWheelSlipOnFlatGroundShortensTheDriveByItsFraction) {
+    // wheel_slip's s_i: each wheel's extra slip (1 + s_i of its progress). All
+    // six at -0.2 on level ground (where the table gives 0): every wheel makes
+    // 80 % of its progress, so the rover does.
+    Site site;
+    ASSERT_TRUE(site.ok());
+    Session s;
+    open_and_wait(s, site.scenario("ARC length=2\n", 0, 0, 0));
+    const Pose2 rigid = end_pose(*s.current());
+    EXPECT_NEAR(rigid.x_m, 2.0, 1e-3);
+    std::vector<std::pair<std::string, std::string>> p;
+    for (const char* w : {"s_lf", "s_lm", "s_lr", "s_rf", "s_rm", "s_rr"}) p.emplace_back(w, "-0.2");
+    ASSERT_TRUE(s.apply(effect_on("wheel_slip", p)).ok);
+    s.wait();
+    ASSERT_TRUE(s.slip_shown());
+    EXPECT_NEAR(end_pose(*s.current()).x_m, 0.8 * 2.0, 0.005);
+    EXPECT_NEAR(end_pose(*s.current()).y_m, 0.0, 1e-6);
+    EXPECT_EQ(end_pose(*s.result()->rigid).x_m, rigid.x_m);
+    ASSERT_TRUE(s.apply(slip_action(false)).ok);
+    s.wait();
+    EXPECT_EQ(end_pose(*s.current()).x_m, rigid.x_m);
+}
+
+// ---- no stale result shown ----------------------------------------------------------
+
+TEST(EditorSession, ManyRapidEditsEndWithTheRehearsalOfTheFinalDocument) {
+    Site site;
+    ASSERT_TRUE(site.ok());
+    site.rock_zone();
+    Session s;
+    open_and_wait(s, site.scenario("ARC length=1\n", 0, 0, 0, R"("keepout": "keepout.geojson", )"));
+    for (int i = 0; i < 40; ++i) {
+        const uint64_t g = s.generation();
+        ActionResult r;
+        switch (i % 4) {
+        case 0: r = s.apply(append_action(arc_command(0.3, i % 8 == 0 ? 2.0 : -3.0))); break;
+        case 1: r = s.apply(edit_action(int(s.commands().size()), {{"length", num(0.1 + 0.01 * i)}})); break;
+        case 2: r = s.apply(append_action(turn_command(10.0 + i, false))); break;
+        default: r = s.apply(keepout_move("rock", 1, 1.0 + 0.01 * i, 1.0)); break;
+        }
+        ASSERT_TRUE(r.ok) << i << ": " << r.message;
+        EXPECT_GT(s.generation(), g);
+        // Right after an edit nothing rehearsed yet can be of the new document.
+        EXPECT_FALSE(s.result_is_current()) << i;
+        // Now and then let the worker finish a job that the next edit makes
+        // stale, so that stale results do arrive.
+        if (i % 3 == 0) std::this_thread::sleep_for(std::chrono::milliseconds(2));
+        // Whatever poll() installs is of the document as it is now, never an older one.
+        const auto before = s.result();
+        s.poll();
+        if (s.result() != before) {
+            EXPECT_TRUE(s.result_is_current()) << i;
+            EXPECT_EQ(commands_text(s.result()->job.commands), commands_text(s.commands())) << i;
+        }
+    }
+    s.wait();
+    ASSERT_TRUE(s.result_is_current());
+    EXPECT_FALSE(s.busy());
+    EXPECT_EQ(s.result()->generation, s.generation());
+    EXPECT_EQ(commands_text(s.result()->job.commands), commands_text(s.commands()));
+    EXPECT_EQ(zones_text(s.result()->job.keepout), zones_text(s.document().keepout));
+    expect_same_samples(*s.current(), fresh_rehearsal(s, false));
+}
+
+// ---- rehearse_from reuse -------------------------------------------------------------
+
+TEST(EditorSession, EditingTheLastCommandReusesTheDriveAndMatchesAFreshSessionBitForBit) {
+    // The bundled site's seven commands over real relief; the last is ARC length=-1.
+    Site site;
+    Session s;
+    open_and_wait(s, kDefaultScenario);
+    ASSERT_EQ(s.commands().size(), 7u);
+    const Pose2 before = end_pose(*s.current());
+    ASSERT_TRUE(s.apply(edit_action(7, {{"length", "-0.5"}})).ok);
+    s.wait();
+    ASSERT_TRUE(s.result_is_current());
+    EXPECT_EQ(s.result()->rigid_from, 6);  // only the last command was rehearsed again
+    const Pose2 after = end_pose(*s.current());
+    // Backing off half a metre less while facing north ends about 0.5 m further north.
+    EXPECT_NEAR(after.y_m - before.y_m, 0.5, 0.03);
+    expect_same_samples(*s.current(), fresh_rehearsal(s, false));
+
+    // A session opened on the edited scenario from nothing gives the same drive.
+    const std::string edited_seq = site.write("edited.seq", s.sequence_text());
+    const std::string scen = site.write(
+        "edited.json", R"({"terrain": ")" + kDefaultDir + R"(/site.dem.json", "rover": "mer", "sequence": "edited.seq",)"
+                           R"( "keepout": ")" + kDefaultDir + R"(/keepout.geojson", "materials": ")" + kDefaultDir +
+                           R"(/materials.geojson", "start": {"x": -10.0, "y": -8.5, "yaw_deg": 0.0}})");
+    Session fresh;
+    open_and_wait(fresh, scen);
+    EXPECT_EQ(fresh.result()->rigid_from, 0);
+    EXPECT_EQ(after.x_m, end_pose(*fresh.current()).x_m);
+    EXPECT_EQ(after.y_m, end_pose(*fresh.current()).y_m);
+    EXPECT_EQ(after.yaw_rad, end_pose(*fresh.current()).yaw_rad);
+    expect_same_samples(*s.current(), *fresh.current());
+}
+
+TEST(EditorSession, EditingTheLastCommandWithTheModelOnReusesBothDrivesExactly) {
+    Session s;
+    open_and_wait(s, kDefaultScenario);
+    ASSERT_TRUE(s.apply(effect_on("wheel_slip")).ok);
+    s.wait();
+    ASSERT_TRUE(s.slip_shown());
+    ASSERT_TRUE(s.apply(edit_action(7, {{"length", "-0.5"}})).ok);
+    s.wait();
+    ASSERT_TRUE(s.result_is_current());
+    EXPECT_EQ(s.result()->rigid_from, 6);
+    EXPECT_EQ(s.result()->slip_from, 6);
+    expect_same_samples(*s.result()->slip, fresh_rehearsal(s, true));
+    expect_same_samples(*s.result()->rigid, fresh_rehearsal(s, false));
+    // A changed model re-runs the modelled drive from the start, the rigid one not at all.
+    ASSERT_TRUE(s.apply(param_action("wheel_slip.alpha", 0.5)).ok);
+    s.wait();
+    EXPECT_EQ(s.result()->slip_from, 0);
+    expect_same_samples(*s.result()->slip, fresh_rehearsal(s, true));
+    expect_same_samples(*s.result()->rigid, fresh_rehearsal(s, false));
+}
+
+// ---- save and open -----------------------------------------------------------------
+
+TEST(EditorSession, SavedSequenceScenarioModelAndSessionReopenTheSame) {
+    Site site;
+    ASSERT_TRUE(site.ok());
+    site.rock_zone();
+    Session s;
+    open_and_wait(s, site.scenario("ARC length=1\n", 0.5, -0.25, 30, R"("keepout": "keepout.geojson", )"));
+    ASSERT_TRUE(s.apply(text_action("ARC length=1.5 radius=4\nTURN by=-15.5\nARC length=0.75\n")).ok);
+    ASSERT_TRUE(s.apply(keepout_add("pit", {Vec2(-2, -2), Vec2(-1, -2.5), Vec2(-1, -1), Vec2(-2.25, -1.125)})).ok);
+    ASSERT_TRUE(s.apply(keepout_move("rock", 3, 2.5, 2.25)).ok);
+    ASSERT_TRUE(s.apply(effect_on("wheel_slip", {{"alpha", "0.45"}})).ok);
+    Action view = make(K::View);
+    view.what = "oblique";
+    ASSERT_TRUE(s.apply(view).ok);
+    Action scrub = make(K::Scrub);
+    scrub.value = 0.25;
+    ASSERT_TRUE(s.apply(scrub).ok);
+    s.wait();
+    const State saved = state_of(s);
+    const Pose2 end = end_pose(*s.current());
+
+    fs::create_directories(site.dir() / "out");
+    const ActionResult r = s.apply(save_action("sequence", site.path("out/saved.seq")));
+    ASSERT_TRUE(r.ok) << r.message;
+    ASSERT_TRUE(s.apply(save_action("scenario", site.path("out/saved.json"))).ok);
+    ASSERT_TRUE(s.apply(save_action("model", site.path("out/saved_model.json"))).ok);
+    ASSERT_TRUE(s.apply(save_action("session", site.path("out/edit.session.json"))).ok);
+    EXPECT_EQ(state_of(s), saved);  // saving is not an edit
+
+    {  // The sequence file parses to the same commands.
+        Session t;
+        open_and_wait(t, site.scenario("TURN by=1\n", 0, 0, 0, "", "other"));
+        ASSERT_TRUE(t.apply(load_action("sequence", site.path("out/saved.seq"))).ok);
+        EXPECT_EQ(t.sequence_text(), saved.sequence);
+        ASSERT_TRUE(t.apply(load_action("model", site.path("out/saved_model.json"))).ok);
+        EXPECT_EQ(model_to_json(t.document().model).dump(), saved.model);
+    }
+    for (const char* file : {"out/saved.json", "out/edit.session.json"}) {
+        SCOPED_TRACE(file);
+        Session t;
+        open_and_wait(t, site.path(file));
+        EXPECT_EQ(state_of(t), saved);
+        EXPECT_NEAR(t.start().x_m, 0.5, 1e-12);
+        EXPECT_NEAR(t.start().y_m, -0.25, 1e-12);
+        EXPECT_NEAR(rad_to_deg(t.start().yaw_rad), 30.0, 1e-9);
+        EXPECT_EQ(t.undo_depth(), 0u);
+        // The same inputs give the same drive.
+        EXPECT_EQ(end_pose(*t.current()).x_m, end.x_m);
+        EXPECT_EQ(end_pose(*t.current()).y_m, end.y_m);
+        if (std::string(file).find("session") != std::string::npos) {
+            EXPECT_EQ(t.camera().view, ViewKind::Oblique);
+            EXPECT_EQ(t.scrub(), 0.25);
+        }
+    }
+}
+
+// ---- what the bugs hunt found -------------------------------------------------------
+
+TEST(EditorSession, NothingOpenIsNotBusy) {
+    // busy(): "a rehearsal of the current document is still running". With no
+    // scenario open nothing runs; a window showing "rehearsing..." forever is wrong.
+    Session s;
+    EXPECT_FALSE(s.has_world());
+    s.wait();  // returns at once
+    EXPECT_FALSE(s.busy());
+    EXPECT_FALSE(s.apply(open_action("/nonexistent/scenario.json")).ok);
+    EXPECT_FALSE(s.busy());
+}
+
+TEST(EditorSession, RedoKeepsTheSelectionWithinTheSequence) {
+    Site site;
+    ASSERT_TRUE(site.ok());
+    Session s;
+    open_and_wait(s, site.scenario("ARC length=1\nTURN by=10\nARC length=1\n"));
+    ASSERT_TRUE(s.apply(delete_action(3)).ok);
+    ASSERT_TRUE(s.apply(make(K::Undo)).ok);
+    Action select = make(K::Select);
+    select.index = 3;
+    ASSERT_TRUE(s.apply(select).ok);
+    ASSERT_EQ(s.selected(), 3);
+    ASSERT_TRUE(s.apply(make(K::Redo)).ok);  // back to two commands
+    ASSERT_EQ(s.commands().size(), 2u);
+    // Undo clamps the selection to the sequence; redo must too (the panels index commands()[selected() - 1]).
+    EXPECT_LE(s.selected(), int(s.commands().size()));
+}
+
+TEST(EditorSession, SavingAfterUndoingALoadSavesWhatTheSessionShows) {
+    // Undo restores the document's terrain and materials; a scenario saved
+    // then must name the files the session shows, not the ones undone.
+    Site site;
+    ASSERT_TRUE(site.ok());
+    ASSERT_TRUE(site.dem("ramp", std::tan(deg_to_rad(10.0))));
+    site.write("sand.geojson",
+               R"({"type": "FeatureCollection", "features": [{"type": "Feature", "properties": {"material": "sand"},)"
+               R"( "geometry": {"type": "Polygon", "coordinates": [[[-1, -1], [3, -1], [3, 1], [-1, 1], [-1, -1]]]}}]})");
+    const std::string rock = site.write(
+        "rock.geojson",
+        R"({"type": "FeatureCollection", "features": [{"type": "Feature", "properties": {"material": "bedrock"},)"
+        R"( "geometry": {"type": "Polygon", "coordinates": [[[-1, -1], [3, -1], [3, 1], [-1, 1], [-1, -1]]]}}]})");
+    Session s;
+    open_and_wait(s, site.scenario("ARC length=2\n", 0, 0, 0, R"("materials": "sand.geojson", )"));
+    const Pose2 flat_end = end_pose(*s.current());
+    EXPECT_NEAR(flat_end.x_m, 2.0, 1e-3);
+
+    ASSERT_TRUE(s.apply(load_action("terrain", site.path("ramp.dem.json"))).ok);
+    s.wait();
+    EXPECT_LT(end_pose(*s.current()).x_m, 1.98);  // 2 m up a 10 deg ramp: 1.97 m horizontally
+    ASSERT_TRUE(s.apply(load_action("materials", rock)).ok);
+    ASSERT_EQ(s.document().terrain->materials.zones.at(0).name, "bedrock");
+    ASSERT_TRUE(s.apply(make(K::Undo)).ok);
+    ASSERT_TRUE(s.apply(make(K::Undo)).ok);
+    s.wait();
+    EXPECT_EQ(end_pose(*s.current()).x_m, flat_end.x_m);  // the flat plane again
+    ASSERT_EQ(s.document().terrain->materials.zones.at(0).name, "sand");
+
+    ASSERT_TRUE(s.apply(save_action("scenario", site.path("saved.json"))).ok);
+    Session t;
+    open_and_wait(t, site.path("saved.json"));
+    EXPECT_EQ(end_pose(*t.current()).x_m, flat_end.x_m) << "the saved scenario names the undone terrain";
+    ASSERT_FALSE(t.document().terrain->materials.zones.empty());
+    EXPECT_EQ(t.document().terrain->materials.zones[0].name, "sand") << "the saved scenario names the undone materials";
+}
+
+TEST(EditorSession, SavedScenarioKeepsTheGoalWithItsHeading) {
+    Site site;
+    ASSERT_TRUE(site.ok());
+    Session s;
+    open_and_wait(s, site.scenario("ARC length=1\n", 0, 0, 0,
+                                   R"("goal": {"x": 1, "y": 0, "tolerance_m": 0.3, "yaw_deg": 90, "yaw_tolerance_deg": 5}, )"));
+    ASSERT_TRUE(s.scenario().goal.has_value());
+    ASSERT_TRUE(s.scenario().goal->yaw_rad.has_value());
+    ASSERT_TRUE(s.apply(save_action("scenario", site.path("saved.json"))).ok);
+    Session t;
+    open_and_wait(t, site.path("saved.json"));
+    ASSERT_TRUE(t.scenario().goal.has_value());
+    EXPECT_EQ(t.scenario().goal->p_m, Vec2(1, 0));
+    EXPECT_EQ(t.scenario().goal->tolerance_m, 0.3);
+    ASSERT_TRUE(t.scenario().goal->yaw_rad.has_value()) << "save scenario dropped the goal's yaw_deg";
+    EXPECT_NEAR(rad_to_deg(*t.scenario().goal->yaw_rad), 90.0, 1e-9);
+    EXPECT_NEAR(rad_to_deg(t.scenario().goal->yaw_tolerance_rad), 5.0, 1e-9);
+}
