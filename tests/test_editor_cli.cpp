@@ -255,3 +255,24 @@ TEST_F(EditorCli, TheWindowedEditorRunsAScriptUnderXvfbAndClosesCleanly) {
     EXPECT_EQ(w.h, 640);
     EXPECT_GT(distinct_colours(w), 60);
 }
+
+// The model-versus-measurement panel's path on the bundled investigation
+// (a crater wall with a hidden downslope slide, README): the diagnosis ranks
+// downslope_slide first, and adding and fitting it lowers the RMS position
+// error from about a metre to well under a third of it (the hidden effect
+// explains most of it; an out-of-catalogue under-steer is left).
+// Thousands of rehearsals: run in the Release suite only (tools/test).
+TEST_F(EditorCli, DiagnoseRanksTheHiddenEffectAndAddAndFitLowersTheError) {
+    const std::string inv = std::string(TRAVERSE_SOURCE_DIR) + "/assets/data/investigations/crater-wall/";
+    dir_.write("inv.txt", "load telemetry " + inv + "telemetry.csv\n"
+                          "expect rms 2\n"
+                          "diagnose\n"
+                          "expect candidate downslope_slide\n"
+                          "fit downslope_slide\n"
+                          "expect rms 0.3\n"
+                          "undo\n"
+                          "effect off downslope_slide\n"
+                          "expect error\n");  // the undo took the fitted effect away again
+    const CliRun r = editor("--headless --script " + p("inv.txt") + " " + inv + "scenario.json");
+    ASSERT_EQ(r.code, 0) << r.output;
+}

@@ -1,6 +1,7 @@
 #include "app/editor/editor_scene.hpp"
 
 #include <algorithm>
+#include <filesystem>
 
 namespace traverse::editor {
 
@@ -71,7 +72,8 @@ Scene editor_scene(const Session& s, const EditorSceneOptions& o) {
     so.grid = o.grid;
     so.labels = o.labels;
     so.margin_m = 3.0;
-    so.title = s.scenario().file.empty() ? "Traverse editor" : s.scenario().file;
+    so.title = s.scenario().file.empty() ? "Traverse editor"
+                                         : std::filesystem::path(s.scenario().file).lexically_normal().string();
     if (!s.result_is_current()) so.title += "  (rehearsing...)";
     Scene sc = build_scene(in, so);
     const Vec3 O = sc.origin_m;

@@ -401,7 +401,7 @@ ActionResult Session::open(const std::string& path) {
     scrub_ = 1.0;
     selected_ = 0;
     session_path_.clear();
-    log_.push_back({LogLine::Level::Info, "opened " + path + " (" + std::to_string(doc_.terrain->triangle_count()) +
+    log_.push_back({LogLine::Level::Info, "opened " + fs::path(path).lexically_normal().string() + " (" + std::to_string(doc_.terrain->triangle_count()) +
                                               " triangles, " + std::to_string(doc_.commands.size()) + " commands)"});
     restart_rehearsal();
     if (!model_message.empty()) return fail(model_message + " (the scenario is open without its model)");
@@ -466,7 +466,7 @@ ActionResult Session::load(const std::string& what, const std::string& path) {
         investigation_ = Investigation{};
         history_pending_ = true;
     }
-    log_.push_back({LogLine::Level::Info, "loaded " + what + " " + path});
+    log_.push_back({LogLine::Level::Info, "loaded " + what + " " + fs::path(path).lexically_normal().string()});
     commit(std::move(d), "");
     return {};
 }
