@@ -276,3 +276,35 @@ TEST_F(EditorCli, DiagnoseRanksTheHiddenEffectAndAddAndFitLowersTheError) {
     const CliRun r = editor("--headless --script " + p("inv.txt") + " " + inv + "scenario.json");
     ASSERT_EQ(r.code, 0) << r.output;
 }
+
+// What a new user tried: the chase view follows the rover along the
+// timeline, zoom brings the path closer, print reports the drive, and the
+// inputs that used to pass silently are refused.
+TEST_F(EditorCli, ChaseFollowsTheCursorZoomEnlargesAndPrintReports) {
+    const CliRun r = script(std::string("text \"ARC length=8\\nTURN by=90\\nARC length=6\"\n") +
+                            "view chase\nscrub 0\nscreenshot c0.png 320x200 viewport\n"
+                            "scrub 1\nscreenshot c1.png 320x200 viewport\n" + kCamera +
+                            "screenshot far.png 320x200 viewport\nzoom 0.5\nscreenshot near.png 320x200 viewport\n"
+                            "orbit 30 -10\npan 0.1 0\nprint\n"
+                            "keepout add line 0 0 1 1 2 2\nexpect error\n"
+                            "effect on wheel_slip\nparam wheel_slip.s_lf 0.3\n");
+    ASSERT_EQ(r.code, 0) << r.output;
+    const Picture c0 = load(p("c0.png")), c1 = load(p("c1.png")), far = load(p("far.png")), near = load(p("near.png"));
+    ASSERT_TRUE(c0.ok() && c1.ok() && far.ok() && near.ok());
+    // Behind the rover at the start (heading east) and at the end (heading north): different pictures.
+    long diff = 0;
+    for (size_t i = 0; i < c0.rgb.size(); ++i) diff += std::abs(int(c0.rgb[i]) - int(c1.rgb[i]));
+    EXPECT_GT(double(diff) / c0.rgb.size(), 2.0) << "the chase camera moved with the cursor";
+    // Half the distance: the first 3 m of the path cover twice the pixels
+    // (12.5 m instead of 25 m above the origin: twice the scale).
+    const double s_far = 200 / (2 * 25 * std::tan(20 * M_PI / 180)), s_near = 2 * s_far;
+    const int far_px = blue_pixels(far, 160 + int(0.5 * s_far), 100 - 4, 160 + int(3 * s_far), 100 + 5);
+    const int near_px = blue_pixels(near, 160 + int(0.5 * s_near), 100 - 4, 160 + int(3 * s_near), 100 + 5);
+    EXPECT_GT(far_px, 5);
+    EXPECT_GT(near_px, far_px * 3 / 2) << far_px << " blue pixels far, " << near_px << " near";
+    // print: the end of the drive, the count, clean.
+    EXPECT_NE(r.output.find("3 commands, end x 8.000 y 6.000"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("clean"), std::string::npos);
+    // A screenshot that is not a PNG is refused before anything runs.
+    EXPECT_EQ(script("screenshot x.jpg\n").code, 2);
+}

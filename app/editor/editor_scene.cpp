@@ -1,6 +1,7 @@
 #include "app/editor/editor_scene.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <filesystem>
 
 namespace traverse::editor {
@@ -77,6 +78,9 @@ Scene editor_scene(const Session& s, const EditorSceneOptions& o) {
     if (!s.result_is_current()) so.title += "  (rehearsing...)";
     Scene sc = build_scene(in, so);
     const Vec3 O = sc.origin_m;
+    // The chase camera follows the rover at the timeline's cursor, not the drive's end.
+    if (so.view == ViewKind::Chase)
+        if (const Sample* at = s.scrub_sample()) sc.camera = fit_camera({}, t, so, O, &at->state);
 
     // The rover at the timeline cursor.
     if (const Sample* at = s.scrub_sample()) {
@@ -124,6 +128,21 @@ Scene editor_scene(const Session& s, const EditorSceneOptions& o) {
                 }
     }
     return sc;
+}
+
+CameraState explicit_camera(const Camera& c, const Vec3& origin) {
+    CameraState out;
+    out.view = ViewKind::Explicit;
+    out.target_m = origin + c.target.cast<double>();
+    out.fov_deg = c.fov_y_deg;
+    if (c.projection == Camera::Projection::Orthographic) {
+        out.fov_deg = 40.0;
+        const double h = c.ortho_half_height_m / std::tan(deg_to_rad(out.fov_deg) * 0.5);
+        out.eye_m = out.target_m + Vec3(0, -0.02 * h, h);
+    } else {
+        out.eye_m = origin + c.eye.cast<double>();
+    }
+    return out;
 }
 
 }  // namespace traverse::editor

@@ -24,4 +24,9 @@ struct EditorSceneOptions {
 
 Scene editor_scene(const Session& session, const EditorSceneOptions& options);
 
+// A shown camera as an explicit perspective eye and target (site frame): what
+// orbit, pan and zoom start from. A top (orthographic) view becomes a
+// perspective camera high above its centre, looking almost straight down.
+CameraState explicit_camera(const Camera& shown, const Vec3& origin_m);
+
 }  // namespace traverse::editor

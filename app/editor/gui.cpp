@@ -65,8 +65,6 @@ struct TerrainMeshCache {
     double lod_build_ms = 0.0;
 };
 
-Vec3 site(const Vec3f& p_local, const Vec3& origin) { return origin + p_local.cast<double>(); }
-
 }  // namespace
 
 struct EditorGui::Impl {
@@ -97,7 +95,7 @@ struct EditorGui::Impl {
                                               f.positions.size(), sizeof(Vec3f), kLodTriangles * 3, 0.02f, 0, nullptr);
             idx.resize(n);
             // A compact copy: only the vertices the simplified triangles use (the GPU
-            // then transforms 150k-odd vertices, not the full mesh's).
+            // then transforms only those, not the full mesh's).
             std::vector<uint32_t> remap(f.positions.size());
             const size_t used = meshopt_optimizeVertexFetchRemap(remap.data(), idx.data(), idx.size(), f.positions.size());
             SceneMesh& l = terrain.lod;
@@ -225,20 +223,6 @@ Action camera_action(const Vec3& eye, const Vec3& target, double fov) {
     a.target_m = target;
     a.value = fov;
     return a;
-}
-
-// The shown camera as a perspective eye/target in the site frame (a top view
-// becomes a perspective camera high above, looking almost straight down).
-void seen_camera(const Camera& c, const Vec3& origin, Vec3& eye, Vec3& target, double& fov) {
-    target = site(c.target, origin);
-    fov = c.fov_y_deg;
-    if (c.projection == Camera::Projection::Orthographic) {
-        fov = 40.0;
-        const double h = c.ortho_half_height_m / std::tan(deg_to_rad(fov) * 0.5);
-        eye = target + Vec3(0, -0.02 * h, h);
-    } else {
-        eye = site(c.eye, origin);
-    }
 }
 
 }  // namespace
@@ -409,9 +393,9 @@ void EditorGui::frame(Session& s, int W, int H, double dt_s, Image* out) {
             const double x01 = (io.MousePos.x - p0.x) / iw, y01 = (io.MousePos.y - p0.y) / ih;
             ui_.hover_m = hovered ? s.pick(cam, aspect, x01, y01) : std::nullopt;
             if (hovered) {
-                Vec3 eye, target;
-                double fov;
-                seen_camera(cam, vc.scene.origin_m, eye, target, fov);
+                const CameraState seen = explicit_camera(cam, vc.scene.origin_m);
+                const Vec3 eye = seen.eye_m, target = seen.target_m;
+                const double fov = seen.fov_deg;
                 if (io.MouseWheel != 0.0f) {
                     const double f = std::pow(0.85, io.MouseWheel);
                     act(s, camera_action(target + (eye - target) * f, target, fov));

@@ -28,7 +28,7 @@
 
 namespace traverse::editor {
 
-constexpr size_t kLodTriangles = 150'000;
+constexpr size_t kLodTriangles = 80'000;
 
 // UI state that is not the document: text being typed, tool modes, play.
 struct GuiState {

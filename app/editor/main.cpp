@@ -30,6 +30,7 @@ extern "C" Window glfwGetX11Window(GLFWwindow* window);
 #include <backends/imgui_impl_glfw.h>
 
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -51,7 +52,12 @@ class EditorHost : public ScriptHost {
 public:
     EditorHost(EditorGui& gui, Session& s, int w, int h) : gui_(gui), s_(s), w_(w), h_(h) {}
     std::string screenshot(const Screenshot& shot) override {
-        const int w = shot.width_px ? shot.width_px : w_, h = shot.height_px ? shot.height_px : h_;
+        // Without a size: the window's size, or for the viewport its size on screen (gui.cpp's tiles).
+        int w = shot.width_px ? shot.width_px : w_, h = shot.height_px ? shot.height_px : h_;
+        if (shot.viewport_only && !shot.width_px) {
+            w = int(w_ - std::round(w_ * 0.24f) - std::round(w_ * 0.22f));
+            h = int(h_ - std::round(h_ * 0.24f));
+        }
         Image img;
         std::string err;
         if (capture && !shot.viewport_only && !shot.width_px) {

@@ -63,7 +63,7 @@ void draw_measurement_panel(EditorGui& gui, Session& s) {
     }
     if (inv.diagnosis) {
         const Diagnosis& dg = *inv.diagnosis;
-        ImGui::TextWrapped("%s", dg.finding.c_str());
+        ImGui::TextWrapped("%s", inv.last_message.empty() ? dg.finding.c_str() : inv.last_message.c_str());
         if (ImGui::BeginTable("candidates", 3, ImGuiTableFlags_RowBg | ImGuiTableFlags_BordersInnerH)) {
             ImGui::TableSetupColumn("effect", ImGuiTableColumnFlags_WidthStretch);
             ImGui::TableSetupColumn("better", ImGuiTableColumnFlags_WidthFixed, 48);
@@ -100,7 +100,7 @@ void draw_measurement_panel(EditorGui& gui, Session& s) {
         for (const InvestigationStep& h : inv.history)
             ImGui::BulletText("%s: %.3f m, %.2f deg", h.label.c_str(), h.rms_position_m, h.rms_heading_deg);
     }
-    if (!inv.last_message.empty()) ImGui::TextWrapped("%s", inv.last_message.c_str());
+    if (!inv.last_message.empty() && !inv.diagnosis) ImGui::TextWrapped("%s", inv.last_message.c_str());
 }
 
 }  // namespace traverse::editor

@@ -26,8 +26,8 @@ void draw_validation_panel(EditorGui& gui, Session& s) {
         char head[96];
         std::snprintf(head, sizeof head, "%s %s, %s:", bad ? (e.kind == Event::Kind::Stop ? "STOP" : "VIOLATION") : "warning",
                       e.code.c_str(), e.command < 0 ? "start" : ("command " + std::to_string(e.command + 1)).c_str());
-        const std::string text = std::string(head) + " " + event_text(e, FrameConvention::Site);
-        if (ImGui::Selectable(text.c_str(), false)) {
+        const std::string text = event_text(e, FrameConvention::Site);
+        if (ImGui::Selectable(head, false)) {
             const double t_end = r->samples.empty() ? 0.0 : r->samples.back().time_s;
             Action a;
             a.kind = Action::Kind::Scrub;
@@ -38,8 +38,10 @@ void draw_validation_panel(EditorGui& gui, Session& s) {
             sel.index = e.command + 1;
             gui.act(s, sel);
         }
-        if (ImGui::IsItemHovered()) ImGui::SetTooltip("%s", text.c_str());
         ImGui::PopStyleColor();
+        ImGui::Indent();
+        ImGui::TextWrapped("%s", text.c_str());  // the whole message, wrapped to the panel
+        ImGui::Unindent();
         ImGui::PopID();
     }
     if (shown == 0) {

@@ -30,6 +30,30 @@ const char* kind_name(Event::Kind k) {
 
 }  // namespace
 
+std::string session_summary(const Session& s) {
+    if (!s.has_world()) return "no scenario open";
+    std::string out = std::to_string(s.commands().size()) + " commands";
+    const Rehearsal* r = s.current();
+    if (!r || r->samples.empty()) return out + ", no rehearsal";
+    const Sample& e = r->samples.back();
+    char buf[240];
+    std::snprintf(buf, sizeof buf, ", end x %.3f y %.3f z %.3f m yaw %.2f deg, %.2f m driven, %s%s", e.state.pose.x_m,
+                  e.state.pose.y_m, e.state.z_m, wrap_deg(rad_to_deg(e.state.pose.yaw_rad)), e.distance_m,
+                  r->completed ? "completed" : "STOPPED", s.slip_shown() ? " (with the model)" : "");
+    out += buf;
+    std::string bad;
+    for (const Event& ev : r->events)
+        if (ev.kind == Event::Kind::Violation || ev.kind == Event::Kind::Stop)
+            bad += (bad.empty() ? "" : ", ") + ev.code + " (command " +
+                   (ev.command < 0 ? std::string("start") : std::to_string(ev.command + 1)) + ")";
+    out += bad.empty() ? ", clean" : ", " + bad;
+    if (s.result() && s.result()->comparison) {
+        std::snprintf(buf, sizeof buf, ", RMS position error %.3f m", s.result()->comparison->overall.position_m.rms);
+        out += buf;
+    }
+    return out;
+}
+
 std::string check_expectation(const Session& s, const Expectation& e) {
     using K = Expectation::Kind;
     if (e.kind == K::Commands) {
@@ -107,6 +131,11 @@ int run_script(Session& session, const std::vector<ScriptStep>& steps, const std
         }
         case ScriptStep::Type::Wait:
             session.wait();
+            break;
+        case ScriptStep::Type::Print:
+            session.wait();
+            std::printf("%s%s\n", where.c_str(), session_summary(session).c_str());
+            std::fflush(stdout);
             break;
         case ScriptStep::Type::Screenshot:
             session.wait();

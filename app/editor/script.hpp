@@ -28,7 +28,7 @@ struct Screenshot {
 };
 
 struct ScriptStep {
-    enum class Type { Do, Expect, Wait, Screenshot };
+    enum class Type { Do, Expect, Wait, Screenshot, Print };
     Type type = Type::Do;
     int line = 0;
     std::string source;            // the line as written (trimmed)
@@ -56,6 +56,10 @@ public:
 // Messages go to `err` as "FILE:LINE: ...".
 int run_script(Session& session, const std::vector<ScriptStep>& steps, const std::string& file, ScriptHost* host,
                std::FILE* err);
+
+// What `print` writes: the end pose, the command count, the stops and
+// violations, and the RMS error against the telemetry when there is some.
+std::string session_summary(const Session& session);
 
 // The check of one expectation against the session (after wait()); "" when
 // it holds, else "expected ..., found ...".

@@ -206,7 +206,8 @@ bool LineParser::parse(ScriptStep& step) {
         a.name = t_[2].text;
         if (t_[1].text == "add") {
             a.kind = K::KeepoutAdd;
-            if ((t_.size() - 3) % 2 != 0) return fail(t_.size() - 1, "vertices come in X Y pairs");
+            if ((t_.size() - 3) % 2 != 0)
+                return fail(t_.size() - 1, "vertices come in X Y pairs (a zone name with spaces goes in double quotes)");
             if (t_.size() < 9) return fail(t_.size(), "a zone needs at least 3 vertices (X1 Y1 X2 Y2 X3 Y3)");
             for (size_t i = 3; i + 1 < t_.size(); i += 2) {
                 Vec2 p;
@@ -215,7 +216,7 @@ bool LineParser::parse(ScriptStep& step) {
             }
         } else if (t_[1].text == "move") {
             a.kind = K::KeepoutMove;
-            if (!integer(3, a.index, "the vertex number K") || !number(4, a.point.x(), "X") ||
+            if (!integer(3, a.index, "the vertex number K (a zone name with spaces goes in double quotes)") || !number(4, a.point.x(), "X") ||
                 !number(5, a.point.y(), "Y") || !at_most(6, "keepout move NAME K X Y"))
                 return false;
         } else if (t_[1].text == "delete") {
@@ -267,6 +268,19 @@ bool LineParser::parse(ScriptStep& step) {
             return false;
         if (t_.size() > 7 && !number(7, a.value, "FOV")) return false;
         if (!at_most(8, "camera EX EY EZ TX TY TZ [FOV]")) return false;
+    } else if (verb == "orbit" || verb == "pan") {
+        a.kind = verb == "orbit" ? K::Orbit : K::Pan;
+        const char* u = verb == "orbit" ? "orbit DYAW_DEG DELEVATION_DEG" : "pan RIGHT UP (in view heights)";
+        if (!number(1, a.value, verb == "orbit" ? "DYAW_DEG" : "RIGHT") ||
+            !number(2, a.value2, verb == "orbit" ? "DELEVATION_DEG" : "UP") || !at_most(3, u))
+            return false;
+    } else if (verb == "zoom") {
+        a.kind = K::Zoom;
+        if (!number(1, a.value, "F (below 1: closer)") || !at_most(2, "zoom F")) return false;
+        if (a.value <= 0) return fail(1, "the zoom factor must be positive");
+    } else if (verb == "print") {
+        if (!at_most(1, "print")) return false;
+        step.type = ScriptStep::Type::Print;
     } else if (verb == "scrub") {
         a.kind = K::Scrub;
         if (!number(1, a.value, "T (0..1)") || !at_most(2, "scrub T")) return false;
@@ -299,6 +313,12 @@ bool LineParser::parse(ScriptStep& step) {
         step.type = ScriptStep::Type::Wait;
     } else if (verb == "screenshot") {
         if (!need(2, "screenshot FILE.png [WxH] [viewport|window]")) return false;
+        {
+            std::string lower = t_[1].text;
+            for (char& c : lower) c = char(std::tolower(static_cast<unsigned char>(c)));
+            if (lower.size() < 5 || lower.compare(lower.size() - 4, 4, ".png") != 0)
+                return fail(1, "a screenshot is a PNG: name it FILE.png");
+        }
         step.type = ScriptStep::Type::Screenshot;
         step.shot.path = path(1);
         for (size_t i = 2; i < t_.size(); ++i) {
@@ -357,7 +377,8 @@ bool LineParser::parse(ScriptStep& step) {
     } else {
         return fail(0, "unknown action '" + verb +
                            "' (open, load, append, insert, edit, delete, move, text, goto, keepout, effect, param, "
-                           "slip, undo, redo, view, camera, scrub, select, colour, diagnose, fit, wait, screenshot, save, expect)");
+                           "slip, undo, redo, view, camera, orbit, pan, zoom, scrub, select, colour, diagnose, fit, wait, print, screenshot, "
+                           "save, expect)");
     }
     return true;
 }
@@ -373,6 +394,7 @@ Loaded<std::vector<ScriptStep>> parse_script(const std::string& text, const std:
     int number = 0;
     while (std::getline(in, line)) {
         ++number;
+        if (number == 1 && line.rfind("\xEF\xBB\xBF", 0) == 0) line.erase(0, 3);  // a UTF-8 byte-order mark
         LineError err;
         std::vector<Token> tokens = tokenize(line, &err);
         if (!err.message.empty()) {

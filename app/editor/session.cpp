@@ -1,5 +1,7 @@
 #include "app/editor/session.hpp"
 
+#include "app/editor/editor_scene.hpp"
+
 #include "app/investigate.hpp"  // measured_poses
 #include "app/world.hpp"
 #include "assets/json_util.hpp"
@@ -214,7 +216,15 @@ bool Session::finish_investigation() {
     } else if (j.diagnosis) {
         investigation_.diagnosis = std::make_shared<const Diagnosis>(std::move(*j.diagnosis));
         investigation_.last_message = investigation_.diagnosis->finding;
-        log_.push_back({LogLine::Level::Info, "diagnose: " + investigation_.diagnosis->finding});
+        // The finding is worded for the CLI ("fit --add 'X'"); in the editor that is `fit X` or add+fit.
+        for (size_t at; (at = investigation_.last_message.find("fit --add '")) != std::string::npos;) {
+            const size_t end = investigation_.last_message.find('\'', at + 11);
+            if (end == std::string::npos) break;
+            investigation_.last_message.replace(at, end - at + 1,
+                                                "fit " + investigation_.last_message.substr(at + 11, end - at - 11) +
+                                                    " (or its add+fit button)");
+        }
+        log_.push_back({LogLine::Level::Info, "diagnose: " + investigation_.last_message});
     } else if (j.fit) {
         const FitResult& f = *j.fit;
         std::snprintf(buf, sizeof buf, "%s: RMS position error %.3f m -> %.3f m (%d rehearsals, %.1f s)%s", j.what.c_str(),
@@ -474,6 +484,15 @@ ActionResult Session::load(const std::string& what, const std::string& path) {
 ActionResult Session::save(const std::string& what, const std::string& path) {
     if (!has_world()) return fail("save " + what + ": nothing is open");
     std::string err;
+    {
+        std::error_code ec;  // a missing folder is made, as for screenshots
+        const fs::path parent = fs::path(path).parent_path();
+        if (!parent.empty()) fs::create_directories(parent, ec);
+    }
+    if ((what == "scenario" || what == "session") && !doc_.slip && !doc_.model.effects.empty())
+        log_.push_back({LogLine::Level::Warning,
+                        "save " + what + ": slip is off in the editor, but the model is saved with the scenario: "
+                        "traverse rehearse uses it unless given --no-slip"});
     if (what == "sequence") {
         err = write_text_file(path, sequence_text());
     } else if (what == "model") {
@@ -722,6 +741,13 @@ ActionResult Session::edit_document(const Action& a, Document& d) {
         for (const Zone& z : d.keepout)
             if (z.name == a.name) return {false, "keepout add " + a.name + ": a zone of that name exists"};
         if (a.points.size() < 3) return {false, "keepout add " + a.name + ": a zone needs at least 3 vertices"};
+        double area2 = 0.0;  // twice the signed area (shoelace)
+        for (size_t i = 0; i < a.points.size(); ++i) {
+            const Vec2 &p = a.points[i], &q = a.points[(i + 1) % a.points.size()];
+            area2 += p.x() * q.y() - q.x() * p.y();
+        }
+        if (std::abs(area2) < 2e-4)
+            return {false, "keepout add " + a.name + ": the vertices enclose no area (on one line?); give a polygon"};
         Zone z;
         z.name = a.name;
         z.parts.push_back({a.points, {}});
@@ -735,7 +761,8 @@ ActionResult Session::edit_document(const Action& a, Document& d) {
         if (it == d.keepout.end()) {
             std::string names;
             for (const Zone& z : d.keepout) names += (names.empty() ? "" : ", ") + z.name;
-            return {false, "keepout " + a.name + ": no such zone (zones: " + (names.empty() ? "none" : names) + ")"};
+            return {false, std::string(a.kind == Action::Kind::KeepoutDelete ? "keepout delete " : "keepout move ") + a.name +
+                               ": no such zone (zones: " + (names.empty() ? "none" : names) + ")"};
         }
         if (a.kind == Action::Kind::KeepoutDelete) {
             d.keepout.erase(it);
@@ -791,6 +818,17 @@ ActionResult Session::edit_document(const Action& a, Document& d) {
         else d.model.effects.push_back(e);
         d.parked.erase(a.name);
         if (std::string p = model_problem(d.model); !p.empty()) return {false, "effect on " + a.name + ": " + p};
+        if (e.effect == "custom") {  // what the formula's names became: a typo shows here as a parameter
+            std::string names;
+            for (const auto& [k, v] : e.params) names += (names.empty() ? "" : ", ") + k + "=" + number(v);
+            log_.push_back({LogLine::Level::Info, "effect on " + a.name + ": parameters " +
+                                                      (names.empty() ? std::string("none") : names) +
+                                                      " (names that are not variables; set them with param or fit)"});
+        }
+        ModelSpec one;
+        one.effects.push_back(e);
+        for (const Diagnostic& g : check_model_materials(one, d.terrain->materials, "effect on " + a.name))
+            log_.push_back({LogLine::Level::Warning, format(g)});
         return {};
     }
     case Action::Kind::EffectOff: {
@@ -823,6 +861,14 @@ ActionResult Session::edit_document(const Action& a, Document& d) {
                     if (std::string p = model_problem(d.model); !p.empty()) return {false, "param " + a.name + ": " + p};
                     return {};
                 }
+            // A catalogue parameter the effect does not list yet (per-wheel slip, ...) is added.
+            if (const EffectInfo* info = catalogue_entry(d.model.effects[i].effect))
+                for (const ParamInfo& pi : info->params)
+                    if (param == pi.name) {
+                        d.model.effects[i].params.emplace_back(param, a.value);
+                        if (std::string p = model_problem(d.model); !p.empty()) return {false, "param " + a.name + ": " + p};
+                        return {};
+                    }
         }
         return {false, bad};
     }
@@ -894,6 +940,44 @@ ActionResult Session::apply(const Action& a) {
         }
         ++view_revision_;
         return {};
+    case K::Orbit:
+    case K::Pan:
+    case K::Zoom: {
+        if (!has_world()) return fail("open a scenario first");
+        if (!std::isfinite(a.value) || !std::isfinite(a.value2)) return fail("camera: expected numbers");
+        // From the camera as shown (a framed view is made explicit first).
+        CameraState c = camera_;
+        if (c.view != ViewKind::Explicit) {
+            EditorSceneOptions o;
+            o.terrain_mesh = false;
+            o.handles = o.contours = o.grid = o.labels = false;
+            const Scene sc = editor_scene(*this, o);
+            c = explicit_camera(sc.camera, sc.origin_m);
+        }
+        const Vec3 off = c.eye_m - c.target_m;
+        const double r = off.norm();
+        if (a.kind == K::Orbit) {
+            const double az = std::atan2(off.y(), off.x()) + deg_to_rad(a.value);
+            const double el = std::clamp(std::asin(std::clamp(off.z() / r, -1.0, 1.0)) + deg_to_rad(a.value2),
+                                         deg_to_rad(3.0), deg_to_rad(89.0));
+            c.eye_m = c.target_m + r * Vec3(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el));
+        } else if (a.kind == K::Pan) {
+            const Vec3 fwd = -off / r;
+            Vec3 right = fwd.cross(Vec3::UnitZ());
+            right = right.norm() < 1e-9 ? Vec3::UnitX() : Vec3(right.normalized());
+            const Vec3 up = right.cross(fwd);
+            const double half_h = r * std::tan(deg_to_rad(c.fov_deg) * 0.5);
+            const Vec3 shift = 2.0 * half_h * (a.value * right + a.value2 * up);
+            c.eye_m += shift;
+            c.target_m += shift;
+        } else {
+            if (a.value <= 0) return fail("zoom: the factor must be positive (below 1 moves closer)");
+            c.eye_m = c.target_m + off * a.value;
+        }
+        camera_ = c;
+        ++view_revision_;
+        return {};
+    }
     case K::Scrub:
         if (!std::isfinite(a.value) || a.value < 0 || a.value > 1) return fail("scrub: expected a fraction 0..1");
         scrub_ = a.value;

@@ -82,9 +82,9 @@ struct Action {
         View,          // what: top|oblique|chase, or a saved view's name
         SaveView,      // name: remember the current camera
         Camera,        // eye, target, value (fov, degrees; 0 = keep)
-        Orbit,         // value: yaw degrees, value2: elevation degrees (about the target)
-        Pan,           // value, value2: right / up, fractions of the view
-        Zoom,          // value: factor (< 1 closer)
+        Orbit,         // value: degrees about the vertical, value2: degrees of elevation (about the target)
+        Pan,           // value, value2: right / up, in view heights
+        Zoom,          // value: distance factor (< 1 closer)
         Scrub,         // value: fraction of the drive
         Select,        // index: command (0 = none)
         Colour,        // what: shaded|slope|material
