@@ -21,7 +21,7 @@ set_source_files_properties(check_run.cpp PROPERTIES COMPILE_DEFINITIONS "TRAVER
 # no GL, so the tests drive it directly. traverse-editor: the ImGui panels and
 # the two front ends (headless OSMesa, GLFW window) around it.
 find_package(Threads REQUIRED)
-add_library(traverse_editor_core STATIC editor/session.cpp editor/rehearser.cpp editor/script.cpp
+add_library(traverse_editor_core STATIC editor/session.cpp editor/rehearser.cpp editor/script.cpp editor/script_parse.cpp
   editor/editor_scene.cpp)
 target_link_libraries(traverse_editor_core PUBLIC traverse_app Threads::Threads)
 

@@ -6,6 +6,7 @@
 #include <GL/gl.h>
 #include <GL/glext.h>
 #include <imgui.h>
+#include <imgui_stdlib.h>
 #include <backends/imgui_impl_opengl2.h>
 #include <meshoptimizer.h>
 
@@ -325,6 +326,48 @@ void EditorGui::frame(Session& s, int W, int H, double dt_s, Image* out) {
                     act(s, a);
                 }
             }
+            // Saved camera views: recall one, or save the current camera under a name.
+            for (const auto& [name, cam] : s.saved_views()) {
+                ImGui::SameLine();
+                if (ImGui::SmallButton(name.c_str())) {
+                    Action a;
+                    a.kind = Action::Kind::View;
+                    a.what = name;
+                    act(s, a);
+                }
+            }
+            ImGui::SameLine();
+            ImGui::SetNextItemWidth(70);
+            ImGui::InputTextWithHint("##viewname", "view name", &ui_.view_name);
+            ImGui::SameLine();
+            if (ImGui::SmallButton("save view") && !ui_.view_name.empty()) {
+                Action a;
+                a.kind = Action::Kind::SaveView;
+                a.name = ui_.view_name;
+                act(s, a);
+            }
+            if (ui_.tool == GuiState::Tool::KeepOut) {
+                // A new zone: clicks on the terrain add vertices, Finish makes the zone (one undo step).
+                ImGui::TextUnformatted("drag a vertex, or click to add vertices of a new zone:");
+                ImGui::SameLine();
+                ImGui::SetNextItemWidth(90);
+                ImGui::InputTextWithHint("##zonename", "zone name", &ui_.zone_name);
+                ImGui::SameLine();
+                ImGui::BeginDisabled(ui_.zone_points.size() < 3 || ui_.zone_name.empty());
+                if (ImGui::SmallButton("Finish zone")) {
+                    Action a;
+                    a.kind = Action::Kind::KeepoutAdd;
+                    a.name = ui_.zone_name;
+                    a.points = ui_.zone_points;
+                    act(s, a);
+                    if (ui_.status.empty()) ui_.zone_points.clear();
+                }
+                ImGui::EndDisabled();
+                ImGui::SameLine();
+                if (ImGui::SmallButton("Clear")) ui_.zone_points.clear();
+                ImGui::SameLine();
+                ImGui::Text("%zu vertices", ui_.zone_points.size());
+            }
         } else {
             ImGui::Combo("view", &ui_.second_view, "top\0oblique\0chase\0");
         }
@@ -342,6 +385,8 @@ void EditorGui::frame(Session& s, int W, int H, double dt_s, Image* out) {
         size_t overlay = std::hash<int>()(int(ui_.measure_m.size())) ^ std::hash<int>()(ui_.second_view << 4) ^
                          std::hash<bool>()(ui_.contours);
         for (const Vec3& p : ui_.measure_m) overlay ^= std::hash<double>()(p.x() * 31 + p.y());
+        for (const Vec2& p : ui_.zone_points) overlay ^= std::hash<double>()(p.x() * 17 - p.y() * 3);
+        overlay ^= std::hash<size_t>()(ui_.zone_points.size() * 7919);
         if (vc.key_revision != s.view_revision() || vc.w != iw || vc.h != ih || vc.overlay_hash != overlay) {
             const auto t0 = Clock::now();
             EditorSceneOptions o;
@@ -364,6 +409,21 @@ void EditorGui::frame(Session& s, int W, int H, double dt_s, Image* out) {
                 pl.width_px = 3.0f;
                 pl.on_top = true;
                 for (const Vec3& p : ui_.measure_m) pl.points.push_back((p + Vec3(0, 0, 0.05) - vc.scene.origin_m).cast<float>());
+                if (pl.points.size() == 1) pl.points.push_back(pl.points.front() + Vec3f(0, 0, 0.5f));
+                vc.scene.polylines.push_back(std::move(pl));
+            }
+            if (!ui_.zone_points.empty()) {  // the zone being drawn
+                ScenePolyline pl;
+                pl.name = "new keep-out zone";
+                pl.colour = Rgba{1.0f, 0.6f, 0.6f, 1};
+                pl.width_px = 3.0f;
+                pl.on_top = true;
+                pl.dashed = true;
+                pl.closed = ui_.zone_points.size() >= 3;
+                for (const Vec2& q : ui_.zone_points) {
+                    const double z = s.document().terrain->height_at(q.x(), q.y()).value_or(0.0) + 0.05;
+                    pl.points.push_back((Vec3(q.x(), q.y(), z) - vc.scene.origin_m).cast<float>());
+                }
                 if (pl.points.size() == 1) pl.points.push_back(pl.points.front() + Vec3f(0, 0, 0.5f));
                 vc.scene.polylines.push_back(std::move(pl));
             }
@@ -469,6 +529,7 @@ void EditorGui::frame(Session& s, int W, int H, double dt_s, Image* out) {
                         a.merge_key = "drag " + std::to_string(ui_.drag_serial);
                         act(s, a);
                     }
+                    if (click && ui_.drag_zone.empty() && ui_.hover_m) ui_.zone_points.push_back(ui_.hover_m->head<2>());
                     if (ImGui::IsMouseReleased(ImGuiMouseButton_Left)) ui_.drag_zone.clear();
                 } else if (ui_.tool == GuiState::Tool::Navigate && drag_l) {
                     // orbit handled above
@@ -502,6 +563,21 @@ void EditorGui::frame(Session& s, int W, int H, double dt_s, Image* out) {
         ImGui::End();
     }
     if (ui_.show_help) draw_help_window(*this);
+    // The window's layout travels with a saved session: taken from one just
+    // opened, else the window's own is what a save will write.
+    if (s.layout_serial() != ui_.layout_serial) {
+        ui_.layout_serial = s.layout_serial();
+        const Json& l = s.layout();
+        if (l.is_object()) {
+            ui_.second_viewport = l.value("second_viewport", ui_.second_viewport);
+            ui_.second_view = std::clamp(l.value("second_view", ui_.second_view), 0, 2);
+            ui_.contours = l.value("contours", ui_.contours);
+            ui_.play_speed = std::clamp(float(l.value("play_speed", double(ui_.play_speed))), 0.5f, 50.0f);
+        }
+    }
+    const Json layout = {{"second_viewport", ui_.second_viewport}, {"second_view", ui_.second_view},
+                         {"contours", ui_.contours}, {"play_speed", ui_.play_speed}};
+    if (s.layout() != layout) s.set_layout(layout);
 
     const auto t_ui = Clock::now();
     ImGui::Render();
@@ -530,6 +606,22 @@ void EditorGui::frame(Session& s, int W, int H, double dt_s, Image* out) {
     glBindFramebuffer(GL_FRAMEBUFFER, 0);
     ui_.last_readback_ms = ms_since(t_read);
     ui_.last_frame_ms = ms_since(t_frame);
+    // A snapshot asked for in the panels: drawn after this frame, at its own size.
+    if (ui_.snapshot_requested) {
+        ui_.snapshot_requested = false;
+        const int w = std::clamp(ui_.snapshot_w, 16, 8192), h = std::clamp(ui_.snapshot_h, 16, 8192);
+        Image img;
+        std::string err;
+        if (ui_.snapshot_viewport) {
+            img = viewport_image(s, w, h, &err);
+        } else {
+            frame(s, w, h, 0.0, nullptr);
+            frame(s, w, h, 0.0, &img);
+        }
+        if (err.empty()) err = write_png(ui_.snapshot_path, img);
+        if (err.empty()) s.info("saved " + ui_.snapshot_path);
+        else ui_.status = "snapshot " + ui_.snapshot_path + ": " + err, s.info(ui_.status);
+    }
 }
 
 }  // namespace traverse::editor

@@ -45,6 +45,7 @@ struct GuiState {
     std::string snapshot_path = "snapshot.png";
     int snapshot_w = 1920, snapshot_h = 1080;
     bool snapshot_viewport = true;
+    bool snapshot_requested = false;    // the Snapshot button: drawn after the frame
     std::deque<std::string> recent;     // recently opened files, newest first
     bool playing = false;
     float play_speed = 4.0f;            // drive seconds per wall second
@@ -60,6 +61,10 @@ struct GuiState {
     int drag_vertex = 0;
     int drag_serial = 0;
     std::string status;                 // last action's failure, shown in the log
+    std::string view_name;              // the name a camera view is saved under
+    std::string zone_name = "zone";     // a new keep-out zone's name
+    std::vector<Vec2> zone_points;      // its vertices so far (site frame)
+    uint64_t layout_serial = 0;         // the session layout last taken (Session::layout_serial)
     // Where a frame's time went: the whole frame, the scene build, the 3-D draw,
     // ImGui's panels, reading the pixels back.
     double last_frame_ms = 0.0, last_scene_ms = 0.0, last_draw_ms = 0.0, last_ui_ms = 0.0, last_readback_ms = 0.0;

@@ -3,6 +3,7 @@
 #include "app/editor/gui.hpp"
 
 #include <imgui.h>
+#include <imgui_stdlib.h>
 
 namespace traverse::editor {
 
@@ -56,6 +57,24 @@ void draw_timeline_panel(EditorGui& gui, Session& s, double dt_s) {
     }
     ImGui::SameLine();
     if (ImGui::SmallButton("Help (F1)")) ui.show_help = !ui.show_help;
+    // Snapshot: the viewport (full resolution, no level of detail) or the whole window, at any size.
+    ImGui::SetNextItemWidth(180);
+    ImGui::InputText("##snap", &ui.snapshot_path);
+    ImGui::SameLine();
+    ImGui::SetNextItemWidth(110);
+    int size[2] = {ui.snapshot_w, ui.snapshot_h};
+    if (ImGui::InputInt2("##snapsize", size)) ui.snapshot_w = size[0], ui.snapshot_h = size[1];
+    ImGui::SameLine();
+    ImGui::Checkbox("viewport only", &ui.snapshot_viewport);
+    ImGui::SameLine();
+    const bool png = ui.snapshot_path.size() > 4 && ui.snapshot_path.compare(ui.snapshot_path.size() - 4, 4, ".png") == 0;
+    ImGui::BeginDisabled(!png);
+    if (ImGui::SmallButton("Snapshot")) ui.snapshot_requested = true;
+    ImGui::EndDisabled();
+    if (!png) {
+        ImGui::SameLine();
+        ImGui::TextDisabled("(name it FILE.png)");
+    }
 
     ImGui::Columns(2, "readout", false);
     if (const Sample* at = s.scrub_sample()) {

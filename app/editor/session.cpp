@@ -366,6 +366,7 @@ ActionResult Session::open(const std::string& path) {
         }
         if (s.contains("scrub") && s["scrub"].is_number()) scrub_ = std::clamp(s["scrub"].get<double>(), 0.0, 1.0);
         layout_ = s.contains("layout") && s["layout"].is_object() ? s["layout"] : Json::object();
+        ++layout_serial_;
         session_path_ = path;
         ++view_revision_;
         return {};

@@ -187,6 +187,7 @@ public:
 
     const Json& layout() const { return layout_; }
     void set_layout(Json layout) { layout_ = std::move(layout); }
+    uint64_t layout_serial() const { return layout_serial_; }  // changes when a session file brings a layout
     void info(const std::string& text) { log_.push_back({LogLine::Level::Info, text}); }
 
 private:
@@ -205,6 +206,7 @@ private:
     std::shared_ptr<const RoverModel> rover_ptr_;  // the rehearser's copy
     std::string session_path_;
     Json layout_ = Json::object();                 // the window's layout, kept in session files
+    uint64_t layout_serial_ = 0;
     std::shared_ptr<const Telemetry> measured_source_;
     std::shared_ptr<const std::vector<MeasuredPose>> measured_;
     Pose2 start_;
