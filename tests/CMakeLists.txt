@@ -4,7 +4,7 @@ include(GoogleTest)
 
 file(GLOB TRAVERSE_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp)
 add_executable(traverse_tests ${TRAVERSE_TEST_SOURCES})
-target_link_libraries(traverse_tests PRIVATE traverse_app traverse_editor_core traverse_render traverse_plot GDAL::GDAL PNG::PNG GTest::gtest_main)
+target_link_libraries(traverse_tests PRIVATE traverse_app traverse_editor_gui traverse_render traverse_plot GDAL::GDAL PNG::PNG GTest::gtest_main)
 target_compile_definitions(traverse_tests PRIVATE
   TRAVERSE_SHARED_DIR="${TRAVERSE_SHARED_DIR}"
   TRAVERSE_SOURCE_DIR="${CMAKE_SOURCE_DIR}"

@@ -79,6 +79,7 @@ TEST(Regressions, ValidSeedsLoad) {
         return false;
     };
     EXPECT_TRUE(run("sequence", "basic.seq"));
+    EXPECT_TRUE(run("editor_script", "every_action.txt"));
     EXPECT_TRUE(run("scenario", "full.json"));
     EXPECT_TRUE(run("rover", "msl-like.json"));
     EXPECT_TRUE(run("model", "custom.json"));

@@ -445,9 +445,18 @@ void EditorGui::frame(Session& s, int W, int H, double dt_s, Image* out) {
         }
         const ImVec2 p0 = ImGui::GetCursorScreenPos();
         ImGui::Image((ImTextureID)(intptr_t)fbo.colour, ImVec2(float(iw), float(ih)), ImVec2(0, 1), ImVec2(1, 0));
+        // The image's own input button: it owns presses on the view, so a drag
+        // keeps reaching the tools while the button is held.
+        ImGui::SetCursorScreenPos(p0);
+        ImGui::InvisibleButton(v == 0 ? "##view0" : "##view1", ImVec2(float(iw), float(ih)),
+                               ImGuiButtonFlags_MouseButtonLeft | ImGuiButtonFlags_MouseButtonRight |
+                                   ImGuiButtonFlags_MouseButtonMiddle);
         if (v == 0) {
+            ui_.viewport_camera = vc.scene.camera;
+            ui_.viewport_origin_m = vc.scene.origin_m;
+            ui_.viewport_x = p0.x, ui_.viewport_y = p0.y, ui_.viewport_w = float(iw), ui_.viewport_h = float(ih);
             // Mouse: the readout under it, and what the tool does.
-            const bool hovered = ImGui::IsItemHovered();
+            const bool hovered = ImGui::IsItemHovered() || ImGui::IsItemActive();
             const float aspect = float(iw) / float(ih);
             const Camera& cam = vc.scene.camera;
             const double x01 = (io.MousePos.x - p0.x) / iw, y01 = (io.MousePos.y - p0.y) / ih;

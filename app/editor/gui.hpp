@@ -53,6 +53,10 @@ struct GuiState {
     int second_view = 2;                // 0 top, 1 oblique, 2 chase
     bool show_help = false;
     bool contours = true;
+    // The main viewport as last drawn: its camera, scene origin and place on screen (pixels).
+    Camera viewport_camera;
+    Vec3 viewport_origin_m{0, 0, 0};
+    float viewport_x = 0, viewport_y = 0, viewport_w = 0, viewport_h = 0;
     // Mouse over the viewport: the site point under it.
     std::optional<Vec3> hover_m;
     std::vector<Vec3> measure_m;        // the measure tool's two points

@@ -14,7 +14,7 @@ endforeach()
 
 # The editor's script reader: its parser alone (the runner needs GL and the session).
 add_executable(fuzz_editor_script fuzz_editor_script.cpp ${CMAKE_SOURCE_DIR}/app/editor/script_parse.cpp)
-target_link_libraries(fuzz_editor_script PRIVATE traverse_assets traverse_sequence nlohmann_json::nlohmann_json)
+target_link_libraries(fuzz_editor_script PRIVATE traverse_assets traverse_sequence traverse_dem_write)
 target_include_directories(fuzz_editor_script PRIVATE ${CMAKE_SOURCE_DIR})
 target_link_options(fuzz_editor_script PRIVATE -fsanitize=fuzzer)
 add_dependencies(fuzz_all fuzz_editor_script)

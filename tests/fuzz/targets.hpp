@@ -6,6 +6,7 @@
 // test (tests/test_regressions.cpp) call the same functions.
 #pragma once
 
+#include "app/editor/script.hpp"
 #include "assets/campaign_io.hpp"
 #include "assets/history_io.hpp"
 #include "assets/json_util.hpp"
@@ -359,6 +360,18 @@ inline Outcome rover_file(const uint8_t* data, size_t size) {
     return outcome_of(load_rover(path, scratch_dir().string()));
 }
 
+// The editor's script reader: steps or errors, and every error at a line of
+// the text and a column of at least 1 (else reported as inconsistent).
+inline Outcome editor_script(const uint8_t* data, size_t size) {
+    const std::string text = as_text(data, size);
+    const auto r = traverse::editor::parse_script(text, "fuzz.txt", scratch_dir().string());
+    int lines = 1;
+    for (char c : text) lines += c == '\n';
+    for (const auto& e : r.errors)
+        if (e.line < 1 || e.line > lines || e.column < 1) return Outcome{};
+    return outcome_of(r);
+}
+
 struct Target {
     const char* name;
     Outcome (*run)(const uint8_t*, size_t);
@@ -373,7 +386,7 @@ inline const std::vector<Target>& targets() {
         {"dem_descriptor", dem_descriptor}, {"dem_png", dem_png}, {"mesh", mesh},
         {"campaign", campaign},   {"history", history},       {"rules", rules},
         {"record", record},       {"urdf", urdf},             {"geotiff", geotiff},
-        {"rover_file", rover_file},
+        {"rover_file", rover_file}, {"editor_script", editor_script},
     };
     return all;
 }
