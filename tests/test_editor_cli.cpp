@@ -308,3 +308,23 @@ TEST_F(EditorCli, ChaseFollowsTheCursorZoomEnlargesAndPrintReports) {
     // A screenshot that is not a PNG is refused before anything runs.
     EXPECT_EQ(script("screenshot x.jpg\n").code, 2);
 }
+
+// Another rover loaded into the session stands at its own height on the same
+// ground; undo brings the first back; the saved scenario names the new one.
+TEST_F(EditorCli, LoadingARoverReRehearsesWithItAndUndoRestoresTheFirst) {
+    const std::string rover = std::string(TRAVERSE_SOURCE_DIR) + "/assets/data/rovers/m2020.rover.json";
+    const CliRun r = script("print\nload rover " + rover + "\nprint\nsave scenario m2020.json\nundo\nprint\n"
+                            "load rover nowhere.rover.json\nexpect error\n");
+    ASSERT_EQ(r.code, 0) << r.output;
+    auto z_at = [&](const std::string& line_tag) {
+        const size_t at = r.output.find(line_tag);
+        if (at == std::string::npos) return std::nan("");
+        const size_t z = r.output.find(" z ", at);
+        return std::stod(r.output.substr(z + 3));
+    };
+    const double z_mer = z_at("s.txt:1:"), z_m2020 = z_at("s.txt:3:"), z_back = z_at("s.txt:6:");
+    ASSERT_TRUE(std::isfinite(z_mer) && std::isfinite(z_m2020) && std::isfinite(z_back)) << r.output;
+    EXPECT_GT(std::abs(z_m2020 - z_mer), 0.05) << "a larger rover stands higher on flat ground";
+    EXPECT_EQ(z_back, z_mer);
+    EXPECT_NE(slurp(p("m2020.json")).find("m2020.rover.json"), std::string::npos) << slurp(p("m2020.json"));
+}

@@ -40,7 +40,7 @@ struct GuiState {
     std::string seq_error;              // parse error of the text view, shown under it
     std::string custom_formula = "custom:yaw_rate=k*curvature";
     std::string custom_error;
-    std::array<std::string, 7> paths;   // typed paths: scenario, terrain, sequence, keepout, materials, model, telemetry
+    std::array<std::string, 8> paths;   // typed paths: scenario, terrain, rover, sequence, keepout, materials, model, telemetry
     std::string save_path = "edited";
     std::string snapshot_path = "snapshot.png";
     int snapshot_w = 1920, snapshot_h = 1080;

@@ -165,13 +165,15 @@ private:
 
 std::vector<std::string> g_dropped;
 
-// What a file dropped onto the window is, from its name and content.
+// What a file dropped onto the window is, from its name and content
+// (rovers: .urdf or .rover.json; JSON with "effects": a model; other JSON: a scenario or session).
 Action action_for_file(const std::string& path) {
     Action a;
     a.kind = Action::Kind::Load;
     a.path = path;
     auto ends = [&](const char* e) { return path.size() >= std::strlen(e) && path.compare(path.size() - std::strlen(e), std::strlen(e), e) == 0; };
     if (ends(".seq")) a.what = "sequence";
+    else if (ends(".urdf") || ends(".rover.json")) a.what = "rover";
     else if (ends(".csv")) a.what = "telemetry";
     else if (ends(".geojson")) {
         std::ifstream in(path);

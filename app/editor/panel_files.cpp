@@ -10,8 +10,8 @@ namespace traverse::editor {
 void draw_files_panel(EditorGui& gui, Session& s) {
     GuiState& ui = gui.state();
     if (!ImGui::CollapsingHeader("Files", s.has_world() ? 0 : ImGuiTreeNodeFlags_DefaultOpen)) return;
-    static const char* kKinds[] = {"scenario", "terrain", "sequence", "keepout", "materials", "model", "telemetry"};
-    for (int k = 0; k < 7; ++k) {
+    static const char* kKinds[] = {"scenario", "terrain", "rover", "sequence", "keepout", "materials", "model", "telemetry"};
+    for (int k = 0; k < 8; ++k) {
         ImGui::PushID(k);
         ImGui::SetNextItemWidth(ImGui::GetContentRegionAvail().x - 60);
         ImGui::InputTextWithHint("##path", kKinds[k], &ui.paths[k]);

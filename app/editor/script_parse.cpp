@@ -169,9 +169,10 @@ bool LineParser::parse(ScriptStep& step) {
         a.path = path(1);
     } else if (verb == "load") {
         if (!need(3, "load telemetry|model|keepout|materials|sequence FILE") || !at_most(3, "load KIND FILE")) return false;
-        static const char* kKinds[] = {"telemetry", "model", "keepout", "materials", "sequence", "terrain"};
+        static const char* kKinds[] = {"telemetry", "model", "keepout", "materials", "sequence", "terrain", "rover"};
         if (std::find(std::begin(kKinds), std::end(kKinds), t_[1].text) == std::end(kKinds))
-            return fail(1, "expected telemetry, model, keepout, materials, sequence or terrain, found '" + t_[1].text + "'");
+            return fail(1, "expected telemetry, model, keepout, materials, sequence, terrain or rover, found '" + t_[1].text +
+                               "'");
         a.kind = K::Load;
         a.what = t_[1].text;
         a.path = path(2);

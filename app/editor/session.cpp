@@ -6,6 +6,7 @@
 #include "app/world.hpp"
 #include "assets/json_util.hpp"
 #include "assets/model_io.hpp"
+#include "assets/rover_io.hpp"
 #include "assets/terrain_io.hpp"
 #include "assets/trajectory_io.hpp"
 #include "sequence/parser.hpp"
@@ -159,7 +160,7 @@ ActionResult Session::start_investigation(const Action& a) {
     job->is_fit = a.kind == Action::Kind::Fit;
     job->generation = generation_;
     job->terrain = doc_.terrain;
-    job->rover = rover_ptr_;
+    job->rover = doc_.rover;
     job->start_model = doc_.model;
     FitDrive d;
     d.name = scenario_.file;
@@ -313,7 +314,7 @@ void Session::restart_rehearsal() {
     RehearsalJob job;
     job.generation = generation_;
     job.terrain = doc_.terrain;
-    job.rover = rover_ptr_;
+    job.rover = doc_.rover;
     job.start = start_;
     job.commands = doc_.commands;
     job.keepout = doc_.keepout;
@@ -394,8 +395,8 @@ ActionResult Session::open(const std::string& path) {
     investigation_ = Investigation{};
     history_pending_ = false;
     scenario_ = world.scenario;
-    rover_ = world.rover;
-    rover_ptr_ = std::make_shared<const RoverModel>(world.rover);
+    d.rover = std::make_shared<const RoverModel>(world.rover);
+    d.rover_spec = world.scenario.rover;
     start_ = world.scenario.start;
     d.materials_path = world.scenario.materials_path;
     d.terrain_path = world.scenario.terrain_path;
@@ -421,8 +422,8 @@ ActionResult Session::open(const std::string& path) {
 
 ActionResult Session::load(const std::string& what, const std::string& path) {
     if (what != "telemetry" && what != "model" && what != "keepout" && what != "materials" && what != "sequence" &&
-        what != "terrain")
-        return fail("load " + what + ": expected telemetry, model, keepout, materials, sequence or terrain");
+        what != "terrain" && what != "rover")
+        return fail("load " + what + ": expected telemetry, model, keepout, materials, sequence, terrain or rover");
     if (!has_world() && what != "sequence") return fail("load " + what + ": open a scenario first");
     Document d = doc_;
     auto errors_text = [&](const std::vector<Diagnostic>& errs) {
@@ -457,6 +458,14 @@ ActionResult Session::load(const std::string& what, const std::string& path) {
         t.value->materials = doc_.terrain->materials;
         d.terrain = std::make_shared<const Terrain>(std::move(*t.value));
         d.terrain_path = path;
+    } else if (what == "rover") {
+        // A rover file (JSON or URDF), or a built-in name such as "mer".
+        Loaded<RoverModel> r = load_rover(path, "");
+        for (const Diagnostic& g : r.warnings) log_.push_back({LogLine::Level::Warning, format(g)});
+        if (!r.ok()) return fail(errors_text(r.errors));
+        for (const std::string& n : r.value->notes) log_.push_back({LogLine::Level::Info, path + ": assumed: " + n});
+        d.rover = std::make_shared<const RoverModel>(std::move(*r.value));
+        d.rover_spec = path;
     } else if (what == "model") {
         Loaded<LoadedModel> lm = load_model(path);
         for (const Diagnostic& g : lm.warnings) log_.push_back({LogLine::Level::Warning, format(g)});
@@ -515,7 +524,7 @@ ActionResult Session::save(const std::string& what, const std::string& path) {
         Json s;
         s["terrain"] = relative_to(doc_.terrain_path, folder);
         std::error_code ec;
-        s["rover"] = fs::exists(scenario_.rover, ec) ? relative_to(scenario_.rover, folder) : scenario_.rover;
+        s["rover"] = fs::exists(doc_.rover_spec, ec) ? relative_to(doc_.rover_spec, folder) : doc_.rover_spec;
         s["start"] = {{"x", start_.x_m}, {"y", start_.y_m}, {"yaw_deg", rad_to_deg(start_.yaw_rad)}};
         const std::string seq = stem + ".seq";
         s["sequence"] = seq;

@@ -41,6 +41,7 @@ namespace traverse::editor {
 // What undo and redo restore.
 struct Document {
     std::shared_ptr<const Terrain> terrain;     // materials included
+    std::shared_ptr<const RoverModel> rover;
     std::vector<Command> commands;
     std::vector<Zone> keepout;
     ModelSpec model;                            // the effects switched on
@@ -49,6 +50,7 @@ struct Document {
     std::shared_ptr<const Telemetry> telemetry; // null: none loaded
     // Where the terrain, materials and telemetry came from (what a saved scenario or session names).
     std::string terrain_path, materials_path, telemetry_path;
+    std::string rover_spec;                     // a built-in name or a rover file
 };
 
 // The viewport's camera: a framed view, or an explicit eye and target (orbit, pan, zoom, `camera`).
@@ -62,7 +64,7 @@ struct CameraState {
 struct Action {
     enum class Kind {
         Open,          // path: scenario (replaces the session)
-        Load,          // what: telemetry|model|keepout|materials|sequence|terrain; path
+        Load,          // what: telemetry|model|keepout|materials|sequence|terrain|rover; path
         Append,        // command
         Insert,        // index (1-based), command
         Edit,          // index, params (key=value)
@@ -153,7 +155,7 @@ public:
     bool has_world() const { return doc_.terrain != nullptr; }
     const Document& document() const { return doc_; }
     const std::vector<Command>& commands() const { return doc_.commands; }
-    const RoverModel& rover() const { return rover_; }
+    const RoverModel& rover() const { return *doc_.rover; }
     const Pose2& start() const { return start_; }
     const std::string& scenario_path() const { return scenario_.file; }
     const Scenario& scenario() const { return scenario_; }
@@ -202,8 +204,6 @@ private:
     ActionResult fail(const std::string& message);
 
     Scenario scenario_;
-    RoverModel rover_;
-    std::shared_ptr<const RoverModel> rover_ptr_;  // the rehearser's copy
     std::string session_path_;
     Json layout_ = Json::object();                 // the window's layout, kept in session files
     uint64_t layout_serial_ = 0;
