@@ -1,6 +1,6 @@
 // The PNG16 DEM descriptor (*.dem.json: a 16-bit greyscale PNG, its cell
 // size, origin and height range, ../shared/spec/formats.md), read with
-// nlohmann::json and stb_image; and the grid triangulation both raster
+// nlohmann::json and stb_image, into a HeightGrid; and the check both raster
 // formats (this one and GeoTIFF) share.
 #include "assets/json_util.hpp"
 #include "assets/terrain_detail.hpp"
@@ -38,69 +38,33 @@ std::string check_grid_size(uint64_t cols, uint64_t rows) {
     return {};
 }
 
-TerrainMesh triangulate_grid(const HeightGrid& g) {
-    TerrainMesh mesh;
-    const size_t n = size_t(g.cols) * size_t(g.rows);
-    std::vector<uint32_t> index(n, UINT32_MAX);
-    size_t valid_count = 0;
-    for (size_t i = 0; i < n; ++i) valid_count += g.valid[i] ? 1 : 0;
-    mesh.vertices_m.reserve(valid_count);
-    for (int r = 0; r < g.rows; ++r) {
-        const double y = g.y0_m + r * g.dy_m;
-        for (int c = 0; c < g.cols; ++c) {
-            const size_t i = size_t(r) * size_t(g.cols) + size_t(c);
-            if (!g.valid[i]) continue;
-            index[i] = uint32_t(mesh.vertices_m.size());
-            mesh.vertices_m.emplace_back(g.x0_m + c * g.dx_m, y, g.z_m[i]);
-        }
-    }
-    // Counter-clockwise seen from above when x grows with c and y falls with r;
-    // otherwise swap two corners.
-    const bool flip = (g.dx_m > 0) != (g.dy_m < 0);
-    auto emit = [&](uint32_t a, uint32_t b, uint32_t c) {
-        if (flip) std::swap(b, c);
-        mesh.triangles.push_back({a, b, c});
-    };
-    mesh.triangles.reserve(2 * size_t(g.cols - 1) * size_t(g.rows - 1));
-    for (int r = 0; r + 1 < g.rows; ++r) {
+std::string check_grid_has_triangles(const HeightGrid& g) {
+    // A triangle needs three valid corners of one 2 x 2 block.
+    for (int r = 0; r + 1 < g.rows; ++r)
         for (int c = 0; c + 1 < g.cols; ++c) {
             const size_t i = size_t(r) * size_t(g.cols) + size_t(c);
-            // nw, ne (row r, the northern one for dy < 0); sw, se (row r + 1).
-            const uint32_t nw = index[i], ne = index[i + 1];
-            const uint32_t sw = index[i + size_t(g.cols)], se = index[i + size_t(g.cols) + 1];
-            const int present = (nw != UINT32_MAX) + (ne != UINT32_MAX) + (sw != UINT32_MAX) +
-                                (se != UINT32_MAX);
-            if (present == 4) {
-                emit(sw, se, ne);
-                emit(sw, ne, nw);
-            } else if (present == 3) {
-                if (nw == UINT32_MAX) emit(sw, se, ne);
-                else if (ne == UINT32_MAX) emit(sw, se, nw);
-                else if (sw == UINT32_MAX) emit(se, ne, nw);
-                else emit(sw, ne, nw);
-            }
+            if (g.valid[i] + g.valid[i + 1] + g.valid[i + size_t(g.cols)] + g.valid[i + size_t(g.cols) + 1] >= 3)
+                return {};
         }
-    }
-    return mesh;
+    return "no triangles: no 2 x 2 block of neighbouring cells has heights";
 }
 
-
-Loaded<TerrainMesh> load_dem_descriptor(const std::string& path, const TerrainLimits& limits) {
+Loaded<HeightGrid> load_dem_descriptor(const std::string& path, const TerrainLimits& limits) {
     std::ifstream in(path, std::ios::binary);
-    if (!in) return failure<TerrainMesh>(path, "cannot open the file");
+    if (!in) return failure<HeightGrid>(path, "cannot open the file");
     std::ostringstream buffer;
     buffer << in.rdbuf();
     const std::string text = buffer.str();
 
     Loaded<Json> parsed = parse_json_text(text, path);
     if (!parsed.ok()) {
-        Loaded<TerrainMesh> out;
+        Loaded<HeightGrid> out;
         out.errors = std::move(parsed.errors);
         return out;
     }
     const Json& doc = *parsed.value;
 
-    Loaded<TerrainMesh> out;
+    Loaded<HeightGrid> out;
     auto error_at = [&](const std::string& where, std::string message) {
         Diagnostic d = diag(path, std::move(message));
         d.where = where;
@@ -249,15 +213,9 @@ Loaded<TerrainMesh> load_dem_descriptor(const std::string& path, const TerrainLi
     }
     pixels.reset();
     if (valid == 0) return png_error("every cell of the DEM image is nodata");
-    try {
-        out.value = triangulate_grid(g);
-    } catch (const std::bad_alloc&) {
-        return png_error("out of memory while triangulating the DEM");
-    }
-    if (out.value->triangles.empty()) {
-        out.value.reset();
-        return png_error("no triangles: no 2 x 2 block of neighbouring cells has heights (too many nodata cells)");
-    }
+    if (const std::string problem = check_grid_has_triangles(g); !problem.empty())
+        return png_error(problem + " (too many nodata cells)");
+    out.value = std::move(g);
     return out;
 }
 

@@ -1,6 +1,6 @@
 // GeoTIFF DEMs through the GDAL C API: north-up, projected CRS in metres
 // (a geographic CRS is refused, no CRS is a warning), band 1 as heights,
-// nodata and non-finite cells as holes; triangulated as the PNG16 DEM is.
+// nodata and non-finite cells as holes; kept as a height grid as the PNG16 DEM is.
 #include "assets/terrain_detail.hpp"
 
 #include <cpl_error.h>
@@ -43,7 +43,7 @@ private:
 
 }  // namespace
 
-Loaded<TerrainMesh> load_geotiff(const std::string& path, const TerrainLimits& limits) {
+Loaded<HeightGrid> load_geotiff(const std::string& path, const TerrainLimits& limits) {
     static std::once_flag registered;
     std::call_once(registered, [] { GDALAllRegister(); });
     ScopedGdalErrors errors;
@@ -54,28 +54,28 @@ Loaded<TerrainMesh> load_geotiff(const std::string& path, const TerrainLimits& l
         [](void* h) {
             if (h) GDALClose(h);
         });
-    if (!ds) return failure<TerrainMesh>(path, "cannot open as a GeoTIFF: " + errors.last());
-    if (GDALGetRasterCount(ds.get()) < 1) return failure<TerrainMesh>(path, "the GeoTIFF has no raster band");
+    if (!ds) return failure<HeightGrid>(path, "cannot open as a GeoTIFF: " + errors.last());
+    if (GDALGetRasterCount(ds.get()) < 1) return failure<HeightGrid>(path, "the GeoTIFF has no raster band");
 
     double gt[6] = {0, 1, 0, 0, 0, 1};
     if (GDALGetGeoTransform(ds.get(), gt) != CE_None)
-        return failure<TerrainMesh>(path, "the GeoTIFF has no geotransform, so its cell size and position are unknown");
+        return failure<HeightGrid>(path, "the GeoTIFF has no geotransform, so its cell size and position are unknown");
     if (gt[2] != 0.0 || gt[4] != 0.0)
-        return failure<TerrainMesh>(path, "the GeoTIFF's geotransform is rotated or sheared; warp it to a north-up "
+        return failure<HeightGrid>(path, "the GeoTIFF's geotransform is rotated or sheared; warp it to a north-up "
                                           "grid first (e.g. gdalwarp)");
     if (!std::isfinite(gt[1]) || !std::isfinite(gt[5]) || gt[1] == 0.0 || gt[5] == 0.0)
-        return failure<TerrainMesh>(path, "the GeoTIFF's geotransform has a zero or non-finite cell size");
+        return failure<HeightGrid>(path, "the GeoTIFF's geotransform has a zero or non-finite cell size");
 
-    Loaded<TerrainMesh> out;
+    Loaded<HeightGrid> out;
     if (OGRSpatialReferenceH srs = GDALGetSpatialRef(ds.get())) {
         if (OSRIsGeographic(srs))
-            return failure<TerrainMesh>(path, "the GeoTIFF is in a geographic (latitude/longitude) CRS; a projected "
+            return failure<HeightGrid>(path, "the GeoTIFF is in a geographic (latitude/longitude) CRS; a projected "
                                               "CRS in metres is needed (reproject it, e.g. gdalwarp -t_srs to UTM)");
         if (OSRIsProjected(srs)) {
             char* unit_name = nullptr;
             const double to_metres = OSRGetLinearUnits(srs, &unit_name);
             if (std::abs(to_metres - 1.0) > 1e-9)
-                return failure<TerrainMesh>(path, std::string("the GeoTIFF's projected CRS is in ") +
+                return failure<HeightGrid>(path, std::string("the GeoTIFF's projected CRS is in ") +
                                                       (unit_name ? unit_name : "unknown units") +
                                                       "; a projected CRS in metres is needed");
         }
@@ -87,11 +87,11 @@ Loaded<TerrainMesh> load_geotiff(const std::string& path, const TerrainLimits& l
     const int rows = GDALGetRasterYSize(ds.get());
     if (const std::string problem = check_grid_size(uint64_t(std::max(cols, 0)), uint64_t(std::max(rows, 0)));
         !problem.empty())
-        return failure<TerrainMesh>(path, problem);
+        return failure<HeightGrid>(path, problem);
     if (const std::string problem = check_memory(estimate_dem_bytes(uint64_t(cols), uint64_t(rows)), limits,
                                                  "a " + std::to_string(cols) + " x " + std::to_string(rows) + " DEM");
         !problem.empty())
-        return failure<TerrainMesh>(path, problem);
+        return failure<HeightGrid>(path, problem);
 
     GDALRasterBandH band = GDALGetRasterBand(ds.get(), 1);
     HeightGrid g;
@@ -106,11 +106,11 @@ Loaded<TerrainMesh> load_geotiff(const std::string& path, const TerrainLimits& l
         g.z_m.resize(n);
         g.valid.resize(n);
     } catch (const std::bad_alloc&) {
-        return failure<TerrainMesh>(path, "out of memory for a " + std::to_string(cols) + " x " +
+        return failure<HeightGrid>(path, "out of memory for a " + std::to_string(cols) + " x " +
                                               std::to_string(rows) + " DEM");
     }
     if (GDALRasterIO(band, GF_Read, 0, 0, cols, rows, g.z_m.data(), cols, rows, GDT_Float64, 0, 0) != CE_None)
-        return failure<TerrainMesh>(path, "cannot read band 1: " + errors.last());
+        return failure<HeightGrid>(path, "cannot read band 1: " + errors.last());
     int has_nodata = 0;
     const double nodata = GDALGetRasterNoDataValue(band, &has_nodata);
     size_t valid = 0;
@@ -120,16 +120,10 @@ Loaded<TerrainMesh> load_geotiff(const std::string& path, const TerrainLimits& l
         g.valid[i] = !missing;
         valid += g.valid[i];
     }
-    if (valid == 0) return failure<TerrainMesh>(path, "every cell of the GeoTIFF is nodata");
-    try {
-        out.value = triangulate_grid(g);
-    } catch (const std::bad_alloc&) {
-        return failure<TerrainMesh>(path, "out of memory while triangulating the DEM");
-    }
-    if (out.value->triangles.empty()) {
-        out.value.reset();
-        return failure<TerrainMesh>(path, "no triangles: no 2 x 2 block of neighbouring cells has heights");
-    }
+    if (valid == 0) return failure<HeightGrid>(path, "every cell of the GeoTIFF is nodata");
+    if (const std::string problem = check_grid_has_triangles(g); !problem.empty())
+        return failure<HeightGrid>(path, problem);
+    out.value = std::move(g);
     return out;
 }
 

@@ -72,11 +72,10 @@ std::string check_memory(uint64_t bytes, const TerrainLimits& limits, const std:
 using namespace terrain_detail;
 
 uint64_t estimate_dem_bytes(uint64_t cols, uint64_t rows) {
-    // Per cell: decoded pixel 2, height 8, valid flag 1, vertex index 4,
-    // double vertex 24, float vertex 12; two triangles of estimate_mesh_bytes.
-    constexpr uint64_t kPerCell = 2 + 8 + 1 + 4 + 24 + 12;
-    const uint64_t cells = cols * rows;
-    return cells * kPerCell + estimate_mesh_bytes(0, 2 * cells);
+    // Per cell: decoded pixel 2, height 8, valid flag 1 (the reader's
+    // HeightGrid), the terrain's float height 4, and 1 of slack.
+    constexpr uint64_t kPerCell = 2 + 8 + 1 + 4 + 1;
+    return cols * rows * kPerCell;
 }
 
 uint64_t estimate_mesh_bytes(uint64_t vertices, uint64_t triangles) {
@@ -88,38 +87,88 @@ uint64_t estimate_mesh_bytes(uint64_t vertices, uint64_t triangles) {
     return vertices * kPerVertex + triangles * kPerTriangle;
 }
 
+namespace {
+
+bool is_dem_file(const std::string& path) {
+    const std::string lp = lower(path);
+    return ends_with(lp, ".dem.json") || ends_with(lp, ".tif") || ends_with(lp, ".tiff");
+}
+
+// A reader's outcome moved into another Loaded, its value left behind.
+template <typename T, typename U>
+Loaded<T> diagnostics_of(Loaded<U>& from) {
+    Loaded<T> out;
+    out.errors = std::move(from.errors);
+    out.warnings = std::move(from.warnings);
+    return out;
+}
+
+// Runs a reader, turning what it throws into an error naming the file.
+template <typename T, typename F>
+Loaded<T> guarded(const std::string& path, F&& read) {
+    try {
+        return read();
+    } catch (const std::bad_alloc&) {
+        return failure<T>(path, "out of memory while reading the terrain");
+    } catch (const std::exception& e) {
+        return failure<T>(path, std::string("cannot read the terrain: ") + e.what());
+    }
+}
+
+Loaded<HeightGrid> load_height_grid(const std::string& path, const TerrainLimits& limits) {
+    return ends_with(lower(path), ".dem.json") ? load_dem_descriptor(path, limits) : load_geotiff(path, limits);
+}
+
+}  // namespace
+
 Loaded<TerrainMesh> load_terrain_mesh(const std::string& path, const TerrainLimits& limits,
                                       const TerrainCacheOptions& cache) {
     if (const std::string problem = check_input_file(path); !problem.empty())
         return failure<TerrainMesh>(path, problem);
-    const std::string lp = lower(path);
-    try {
-        if (ends_with(lp, ".dem.json")) return load_dem_descriptor(path, limits);
-        if (ends_with(lp, ".tif") || ends_with(lp, ".tiff")) return load_geotiff(path, limits);
-        return load_mesh_terrain(path, limits, cache);
-    } catch (const std::bad_alloc&) {
-        return failure<TerrainMesh>(path, "out of memory while reading the terrain");
-    } catch (const std::exception& e) {
-        return failure<TerrainMesh>(path, std::string("cannot read the terrain: ") + e.what());
-    }
+    return guarded<TerrainMesh>(path, [&]() -> Loaded<TerrainMesh> {
+        if (!is_dem_file(path)) return load_mesh_terrain(path, limits, cache);
+        Loaded<HeightGrid> grid = load_height_grid(path, limits);
+        Loaded<TerrainMesh> out = diagnostics_of<TerrainMesh>(grid);
+        if (!out.errors.empty() || !grid.value) return out;
+        // As a mesh the grid costs what a mesh costs.
+        const HeightGrid& g = *grid.value;
+        const uint64_t cells = uint64_t(g.cols) * uint64_t(g.rows);
+        if (const std::string problem = check_memory(estimate_mesh_bytes(cells, 2 * cells), limits,
+                                                     "the " + std::to_string(g.cols) + " x " + std::to_string(g.rows) +
+                                                         " DEM as a mesh");
+            !problem.empty())
+            return failure<TerrainMesh>(path, problem);
+        out.value = triangulate(g);
+        return out;
+    });
 }
 
 Loaded<Terrain> load_terrain(const std::string& path, const TerrainLimits& limits, const TerrainCacheOptions& cache) {
-    Loaded<TerrainMesh> mesh = load_terrain_mesh(path, limits, cache);
-    Loaded<Terrain> out;
-    out.errors = std::move(mesh.errors);
-    out.warnings = std::move(mesh.warnings);
-    // Every reader gives a value or at least one error (the fuzz targets check it).
-    if (!out.errors.empty() || !mesh.value) return out;
-    std::string error;
-    std::optional<Terrain> terrain = Terrain::build(*mesh.value, &error);
-    mesh.value.reset();
-    if (!terrain) {
-        out.errors.push_back(diag(path, error.empty() ? std::string("cannot build the terrain index") : error));
+    if (const std::string problem = check_input_file(path); !problem.empty()) return failure<Terrain>(path, problem);
+    return guarded<Terrain>(path, [&]() -> Loaded<Terrain> {
+        // A DEM stays a height grid (sim/terrain.hpp): a few bytes a cell.
+        std::string error;
+        std::optional<Terrain> terrain;
+        Loaded<Terrain> out;
+        if (is_dem_file(path)) {
+            Loaded<HeightGrid> grid = load_height_grid(path, limits);
+            out = diagnostics_of<Terrain>(grid);
+            // Every reader gives a value or at least one error (the fuzz targets check it).
+            if (!out.errors.empty() || !grid.value) return out;
+            terrain = Terrain::build(*grid.value, &error);
+        } else {
+            Loaded<TerrainMesh> mesh = load_mesh_terrain(path, limits, cache);
+            out = diagnostics_of<Terrain>(mesh);
+            if (!out.errors.empty() || !mesh.value) return out;
+            terrain = Terrain::build(*mesh.value, &error);
+        }
+        if (!terrain) {
+            out.errors.push_back(diag(path, error.empty() ? std::string("cannot build the terrain index") : error));
+            return out;
+        }
+        out.value = std::move(*terrain);
         return out;
-    }
-    out.value = std::move(*terrain);
-    return out;
+    });
 }
 
 }  // namespace traverse

@@ -13,12 +13,13 @@
 
 namespace traverse {
 
-// What a terrain may cost. The memory estimate covers the reader's buffers,
-// the TerrainMesh and the Terrain index built from it (about 360 bytes per
-// DEM cell, 170 per mesh triangle); a terrain over the budget is refused
-// before it is decoded (DEMs) or before it is merged and indexed (meshes).
+// What a terrain may cost. The memory estimate covers the reader's buffers
+// and the Terrain built from them: about 16 bytes per DEM cell (a DEM is kept
+// as a height grid), 170 per mesh triangle (a TerrainMesh and the index built
+// from it); a terrain over the budget is refused before it is decoded (DEMs)
+// or before it is merged and indexed (meshes).
 struct TerrainLimits {
-    uint64_t max_memory_bytes = uint64_t(8) << 30;  // 8 GiB: a 4,800 x 4,800 DEM, ~50M mesh triangles
+    uint64_t max_memory_bytes = uint64_t(8) << 30;  // 8 GiB: ~50M mesh triangles; DEMs stop at their side limit first
 };
 
 // The mesh-terrain cache. `directory` empty = the standard place:
@@ -40,7 +41,9 @@ uint64_t estimate_mesh_bytes(uint64_t vertices, uint64_t triangles);
 // (assets/mesh_import.hpp: pre-checks, then assimp in a child process).
 Loaded<TerrainMesh> load_terrain_mesh(const std::string& path, const TerrainLimits& limits = {},
                                       const TerrainCacheOptions& cache = {});
-// load_terrain_mesh, then Terrain::build (the spatial index).
+// The terrain: a DEM as its height grid, a mesh through load_terrain_mesh and
+// Terrain::build (the spatial index). load_terrain_mesh triangulates a DEM
+// (sim/terrain.hpp triangulate()) for callers that need its triangles.
 Loaded<Terrain> load_terrain(const std::string& path, const TerrainLimits& limits = {},
                              const TerrainCacheOptions& cache = {});
 

@@ -18,15 +18,6 @@ BodyClearance body_clearance(const RoverModel& m, const Terrain& t, const RoverS
     for (size_t b = 0; b < boxes.size(); ++b) {
         const Vec3 h = 0.5 * boxes[b].size_m;
         const Vec3 c = p + R * boxes[b].centre_m;
-        // The footprint of the box's bottom face on the x-y plane.
-        double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300;
-        for (int k = 0; k < 4; ++k) {
-            const Vec3 q = c + R * Vec3((k & 1) ? h.x() : -h.x(), (k & 2) ? h.y() : -h.y(), -h.z());
-            x0 = std::min(x0, q.x());
-            y0 = std::min(y0, q.y());
-            x1 = std::max(x1, q.x());
-            y1 = std::max(y1, q.y());
-        }
         auto consider = [&](double gap, const Vec3& at) {
             if (gap < out.min_m) {
                 out.min_m = gap;
@@ -34,16 +25,6 @@ BodyClearance body_clearance(const RoverModel& m, const Terrain& t, const RoverS
                 out.box = m.body_boxes.empty() ? -1 : int(b);
             }
         };
-        // Terrain vertices under the bottom face: the gap along the box's z.
-        const auto vertex = [&](const Vec3& v) {
-            const Vec3 q = R.transpose() * (v - c);
-            if (std::abs(q.x()) <= h.x() && std::abs(q.y()) <= h.y()) consider(-h.z() - q.z(), v);
-        };
-        t.for_each_triangle_in(x0, y0, x1, y1, [&](const Vec3& a, const Vec3& bb, const Vec3& cc) {
-            vertex(a);
-            vertex(bb);
-            vertex(cc);
-        });
         // The bottom face's corners, mid-sides and centre: the gap down to the
         // ground below them (vertically, scaled onto the box's z axis).
         const double cz = std::max(R(2, 2), 1e-3);
@@ -52,6 +33,33 @@ BodyClearance body_clearance(const RoverModel& m, const Terrain& t, const RoverS
                 const Vec3 q = c + R * Vec3(i * h.x(), j * h.y(), -h.z());
                 if (const auto g = t.height_at(q.x(), q.y())) consider((q.z() - *g) * cz, Vec3(q.x(), q.y(), *g));
             }
+        // Terrain vertices under the bottom face (inside the prism the face
+        // sweeps along the box's -z): the gap along the box's z,
+        // -h.z - e_z . (v - c), least for the vertex highest along e_z. A
+        // vertex with gap G lies G |e_z.xy| beyond the face's footprint, so
+        // only the footprint grown by that much for G below the least gap so
+        // far can change the answer.
+        const Vec3 ez = R.col(2);
+        const double grow = std::clamp(out.min_m, 0.0, 5.0) * ez.head<2>().norm();
+        double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300;
+        for (int k = 0; k < 4; ++k) {
+            const Vec3 q = c + R * Vec3((k & 1) ? h.x() : -h.x(), (k & 2) ? h.y() : -h.y(), -h.z());
+            x0 = std::min(x0, q.x() - grow);
+            y0 = std::min(y0, q.y() - grow);
+            x1 = std::max(x1, q.x() + grow);
+            y1 = std::max(y1, q.y() + grow);
+        }
+        const auto under = [&](const Vec3& v) {
+            const Vec3 q = R.transpose() * (v - c);
+            return std::abs(q.x()) <= h.x() && std::abs(q.y()) <= h.y();
+        };
+        if (ez.z() > 0) {
+            if (const auto v = t.max_vertex_along(ez, x0, y0, x1, y1, under)) consider(-h.z() - ez.dot(*v - c), *v);
+        } else {  // upside down: every vertex
+            t.for_each_vertex_in(x0, y0, x1, y1, [&](const Vec3& v) {
+                if (under(v)) consider(-h.z() - ez.dot(v - c), v);
+            });
+        }
     }
     return out;
 }

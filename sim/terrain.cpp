@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <mutex>
 #include <numeric>
 
 namespace traverse {
@@ -32,7 +33,214 @@ Vec3 closest_point_triangle(const Vec3& p, const Vec3& a, const Vec3& b, const V
 
 constexpr size_t kMaxCellEntries = 200'000'000;
 
+// The triangles of grid cell (c, r), whose corners are the nodes nw = (c, r),
+// ne = (c + 1, r), sw = (c, r + 1), se = (c + 1, r + 1): calls
+// emit(k, n0, n1, n2) for its k-th triangle, nodes as {col, row}. Every grid
+// triangle is made here, for the mesh and for the grid terrain alike.
+template <typename Valid, typename Emit>
+void cell_triangles(int c, int r, Valid&& valid, Emit&& emit) {
+    using N = std::array<int, 2>;
+    const N nw{c, r}, ne{c + 1, r}, sw{c, r + 1}, se{c + 1, r + 1};
+    const bool vnw = valid(nw), vne = valid(ne), vsw = valid(sw), vse = valid(se);
+    const int present = vnw + vne + vsw + vse;
+    if (present == 4) {
+        emit(0, sw, se, ne);
+        emit(1, sw, ne, nw);
+    } else if (present == 3) {
+        if (!vnw) emit(0, sw, se, ne);
+        else if (!vne) emit(0, sw, se, nw);
+        else if (!vsw) emit(0, se, ne, nw);
+        else emit(0, sw, ne, nw);
+    }
+}
+
 }  // namespace
+
+TerrainMesh triangulate(const HeightGrid& g) {
+    TerrainMesh mesh;
+    if (g.cols < 2 || g.rows < 2) return mesh;
+    const size_t n = size_t(g.cols) * size_t(g.rows);
+    std::vector<uint32_t> index(n, UINT32_MAX);
+    size_t valid_count = 0;
+    for (size_t i = 0; i < n; ++i) valid_count += g.valid[i] ? 1 : 0;
+    mesh.vertices_m.reserve(valid_count);
+    for (int r = 0; r < g.rows; ++r) {
+        const double y = g.y0_m + r * g.dy_m;
+        for (int c = 0; c < g.cols; ++c) {
+            const size_t i = size_t(r) * size_t(g.cols) + size_t(c);
+            if (!g.valid[i]) continue;
+            index[i] = uint32_t(mesh.vertices_m.size());
+            mesh.vertices_m.emplace_back(g.x0_m + c * g.dx_m, y, g.z_m[i]);
+        }
+    }
+    // Counter-clockwise seen from above when x grows with c and y falls with r;
+    // otherwise swap two corners.
+    const bool flip = (g.dx_m > 0) != (g.dy_m < 0);
+    auto id = [&](const std::array<int, 2>& node) { return index[size_t(node[1]) * size_t(g.cols) + size_t(node[0])]; };
+    auto valid = [&](const std::array<int, 2>& node) { return id(node) != UINT32_MAX; };
+    mesh.triangles.reserve(2 * size_t(g.cols - 1) * size_t(g.rows - 1));
+    for (int r = 0; r + 1 < g.rows; ++r)
+        for (int c = 0; c + 1 < g.cols; ++c)
+            cell_triangles(c, r, valid, [&](int, const auto& a, const auto& b, const auto& cc) {
+                if (flip) mesh.triangles.push_back({id(a), id(cc), id(b)});
+                else mesh.triangles.push_back({id(a), id(b), id(cc)});
+            });
+    return mesh;
+}
+
+struct Terrain::GridTriangles {
+    int count = 0;
+    std::array<std::array<Vec3, 3>, 2> corner;  // local frame
+    std::array<uint32_t, 2> id{};
+};
+
+struct Terrain::LazyMesh {
+    std::once_flag once;
+    std::vector<Eigen::Vector3f> vertices;
+    std::vector<std::array<uint32_t, 3>> triangles;
+};
+
+std::optional<Terrain> Terrain::build(const HeightGrid& g, std::string* error) {
+    auto fail = [&](std::string msg) -> std::optional<Terrain> {
+        if (error) *error = std::move(msg);
+        return std::nullopt;
+    };
+    if (g.cols < 2 || g.rows < 2)
+        return fail("the grid is " + std::to_string(g.cols) + " x " + std::to_string(g.rows) +
+                    " nodes; at least 2 x 2 are needed to make a surface");
+    const size_t n = size_t(g.cols) * size_t(g.rows);
+    if (g.z_m.size() != n || g.valid.size() != n) return fail("the grid's heights do not match its size");
+    if (!std::isfinite(g.x0_m) || !std::isfinite(g.y0_m) || !std::isfinite(g.dx_m) || !std::isfinite(g.dy_m) ||
+        g.dx_m == 0.0 || g.dy_m == 0.0)
+        return fail("the grid's origin or spacing is not a finite, non-zero number");
+    auto valid = [&](const std::array<int, 2>& node) { return g.valid[size_t(node[1]) * size_t(g.cols) + size_t(node[0])] != 0; };
+    // Bounds and count over the corners of the triangles that exist.
+    Vec3 lo = Vec3::Constant(std::numeric_limits<double>::infinity());
+    Vec3 hi = -lo;
+    size_t count = 0;
+    for (int r = 0; r + 1 < g.rows; ++r)
+        for (int c = 0; c + 1 < g.cols; ++c)
+            cell_triangles(c, r, valid, [&](int, const auto& a, const auto& b, const auto& cc) {
+                ++count;
+                for (const auto& node : {a, b, cc}) {
+                    const double z = g.z_m[size_t(node[1]) * size_t(g.cols) + size_t(node[0])];
+                    const Vec3 v(g.x0_m + node[0] * g.dx_m, g.y0_m + node[1] * g.dy_m, z);
+                    lo = lo.cwiseMin(v);
+                    hi = hi.cwiseMax(v);
+                }
+            });
+    if (count == 0) return fail("no triangles: no 2 x 2 block of neighbouring cells has heights");
+    if (!lo.allFinite() || !hi.allFinite()) return fail("a height of the grid is not a finite number");
+    if ((hi - lo).maxCoeff() > 1e7) return fail("terrain spans more than 10,000 km: are the units metres?");
+
+    Terrain t;
+    t.origin_ = 0.5 * (lo + hi);
+    t.min_local_ = (lo - t.origin_).cast<float>();
+    t.max_local_ = (hi - t.origin_).cast<float>();
+    t.triangle_count_ = count;
+    auto grid = std::make_shared<Grid>();
+    grid->cols = g.cols;
+    grid->rows = g.rows;
+    grid->x0 = g.x0_m - t.origin_.x();
+    grid->y0 = g.y0_m - t.origin_.y();
+    grid->dx = g.dx_m;
+    grid->dy = g.dy_m;
+    grid->z.resize(n);
+    for (size_t i = 0; i < n; ++i)
+        grid->z[i] = g.valid[i] ? float(g.z_m[i] - t.origin_.z()) : std::numeric_limits<float>::quiet_NaN();
+    constexpr float kInf = std::numeric_limits<float>::infinity();
+    grid->zrange.assign(size_t(g.cols - 1) * size_t(g.rows - 1), {kInf, -kInf});
+    for (int r = 0; r + 1 < g.rows; ++r)
+        for (int c = 0; c + 1 < g.cols; ++c) {
+            const size_t i = size_t(r) * size_t(g.cols) + size_t(c);
+            const std::array<size_t, 4> corner = {i, i + 1, i + size_t(g.cols), i + size_t(g.cols) + 1};
+            int present = 0;
+            std::array<float, 2> zr = {kInf, -kInf};
+            for (const size_t k : corner)
+                if (g.valid[k]) {
+                    ++present;
+                    zr = {std::min(zr[0], grid->z[k]), std::max(zr[1], grid->z[k])};
+                }
+            if (present >= 3) grid->zrange[size_t(r) * size_t(g.cols - 1) + size_t(c)] = zr;
+        }
+    constexpr int B = Grid::kBlock;
+    grid->bcols = (g.cols + B - 1) / B;
+    grid->brows = (g.rows + B - 1) / B;
+    grid->block_zmax.assign(size_t(grid->bcols) * size_t(grid->brows), -kInf);
+    for (int r = 0; r < g.rows; ++r)
+        for (int c = 0; c < g.cols; ++c) {
+            const float z = grid->z[size_t(r) * size_t(g.cols) + size_t(c)];
+            float& m = grid->block_zmax[size_t(r / B) * size_t(grid->bcols) + size_t(c / B)];
+            if (!std::isnan(z)) m = std::max(m, z);
+        }
+    t.grid_ = std::move(grid);
+    t.lazy_ = std::make_shared<LazyMesh>();
+    t.cell_ = std::max(std::abs(g.dx_m), std::abs(g.dy_m));
+    return t;
+}
+
+Terrain::GridTriangles Terrain::grid_cell(int c, int r) const {
+    const Grid& g = *grid_;
+    GridTriangles out;
+    auto z = [&](const std::array<int, 2>& node) { return g.z[size_t(node[1]) * size_t(g.cols) + size_t(node[0])]; };
+    auto valid = [&](const std::array<int, 2>& node) { return !std::isnan(z(node)); };
+    auto at = [&](const std::array<int, 2>& node) { return Vec3(g.x0 + node[0] * g.dx, g.y0 + node[1] * g.dy, double(z(node))); };
+    const uint32_t base = 2 * (uint32_t(r) * uint32_t(g.cols - 1) + uint32_t(c));
+    cell_triangles(c, r, valid, [&](int k, const auto& a, const auto& b, const auto& cc) {
+        out.corner[out.count] = {at(a), at(b), at(cc)};
+        out.id[out.count] = base + uint32_t(k);
+        ++out.count;
+    });
+    return out;
+}
+
+bool Terrain::grid_triangle(uint32_t id, Vec3* a, Vec3* b, Vec3* c) const {
+    const Grid& g = *grid_;
+    const uint64_t cells = uint64_t(g.cols - 1) * uint64_t(g.rows - 1);
+    if (uint64_t(id / 2) >= cells) return false;
+    const int cc = int((id / 2) % uint32_t(g.cols - 1)), r = int((id / 2) / uint32_t(g.cols - 1));
+    const GridTriangles tris = grid_cell(cc, r);
+    for (int k = 0; k < tris.count; ++k)
+        if (tris.id[k] == id) {
+            *a = tris.corner[k][0];
+            *b = tris.corner[k][1];
+            *c = tris.corner[k][2];
+            return true;
+        }
+    return false;
+}
+
+const std::vector<Eigen::Vector3f>& Terrain::local_vertices() const {
+    if (!grid_) return vertices_;
+    triangles();
+    return lazy_->vertices;
+}
+
+const std::vector<std::array<uint32_t, 3>>& Terrain::triangles() const {
+    if (!grid_) return indices_;
+    std::call_once(lazy_->once, [&] {
+        const Grid& g = *grid_;
+        HeightGrid h;
+        h.cols = g.cols;
+        h.rows = g.rows;
+        h.x0_m = g.x0;
+        h.y0_m = g.y0;
+        h.dx_m = g.dx;
+        h.dy_m = g.dy;
+        h.z_m.resize(g.z.size());
+        h.valid.resize(g.z.size());
+        for (size_t i = 0; i < g.z.size(); ++i) {
+            h.valid[i] = !std::isnan(g.z[i]);
+            h.z_m[i] = h.valid[i] ? double(g.z[i]) : 0.0;
+        }
+        TerrainMesh m = triangulate(h);
+        h = {};
+        lazy_->vertices.reserve(m.vertices_m.size());
+        for (const Vec3& v : m.vertices_m) lazy_->vertices.push_back(v.cast<float>());
+        lazy_->triangles = std::move(m.triangles);
+    });
+    return lazy_->triangles;
+}
 
 std::optional<Terrain> Terrain::build(const TerrainMesh& mesh, std::string* error) {
     auto fail = [&](std::string msg) -> std::optional<Terrain> {
@@ -78,6 +286,7 @@ std::optional<Terrain> Terrain::build(const TerrainMesh& mesh, std::string* erro
     if (t.indices_.empty()) return fail("no triangles: every triangle is degenerate (zero area)");
 
     const size_t n = t.indices_.size();
+    t.triangle_count_ = n;
     t.tri_.resize(n);
     t.sphere_.resize(n);
     t.planes_.resize(n);
@@ -180,6 +389,12 @@ void Terrain::for_cells(double x0, double y0, double x1, double y1, F&& f) const
 }
 
 Vec3 Terrain::face_normal(uint32_t t) const {
+    if (grid_) {
+        Vec3 a, b, c;
+        if (!grid_triangle(t, &a, &b, &c)) return Vec3::UnitZ();
+        const Vec3 nrm = (b - a).cross(c - a).normalized();
+        return nrm.z() < 0 ? Vec3(-nrm) : nrm;
+    }
     const Vec3 nrm = planes_[t].face.head<3>().cast<double>();
     return nrm.z() < 0 ? Vec3(-nrm) : nrm;
 }
@@ -192,6 +407,7 @@ std::optional<double> Terrain::height_at(double x_m, double y_m, Vec3* normal) c
     const double x = x_m - origin_.x(), y = y_m - origin_.y();
     if (!(x >= min_local_.x() && x <= max_local_.x() && y >= min_local_.y() && y <= max_local_.y()))
         return std::nullopt;
+    if (grid_) return grid_height_at(x, y, normal);
     const int i = std::clamp(int(std::floor((x - grid_x0_) / cell_)), 0, nx_ - 1);
     const int j = std::clamp(int(std::floor((y - grid_y0_) / cell_)), 0, ny_ - 1);
     const size_t c = size_t(j) * nx_ + i;
@@ -238,6 +454,30 @@ void Terrain::for_each_triangle_in(double x0, double y0, double x1, double y1,
                                    const std::function<void(const Vec3&, const Vec3&, const Vec3&)>& f) const {
     const double lx0 = x0 - origin_.x(), ly0 = y0 - origin_.y(), lx1 = x1 - origin_.x(), ly1 = y1 - origin_.y();
     if (lx1 < min_local_.x() || lx0 > max_local_.x() || ly1 < min_local_.y() || ly0 > max_local_.y()) return;
+    if (grid_) {
+        const Grid& g = *grid_;
+        const double ua = (lx0 - g.x0) / g.dx, ub = (lx1 - g.x0) / g.dx;
+        const double va = (ly0 - g.y0) / g.dy, vb = (ly1 - g.y0) / g.dy;
+        const int c0 = std::clamp(int(std::floor(std::min(ua, ub))), 0, g.cols - 2);
+        const int c1 = std::clamp(int(std::floor(std::max(ua, ub))), 0, g.cols - 2);
+        const int r0 = std::clamp(int(std::floor(std::min(va, vb))), 0, g.rows - 2);
+        const int r1 = std::clamp(int(std::floor(std::max(va, vb))), 0, g.rows - 2);
+        for (int r = r0; r <= r1; ++r)
+            for (int c = c0; c <= c1; ++c) {
+                const GridTriangles tris = grid_cell(c, r);
+                for (int k = 0; k < tris.count; ++k)
+                    f(origin_ + tris.corner[k][0], origin_ + tris.corner[k][1], origin_ + tris.corner[k][2]);
+            }
+        return;
+    }
+    for_mesh_triangles_in(lx0, ly0, lx1, ly1, [&](uint32_t t) {
+        const Corners& k = tri_[t];
+        f(origin_ + k.a.cast<double>(), origin_ + k.b.cast<double>(), origin_ + k.c.cast<double>());
+    });
+}
+
+template <typename F>
+void Terrain::for_mesh_triangles_in(double lx0, double ly0, double lx1, double ly1, F&& f) const {
     const int qi0 = std::clamp(int(std::floor((lx0 - grid_x0_) / cell_)), 0, nx_ - 1);
     const int qj0 = std::clamp(int(std::floor((ly0 - grid_y0_) / cell_)), 0, ny_ - 1);
     for_cells(lx0, ly0, lx1, ly1, [&](size_t c) {
@@ -247,8 +487,7 @@ void Terrain::for_each_triangle_in(double x0, double y0, double x1, double y1,
             // Once per triangle: in the first visited cell it overlaps.
             const auto [ti, tj] = home_cell_[t];
             if (std::max(ti, qi0) != ci || std::max(tj, qj0) != cj) continue;
-            const Corners& k = tri_[t];
-            f(origin_ + k.a.cast<double>(), origin_ + k.b.cast<double>(), origin_ + k.c.cast<double>());
+            f(t);
         }
     });
 }
@@ -291,6 +530,7 @@ SurfacePoint Terrain::closest_point(const Vec3& p_m, double max_distance_m, Cont
         cache.gather_radius_m = -1.0;
         cache.last_triangle = UINT32_MAX;
     }
+    if (grid_) return grid_closest_point(p, max_distance_m, cache);
     const double shift =
         cache.gather_radius_m < 0 ? 1e300 : (p - cache.gather_centre_local).norm();
     // The cache holds every triangle within gather_radius of the gather centre,
@@ -347,6 +587,219 @@ SurfacePoint Terrain::closest_point(const Vec3& p_m, double max_distance_m, Cont
     r.projects_inside = pl.edge[0].cast<double>().dot(pd) <= 0 && pl.edge[1].cast<double>().dot(pd) <= 0 &&
                         pl.edge[2].cast<double>().dot(pd) <= 0 && std::abs(pl.face.z()) > 0.2f;
     return r;
+}
+
+std::optional<double> Terrain::grid_height_at(double x, double y, Vec3* normal) const {
+    const Grid& g = *grid_;
+    // The cell under (x, y), and its neighbours when the point is on a cell
+    // edge (a hole on one side must not hide the surface on the other).
+    constexpr double kEdge = 1e-9;
+    const double u = (x - g.x0) / g.dx, v = (y - g.y0) / g.dy;
+    const int c0 = std::clamp(int(std::floor(u - kEdge)), 0, g.cols - 2), c1 = std::clamp(int(std::floor(u + kEdge)), 0, g.cols - 2);
+    const int r0 = std::clamp(int(std::floor(v - kEdge)), 0, g.rows - 2), r1 = std::clamp(int(std::floor(v + kEdge)), 0, g.rows - 2);
+    double best = -std::numeric_limits<double>::infinity();
+    Vec3 best_n = Vec3::UnitZ();
+    bool found = false;
+    for (int r = r0; r <= r1; ++r)
+        for (int c = c0; c <= c1; ++c) {
+            const GridTriangles tris = grid_cell(c, r);
+            for (int k = 0; k < tris.count; ++k) {
+                const Vec3& a = tris.corner[k][0];
+                const Vec3& b = tris.corner[k][1];
+                const Vec3& cc = tris.corner[k][2];
+                const double det = (b.y() - cc.y()) * (a.x() - cc.x()) + (cc.x() - b.x()) * (a.y() - cc.y());
+                const double l0 = ((b.y() - cc.y()) * (x - cc.x()) + (cc.x() - b.x()) * (y - cc.y())) / det;
+                const double l1 = ((cc.y() - a.y()) * (x - cc.x()) + (a.x() - cc.x()) * (y - cc.y())) / det;
+                const double l2 = 1.0 - l0 - l1;
+                constexpr double eps = -1e-9;
+                if (l0 < eps || l1 < eps || l2 < eps) continue;
+                const double z = l0 * a.z() + l1 * b.z() + l2 * cc.z();
+                if (z > best) {
+                    best = z;
+                    const Vec3 nrm = (b - a).cross(cc - a).normalized();
+                    best_n = nrm.z() < 0 ? Vec3(-nrm) : nrm;
+                    found = true;
+                }
+            }
+        }
+    if (!found) return std::nullopt;
+    if (normal) *normal = best_n;
+    return best + origin_.z();
+}
+
+// The closest point of a grid: every cell whose x-y rectangle comes within
+// the best distance so far of p, each culled by the distance from p to its
+// box (rectangle x height range) before its triangles are tested exactly.
+// The last triangle found for this wheel (cache.last_triangle) starts the
+// search, so the rectangle is about one wheel radius wide.
+SurfacePoint Terrain::grid_closest_point(const Vec3& p, double max_distance_m, ContactCache& cache) const {
+    const Grid& g = *grid_;
+    double best = max_distance_m;
+    uint32_t best_t = UINT32_MAX;
+    Vec3 best_q(0, 0, 0);
+    std::array<Vec3, 3> best_tri;
+    Vec3 q;
+    if (cache.last_triangle != UINT32_MAX) {
+        Vec3 a, b, c;
+        if (grid_triangle(cache.last_triangle, &a, &b, &c)) {
+            q = closest_point_triangle(p, a, b, c);
+            const double d = (p - q).norm();
+            if (d <= best) {
+                best = d;
+                best_q = q;
+                best_t = cache.last_triangle;
+                best_tri = {a, b, c};
+            }
+        }
+    }
+    const double ua = (p.x() - best - g.x0) / g.dx, ub = (p.x() + best - g.x0) / g.dx;
+    const double va = (p.y() - best - g.y0) / g.dy, vb = (p.y() + best - g.y0) / g.dy;
+    const double umin = std::min(ua, ub), umax = std::max(ua, ub), vmin = std::min(va, vb), vmax = std::max(va, vb);
+    if (umax >= 0 && vmax >= 0 && umin <= g.cols - 1 && vmin <= g.rows - 1) {
+        const int c0 = std::clamp(int(std::floor(umin)), 0, g.cols - 2), c1 = std::clamp(int(std::floor(umax)), 0, g.cols - 2);
+        const int r0 = std::clamp(int(std::floor(vmin)), 0, g.rows - 2), r1 = std::clamp(int(std::floor(vmax)), 0, g.rows - 2);
+        const double slack = 1e-9;
+        for (int r = r0; r <= r1; ++r) {
+            const double ya = g.y0 + r * g.dy, yb = ya + g.dy;
+            const double ey = std::max({0.0, std::min(ya, yb) - p.y(), p.y() - std::max(ya, yb)});
+            if (ey > best + slack) continue;
+            const std::array<float, 2>* zr = g.zrange.data() + size_t(r) * size_t(g.cols - 1);
+            const double ey2 = ey * ey;
+            // The cells of this row within the disk of radius best about p.
+            const double half = std::sqrt(std::max(0.0, (best + slack) * (best + slack) - ey2));
+            const double ra = (p.x() - half - g.x0) / g.dx, rb = (p.x() + half - g.x0) / g.dx;
+            const int rc0 = std::max(c0, int(std::floor(std::min(ra, rb))));
+            const int rc1 = std::min(c1, int(std::floor(std::max(ra, rb))));
+            for (int c = rc0; c <= rc1; ++c) {
+                const double xa = g.x0 + c * g.dx, xb = xa + g.dx;
+                const double ex = std::max({0.0, std::min(xa, xb) - p.x(), p.x() - std::max(xa, xb)});
+                // The cell's box: its rectangle and the height range of its corners.
+                const double ez = std::max({0.0, double(zr[c][0]) - p.z(), p.z() - double(zr[c][1])});
+                if (ex * ex + ey2 + ez * ez > (best + slack) * (best + slack)) continue;
+                const GridTriangles tris = grid_cell(c, r);
+                for (int k = 0; k < tris.count; ++k) {
+                    const uint32_t t = tris.id[k];
+                    if (t == best_t) continue;
+                    q = closest_point_triangle(p, tris.corner[k][0], tris.corner[k][1], tris.corner[k][2]);
+                    const double d = (p - q).norm();
+                    if (d < best || (d == best && t < best_t)) {
+                        best = d;
+                        best_q = q;
+                        best_t = t;
+                        best_tri = tris.corner[k];
+                    }
+                }
+            }
+        }
+    }
+    SurfacePoint out;
+    if (best_t == UINT32_MAX) return out;
+    cache.last_triangle = best_t;
+    const Vec3 nrm = (best_tri[1] - best_tri[0]).cross(best_tri[2] - best_tri[0]).normalized();
+    out.found = true;
+    out.distance_m = best;
+    out.point_m = best_q + origin_;
+    out.face_normal = nrm.z() < 0 ? Vec3(-nrm) : nrm;
+    out.direction = best > 1e-12 ? Vec3((p - best_q) / best) : out.face_normal;
+    out.triangle = best_t;
+    // Does p project onto the triangle (surface right under it)? Inside every
+    // edge plane of the triangle, taken counter-clockwise about its normal.
+    bool inside = std::abs(nrm.z()) > 0.2;
+    for (int e = 0; e < 3 && inside; ++e) {
+        const Vec3& u = best_tri[e];
+        const Vec3& v = best_tri[(e + 1) % 3];
+        inside = (v - u).cross(nrm).dot(p - u) <= 0;
+    }
+    out.projects_inside = inside;
+    return out;
+}
+
+void Terrain::for_each_vertex_in(double x0, double y0, double x1, double y1,
+                                 const std::function<void(const Vec3&)>& f) const {
+    const double lx0 = x0 - origin_.x(), ly0 = y0 - origin_.y(), lx1 = x1 - origin_.x(), ly1 = y1 - origin_.y();
+    if (!grid_) {
+        if (lx1 < min_local_.x() || lx0 > max_local_.x() || ly1 < min_local_.y() || ly0 > max_local_.y()) return;
+        for_mesh_triangles_in(lx0, ly0, lx1, ly1, [&](uint32_t t) {
+            const Corners& k = tri_[t];
+            f(origin_ + k.a.cast<double>());
+            f(origin_ + k.b.cast<double>());
+            f(origin_ + k.c.cast<double>());
+        });
+        return;
+    }
+    const Grid& g = *grid_;
+    const double ua = (lx0 - g.x0) / g.dx, ub = (lx1 - g.x0) / g.dx;
+    const double va = (ly0 - g.y0) / g.dy, vb = (ly1 - g.y0) / g.dy;
+    if (std::max(ua, ub) < 0 || std::max(va, vb) < 0 || std::min(ua, ub) > g.cols - 1 || std::min(va, vb) > g.rows - 1)
+        return;
+    const int c0 = std::clamp(int(std::ceil(std::min(ua, ub))), 0, g.cols - 1);
+    const int c1 = std::clamp(int(std::floor(std::max(ua, ub))), 0, g.cols - 1);
+    const int r0 = std::clamp(int(std::ceil(std::min(va, vb))), 0, g.rows - 1);
+    const int r1 = std::clamp(int(std::floor(std::max(va, vb))), 0, g.rows - 1);
+    for (int r = r0; r <= r1; ++r) {
+        const float* row = g.z.data() + size_t(r) * size_t(g.cols);
+        const double y = origin_.y() + g.y0 + r * g.dy;
+        for (int c = c0; c <= c1; ++c)
+            if (!std::isnan(row[c])) f(Vec3(origin_.x() + g.x0 + c * g.dx, y, origin_.z() + double(row[c])));
+    }
+}
+
+std::optional<Vec3> Terrain::max_vertex_along(const Vec3& dir, double x0, double y0, double x1, double y1,
+                                              const std::function<bool(const Vec3&)>& inside) const {
+    std::optional<Vec3> best;
+    double best_v = -std::numeric_limits<double>::infinity();
+    auto consider = [&](const Vec3& v) {
+        const double value = dir.dot(v);
+        if (value > best_v && inside(v)) {
+            best_v = value;
+            best = v;
+        }
+    };
+    if (!grid_) {
+        for_each_vertex_in(x0, y0, x1, y1, consider);
+        return best;
+    }
+    const Grid& g = *grid_;
+    const double lx0 = x0 - origin_.x(), ly0 = y0 - origin_.y(), lx1 = x1 - origin_.x(), ly1 = y1 - origin_.y();
+    const double ua = (lx0 - g.x0) / g.dx, ub = (lx1 - g.x0) / g.dx;
+    const double va = (ly0 - g.y0) / g.dy, vb = (ly1 - g.y0) / g.dy;
+    if (std::max(ua, ub) < 0 || std::max(va, vb) < 0 || std::min(ua, ub) > g.cols - 1 || std::min(va, vb) > g.rows - 1)
+        return best;
+    const int c0 = std::clamp(int(std::ceil(std::min(ua, ub))), 0, g.cols - 1);
+    const int c1 = std::clamp(int(std::floor(std::max(ua, ub))), 0, g.cols - 1);
+    const int r0 = std::clamp(int(std::ceil(std::min(va, vb))), 0, g.rows - 1);
+    const int r1 = std::clamp(int(std::floor(std::max(va, vb))), 0, g.rows - 1);
+    if (c0 > c1 || r0 > r1) return best;
+    // Each block's bound: dir . v <= the x-y part at the best corner of the
+    // block's node range (within the query) + dir.z * its highest node.
+    constexpr int B = Grid::kBlock;
+    struct Block {
+        double bound;
+        int ca, cb, ra, rb;
+    };
+    std::vector<Block> blocks;
+    for (int bj = r0 / B; bj <= r1 / B; ++bj)
+        for (int bi = c0 / B; bi <= c1 / B; ++bi) {
+            const float zmax = g.block_zmax[size_t(bj) * size_t(g.bcols) + size_t(bi)];
+            if (zmax == -std::numeric_limits<float>::infinity()) continue;
+            Block b{0, std::max(c0, bi * B), std::min(c1, bi * B + B - 1), std::max(r0, bj * B), std::min(r1, bj * B + B - 1)};
+            const double xa = g.x0 + b.ca * g.dx, xb = g.x0 + b.cb * g.dx;
+            const double ya = g.y0 + b.ra * g.dy, yb = g.y0 + b.rb * g.dy;
+            b.bound = std::max(dir.x() * xa, dir.x() * xb) + std::max(dir.y() * ya, dir.y() * yb) + dir.z() * zmax +
+                      dir.dot(origin_);
+            blocks.push_back(b);
+        }
+    std::sort(blocks.begin(), blocks.end(), [](const Block& a, const Block& b) { return a.bound > b.bound; });
+    for (const Block& b : blocks) {
+        if (b.bound <= best_v) break;  // no node of this or any later block beats the best
+        for (int r = b.ra; r <= b.rb; ++r) {
+            const float* row = g.z.data() + size_t(r) * size_t(g.cols);
+            const double y = origin_.y() + g.y0 + r * g.dy;
+            for (int c = b.ca; c <= b.cb; ++c)
+                if (!std::isnan(row[c])) consider(Vec3(origin_.x() + g.x0 + c * g.dx, y, origin_.z() + double(row[c])));
+        }
+    }
+    return best;
 }
 
 }  // namespace traverse

@@ -12,6 +12,13 @@
 // reused exactly while the wheel stays inside it; each candidate is culled by
 // a bounding sphere, then by its plane and edge planes, before an exact test.
 //
+// A DEM is kept as what it is (Terrain::build(const HeightGrid&)): one float
+// height per node of its regular x-y grid, 4 bytes a node instead of about
+// 170 bytes a triangle, the triangles implicit (the same two per cell as
+// triangulate()). Its queries walk the grid cells near the query point,
+// culled by each cell's box (x-y rectangle and height range), so their cost
+// follows the cells within one wheel radius, not the size of the DEM.
+//
 // Precision: vertices are stored as float relative to a local origin (the
 // centre of the bounds, kept in double), so a DTM at z = -3,900 m or UTM-sized
 // x-y keeps millimetre precision; all query arithmetic is double.
@@ -22,6 +29,7 @@
 
 #include <cstdint>
 #include <functional>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -33,6 +41,23 @@ struct TerrainMesh {
     std::vector<Vec3> vertices_m;
     std::vector<std::array<uint32_t, 3>> triangles;
 };
+
+// A raster of heights with node coordinates x(c) = x0_m + c * dx_m,
+// y(r) = y0_m + r * dy_m (row 0 first in memory), as the DEM readers make it.
+struct HeightGrid {
+    int cols = 0;
+    int rows = 0;
+    double x0_m = 0.0, y0_m = 0.0;
+    double dx_m = 1.0, dy_m = -1.0;
+    std::vector<double> z_m;     // cols * rows, row-major
+    std::vector<uint8_t> valid;  // 1 = height present, 0 = missing
+};
+
+// The grid's triangles as a mesh: a node is a vertex; a cell with four valid
+// corners gives two triangles (split along its south-west to north-east
+// diagonal), three give one, fewer none (holes stay holes). Counter-clockwise
+// seen from above. The one rule the grid terrain's implicit triangles follow.
+TerrainMesh triangulate(const HeightGrid& g);
 
 // Per-wheel scratch that makes repeated nearby closest-point queries cheap.
 // Holds every triangle whose distance from gather_centre is at most
@@ -61,11 +86,25 @@ public:
     // Builds the index. Fails (returns nullopt, fills error) when no usable
     // triangle remains or a coordinate is not finite.
     static std::optional<Terrain> build(const TerrainMesh& mesh, std::string* error);
+    // The same surface as build(triangulate(grid)), stored as the grid.
+    static std::optional<Terrain> build(const HeightGrid& grid, std::string* error);
+    bool is_height_grid() const { return grid_ != nullptr; }
 
     // Highest surface z at (x, y), or nullopt where there is no surface (hole, off the map).
     std::optional<double> height_at(double x_m, double y_m) const;
     // As height_at, with the upward normal of the triangle found.
     std::optional<double> height_at(double x_m, double y_m, Vec3* normal) const;
+
+    // Calls f(v) with the site-frame vertices of the surface over
+    // [x0, x1] x [y0, y1] (a superset; a mesh vertex may come more than once).
+    void for_each_vertex_in(double x0, double y0, double x1, double y1,
+                            const std::function<void(const Vec3&)>& f) const;
+    // Of the vertices v over [x0, x1] x [y0, y1] with inside(v), the one that
+    // maximises dir . v (dir.z() > 0: the highest along dir), or nullopt. A
+    // height grid finds it by branch and bound over blocks of cells (their
+    // highest corner), so a body's footprint costs a few blocks, not every node.
+    std::optional<Vec3> max_vertex_along(const Vec3& dir, double x0, double y0, double x1, double y1,
+                                         const std::function<bool(const Vec3&)>& inside) const;
 
     // The closest surface point to p within max_distance_m; found = false if none.
     SurfacePoint closest_point(const Vec3& p_m, double max_distance_m) const;
@@ -74,7 +113,7 @@ public:
     Vec3 min_m() const { return origin_ + min_local_.cast<double>(); }
     Vec3 max_m() const { return origin_ + max_local_.cast<double>(); }
     Vec3 origin_m() const { return origin_; }
-    size_t triangle_count() const { return tri_.size(); }
+    size_t triangle_count() const { return triangle_count_; }
     double cell_size_m() const { return cell_; }
 
     // Calls f(a, b, c) with the site-frame corners of every triangle whose x-y
@@ -82,9 +121,12 @@ public:
     void for_each_triangle_in(double x0, double y0, double x1, double y1,
                               const std::function<void(const Vec3&, const Vec3&, const Vec3&)>& f) const;
 
-    // Render access: vertices relative to origin_m(), and triangle corners.
-    const std::vector<Eigen::Vector3f>& local_vertices() const { return vertices_; }
-    const std::vector<std::array<uint32_t, 3>>& triangles() const { return indices_; }
+    // Render access: vertices relative to origin_m(), and triangle corners. A
+    // height grid makes them on the first call (thread-safe; the copies of a
+    // terrain share them).
+    const std::vector<Eigen::Vector3f>& local_vertices() const;
+    const std::vector<std::array<uint32_t, 3>>& triangles() const;
+    // Upward unit normal of a triangle (an id from SurfacePoint::triangle).
     Vec3 face_normal(uint32_t triangle) const;
 
     MaterialMap materials;
@@ -97,6 +139,9 @@ private:
     double closest_on_triangle(uint32_t t, const Vec3& p_local, Vec3* q_local) const;
     template <typename F>
     void for_cells(double x0, double y0, double x1, double y1, F&& f) const;
+    // f(triangle) once for each mesh triangle listed in a bucket over the local box.
+    template <typename F>
+    void for_mesh_triangles_in(double lx0, double ly0, double lx1, double ly1, F&& f) const;
 
     Vec3 origin_{0, 0, 0};
     Eigen::Vector3f min_local_{0, 0, 0}, max_local_{0, 0, 0};
@@ -119,6 +164,32 @@ private:
     int nx_ = 1, ny_ = 1;
     std::vector<uint32_t> cell_start_;  // nx*ny + 1
     std::vector<uint32_t> cell_tris_;
+
+    // A height grid (null for a mesh): nodes in the local frame, NaN where a
+    // height is missing. Triangle id = 2 * (r * (cols - 1) + c) + k for the
+    // k-th triangle of cell (c, r).
+    struct Grid {
+        int cols = 0, rows = 0;
+        double x0 = 0, y0 = 0, dx = 1, dy = -1;
+        std::vector<float> z;
+        // Per cell (c, r) at r * (cols - 1) + c: the lowest and highest corner
+        // height, {+inf, -inf} for a cell without a triangle.
+        std::vector<std::array<float, 2>> zrange;
+        // Per block of kBlock x kBlock nodes (block (i, j) at j * bcols + i):
+        // the highest node, -inf for a block without one.
+        static constexpr int kBlock = 8;
+        int bcols = 0, brows = 0;
+        std::vector<float> block_zmax;
+    };
+    struct GridTriangles;  // the triangles of one cell (terrain.cpp)
+    struct LazyMesh;       // a grid's vertices and triangles, made for rendering
+    std::shared_ptr<const Grid> grid_;
+    std::shared_ptr<LazyMesh> lazy_;
+    size_t triangle_count_ = 0;
+    GridTriangles grid_cell(int c, int r) const;
+    bool grid_triangle(uint32_t id, Vec3* a, Vec3* b, Vec3* c) const;
+    std::optional<double> grid_height_at(double x_local, double y_local, Vec3* normal) const;
+    SurfacePoint grid_closest_point(const Vec3& p_local, double max_distance_m, ContactCache& cache) const;
 };
 
 }  // namespace traverse

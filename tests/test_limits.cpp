@@ -1,5 +1,6 @@
 // Resource limits and non-finite input: each is refused with a sentence that
 // names the file and the place, before the reader does the expensive work.
+#include "assets/dem_write.hpp"
 #include "assets/model_io.hpp"
 #include "assets/rover_io.hpp"
 #include "assets/scenario_io.hpp"
@@ -80,15 +81,37 @@ TEST_F(Limits, DemWhoseSideIsAbsurdIsRefusedFromItsHeader) {
     EXPECT_TRUE(refused_with(r, "huge.dem.json")) << all_errors(r);
 }
 
-TEST_F(Limits, DemThatWouldNeedAbsurdMemoryIsRefusedBeforeDecoding) {
-    // 6,000 x 6,000 cells: inside the side limit, but ~12 GiB to triangulate and index.
+TEST_F(Limits, DemThatWouldNeedTooMuchMemoryIsRefusedBeforeDecoding) {
+    // 6,000 x 6,000 cells: inside the side limit; as a height grid about
+    // 16 bytes a cell (550 MiB), over a 256 MiB budget.
     write("big.png", png_header_only(6'000, 6'000));
     const std::string dem = write("big.dem.json", R"({"dem": "big.png", "cell_m": 1, "origin": [0, 0], "z_range": [0, 1]})");
-    const auto r = load_terrain_mesh(dem);
+    TerrainLimits tight;
+    tight.max_memory_bytes = uint64_t(256) << 20;
+    const auto r = load_terrain(dem, tight);
     EXPECT_TRUE(refused_with(r, "MiB to load and index")) << all_errors(r);
-    EXPECT_GT(estimate_dem_bytes(6'000, 6'000), TerrainLimits{}.max_memory_bytes);
-    // A 2M-point DEM (the Victoria Crater case of issue 2) stays well inside.
-    EXPECT_LT(estimate_dem_bytes(1'500, 1'500), TerrainLimits{}.max_memory_bytes / 4);
+    EXPECT_GT(estimate_dem_bytes(6'000, 6'000), tight.max_memory_bytes);
+    // An 8M-triangle DEM (2,000 x 2,000 cells) opens in under 200 MB.
+    EXPECT_LT(estimate_dem_bytes(2'000, 2'000), uint64_t(200) << 20);
+}
+
+TEST_F(Limits, ADemAsAMeshCostsWhatAMeshCosts) {
+    // 100 x 100 cells: 160 kB as a height grid, about 3.3 MB as 19,602
+    // indexed triangles. A 1 MiB budget opens the grid and refuses the mesh.
+    DemGrid d;
+    d.width = d.height = 100;
+    d.cell_m = 0.5;
+    d.heights_m.assign(100 * 100, 0.0);
+    for (size_t i = 0; i < d.heights_m.size(); ++i) d.heights_m[i] = 0.01 * double(i % 37);
+    std::string err;
+    ASSERT_TRUE(write_dem((dir_ / "small").string(), d, &err)) << err;
+    TerrainLimits tight;
+    tight.max_memory_bytes = uint64_t(1) << 20;
+    const auto grid = load_terrain((dir_ / "small").string() + ".dem.json", tight);
+    ASSERT_TRUE(grid.ok()) << all_errors(grid);
+    EXPECT_EQ(grid.value->triangle_count(), 2u * 99 * 99);
+    const auto mesh = load_terrain_mesh((dir_ / "small").string() + ".dem.json", tight);
+    EXPECT_TRUE(refused_with(mesh, "as a mesh")) << all_errors(mesh);
 }
 
 TEST_F(Limits, MeshOverTheMemoryBudgetIsRefusedBeforeIndexing) {

@@ -19,6 +19,10 @@ if(TRAVERSE_BENCH)
   target_link_libraries(bench_check PRIVATE traverse_assets traverse_sequence traverse_sim benchmark::benchmark)
   add_executable(bench_editor bench_editor.cpp)  # issue 12: open to first frame, edit + redraw, orbit frame
   target_link_libraries(bench_editor PRIVATE traverse_editor_gui traverse_dem_write benchmark::benchmark)
+  add_executable(bench_dem_scaling bench_dem_scaling.cpp)  # issue 10: DEM open and drive cost against its size
+  target_link_libraries(bench_dem_scaling PRIVATE traverse_assets traverse_sim benchmark::benchmark)
+  target_compile_definitions(bench_dem_scaling PRIVATE TRAVERSE_MAKE_DEM="$<TARGET_FILE:make_dem>")
+  add_dependencies(bench_dem_scaling make_dem)
 endif()
 
 add_executable(make_dem make_dem.cpp)
