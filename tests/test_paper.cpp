@@ -101,9 +101,16 @@ TEST(Paper, VictoriaCraterLikeDrive) {
     const double diff = (a - b).head<2>().norm();
     std::printf("[paper] Victoria-like 4.4 m at 16-19 deg: no-slip vs slip end differ by %.2f m (%.1f %%)\n", diff,
                 100 * diff / 4.4);
-    EXPECT_GT(diff, 0.4);  // paper: "about 0.5 m, a total slip of 10 %"
-    EXPECT_LT(diff, 0.7);
-    EXPECT_LT(b.y(), a.y() - 0.4);  // the slip is down-slope (south)
+    // A prediction, and one that does not reproduce the paper's "about 0.5 m,
+    // a total slip of 10 %" (docs/paper-reproduction.md says why). Across the
+    // slope only the slide acts: beta * S(tilt) of the distance, in the plane,
+    // down-slope; with S = 1 % a degree and the tilt 16-19 degrees along the
+    // path, its horizontal part is bounded by
+    //   0.81 * 0.16 * 4.4 * cos 19 = 0.539 m  and  0.81 * 0.19 * 4.4 * cos 16 = 0.651 m,
+    // which excludes both the paper's 10 % (0.44 m) and 16 % (0.70 m).
+    EXPECT_GT(diff, 0.81 * 0.16 * 4.4 * std::cos(deg_to_rad(19.0)));
+    EXPECT_LT(diff, 0.81 * 0.19 * 4.4 * std::cos(deg_to_rad(16.0)));
+    EXPECT_LT(b.y(), a.y() - 0.5);  // the slip is down-slope (south)
 }
 
 // Fig 7: Opportunity sol 304, Endurance Crater. What the paper measured is
