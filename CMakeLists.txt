@@ -27,6 +27,17 @@ if(TRAVERSE_FUZZ)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
+# Precompiled headers: the heavy third-party headers most files include
+# (Eigen, nlohmann::json, CLI11, GoogleTest, Dear ImGui) are parsed once per
+# target instead of once per file; a parse is 5-7 s of the 10-20 s a file
+# costs. -DTRAVERSE_PCH=OFF builds without them.
+option(TRAVERSE_PCH "Precompile the heavy third-party headers" ON)
+function(traverse_pch target)
+  if(TRAVERSE_PCH)
+    target_precompile_headers(${target} PRIVATE ${ARGN})
+  endif()
+endfunction()
+
 find_package(PkgConfig REQUIRED)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(nlohmann_json 3 REQUIRED)

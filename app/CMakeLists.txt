@@ -35,3 +35,9 @@ add_library(traverse_editor_gui STATIC editor/gui.cpp editor/panel_files.cpp edi
 target_link_libraries(traverse_editor_gui PUBLIC traverse_editor_core traverse_render PkgConfig::IMGUI ${MESHOPTIMIZER_LIB})
 add_executable(traverse-editor editor/main.cpp)
 target_link_libraries(traverse-editor PRIVATE traverse_editor_gui PkgConfig::GLFW3 PkgConfig::X11)
+set(TRAVERSE_APP_PCH <CLI/CLI.hpp> <nlohmann/json.hpp> <Eigen/Core> <Eigen/Geometry> <filesystem> <functional>
+  <optional> <string> <vector>)
+traverse_pch(traverse_app ${TRAVERSE_APP_PCH})
+traverse_pch(traverse ${TRAVERSE_APP_PCH})
+traverse_pch(traverse_editor_core ${TRAVERSE_APP_PCH})
+traverse_pch(traverse_editor_gui ${TRAVERSE_APP_PCH} <imgui.h>)

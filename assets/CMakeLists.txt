@@ -25,3 +25,5 @@ target_link_libraries(traverse_assets PRIVATE PkgConfig::URDFDOM)
 find_package(OpenSSL REQUIRED COMPONENTS Crypto)
 target_sources(traverse_assets PRIVATE rules_io.cpp check_io.cpp sha256.cpp)
 target_link_libraries(traverse_assets PRIVATE OpenSSL::Crypto)
+traverse_pch(traverse_assets <nlohmann/json.hpp> <Eigen/Core> <Eigen/Geometry> <filesystem> <functional> <optional>
+  <string> <vector>)

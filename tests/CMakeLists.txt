@@ -4,13 +4,15 @@ include(GoogleTest)
 
 file(GLOB TRAVERSE_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp)
 add_executable(traverse_tests ${TRAVERSE_TEST_SOURCES})
-target_link_libraries(traverse_tests PRIVATE traverse_app traverse_editor_gui traverse_render traverse_plot GDAL::GDAL PNG::PNG GTest::gtest_main)
+target_link_libraries(traverse_tests PRIVATE traverse_synthetic traverse_app traverse_editor_gui traverse_render traverse_plot GDAL::GDAL PNG::PNG GTest::gtest_main)
 target_compile_definitions(traverse_tests PRIVATE
   TRAVERSE_SHARED_DIR="${TRAVERSE_SHARED_DIR}"
   TRAVERSE_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
   TRAVERSE_BINARY="$<TARGET_FILE:traverse>"
   TRAVERSE_EDITOR_BINARY="$<TARGET_FILE:traverse-editor>")
 add_dependencies(traverse_tests traverse traverse-editor)
+traverse_pch(traverse_tests <gtest/gtest.h> <nlohmann/json.hpp> <Eigen/Core> <Eigen/Geometry> <filesystem> <fstream>
+  <functional> <optional> <string> <vector>)
 # The mesh-terrain cache (assets/terrain_cache.hpp) of the tests and the CLI
 # runs they start lives in the build tree, not the user's ~/.cache.
 gtest_discover_tests(traverse_tests DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 600
