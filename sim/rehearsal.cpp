@@ -520,13 +520,15 @@ private:
     }
 
     // Conditions that persist over many poses: one event when a condition
-    // starts, one ("<code>_end", with its worst value) when it has been absent
-    // kConditionGapSamples samples. Decided from the recorded samples alone,
-    // so that rehearse_from continues exactly as the full run.
+    // starts, one ("<code>_end", with its worst value) once it has been absent
+    // kConditionGapS seconds. Decided from the recorded samples alone, so
+    // that rehearse_from continues exactly as the full run.
     void conditions(int who, const std::string& where) {
         const std::vector<Sample>& S = out_.samples;
         const size_t n = S.size() - 1;
-        const size_t gap = size_t(kConditionGapSamples);
+        // j: the earliest sample before n less than the gap before it.
+        size_t j = n;
+        while (j > 0 && S[n].time_s - S[j - 1].time_s < kConditionGapS) --j;
         struct Condition {
             uint32_t flag;
             Event::Kind kind;
@@ -542,17 +544,14 @@ private:
         };
         for (const Condition& c : kConditions) {
             auto has = [&](size_t i) { return (S[i].flags & c.flag) != 0; };
-            auto absent = [&](size_t from, size_t to) {  // [from, to]
-                for (size_t i = from; i <= to; ++i)
-                    if (has(i)) return false;
-                return true;
-            };
-            if (has(n)) {
-                // Starts: not seen in the previous `gap` samples.
-                if (n == 0 || absent(n >= gap ? n - gap : 0, n - 1)) start_event(c.flag, c.kind, c.code, who, where);
-            } else if (n > gap && has(n - gap - 1) && absent(n - gap, n)) {
-                end_event(c.flag, c.code, who, n - gap);
-            }
+            bool recent = false;  // seen within the gap before n
+            for (size_t i = j; i < n && !recent; ++i) recent = has(i);
+            // Ends: last seen at j - 1, just the gap ago, and not at n - 1's
+            // turn (j - 1 was still within the gap before n - 1).
+            if (!recent && j > 0 && has(j - 1) && S[n - 1].time_s - S[j - 1].time_s < kConditionGapS)
+                end_event(c.flag, c.code, j);
+            // Starts: not seen within the gap before.
+            if (has(n) && !recent) start_event(c.flag, c.kind, c.code, who, where);
         }
     }
 
@@ -587,7 +586,7 @@ private:
     }
 
     // The end of a condition that was last seen before sample `first_clear`.
-    void end_event(uint32_t flag, const char* code, int who, size_t first_clear) {
+    void end_event(uint32_t flag, const char* code, size_t first_clear) {
         const std::vector<Sample>& S = out_.samples;
         size_t from = first_clear;
         while (from > 0 && (S[from - 1].flags & flag)) --from;
@@ -612,7 +611,6 @@ private:
                 break;
         }
         // The command of the sample where it ended, not of the one that confirmed it.
-        (void)who;
         const int command = first_clear == 0 ? -1 : S[first_clear].command;
         out_.events.push_back({Event::Kind::Info, command, first_clear, std::string(code) + "_end", b,
                                p_site_rover(S[first_clear].state)});

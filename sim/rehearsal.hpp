@@ -79,7 +79,7 @@ struct Event {
     size_t sample = 0;
     // Stable id: off_terrain, hole, keepout, blocked, drop, no_support, nan, effects, turn_not_converged
     // (stops); tilt, unstable, high_centre, not_converged, joint_limit, lift_off (conditions, reported when
-    // they start; "<code>_end", an Info event, when they have been absent for kConditionGapSamples samples).
+    // they start; "<code>_end", an Info event, when they have been absent for kConditionGapS seconds).
     std::string code;
     std::string message;  // for a rover driver; "{at}" stands for at_m in the user's frame
     Vec3 at_m{0, 0, 0};   // where it happened, site frame
@@ -99,8 +99,10 @@ constexpr double kMaxClimbAngleRad = 85.0 * 3.14159265358979323846 / 180.0;
 constexpr double kMaxDescendAngleRad = 89.0 * 3.14159265358979323846 / 180.0;
 
 // A condition (tilt, lift-off, ...) counts as ended once it has been absent
-// this many samples: a wheel that flickers on and off the ground is one episode.
-constexpr int kConditionGapSamples = 10;
+// this long (rehearsal time, so the same at every step size; 2.5 s is about
+// 10 cm at MER's drive speed): a wheel that flickers on and off the ground is
+// one episode.
+constexpr double kConditionGapS = 2.5;
 
 struct Rehearsal {
     std::vector<Sample> samples;

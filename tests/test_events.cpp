@@ -1,6 +1,6 @@
 // How persistent conditions are reported (sim/rehearsal.hpp, Event): once
 // when they start, once ("<code>_end") when they have been absent for
-// kConditionGapSamples samples, with the command they happened in; and a
+// kConditionGapS seconds, with the command they happened in; and a
 // re-run from an edited command reports exactly what a full run does.
 // (Tilt and high_centre once across commands, and the start pose's tilt as
 // the start's, are in test_clearance.cpp.)
@@ -99,8 +99,8 @@ TEST(Events, ATiltThatStartsMidDriveIsThatCommandsAndEndsOnceOverTheTop) {
 
 // Every condition's events follow from the samples' flags by the rule in
 // sim/rehearsal.hpp, applied here on its own: a start when a flag is set and
-// was clear for the kConditionGapSamples samples before, an end (at the first
-// clear sample) once it has been clear for that many samples. A rough drive
+// was not seen in the kConditionGapS seconds before, an end (at the first
+// clear sample) once it was last seen that long ago. A rough drive
 // with stiff bogies lifts wheels and hits joint limits over and over, with
 // gaps shorter and longer than the debounce.
 TEST(Events, EveryConditionsEventsFollowFromItsFlagsByTheDebounceRule) {
@@ -112,7 +112,6 @@ TEST(Events, EveryConditionsEventsFollowFromItsFlagsByTheDebounceRule) {
     }));
     const Rehearsal r = rehearse(m, t, {arc_command(1.3), arc_command(0.9, 4.0), arc_command(1.0)}, {-2, 0.3, 0.1});
     ASSERT_TRUE(r.completed);
-    const size_t gap = size_t(kConditionGapSamples);
     const std::map<std::string, uint32_t> flags = {{"lift_off", kFlagLiftOff},     {"joint_limit", kFlagJointLimit},
                                                    {"tilt", kFlagTiltLimit},       {"unstable", kFlagUnstable},
                                                    {"not_converged", kFlagNotConverged}, {"high_centre", kFlagHighCentre}};
@@ -124,15 +123,15 @@ TEST(Events, EveryConditionsEventsFollowFromItsFlagsByTheDebounceRule) {
         size_t last_on = 0;
         bool on = false;
         for (size_t i = 0; i < S.size(); ++i) {
+            if (on && S[i].time_s - S[last_on].time_s >= kConditionGapS) {
+                ends.push_back(last_on + 1);  // last seen the gap ago: ended at the sample after
+                on = false;
+            }
             if (has(i)) {
                 if (!on) starts.push_back(i);
                 else if (i - last_on > 1) ++flickers;  // a gap inside one episode
                 on = true;
                 last_on = i;
-            } else if (on && i - last_on == gap + 0) {
-                // clear for samples last_on+1 .. i (gap of them): ended at last_on + 1
-                ends.push_back(last_on + 1);
-                on = false;
             }
         }
         episodes += int(starts.size());
