@@ -599,8 +599,11 @@ std::string write_file_atomic(const std::string& path, const std::string& text) 
     }
     std::filesystem::rename(tmp, path, ec);
     if (ec) {
-        std::filesystem::remove(tmp, ec);
-        return path + ": cannot write the file: " + ec.message();
+        const std::string why = std::filesystem::is_directory(p) ? std::string("a folder of that name is in the way")
+                                                                 : ec.message();
+        std::error_code ignored;
+        std::filesystem::remove(tmp, ignored);
+        return path + ": cannot write the file: " + why;
     }
     return "";
 }

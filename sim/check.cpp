@@ -190,7 +190,10 @@ std::vector<RuleViolation> check_rehearsal(const Rehearsal& r, const CheckContex
     std::array<bool, kWheels> lift_reported{};
     double joint_m = 0.0;
     bool joint_reported = false;
-    bool keepin_reported = false;
+    // Keep-in: per command, a near-miss once and a departure once (a
+    // departure after a near-miss is still reported).
+    int keepin_command = std::numeric_limits<int>::min();
+    bool keepin_near_reported = false, keepin_left_reported = false;
     const double nan = std::numeric_limits<double>::quiet_NaN();
 
     for (size_t i = 0; i < r.samples.size(); ++i) {
@@ -222,7 +225,11 @@ std::vector<RuleViolation> check_rehearsal(const Rehearsal& r, const CheckContex
                 col.add(rule::kKeepout, i, d, margin[z], std::move(msg), zone.name);
             }
         }
-        if (rules.keepin && !keepin.empty() && !keepin_reported) {
+        if (cmd != keepin_command) {
+            keepin_command = cmd;
+            keepin_near_reported = keepin_left_reported = false;
+        }
+        if (rules.keepin && !keepin.empty() && !keepin_left_reported) {
             double depth = -std::numeric_limits<double>::infinity();
             const Zone* best = &keepin.front();
             for (const Zone& z : keepin) {
@@ -232,9 +239,11 @@ std::vector<RuleViolation> check_rehearsal(const Rehearsal& r, const CheckContex
                     best = &z;
                 }
             }
-            const bool broke = rules.keepin_margin_m > 0 ? depth < rules.keepin_margin_m : depth < 0;
-            if (broke) {
-                keepin_reported = true;
+            const bool left = depth < 0;
+            const bool near = !left && rules.keepin_margin_m > 0 && depth < rules.keepin_margin_m;
+            if ((left && !keepin_left_reported) || (near && !keepin_near_reported)) {
+                keepin_near_reported = true;
+                keepin_left_reported = left;
                 const std::string what = keepin_fp ? "the rover footprint" : "the rover centre";
                 std::string msg = depth < 0 ? what + " left the keep-in corridor" +
                                                   (keepin.size() > 1 ? "s" : " '" + best->name + "'") + " " + where

@@ -2,6 +2,7 @@
 // rule has a drive that trips it and one that passes just inside its limit.
 // Limits are set from what the physics must give (a straight ARC on flat
 // ground ends at its length, a plane's tilt is its slope), not from runs.
+#include "assets/check_io.hpp"
 #include "assets/rover_io.hpp"
 #include "assets/rules_io.hpp"
 #include "sequence/command_rules.hpp"
@@ -11,7 +12,10 @@
 
 #include <gtest/gtest.h>
 
+#include <unistd.h>
+
 #include <algorithm>
+#include <filesystem>
 #include <cmath>
 
 using namespace traverse;
@@ -143,6 +147,27 @@ TEST(CheckRules, KeepInCorridor) {
     d.rules.keepin_margin_m = 0.5;  // must stay half a metre inside
     EXPECT_FALSE(has(d.run({arc_command(4.48)}), rule::kKeepin));
     EXPECT_TRUE(has(d.run({arc_command(4.52)}), rule::kKeepin));
+}
+
+// A near-miss within the margin does not hide a later exit: per command, a
+// near-miss once and a departure once. The corridor ends at x = 5 with a
+// 0.5 m margin, so the centre is within the margin from 4.5 m and out at 5 m.
+TEST(CheckRules, KeepInNearMissThenExitAreBothReportedEachCommand) {
+    Drive d;
+    d.keepin = {box("corridor", -1.0, -1.0, 5.0, 1.0)};
+    d.rules.keepin_margin_m = 0.5;
+    std::vector<RuleViolation> k;
+    for (const RuleViolation& v : d.run({arc_command(4.7), arc_command(0.6)}))
+        if (v.code == rule::kKeepin) k.push_back(v);
+    ASSERT_EQ(k.size(), 3u);
+    EXPECT_EQ(k[0].command, 0);
+    EXPECT_NE(k[0].message.find("came within"), std::string::npos) << k[0].message;
+    EXPECT_NEAR(k[0].state.pose.x_m, 4.5, 0.03);
+    EXPECT_EQ(k[1].command, 1);  // still within the margin as command 2 starts
+    EXPECT_NE(k[1].message.find("came within"), std::string::npos) << k[1].message;
+    EXPECT_EQ(k[2].command, 1);
+    EXPECT_NE(k[2].message.find("left the keep-in corridor"), std::string::npos) << k[2].message;
+    EXPECT_NEAR(k[2].state.pose.x_m, 5.0, 0.03);
 }
 
 TEST(CheckRules, TiltOnAPlaneIsItsSlope) {
@@ -357,4 +382,20 @@ TEST(RulesFile, BadInputNamesTheFieldAndSuggests) {
         }
         EXPECT_NE(msg.find(c.words), std::string::npos) << c.text << " -> " << msg;
     }
+}
+
+// A report written over a folder of the same name says so (it once said
+// "cannot write the file: Success": the error code was overwritten by the
+// clean-up before its message was read), and leaves no temporary file.
+TEST(WriteFileAtomic, AFolderInTheWayIsNamed) {
+    const auto dir = std::filesystem::temp_directory_path() / ("traverse-atomic-" + std::to_string(::getpid()));
+    std::filesystem::create_directories(dir / "report.json");
+    const std::string err = traverse::write_file_atomic((dir / "report.json").string(), "{}");
+    EXPECT_NE(err.find("report.json"), std::string::npos) << err;
+    EXPECT_NE(err.find("a folder of that name is in the way"), std::string::npos) << err;
+    EXPECT_EQ(err.find("Success"), std::string::npos) << err;
+    int left = 0;
+    for (const auto& e : std::filesystem::directory_iterator(dir)) left += e.path().filename() != "report.json";
+    EXPECT_EQ(left, 0) << "the temporary file is removed";
+    std::filesystem::remove_all(dir);
 }
