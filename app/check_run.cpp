@@ -327,11 +327,16 @@ void print_check(const CheckRun& run, bool quiet) {
         const Vec3 c = to_convention(Vec3(s.ellipse.x_m, s.ellipse.y_m, 0), run.frame);
         std::printf("  end 95%% ellipse: centre (%.3f, %.3f), semi-axes %.3f x %.3f m, major axis at %.1f deg\n", c.x(),
                     c.y(), s.ellipse.semi_major_m, s.ellipse.semi_minor_m, s.ellipse.angle_deg);
-    } else if (run.spec) {
+    } else if (run.spec && run.dispersion.end > run.dispersion.first) {
         std::printf("dispersion shard %d/%d: samples %d..%d of %d in %.2f s (merge the shards with "
                     "traverse merge-dispersion)\n",
                     run.dispersion.shard_index, run.dispersion.shard_count, run.dispersion.first,
                     run.dispersion.end - 1, run.dispersion.samples, run.dispersion_wall_s);
+    } else if (run.spec) {
+        std::printf("dispersion shard %d/%d: no samples (%d samples split %d ways leave this shard empty; "
+                    "merge-dispersion takes it as it is)\n",
+                    run.dispersion.shard_index, run.dispersion.shard_count, run.dispersion.samples,
+                    run.dispersion.shard_count);
     }
     std::printf("check %s: %s (%zu violation%s%s)\n", w.scenario.file.c_str(), run.passed ? "PASSED" : "FAILED", count,
                 count == 1 ? "" : "s",

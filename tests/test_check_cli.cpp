@@ -2,6 +2,8 @@
 // meets them: exit codes, the report's fields, the refusal and --force, the
 // record reproducing bit for bit and refusing a changed input, shards merging
 // to the single run's bits, and bad input (exit 2, nothing written).
+#include "tests/cli_run.hpp"
+
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
@@ -15,29 +17,11 @@ using nlohmann::json;
 
 namespace {
 
-struct CliRun {
-    int code = -1;
-    std::string output;
-};
+using traverse::testing_cli::CliRun;
+using traverse::testing_cli::slurp;
 
-CliRun run(const std::string& args) {
-    const std::string cmd = std::string(TRAVERSE_BINARY) + " " + args + " 2>&1";
-    CliRun r;
-    FILE* p = popen(cmd.c_str(), "r");
-    char buf[4096];
-    size_t n;
-    while ((n = fread(buf, 1, sizeof buf, p)) > 0) r.output.append(buf, n);
-    const int status = pclose(p);
-    r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-    return r;
-}
+CliRun run(const std::string& args) { return traverse::testing_cli::run_program(TRAVERSE_BINARY, args); }
 
-std::string slurp(const fs::path& p) {
-    std::ifstream f(p, std::ios::binary);
-    std::stringstream ss;
-    ss << f.rdbuf();
-    return ss.str();
-}
 
 class CheckCli : public ::testing::Test {
 protected:

@@ -1,5 +1,7 @@
 // The traverse command line as a user meets it: exit codes (0 ok, 1 problem
 // found, 2 bad input), file:line:col errors, the output files of rehearse.
+#include "tests/cli_run.hpp"
+
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
@@ -12,29 +14,11 @@ namespace fs = std::filesystem;
 
 namespace {
 
-struct CliRun {
-    int code = -1;
-    std::string output;  // stdout + stderr
-};
+using traverse::testing_cli::CliRun;
+using traverse::testing_cli::slurp;
 
-CliRun run(const std::string& args) {
-    const std::string cmd = std::string(TRAVERSE_BINARY) + " " + args + " 2>&1";
-    CliRun r;
-    FILE* p = popen(cmd.c_str(), "r");
-    char buf[4096];
-    size_t n;
-    while ((n = fread(buf, 1, sizeof buf, p)) > 0) r.output.append(buf, n);
-    const int status = pclose(p);
-    r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-    return r;
-}
+CliRun run(const std::string& args) { return traverse::testing_cli::run_program(TRAVERSE_BINARY, args); }
 
-std::string slurp(const fs::path& p) {
-    std::ifstream f(p);
-    std::stringstream ss;
-    ss << f.rdbuf();
-    return ss.str();
-}
 
 class Cli : public ::testing::Test {
 protected:

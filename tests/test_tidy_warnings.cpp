@@ -5,6 +5,8 @@
 #include "assets/model_io.hpp"
 #include "sequence/parser.hpp"
 
+#include "tests/cli_run.hpp"
+
 #include <gtest/gtest.h>
 
 #include <cstdio>
@@ -19,22 +21,9 @@ namespace {
 
 const fs::path kSource = TRAVERSE_SOURCE_DIR;
 
-struct CliRun {
-    int code = -1;
-    std::string output;
-};
+using traverse::testing_cli::CliRun;
 
-CliRun run_cli(const std::string& args) {
-    const std::string cmd = std::string(TRAVERSE_BINARY) + " " + args + " 2>&1";
-    CliRun r;
-    FILE* p = popen(cmd.c_str(), "r");
-    char buf[4096];
-    size_t n;
-    while ((n = fread(buf, 1, sizeof buf, p)) > 0) r.output.append(buf, n);
-    const int status = pclose(p);
-    r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-    return r;
-}
+CliRun run_cli(const std::string& args) { return traverse::testing_cli::run_program(TRAVERSE_BINARY, args); }
 
 fs::path scratch(const std::string& name) {
     const fs::path dir = fs::temp_directory_path() / ("traverse_tidy_" + name);

@@ -147,7 +147,7 @@ EditorGui::EditorGui() : impl_(std::make_unique<Impl>()) {
 
 EditorGui::~EditorGui() { shutdown(); }
 
-bool EditorGui::init(std::string* error, bool) {
+bool EditorGui::init(std::string* error) {
     if (!impl_->renderer.init(error)) return false;
     IMGUI_CHECKVERSION();
     if (!ImGui::GetCurrentContext()) ImGui::CreateContext();
@@ -540,8 +540,6 @@ void EditorGui::frame(Session& s, int W, int H, double dt_s, Image* out) {
                     }
                     if (click && ui_.drag_zone.empty() && ui_.hover_m) ui_.zone_points.push_back(ui_.hover_m->head<2>());
                     if (ImGui::IsMouseReleased(ImGuiMouseButton_Left)) ui_.drag_zone.clear();
-                } else if (ui_.tool == GuiState::Tool::Navigate && drag_l) {
-                    // orbit handled above
                 }
             }
             // The readout of the point under the mouse, in the viewport's corner.

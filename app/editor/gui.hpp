@@ -79,7 +79,7 @@ public:
     EditorGui();
     ~EditorGui();
     // Creates the ImGui context and the GL objects in the current context.
-    bool init(std::string* error, bool install_glfw_callbacks_for = false);
+    bool init(std::string* error);
     void shutdown();
 
     // One frame of the whole window (width x height pixels) into the current

@@ -32,9 +32,7 @@ int first_changed(const RehearsalJob& before, const RehearsalJob& after, bool wi
         before.start.y_m != after.start.y_m || before.start.yaw_rad != after.start.yaw_rad ||
         !same_zones(before.keepout, after.keepout))
         return 0;
-    if (with_model && model_to_json(before.model.effects.empty() ? ModelSpec{} : before.model) !=
-                          model_to_json(after.model))
-        return 0;
+    if (with_model && model_to_json(before.model) != model_to_json(after.model)) return 0;
     const size_t n = std::min(before.commands.size(), after.commands.size());
     size_t i = 0;
     while (i < n && same_command(before.commands[i], after.commands[i])) ++i;
