@@ -205,8 +205,10 @@ std::optional<CheckRun> run_check(const CheckArgs& a) {
 
     if (a.dispersion > 0) {
         const uint64_t seed = a.seed ? *a.seed : run.rules.dispersion.seed.value_or(1);
+        // With no model file and no rules file, what is dispersed is the scenario's drive.
         Loaded<DispersionSpec> spec =
-            make_dispersion_spec(run.model ? &run.model->file : nullptr, run.model_path,
+            make_dispersion_spec(run.model ? &run.model->file : nullptr,
+                                 run.model_path.empty() ? world.scenario.file : run.model_path,
                                  run.model ? &run.model->file.spec : nullptr, run.rules, a.dispersion, seed);
         print_diagnostics(spec.warnings, "warning");
         if (!spec.ok()) {

@@ -154,6 +154,13 @@ TEST(HeightGrid, RefusesAGridWithoutATriangle) {
     EXPECT_NE(err.find("no triangles"), std::string::npos) << err;
 }
 
+TEST(HeightGrid, RefusesCellsSmallerThanAMicrometre) {
+    HeightGrid g = rough_grid(4, 4, 1e-9, -1e-9, 5, false);  // nanometre cells: a unit mistake
+    std::string err;
+    EXPECT_FALSE(Terrain::build(g, &err));
+    EXPECT_NE(err.find("micrometre"), std::string::npos) << err;
+}
+
 // A DEM file opens as a height grid, and a drive over it is the drive over
 // its triangles indexed as a mesh (to well under a millimetre at the end).
 TEST(HeightGrid, ADemDriveMatchesTheDriveOnItsMesh) {
