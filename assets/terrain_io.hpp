@@ -14,7 +14,7 @@
 namespace traverse {
 
 // What a terrain may cost. The memory estimate covers the reader's buffers
-// and the Terrain built from them: about 16 bytes per DEM cell (a DEM is kept
+// and the Terrain built from them: about 24 bytes per DEM cell (a DEM is kept
 // as a height grid), 170 per mesh triangle (a TerrainMesh and the index built
 // from it); a terrain over the budget is refused before it is decoded (DEMs)
 // or before it is merged and indexed (meshes).

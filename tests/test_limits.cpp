@@ -83,7 +83,7 @@ TEST_F(Limits, DemWhoseSideIsAbsurdIsRefusedFromItsHeader) {
 
 TEST_F(Limits, DemThatWouldNeedTooMuchMemoryIsRefusedBeforeDecoding) {
     // 6,000 x 6,000 cells: inside the side limit; as a height grid about
-    // 16 bytes a cell (550 MiB), over a 256 MiB budget.
+    // 24 bytes a cell (820 MiB), over a 256 MiB budget.
     write("big.png", png_header_only(6'000, 6'000));
     const std::string dem = write("big.dem.json", R"({"dem": "big.png", "cell_m": 1, "origin": [0, 0], "z_range": [0, 1]})");
     TerrainLimits tight;
@@ -96,7 +96,7 @@ TEST_F(Limits, DemThatWouldNeedTooMuchMemoryIsRefusedBeforeDecoding) {
 }
 
 TEST_F(Limits, ADemAsAMeshCostsWhatAMeshCosts) {
-    // 100 x 100 cells: 160 kB as a height grid, about 3.3 MB as 19,602
+    // 100 x 100 cells: 240 kB as a height grid, about 3.3 MB as 19,602
     // indexed triangles. A 1 MiB budget opens the grid and refuses the mesh.
     DemGrid d;
     d.width = d.height = 100;
