@@ -229,6 +229,148 @@ public:
         return it;
     }
 
+    // Height of the centre of mass and its gradient with respect to q (the
+    // mass is the chassis's: the joints move none of it).
+    double com_height(const Vec6& q) const {
+        const Mat3 R = rot(Vec3::UnitZ(), pose_.yaw_rad) * rot(Vec3::UnitY(), -q[kPitch]) * rot(Vec3::UnitX(), q[kRoll]);
+        return q[kZ] + (R * m_.centre_of_mass_m).z();
+    }
+    Vec6 com_gradient(const Vec6& q) const {
+        const Mat3 Rz = rot(Vec3::UnitZ(), pose_.yaw_rad);
+        const Mat3 Ry = rot(Vec3::UnitY(), -q[kPitch]);
+        const Vec3 rx = rot(Vec3::UnitX(), q[kRoll]) * m_.centre_of_mass_m;
+        Vec6 g = Vec6::Zero();
+        g[kZ] = 1.0;
+        g[kRoll] = (Rz * Ry * Vec3::UnitX().cross(rx)).z();
+        g[kPitch] = (Rz * (-Vec3::UnitY()).cross(Ry * rx)).z();
+        return g;
+    }
+
+    // Gravity's rest from a configuration that meets the enabled contacts: an
+    // active-set descent of the centre of mass's height with the wheels as
+    // unilateral contacts and the joint limits as bounds. Where the contacts
+    // and limits leave the rover a way to move (a bogie with one wheel down
+    // and one lifted), it moves along it, downhill, until a limit stops it or
+    // a lifted wheel touches (then that wheel carries). At a stationary
+    // point a limit that holds nothing (its reaction would pull the joint
+    // back into its range) is let go and the descent goes on. Returns the
+    // iterations used.
+    int descend(Vec6& q, Evaluation& ev, std::array<bool, kWheels>& enabled, int budget) {
+        using MatJ = Eigen::Matrix<double, Eigen::Dynamic, 6, 0, kWheels, 6>;
+        using VecL = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kWheels, 1>;
+        std::array<bool, 6> released{};
+        int used = 0;
+        for (int round = 0; round < 4 * kWheels && used < budget; ++round, ++used) {
+            std::array<bool, 6> held{};
+            for (int j = kRocker; j <= kBogieR; ++j) {
+                const bool locked = hi_[j] - lo_[j] < 1e-12;
+                held[j] = locked || (!released[j] && (q[j] <= lo_[j] + 1e-9 || q[j] >= hi_[j] - 1e-9));
+            }
+            std::array<int, kWheels> rows{};
+            int n = 0;
+            for (int i = 0; i < kWheels; ++i)
+                if (enabled[i]) rows[n++] = i;
+            // Six wheels down and no joint held (the usual pose): six
+            // independent contacts fix all six coordinates, no limit to let go.
+            if (n == kWheels && std::none_of(held.begin(), held.end(), [](bool h) { return h; })) break;
+            MatJ J(n, 6);
+            for (int r = 0; r < n; ++r) J.row(r) = ev.gradient[rows[r]].transpose();
+            const Vec6 g = com_gradient(q);
+            Vec6 g_free = g;
+            MatJ J_free = J;
+            for (int j = 0; j < 6; ++j)
+                if (held[j]) {
+                    g_free[j] = 0.0;
+                    J_free.col(j).setZero();
+                }
+            // Loads: grad f = J^T lambda on the free coordinates (least squares).
+            Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kWheels, kWheels> N = J_free * J_free.transpose();
+            N.diagonal().array() += 1e-12;
+            const VecL lambda = N.ldlt().solve(J_free * g_free);
+            const Vec6 d = -(g_free - J_free.transpose() * lambda);
+            if (!d.allFinite() || !lambda.allFinite()) break;
+            if (d.cwiseAbs().maxCoeff() > 1e-7) {
+                // Downhill along the contacts: as far as 5 cm or 0.05 rad, a
+                // joint's limit, or the first lifted wheel that would touch.
+                double t = 0.05 / d.cwiseAbs().maxCoeff();
+                for (int j = kRocker; j <= kBogieR; ++j) {
+                    if (held[j]) continue;
+                    if (d[j] > 0) t = std::min(t, std::max(0.0, hi_[j] - q[j]) / d[j]);
+                    if (d[j] < 0) t = std::min(t, std::max(0.0, q[j] - lo_[j]) / -d[j]);
+                }
+                int touch = -1;
+                for (int i = 0; i < kWheels; ++i) {
+                    if (enabled[i] || !ev.wheel[i].has_surface || over_hole_[i]) continue;
+                    const double rate = ev.gradient[i].dot(d);
+                    if (rate >= 0) continue;
+                    const double ti = std::max(0.0, ev.residual[i]) / -rate;
+                    if (ti < t) {
+                        t = ti;
+                        touch = i;
+                    }
+                }
+                std::array<bool, kWheels> next = enabled;
+                if (touch >= 0) next[touch] = true;
+                const double f0 = com_height(q);
+                bool accepted = false;
+                Vec6 q_try;
+                Evaluation ev_try;
+                for (int ls = 0; ls < 6 && !accepted; ++ls, t *= 0.5) {
+                    q_try = (q + t * d).cwiseMax(lo_).cwiseMin(hi_);
+                    for (int j = 0; j < 6; ++j)
+                        if (held[j]) q_try[j] = q[j];
+                    evaluate(q_try, ev_try);
+                    used += solve(q_try, ev_try, next, budget - used);
+                    if (max_abs_residual(ev_try, next) > 10 * opt_.tolerance_m) continue;
+                    accepted = com_height(q_try) < f0 || touch >= 0;
+                }
+                if (!accepted) break;
+                // A lifted wheel the step's curvature (or an edge) put in the
+                // ground carries too; if the contacts cannot then be met, the
+                // step is not taken.
+                bool sunk = false;
+                for (int i = 0; i < kWheels; ++i)
+                    if (!next[i] && ev_try.wheel[i].has_surface && !over_hole_[i] &&
+                        ev_try.wheel[i].gap_m < -opt_.contact_gap_m) {
+                        next[i] = true;
+                        sunk = true;
+                    }
+                if (sunk) {
+                    used += solve(q_try, ev_try, next, budget - used);
+                    if (max_abs_residual(ev_try, next) > 10 * opt_.tolerance_m) break;
+                    for (int i = 0; i < kWheels; ++i)
+                        if (!next[i] && ev_try.wheel[i].has_surface && !over_hole_[i] &&
+                            ev_try.wheel[i].gap_m < -opt_.contact_gap_m)
+                            sunk = false;
+                    if (!sunk) break;
+                }
+                q = q_try;
+                ev = ev_try;
+                enabled = next;
+                released = {};  // a limit let go and met again holds again
+                continue;
+            }
+            // Stationary: every held limit must hold. (Wheels are not lifted
+            // here by the sign of their normal loads: on an edge that sign says
+            // a frictionless wheel would slide off it, which a driven wheel
+            // does not. The contact-set search below lifts wheels.)
+            double worst = -1e-9;
+            int let_go = -1;
+            const Vec6 reaction = g - J.transpose() * lambda;
+            for (int j = kRocker; j <= kBogieR; ++j) {
+                if (!held[j] || hi_[j] - lo_[j] < 1e-12) continue;
+                const double pull = q[j] <= lo_[j] + 1e-9 ? reaction[j] : -reaction[j];  // >= 0: the limit holds
+                if (pull < worst) {
+                    worst = pull;
+                    let_go = j;
+                }
+            }
+            if (let_go < 0) break;
+            released[let_go] = true;
+        }
+        return used;
+    }
+
     bool over_hole(int i) const { return over_hole_[i]; }
 
     // Once a settle per wheel: is there terrain right under it? Free when the
@@ -385,6 +527,13 @@ SettleResult settle(const RoverModel& model, const Terrain& terrain, Pose2 comma
         }
     }
 
+    // Gravity's rest on these contacts. Not over a hole: where the terrain
+    // is unknown so is the rest (the drive stops there); the pose stays the
+    // nearest that meets the known contacts.
+    bool any_hole = false;
+    for (int i = 0; i < kWheels; ++i) any_hole |= sys.over_hole(i);
+    if (feasible && !any_hole) result.iterations += sys.descend(q, ev, enabled, options.max_iterations);
+
     // The contact set gravity chooses. Where joints at their limits leave
     // wheels relaxed, other sets of wheels may hold the rover too: try
     // bringing each relaxed wheel down, alone or in place of one that
@@ -430,6 +579,8 @@ SettleResult settle(const RoverModel& model, const Terrain& terrain, Pose2 comma
                 const int used = sys.solve(c.q, c.ev, set, options.max_iterations);
                 result.iterations += used;
                 if (ContactSystem::max_abs_residual(c.ev, set) > 10 * options.tolerance_m) return;
+                result.iterations += sys.descend(c.q, c.ev, c.enabled, options.max_iterations);
+                set = c.enabled;
                 for (int i = 0; i < kWheels; ++i)
                     if (!set[i] && c.ev.wheel[i].has_surface && c.ev.wheel[i].gap_m < -options.contact_gap_m) return;
                 judge(c);

@@ -556,16 +556,15 @@ void expect_cold_settle_rests_where_gravity_puts_it(const Scene& sc) {
 // The test's own answer, on ground where it is known: flat, the rover level
 // on six wheels with every joint at zero; a 3 cm block under lm, within
 // the bogie's reach (5.2 cm), all six down with no joint at a limit.
-// KNOWN SETTLE DEFECT (found by these tests, not yet fixed; docs/kinematics.md):
-// with one wheel of a bogie lifted, the settle leaves that bogie free where
-// gravity would turn it to its limit -- its Gauss-Newton step stops at the
-// nearest solution of the contact equations, not the lowest -- so the pose
-// is not an equilibrium (the test measures a torque imbalance of 0.11-0.14
-// there, 1e-16 where it passes): the bogie ends at 4.95 deg instead of 5,
-// z 0.1-3 mm high; a wheel that would have to pull stays down; a tripod
-// 0.45 mm above the lowest is kept. The four DISABLED_ tests below
-// reproduce it (run with --gtest_also_run_disabled_tests); they are to be
-// enabled with the fix.
+// A settle defect these tests found (fixed by the settle's descent,
+// sim/settle.cpp, docs/kinematics.md): with one wheel of a bogie lifted, the
+// settle left that bogie free where gravity turns it to its limit -- its
+// Gauss-Newton step stopped at the nearest solution of the contact
+// equations, not the lowest -- so the pose was no equilibrium (a torque
+// imbalance of 0.11-0.14 in the message's terms): the bogie at 4.95 deg
+// instead of 5, z 0.1-3 mm high; a wheel that would have to pull stayed
+// down; a tripod 0.45 mm above the lowest was kept. The last four tests
+// below reproduced it.
 
 TEST(ContactSet, GravitysAnswerOnFlatGroundAndASmallBlockIsSixWheelsDown) {
     const RoverModel m = mer_bogies_at(5.0);
@@ -628,12 +627,12 @@ TEST(ContactSet, ColdSettleHoldsTheLiftedWheelsLinkAtItsLimit) {
 // A bogie with one wheel on the ground and the other lifted is in
 // equilibrium only at a joint limit: the ground's push on the one wheel
 // turns the bogie about its pivot until the limit stops it. Gravity's
-// answer has the bogie at its limit (the limit's multiplier positive). As
-// this test was written the settle stops short of it (bogie 4.95, 4.98,
-// -2.82 degrees; the last also on the wrong wheels): the set it solves
-// leaves the bogie free and its least-squares step ends at the nearest
-// solution, not the lowest; its configuration is no equilibrium (the
-// message's residual is about 0.1).
+// answer has the bogie at its limit (the limit's multiplier positive).
+// Before the settle's descent it stopped short of it (bogie 4.95, 4.98,
+// -2.82 degrees; the last also on the wrong wheels): the set it solved
+// left the bogie free and its least-squares step ended at the nearest
+// solution, not the lowest; that configuration is no equilibrium (the
+// message's residual was about 0.1).
 //  - lm on 10 cm: lr 11.6 cm up, bogie_l at +5. Next lowest (lf lifted
 //    instead): 1.1 mm higher.
 //  - uneven (yaw 30; lf +5 cm, lr +9, rf +3, rm +8, rr -2): bogie_l at -5
@@ -642,7 +641,7 @@ TEST(ContactSet, ColdSettleHoldsTheLiftedWheelsLinkAtItsLimit) {
 //    bogies at -5, lm 4.3 cm and rm 1.8 cm up. Next: 13 mm higher.
 //  - lf on 6, lm on 13, rf on 5 (yaw -40): lf 12.9 cm up, bogie_l at +5,
 //    five others down. Next lowest (lr lifted instead of lf): 0.09 mm higher.
-TEST(ContactSet, DISABLED_ColdSettleTurnsABogieWithOneWheelDownToItsLimit) {
+TEST(ContactSet, ColdSettleTurnsABogieWithOneWheelDownToItsLimit) {
     const Pose2 p0{0, 0, 0}, p1{0.4, -0.3, deg_to_rad(30)};
     for (const Scene& sc : std::vector<Scene>{
              {"lm on 10 cm", 25, p0, {{1, 0.10}}},
@@ -659,17 +658,17 @@ TEST(ContactSet, DISABLED_ColdSettleTurnsABogieWithOneWheelDownToItsLimit) {
 // on a 12 cm block, keeping rf on the ground would need a negative load on
 // it (multiplier -0.17) with lr carrying nothing on a free bogie; gravity
 // lifts rf (10.6 mm) and turns bogie_l to -5 (lm 17 mm up), the rocker at +3:
-// 1.8 mm lower. (As written, the settle keeps rf: its wheels are judged by
-// their gaps, not by the sign of their loads.)
-TEST(ContactSet, DISABLED_ColdSettleLiftsAWheelThatWouldHaveToPull) {
+// 1.8 mm lower. (Before the descent the settle kept rf; now the contact-set
+// search's alternative with rf lifted descends to this rest, which is lower.)
+TEST(ContactSet, ColdSettleLiftsAWheelThatWouldHaveToPull) {
     expect_cold_settle_rests_where_gravity_puts_it({"rocker +-3, lf on 12 cm", 3, {0, 0, 0}, {{0, 0.12}}});
 }
 
 // Two tripods, both strict local minima: rocker limited to +-3, rf on 15 cm
 // and lr on 6 cm (yaw 30). Gravity rests on lr, rf, rr (all three joints at
 // limits), 0.45 mm below lm, lr, rf with rm and rr hanging (where the
-// settle, as written, stays).
-TEST(ContactSet, DISABLED_ColdSettleFindsTheLowerOfTwoTripods) {
+// settle stayed before its descent).
+TEST(ContactSet, ColdSettleFindsTheLowerOfTwoTripods) {
     expect_cold_settle_rests_where_gravity_puts_it(
         {"rocker +-3, rf on 15 cm, lr on 6 cm", 3, {0.4, -0.3, deg_to_rad(30)}, {{3, 0.15}, {2, 0.06}}});
 }
@@ -708,10 +707,10 @@ void expect_drive_rests_where_gravity_puts_it(const Patch& patch, int min_judged
 
 // A 10 cm block 0.6 m long under the left wheels: lf on it (bogie_l at -5,
 // lm lifted), lm on it (bogie_l at +5, lr lifted: the case of
-// ColdSettleTurnsABogieWithOneWheelDownToItsLimit, which the settle, as of
-// this test's writing, leaves at bogie_l 4.952 degrees), lr on it (bogie_l
-// at -5, lm lifted).
-TEST(ContactSet, DISABLED_DrivingOverABlockUnderTheLeftWheelsEveryPoseRestsWhereGravityPutsIt) {
+// ColdSettleTurnsABogieWithOneWheelDownToItsLimit, which the settle before
+// its descent left at bogie_l 4.952 degrees), lr on it (bogie_l at -5, lm
+// lifted).
+TEST(ContactSet, DrivingOverABlockUnderTheLeftWheelsEveryPoseRestsWhereGravityPutsIt) {
     const double y = builtin_mer().wheels[0].centre_rover_m.y();
     expect_drive_rests_where_gravity_puts_it({0.0, 0.60, y - 0.25, y + 0.25, 0.10}, 15);
 }

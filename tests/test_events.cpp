@@ -108,7 +108,7 @@ TEST(Events, EveryConditionsEventsFollowFromItsFlagsByTheDebounceRule) {
     m.bogie_min_rad = deg_to_rad(-5);
     m.bogie_max_rad = deg_to_rad(5);
     const Terrain t = build_or_die(grid_mesh(-6, -6, 300, 300, 0.04, [](double x, double y) {
-        return 0.06 * std::sin(3.1 * x) * std::cos(2.3 * y) + 0.04 * std::sin(5.3 * y + x);
+        return 0.03 * std::sin(6.2 * x) * std::cos(4.6 * y) + 0.02 * std::sin(10.6 * y + 2 * x);
     }));
     const Rehearsal r = rehearse(m, t, {arc_command(1.3), arc_command(0.9, 4.0), arc_command(1.0)}, {-2, 0.3, 0.1});
     ASSERT_TRUE(r.completed);
