@@ -192,13 +192,7 @@ TEST(HeightGrid, ADemDriveMatchesTheDriveOnItsMesh) {
     EXPECT_EQ(grid.value->triangle_count(), mesh->triangle_count());
 
     const RoverModel m = builtin_mer();
-    Command a;
-    a.kind = Command::Kind::Arc;
-    a.length_m = 14.0;
-    Command b = a;
-    b.length_m = 3.0;
-    b.radius_m = 4.0;
-    const std::vector<Command> cmds = {a, b};
+    const std::vector<Command> cmds = {arc_command(14.0), arc_command(3.0, 4.0)};
     const Rehearsal rg = rehearse(m, *grid.value, cmds, {-8, 0, 0.1});
     const Rehearsal rm = rehearse(m, *mesh, cmds, {-8, 0, 0.1});
     ASSERT_EQ(rg.samples.size(), rm.samples.size());

@@ -24,6 +24,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <stdexcept>
 #include <set>
 
 using namespace traverse;
@@ -257,8 +258,9 @@ const World& world(const std::string& name) {
         WorldOptions o;
         o.quiet = true;
         auto w = load_world((kScenarios / name / "scenario.json").string(), o);
-        EXPECT_TRUE(w.has_value()) << name;
-        if (!w) std::abort();
+        // A clean failure of the test that asked (gtest reports the
+        // exception), not an abort: the scenarios read ../shared/data.
+        if (!w) throw std::runtime_error("scenario " + name + " does not load (is " + kShared.string() + " there?)");
         it = cache.emplace(name, std::move(*w)).first;
     }
     return it->second;

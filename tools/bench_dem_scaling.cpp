@@ -112,12 +112,7 @@ void drive(benchmark::State& state, bool as_mesh) {
         return;
     }
     const RoverModel m = builtin_mer();
-    Command a;
-    a.kind = Command::Kind::Arc;
-    a.length_m = 30.0;
-    Command b = a;
-    b.radius_m = 20.0;
-    const std::vector<Command> cmds = {a, b};
+    const std::vector<Command> cmds = {arc_command(30.0), arc_command(30.0, 20.0)};
     double metres = 0;
     for (auto _ : state) {
         Rehearsal r = rehearse(m, *t, cmds, {-30, -10, 0.3});

@@ -55,12 +55,7 @@ BENCHMARK(BM_SettleWarm1M)->Repetitions(5)->ReportAggregatesOnly(true);
 void BM_Drive100m1M(benchmark::State& state) {
     const Terrain& t = million_triangle_terrain();
     const RoverModel m = builtin_mer();
-    Command a;
-    a.kind = Command::Kind::Arc;
-    a.length_m = 50.0;
-    Command b = a;
-    b.radius_m = 40.0;
-    const std::vector<Command> cmds = {a, b};
+    const std::vector<Command> cmds = {arc_command(50.0), arc_command(50.0, 40.0)};
     size_t poses = 0;
     for (auto _ : state) {
         Rehearsal r = rehearse(m, t, cmds, {-40, -20, 0.2});

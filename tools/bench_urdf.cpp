@@ -57,19 +57,7 @@ const Terrain& same_size_synthetic() {
 
 // 50 m: the bundled real-terrain scenarios' drive.
 std::vector<Command> drive_50m() {
-    Command a;
-    a.kind = Command::Kind::Arc;
-    a.length_m = 20.0;
-    Command b = a;
-    b.length_m = 15.0;
-    b.radius_m = 25.0;
-    Command t;
-    t.kind = Command::Kind::Turn;
-    t.turn_rad = deg_to_rad(-40.0);
-    Command c = a;
-    c.length_m = 15.0;
-    c.radius_m = -30.0;
-    return {a, b, t, c};
+    return {arc_command(20.0), arc_command(15.0, 25.0), turn_command(-40.0, false), arc_command(15.0, -30.0)};
 }
 const Pose2 kStart{-20.0, -10.0, deg_to_rad(30.0)};
 
