@@ -169,7 +169,9 @@ public:
 
     // Gauss-Newton with line search and joint limits until the enabled
     // contacts are met or no progress is possible. Returns iterations used.
-    int solve(Vec6& q, Evaluation& ev, const std::array<bool, kWheels>& enabled, int budget) {
+    // `held`: coordinates kept where they are (the descent's joints at a limit).
+    int solve(Vec6& q, Evaluation& ev, const std::array<bool, kWheels>& enabled, int budget,
+              const std::array<bool, 6>* held = nullptr) {
         int it = 0;
         for (; it < budget; ++it) {
             const double f0 = merit(ev, enabled);
@@ -182,7 +184,7 @@ public:
                 g.noalias() += ev.residual[i] * ev.gradient[i];
             }
             // Active set: a coordinate at a bound, pushed outward, is frozen.
-            std::array<bool, 6> frozen{};
+            std::array<bool, 6> frozen = held ? *held : std::array<bool, 6>{};
             Vec6 step;
             for (int pass = 0; pass < 4; ++pass) {
                 Mat6 A = H;
@@ -253,18 +255,21 @@ public:
     // and one lifted), it moves along it, downhill, until a limit stops it or
     // a lifted wheel touches (then that wheel carries). At a stationary
     // point a limit that holds nothing (its reaction would pull the joint
-    // back into its range) is let go and the descent goes on. Returns the
-    // iterations used.
+    // back into its range) is let go and the descent goes on. At most
+    // kDescentRounds moves; returns the solver iterations used.
+    static constexpr int kDescentRounds = 4 * kWheels;
     int descend(Vec6& q, Evaluation& ev, std::array<bool, kWheels>& enabled, int budget) {
-        using MatJ = Eigen::Matrix<double, Eigen::Dynamic, 6, 0, kWheels, 6>;
-        using VecL = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kWheels, 1>;
+        using MatA = Eigen::Matrix<double, Eigen::Dynamic, 6, 0, kWheels + 3, 6>;
+        using VecA = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kWheels + 3, 1>;
         std::array<bool, 6> released{};
         int used = 0;
-        for (int round = 0; round < 4 * kWheels && used < budget; ++round, ++used) {
+        for (int round = 0; round < kDescentRounds && used < budget; ++round) {
             std::array<bool, 6> held{};
+            int n_held = 0;
             for (int j = kRocker; j <= kBogieR; ++j) {
                 const bool locked = hi_[j] - lo_[j] < 1e-12;
                 held[j] = locked || (!released[j] && (q[j] <= lo_[j] + 1e-9 || q[j] >= hi_[j] - 1e-9));
+                n_held += held[j];
             }
             std::array<int, kWheels> rows{};
             int n = 0;
@@ -272,31 +277,42 @@ public:
                 if (enabled[i]) rows[n++] = i;
             // Six wheels down and no joint held (the usual pose): six
             // independent contacts fix all six coordinates, no limit to let go.
-            if (n == kWheels && std::none_of(held.begin(), held.end(), [](bool h) { return h; })) break;
-            MatJ J(n, 6);
-            for (int r = 0; r < n; ++r) J.row(r) = ev.gradient[rows[r]].transpose();
-            const Vec6 g = com_gradient(q);
-            Vec6 g_free = g;
-            MatJ J_free = J;
-            for (int j = 0; j < 6; ++j)
+            // Fewer than three: no support to descend on (reported unstable).
+            if ((n == kWheels && n_held == 0) || n < 3) break;
+            // The active constraints' gradients: the carrying wheels, then the
+            // held joints (unit rows). Gravity balanced by them, in the least
+            // squares sense: g = A^T m; what is left, -(g - A^T m), is the
+            // steepest way down that keeps them (zero at an equilibrium).
+            MatA A(n + n_held, 6);
+            for (int r = 0; r < n; ++r) A.row(r) = ev.gradient[rows[r]].transpose();
+            std::array<int, 3> held_joint{};
+            for (int j = kRocker, r = n; j <= kBogieR; ++j)
                 if (held[j]) {
-                    g_free[j] = 0.0;
-                    J_free.col(j).setZero();
+                    A.row(r).setZero();
+                    A(r, j) = 1.0;
+                    held_joint[r - n] = j;
+                    ++r;
                 }
-            // Loads: grad f = J^T lambda on the free coordinates (least squares).
-            Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kWheels, kWheels> N = J_free * J_free.transpose();
+            const Vec6 g = com_gradient(q);
+            Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kWheels + 3, kWheels + 3> N = A * A.transpose();
             N.diagonal().array() += 1e-12;
-            const VecL lambda = N.ldlt().solve(J_free * g_free);
-            const Vec6 d = -(g_free - J_free.transpose() * lambda);
-            if (!d.allFinite() || !lambda.allFinite()) break;
+            const VecA mult = N.ldlt().solve(A * g);
+            Vec6 d = -(g - A.transpose() * mult);
+            for (int j = 0; j < 6; ++j)
+                if (held[j]) d[j] = 0.0;
+            if (!d.allFinite() || !mult.allFinite()) break;
             if (d.cwiseAbs().maxCoeff() > 1e-7) {
                 // Downhill along the contacts: as far as 5 cm or 0.05 rad, a
                 // joint's limit, or the first lifted wheel that would touch.
                 double t = 0.05 / d.cwiseAbs().maxCoeff();
+                int cut_joint = -1;
                 for (int j = kRocker; j <= kBogieR; ++j) {
                     if (held[j]) continue;
-                    if (d[j] > 0) t = std::min(t, std::max(0.0, hi_[j] - q[j]) / d[j]);
-                    if (d[j] < 0) t = std::min(t, std::max(0.0, q[j] - lo_[j]) / -d[j]);
+                    const double room = d[j] > 0 ? hi_[j] - q[j] : d[j] < 0 ? q[j] - lo_[j] : 1e300;
+                    if (std::max(0.0, room) / std::abs(d[j]) < t) {
+                        t = std::max(0.0, room) / std::abs(d[j]);
+                        cut_joint = j;
+                    }
                 }
                 int touch = -1;
                 for (int i = 0; i < kWheels; ++i) {
@@ -307,61 +323,67 @@ public:
                     if (ti < t) {
                         t = ti;
                         touch = i;
+                        cut_joint = -1;
                     }
                 }
-                std::array<bool, kWheels> next = enabled;
-                if (touch >= 0) next[touch] = true;
+                // Line search: lower, every enabled contact met, no lifted
+                // wheel in the ground. At the touch point the touching wheel
+                // carries from there on (the body may rise by the solver's
+                // tolerance band to meet it exactly, never more).
                 const double f0 = com_height(q);
                 bool accepted = false;
                 Vec6 q_try;
                 Evaluation ev_try;
+                std::array<bool, kWheels> next;
                 for (int ls = 0; ls < 6 && !accepted; ++ls, t *= 0.5) {
+                    next = enabled;
+                    const bool touching = touch >= 0 && ls == 0;
+                    if (touching) next[touch] = true;
                     q_try = (q + t * d).cwiseMax(lo_).cwiseMin(hi_);
                     for (int j = 0; j < 6; ++j)
                         if (held[j]) q_try[j] = q[j];
                     evaluate(q_try, ev_try);
-                    used += solve(q_try, ev_try, next, budget - used);
-                    if (max_abs_residual(ev_try, next) > 10 * opt_.tolerance_m) continue;
-                    accepted = com_height(q_try) < f0 || touch >= 0;
-                }
-                if (!accepted) break;
-                // A lifted wheel the step's curvature (or an edge) put in the
-                // ground carries too; if the contacts cannot then be met, the
-                // step is not taken.
-                bool sunk = false;
-                for (int i = 0; i < kWheels; ++i)
-                    if (!next[i] && ev_try.wheel[i].has_surface && !over_hole_[i] &&
-                        ev_try.wheel[i].gap_m < -opt_.contact_gap_m) {
-                        next[i] = true;
-                        sunk = true;
-                    }
-                if (sunk) {
-                    used += solve(q_try, ev_try, next, budget - used);
-                    if (max_abs_residual(ev_try, next) > 10 * opt_.tolerance_m) break;
+                    used += solve(q_try, ev_try, next, std::max(1, budget - used), &held);
+                    // A lifted wheel the step's curvature (or an edge) put in the ground carries too.
+                    bool sunk = false;
                     for (int i = 0; i < kWheels; ++i)
                         if (!next[i] && ev_try.wheel[i].has_surface && !over_hole_[i] &&
-                            ev_try.wheel[i].gap_m < -opt_.contact_gap_m)
-                            sunk = false;
-                    if (!sunk) break;
+                            ev_try.wheel[i].gap_m < -opt_.contact_gap_m) {
+                            next[i] = true;
+                            sunk = true;
+                        }
+                    if (sunk) used += solve(q_try, ev_try, next, std::max(1, budget - used), &held);
+                    if (max_abs_residual(ev_try, next) > 10 * opt_.tolerance_m) continue;
+                    bool in_ground = false;
+                    for (int i = 0; i < kWheels; ++i)
+                        in_ground |= !next[i] && ev_try.wheel[i].has_surface && !over_hole_[i] &&
+                                     ev_try.wheel[i].gap_m < -opt_.contact_gap_m;
+                    if (in_ground) continue;
+                    const double f = com_height(q_try);
+                    accepted = f < f0 || ((touching || sunk) && f <= f0 + opt_.contact_gap_m);
                 }
+                if (!accepted) break;
                 q = q_try;
                 ev = ev_try;
                 enabled = next;
-                released = {};  // a limit let go and met again holds again
+                // A limit let go stays free until the step that meets it again.
+                if (cut_joint >= 0) released[cut_joint] = false;
                 continue;
             }
-            // Stationary: every held limit must hold. (Wheels are not lifted
-            // here by the sign of their normal loads: on an edge that sign says
-            // a frictionless wheel would slide off it, which a driven wheel
-            // does not. The contact-set search below lifts wheels.)
-            double worst = -1e-9;
+            // Stationary: every held limit must hold (its multiplier pushes
+            // the joint into the limit). Wheels are not lifted here by the
+            // sign of their normal loads: on an edge that sign says a
+            // frictionless wheel would slide off it, which a driven wheel does
+            // not (the contact-set search lifts wheels).
+            const double tol = -1e-9 * std::max(1.0, g.norm());
+            double worst = tol;
             int let_go = -1;
-            const Vec6 reaction = g - J.transpose() * lambda;
-            for (int j = kRocker; j <= kBogieR; ++j) {
-                if (!held[j] || hi_[j] - lo_[j] < 1e-12) continue;
-                const double pull = q[j] <= lo_[j] + 1e-9 ? reaction[j] : -reaction[j];  // >= 0: the limit holds
-                if (pull < worst) {
-                    worst = pull;
+            for (int r = n; r < n + n_held; ++r) {
+                const int j = held_joint[r - n];
+                if (hi_[j] - lo_[j] < 1e-12) continue;
+                const double push = q[j] <= lo_[j] + 1e-9 ? mult[r] : -mult[r];  // >= 0: the limit holds
+                if (push < worst) {
+                    worst = push;
                     let_go = j;
                 }
             }
@@ -579,7 +601,7 @@ SettleResult settle(const RoverModel& model, const Terrain& terrain, Pose2 comma
                 const int used = sys.solve(c.q, c.ev, set, options.max_iterations);
                 result.iterations += used;
                 if (ContactSystem::max_abs_residual(c.ev, set) > 10 * options.tolerance_m) return;
-                result.iterations += sys.descend(c.q, c.ev, c.enabled, options.max_iterations);
+                if (!any_hole) result.iterations += sys.descend(c.q, c.ev, c.enabled, options.max_iterations);
                 set = c.enabled;
                 for (int i = 0; i < kWheels; ++i)
                     if (!set[i] && c.ev.wheel[i].has_surface && c.ev.wheel[i].gap_m < -options.contact_gap_m) return;
