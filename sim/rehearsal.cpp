@@ -70,6 +70,7 @@ public:
     }
 
     double wheel_distance_m = 0.0;
+    const SettleResult& contacts() const { return last_; }
 
 private:
     bool arc(int i, const Command& c) {
@@ -655,6 +656,7 @@ Rehearsal rehearse(const RoverModel& rover, const Terrain& terrain, const std::v
             if (!d.drive(i)) break;
         out.completed = i == int(commands.size());
     }
+    out.end_contacts = d.contacts();
     finish(out, t0, options);
     return out;
 }
@@ -662,12 +664,15 @@ Rehearsal rehearse(const RoverModel& rover, const Terrain& terrain, const std::v
 Rehearsal rehearse_from(const RoverModel& rover, const Terrain& terrain, const std::vector<Command>& commands,
                         const Rehearsal& previous, int first_changed, Pose2 start,
                         const RehearsalOptions& options) {
-    if (first_changed <= 0 || first_changed >= int(previous.command_first_sample.size()))
+    const int done = int(previous.command_first_sample.size());
+    const bool append = first_changed == done && previous.completed && previous.commands == done &&
+                        !previous.samples.empty() && first_changed < int(commands.size());
+    if (first_changed <= 0 || (first_changed >= done && !append))
         return rehearse(rover, terrain, commands, start, options);
     const auto t0 = std::chrono::steady_clock::now();
     Rehearsal out;
     out.commands = int(commands.size());
-    const size_t keep = previous.command_first_sample[first_changed] + 1;
+    const size_t keep = append ? previous.samples.size() : previous.command_first_sample[first_changed] + 1;
     out.samples.assign(previous.samples.begin(), previous.samples.begin() + keep);
     out.command_first_sample.assign(previous.command_first_sample.begin(),
                                     previous.command_first_sample.begin() + first_changed);
@@ -679,11 +684,12 @@ Rehearsal rehearse_from(const RoverModel& rover, const Terrain& terrain, const s
     for (size_t k = 0; k < keep; ++k)
         if (out.samples[k].flags & kFlagNotConverged) ++out.not_converged;
     Driver d(rover, terrain, commands, options, out);
-    d.resume(out.samples.back(), previous.command_start_contacts[first_changed]);
+    d.resume(out.samples.back(), append ? previous.end_contacts : previous.command_start_contacts[first_changed]);
     int i = first_changed;
     for (; i < int(commands.size()); ++i)
         if (!d.drive(i)) break;
     out.completed = i == int(commands.size());
+    out.end_contacts = d.contacts();
     finish(out, t0, options);
     return out;
 }

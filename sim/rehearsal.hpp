@@ -110,6 +110,7 @@ struct Rehearsal {
     std::vector<size_t> command_first_sample;  // index of the sample each command starts from
     std::vector<RoverState> command_start;     // state at each command's start
     std::vector<SettleResult> command_start_contacts;  // and its contacts (what rehearse_from resumes from)
+    SettleResult end_contacts;                 // the last pose's contacts (rehearse_from appends from them)
     bool completed = false;  // all commands done
     int commands = 0;
     double wall_s = 0.0;
@@ -121,7 +122,9 @@ Rehearsal rehearse(const RoverModel& rover, const Terrain& terrain, const std::v
                    Pose2 start, const RehearsalOptions& options = {});
 
 // Re-runs from command `first_changed` on, reusing `previous` before it. The
-// result equals a full rehearse() of the same inputs.
+// result equals a full rehearse() of the same inputs. first_changed equal to
+// previous's command count (commands appended to a completed drive) continues
+// from its last pose.
 Rehearsal rehearse_from(const RoverModel& rover, const Terrain& terrain,
                         const std::vector<Command>& commands, const Rehearsal& previous,
                         int first_changed, Pose2 start, const RehearsalOptions& options = {});

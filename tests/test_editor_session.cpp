@@ -830,6 +830,21 @@ TEST(EditorSession, EditingTheLastCommandReusesTheDriveAndMatchesAFreshSessionBi
     expect_same_samples(*s.current(), *fresh.current());
 }
 
+// A command appended to a completed drive is rehearsed alone: the drive
+// before it is kept (a driver composing a 100 m sequence command by command
+// waits for the new command only), and the result is a fresh session's.
+TEST(EditorSession, AppendingACommandRehearsesOnlyTheNewCommand) {
+    Session s;
+    open_and_wait(s, kDefaultScenario);
+    ASSERT_EQ(s.commands().size(), 7u);
+    ASSERT_TRUE(s.current()->completed);
+    ASSERT_TRUE(s.apply(append_action(arc_command(0.5, 2.0))).ok);
+    s.wait();
+    ASSERT_TRUE(s.result_is_current());
+    EXPECT_EQ(s.result()->rigid_from, 7);  // only the appended command was rehearsed
+    expect_same_samples(*s.current(), fresh_rehearsal(s, false));
+}
+
 TEST(EditorSession, EditingTheLastCommandWithTheModelOnReusesBothDrivesExactly) {
     Session s;
     open_and_wait(s, kDefaultScenario);

@@ -266,6 +266,43 @@ TEST(Rehearsal, RerunFromACommandThatStartsWithALiftedWheelIsBitIdentical) {
     }
 }
 
+// Appending to a completed drive continues from its last pose (its contacts
+// as they were, a wheel in the air included) and gives the full run's drive
+// bit for bit, events included; a drive that stopped is run again in full.
+TEST(Rehearsal, AppendingToACompletedDriveContinuesFromItsEndBitIdentically) {
+    RoverModel m = builtin_mer();
+    m.bogie_min_rad = deg_to_rad(-5);
+    m.bogie_max_rad = deg_to_rad(5);
+    const Terrain t = build_or_die(grid_mesh(-6, -6, 300, 300, 0.04, [](double x, double y) {
+        return 0.06 * std::sin(3.1 * x) * std::cos(2.3 * y) + 0.04 * std::sin(5.3 * y + x);
+    }));
+    std::vector<Command> cmds = {arc(1.3), arc(0.9, 4.0)};
+    const Rehearsal first = rehearse(m, t, cmds, {-2, 0.3, 0.1});
+    ASSERT_TRUE(first.completed);
+    cmds.push_back(arc(1.0, -3.0));
+    cmds.push_back(turn_by(25));
+    const Rehearsal full = rehearse(m, t, cmds, {-2, 0.3, 0.1});
+    const Rehearsal part = rehearse_from(m, t, cmds, first, 2, {-2, 0.3, 0.1});
+    ASSERT_TRUE(part.completed);
+    EXPECT_EQ(hash_samples(full), hash_samples(part));
+    ASSERT_EQ(full.events.size(), part.events.size());
+    for (size_t i = 0; i < full.events.size(); ++i) {
+        EXPECT_EQ(full.events[i].code, part.events[i].code);
+        EXPECT_EQ(full.events[i].sample, part.events[i].sample);
+    }
+    EXPECT_EQ(full.command_first_sample, part.command_first_sample);
+    EXPECT_EQ(full.samples.back().distance_m, part.samples.back().distance_m);
+    // The reuse is real: the kept samples are the first drive's, untouched.
+    EXPECT_EQ(part.command_first_sample[2], first.samples.size() - 1);
+
+    // A drive that stopped (off the map) cannot be continued: appending runs it all again.
+    const Terrain small = build_or_die(tilted_plane(0.0, 0.0, 3.0, 0.25));
+    const Rehearsal stopped = rehearse(m, small, {arc(10.0)}, {0, 0, 0});
+    ASSERT_FALSE(stopped.completed);
+    const Rehearsal again = rehearse_from(m, small, {arc(10.0), arc(1.0)}, stopped, 1, {0, 0, 0});
+    EXPECT_EQ(hash_samples(again), hash_samples(rehearse(m, small, {arc(10.0), arc(1.0)}, {0, 0, 0})));
+}
+
 TEST(Rehearsal, ATurnToTheHeadingAlreadyHeldAddsNoDistance) {
     const RoverModel m = builtin_mer();
     Command face_east = turn_command(0.0, true);

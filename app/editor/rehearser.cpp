@@ -111,7 +111,10 @@ void Rehearser::run() {
                 *from = first;
                 if (size_t(first) == job.commands.size() && previous->job.commands.size() == job.commands.size())
                     return prev;  // nothing this drive depends on changed (e.g. only the telemetry)
-                if (first > 0 && size_t(first) < prev->command_start.size())  // rehearse_from resumes at a command start
+                // rehearse_from resumes at a command start, or after the last
+                // command of a completed drive (an appended command)
+                if (first > 0 && (size_t(first) < prev->command_start.size() ||
+                                  (size_t(first) == prev->command_start.size() && prev->completed)))
                     return std::make_shared<const Rehearsal>(rehearse_from(*job.rover, *job.terrain, job.commands, *prev,
                                                                            first, job.start, opt));
             }
