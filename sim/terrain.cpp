@@ -56,35 +56,50 @@ void cell_triangles(int c, int r, Valid&& valid, Emit&& emit) {
 
 }  // namespace
 
-TerrainMesh triangulate(const HeightGrid& g) {
-    TerrainMesh mesh;
-    if (g.cols < 2 || g.rows < 2) return mesh;
-    const size_t n = size_t(g.cols) * size_t(g.rows);
+// The triangulation of a grid of cols x rows nodes (`valid(i)`, `z(i)` for
+// node i = r * cols + c), one rule for the mesh a DEM becomes and the mesh a
+// height grid draws: `vertex(x, y, z)` for each valid node in order, then
+// `triangle(a, b, c)` with the vertices' indices.
+template <typename Valid, typename Z, typename OnVertex, typename OnTriangle>
+void triangulate_nodes(int cols, int rows, double x0, double y0, double dx, double dy, Valid&& valid_node, Z&& z,
+                       OnVertex&& vertex, OnTriangle&& triangle) {
+    if (cols < 2 || rows < 2) return;
+    const size_t n = size_t(cols) * size_t(rows);
     std::vector<uint32_t> index(n, UINT32_MAX);
-    size_t valid_count = 0;
-    for (size_t i = 0; i < n; ++i) valid_count += g.valid[i] ? 1 : 0;
-    mesh.vertices_m.reserve(valid_count);
-    for (int r = 0; r < g.rows; ++r) {
-        const double y = g.y0_m + r * g.dy_m;
-        for (int c = 0; c < g.cols; ++c) {
-            const size_t i = size_t(r) * size_t(g.cols) + size_t(c);
-            if (!g.valid[i]) continue;
-            index[i] = uint32_t(mesh.vertices_m.size());
-            mesh.vertices_m.emplace_back(g.x0_m + c * g.dx_m, y, g.z_m[i]);
+    uint32_t next = 0;
+    for (int r = 0; r < rows; ++r) {
+        const double y = y0 + r * dy;
+        for (int c = 0; c < cols; ++c) {
+            const size_t i = size_t(r) * size_t(cols) + size_t(c);
+            if (!valid_node(i)) continue;
+            index[i] = next++;
+            vertex(x0 + c * dx, y, z(i));
         }
     }
     // Counter-clockwise seen from above when x grows with c and y falls with r;
     // otherwise swap two corners.
-    const bool flip = (g.dx_m > 0) != (g.dy_m < 0);
-    auto id = [&](const std::array<int, 2>& node) { return index[size_t(node[1]) * size_t(g.cols) + size_t(node[0])]; };
+    const bool flip = (dx > 0) != (dy < 0);
+    auto id = [&](const std::array<int, 2>& node) { return index[size_t(node[1]) * size_t(cols) + size_t(node[0])]; };
     auto valid = [&](const std::array<int, 2>& node) { return id(node) != UINT32_MAX; };
-    mesh.triangles.reserve(2 * size_t(g.cols - 1) * size_t(g.rows - 1));
-    for (int r = 0; r + 1 < g.rows; ++r)
-        for (int c = 0; c + 1 < g.cols; ++c)
+    for (int r = 0; r + 1 < rows; ++r)
+        for (int c = 0; c + 1 < cols; ++c)
             cell_triangles(c, r, valid, [&](int, const auto& a, const auto& b, const auto& cc) {
-                if (flip) mesh.triangles.push_back({id(a), id(cc), id(b)});
-                else mesh.triangles.push_back({id(a), id(b), id(cc)});
+                if (flip) triangle(id(a), id(cc), id(b));
+                else triangle(id(a), id(b), id(cc));
             });
+}
+
+TerrainMesh triangulate(const HeightGrid& g) {
+    TerrainMesh mesh;
+    if (g.cols < 2 || g.rows < 2) return mesh;
+    size_t valid_count = 0;
+    for (uint8_t v : g.valid) valid_count += v ? 1 : 0;
+    mesh.vertices_m.reserve(valid_count);
+    mesh.triangles.reserve(2 * size_t(g.cols - 1) * size_t(g.rows - 1));
+    triangulate_nodes(
+        g.cols, g.rows, g.x0_m, g.y0_m, g.dx_m, g.dy_m, [&](size_t i) { return g.valid[i] != 0; },
+        [&](size_t i) { return g.z_m[i]; }, [&](double x, double y, double z) { mesh.vertices_m.emplace_back(x, y, z); },
+        [&](uint32_t a, uint32_t b, uint32_t c) { mesh.triangles.push_back({a, b, c}); });
     return mesh;
 }
 
@@ -222,25 +237,15 @@ const std::vector<Eigen::Vector3f>& Terrain::local_vertices() const {
 const std::vector<std::array<uint32_t, 3>>& Terrain::triangles() const {
     if (!grid_) return indices_;
     std::call_once(lazy_->once, [&] {
+        // Straight from the stored grid (no copy of it), by the rule the
+        // DEM's mesh is made with.
         const Grid& g = *grid_;
-        HeightGrid h;
-        h.cols = g.cols;
-        h.rows = g.rows;
-        h.x0_m = g.x0;
-        h.y0_m = g.y0;
-        h.dx_m = g.dx;
-        h.dy_m = g.dy;
-        h.z_m.resize(g.z.size());
-        h.valid.resize(g.z.size());
-        for (size_t i = 0; i < g.z.size(); ++i) {
-            h.valid[i] = !std::isnan(g.z[i]);
-            h.z_m[i] = h.valid[i] ? double(g.z[i]) : 0.0;
-        }
-        TerrainMesh m = triangulate(h);
-        h = {};
-        lazy_->vertices.reserve(m.vertices_m.size());
-        for (const Vec3& v : m.vertices_m) lazy_->vertices.push_back(v.cast<float>());
-        lazy_->triangles = std::move(m.triangles);
+        lazy_->triangles.reserve(triangle_count_);
+        triangulate_nodes(
+            g.cols, g.rows, g.x0, g.y0, g.dx, g.dy, [&](size_t i) { return !std::isnan(g.z[i]); },
+            [&](size_t i) { return double(g.z[i]); },
+            [&](double x, double y, double z) { lazy_->vertices.emplace_back(float(x), float(y), float(z)); },
+            [&](uint32_t a, uint32_t b, uint32_t c) { lazy_->triangles.push_back({a, b, c}); });
     });
     return lazy_->triangles;
 }

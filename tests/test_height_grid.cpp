@@ -70,7 +70,13 @@ void expect_same_surface(const HeightGrid& g) {
     EXPECT_NEAR((t.grid.max_m() - t.mesh.max_m()).norm(), 0.0, 1e-3);
     // The rendering mesh is the triangulation.
     EXPECT_EQ(t.grid.triangles().size(), t.mesh.triangle_count());
-    EXPECT_EQ(t.grid.local_vertices().size(), t.mesh.local_vertices().size());
+    ASSERT_EQ(t.grid.local_vertices().size(), t.mesh.local_vertices().size());
+    EXPECT_EQ(t.grid.triangles(), t.mesh.triangles());
+    for (size_t i = 0; i < t.grid.local_vertices().size(); ++i) {
+        const Vec3 a = t.grid.local_vertices()[i].cast<double>() + t.grid.origin_m();
+        const Vec3 b = t.mesh.local_vertices()[i].cast<double>() + t.mesh.origin_m();
+        ASSERT_LT((a - b).norm(), 1e-4) << "vertex " << i;
+    }
 
     std::mt19937 rng(7);
     const Vec3 lo = t.mesh.min_m(), hi = t.mesh.max_m();
