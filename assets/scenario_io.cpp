@@ -189,6 +189,30 @@ bool read_polygon(JsonReader& r, const Json& j, const std::string& path, Polygon
 
 }  // namespace
 
+std::string zones_geojson_text(const std::vector<Zone>& zones, const char* name_property) {
+    Json features = Json::array();
+    for (const Zone& z : zones) {
+        Json polys = Json::array();
+        for (const PolygonPart& p : z.parts) {
+            Json rings = Json::array();
+            auto ring_json = [](const Ring& r) {
+                Json a = Json::array();
+                for (const Vec2& q : r) a.push_back({q.x(), q.y()});
+                if (!r.empty()) a.push_back({r.front().x(), r.front().y()});  // GeoJSON rings are closed
+                return a;
+            };
+            rings.push_back(ring_json(p.outer));
+            for (const Ring& h : p.holes) rings.push_back(ring_json(h));
+            polys.push_back(rings);
+        }
+        features.push_back({{"type", "Feature"},
+                            {"properties", {{name_property, z.name}}},
+                            {"geometry", {{"type", "MultiPolygon"}, {"coordinates", polys}}}});
+    }
+    const Json doc = {{"type", "FeatureCollection"}, {"features", features}};
+    return doc.dump(2) + "\n";
+}
+
 Loaded<std::vector<Zone>> load_zones(const std::string& path, const char* name_property) {
     Loaded<std::vector<Zone>> out;
     Loaded<Json> j = read_json_file(path, 256u << 20);

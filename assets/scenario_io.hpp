@@ -42,6 +42,9 @@ Loaded<std::string> read_text_file(const std::string& path, size_t max_bytes = 6
 // GeoJSON FeatureCollection of Polygon/MultiPolygon in site-frame metres.
 // `name_property` is "name" for keep-out zones, "material" for materials.
 Loaded<std::vector<Zone>> load_zones(const std::string& path, const char* name_property);
+// The zones as the GeoJSON text load_zones reads back (MultiPolygons, rings
+// closed, each zone's name under `name_property`).
+std::string zones_geojson_text(const std::vector<Zone>& zones, const char* name_property);
 
 // Frame conversion of a site position/heading between conventions.
 Vec3 to_convention(const Vec3& p_site, FrameConvention f);

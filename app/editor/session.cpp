@@ -69,29 +69,6 @@ std::optional<double> parse_number(const std::string& s) {
     return v;
 }
 
-Json zones_geojson(const std::vector<Zone>& zones) {
-    Json features = Json::array();
-    for (const Zone& z : zones) {
-        Json polys = Json::array();
-        for (const PolygonPart& p : z.parts) {
-            Json rings = Json::array();
-            auto ring_json = [](const Ring& r) {
-                Json a = Json::array();
-                for (const Vec2& q : r) a.push_back({q.x(), q.y()});
-                if (!r.empty()) a.push_back({r.front().x(), r.front().y()});  // GeoJSON rings are closed
-                return a;
-            };
-            rings.push_back(ring_json(p.outer));
-            for (const Ring& h : p.holes) rings.push_back(ring_json(h));
-            polys.push_back(rings);
-        }
-        features.push_back({{"type", "Feature"},
-                            {"properties", {{"name", z.name}}},
-                            {"geometry", {{"type", "MultiPolygon"}, {"coordinates", polys}}}});
-    }
-    return {{"type", "FeatureCollection"}, {"features", features}};
-}
-
 // A path as the saved file should name it: relative to the file's folder when it can be.
 std::string relative_to(const std::string& path, const fs::path& folder) {
     std::error_code ec;
@@ -532,7 +509,7 @@ ActionResult Session::save(const std::string& what, const std::string& path) {
         if (err.empty() && !doc_.keepout.empty()) {
             const std::string ko = stem + ".keepout.geojson";
             s["keepout"] = ko;
-            err = write_text_file((folder / ko).string(), zones_geojson(doc_.keepout).dump(2) + "\n");
+            err = write_text_file((folder / ko).string(), zones_geojson_text(doc_.keepout, "name"));
         }
         if (err.empty() && !doc_.model.effects.empty()) {
             const std::string mo = stem + ".model.json";
