@@ -2,6 +2,8 @@
 // campaign of drives fitted at once and used to predict a drive it never saw,
 // and every kind of bad input answered with a clear error and the right exit
 // code, nothing half-written.
+#include "tests/cli_run.hpp"
+
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
@@ -20,22 +22,8 @@ namespace {
 namespace fs = std::filesystem;
 using Json = nlohmann::json;
 
-struct ToolResult {
-    int code = -1;
-    std::string output;
-};
-
-ToolResult run(const std::string& cmd) {
-    ToolResult r;
-    FILE* p = popen((cmd + " 2>&1").c_str(), "r");
-    if (!p) return r;
-    char buf[4096];
-    size_t n;
-    while ((n = fread(buf, 1, sizeof buf, p)) > 0) r.output.append(buf, n);
-    const int status = pclose(p);
-    r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-    return r;
-}
+using ToolResult = traverse::testing_cli::CliRun;
+ToolResult run(const std::string& cmd) { return traverse::testing_cli::run_program(cmd, ""); }
 
 Json read_json(const fs::path& p) {
     std::ifstream f(p);

@@ -8,6 +8,8 @@
 // first, the error falls at least five-fold to within twice the injected
 // noise, and fitted parameters match the truth where the parameterisations
 // agree. A case without an effect must find nothing.
+#include "tests/cli_run.hpp"
+
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
@@ -27,22 +29,8 @@ namespace {
 namespace fs = std::filesystem;
 using Json = nlohmann::json;
 
-struct ToolResult {
-    int code = -1;
-    std::string output;
-};
-
-ToolResult run(const std::string& cmd) {
-    ToolResult r;
-    FILE* p = popen((cmd + " 2>&1").c_str(), "r");
-    if (!p) return r;
-    char buf[4096];
-    size_t n;
-    while ((n = fread(buf, 1, sizeof buf, p)) > 0) r.output.append(buf, n);
-    const int status = pclose(p);
-    r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-    return r;
-}
+using ToolResult = traverse::testing_cli::CliRun;
+ToolResult run(const std::string& cmd) { return traverse::testing_cli::run_program(cmd, ""); }
 
 Json read_json(const fs::path& p) {
     std::ifstream f(p);

@@ -6,6 +6,8 @@
 //  2. every effect moves the truth as its law says, with the expected values
 //     worked out here from the formula and the geometry, not read from output;
 //  3. bad case files are refused with exit 2, naming the file and the field.
+#include "tests/cli_run.hpp"
+
 #include "assets/telemetry_io.hpp"
 
 #include <gtest/gtest.h>
@@ -39,22 +41,8 @@ fs::path make_truth_binary() {
     return fs::path(TRAVERSE_BINARY).parent_path().parent_path() / "tools" / "make_truth";
 }
 
-struct ToolRun {
-    int code = -1;
-    std::string output;
-};
-
-ToolRun run(const std::string& cmd) {
-    ToolRun r;
-    FILE* p = popen((cmd + " 2>&1").c_str(), "r");
-    if (!p) return r;
-    char buf[4096];
-    size_t n;
-    while ((n = fread(buf, 1, sizeof buf, p)) > 0) r.output.append(buf, n);
-    const int status = pclose(p);
-    r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-    return r;
-}
+using ToolRun = traverse::testing_cli::CliRun;
+ToolRun run(const std::string& cmd) { return traverse::testing_cli::run_program(cmd, ""); }
 
 std::string slurp(const fs::path& p) {
     std::ifstream f(p);
