@@ -208,6 +208,8 @@ int run_render(const RenderArgs& a) {
     in.terrain = &*w->terrain;
     in.rover = &w->rover;
     in.keepout = &w->keepout;
+    in.keepin = &w->keepin;
+    in.goal = w->scenario.goal ? &*w->scenario.goal : nullptr;
     const std::vector<VisualMesh> visuals =
         load_visuals(w->rover, std::filesystem::path(w->scenario.rover).parent_path().string());
     in.visual_meshes = &visuals;

@@ -1058,6 +1058,39 @@ Scene build_scene(const SceneInputs& in, const SceneOptions& o) {
         sc.legend.push_back({"keep-out zone", palette::kKeepOut, true});
     }
 
+    // Keep-in corridors: the drive must stay inside one (traverse check).
+    if (in.keepin && !in.keepin->empty()) {
+        for (const Zone& z : *in.keepin)
+            for (const PolygonPart& part : z.parts) {
+                sc.polylines.push_back({"keep-in: " + z.name, drape(t, part.outer, true, cell, lift, O),
+                                        palette::kKeepIn, 3.0f, true});
+                for (const Ring& h : part.holes)
+                    sc.polylines.push_back({"keep-in hole: " + z.name, drape(t, h, true, cell, lift, O),
+                                            palette::kKeepIn, 2.0f, true});
+            }
+        sc.legend.push_back({"keep-in corridor", palette::kKeepIn, true});
+    }
+    // The goal: its tolerance circle (and the heading it asks for), framed with the drive.
+    if (in.goal) {
+        const Goal& g = *in.goal;
+        const double r = std::max(g.tolerance_m, 0.05);
+        Ring circle;
+        for (int k = 0; k < 64; ++k) {
+            const double a = 2.0 * kPi * k / 64;
+            circle.push_back(g.p_m + r * Vec2(std::cos(a), std::sin(a)));
+        }
+        sc.polylines.push_back({"goal", drape(t, circle, true, cell, lift, O), palette::kGoal, 3.0f, true});
+        if (g.yaw_rad) {
+            const Ring arrow{g.p_m, g.p_m + r * Vec2(std::cos(*g.yaw_rad), std::sin(*g.yaw_rad))};
+            sc.polylines.push_back({"goal heading", drape(t, arrow, false, cell, lift, O), palette::kGoal, 3.0f, false});
+        }
+        char label[96];
+        std::snprintf(label, sizeof label, "goal (within %.2f m)", g.tolerance_m);
+        sc.legend.push_back({label, palette::kGoal, true});
+        for (const Vec2& q : circle)
+            drive_points.emplace_back(q.x(), q.y(), t.height_at(q.x(), q.y()).value_or(t.min_m().z()));
+    }
+
     // Keep-out zones near the drive are part of what the driver must see: frame them too.
     if (in.keepout && !drive_points.empty()) {
         Vec3 lo = drive_points.front(), hi = lo;

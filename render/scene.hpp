@@ -21,6 +21,7 @@
 #pragma once
 
 #include "render/rgba.hpp"
+#include "sim/check.hpp"
 #include "sim/rehearsal.hpp"
 #include "sim/rover_model.hpp"
 #include "sim/terrain.hpp"
@@ -42,6 +43,8 @@ namespace palette {
 constexpr Rgba kCentrePath{0.10f, 0.35f, 1.00f, 1.0f};   // rover centre path: blue
 constexpr Rgba kWheelTrack{0.05f, 0.80f, 0.15f, 1.0f};   // middle-wheel tracks: green
 constexpr Rgba kKeepOut{0.95f, 0.05f, 0.05f, 1.0f};      // keep-out outlines: red
+constexpr Rgba kKeepIn{0.55f, 0.45f, 1.00f, 1.0f};       // keep-in corridor outlines: lavender
+constexpr Rgba kGoal{1.00f, 1.00f, 1.00f, 1.0f};         // the goal's tolerance circle: white
 constexpr Rgba kSlipPath{1.00f, 0.55f, 0.00f, 1.0f};     // with-slip prediction: orange
 constexpr Rgba kSlipTrack{0.95f, 0.85f, 0.10f, 1.0f};    // with-slip wheel tracks: yellow
 constexpr Rgba kMeasured{0.85f, 0.10f, 0.85f, 1.0f};     // telemetry (VisOdom): magenta
@@ -221,6 +224,8 @@ struct SceneInputs {
     const RoverModel* rover = nullptr;
     std::vector<DriveLayer> drives;
     const std::vector<Zone>* keepout = nullptr;
+    const std::vector<Zone>* keepin = nullptr;  // keep-in corridors (the scenario's "keepin"); null: none
+    const Goal* goal = nullptr;                 // the scenario's end-pose goal; null: none
     const std::vector<VisualMesh>* visual_meshes = nullptr;  // empty/null: built-in box geometry
     const MeasuredPath* measured = nullptr;
     const DispersionLayer* dispersion = nullptr;  // null: none

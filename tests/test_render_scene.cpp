@@ -224,3 +224,71 @@ TEST(RenderScene, AStoppedDriveIsMarkedWhereItStopped) {
         labelled = labelled || l.text == "violation: rover centre entered keep-out zone 'dune'";
     EXPECT_TRUE(labelled);
 }
+
+// What traverse check judges is drawn too: keep-in corridors on their rings,
+// on the ground, and the goal's tolerance circle (with the heading it asks
+// for), which the camera frames even when the drive ends far from it.
+TEST(RenderScene, KeepInCorridorAndGoalAreDrawnWhereTheScenarioPutsThem) {
+    const Fixture& f = fixture();
+    Zone corridor;
+    corridor.name = "lane";
+    const Vec3 a = p_site_rover(f.rehearsal.samples.front().state), b = p_site_rover(f.rehearsal.samples.back().state);
+    corridor.parts.push_back({{{a.x() - 1, a.y() - 1}, {b.x() + 1, a.y() - 1}, {b.x() + 1, b.y() + 1}, {a.x() - 1, b.y() + 1}}, {}});
+    update_bounds(corridor);
+    const std::vector<Zone> keepin{corridor};
+    Goal goal;
+    goal.p_m = b.head<2>() + Vec2(6.0, 4.0);  // well past the drive's end
+    goal.tolerance_m = 0.75;
+    goal.yaw_rad = deg_to_rad(90);
+    SceneInputs in;
+    in.terrain = &f.terrain;
+    in.rover = &f.rover;
+    in.keepout = &f.zones;
+    in.keepin = &keepin;
+    in.goal = &goal;
+    in.drives.push_back({&f.rehearsal, "no slip"});
+    SceneOptions so;
+    const Scene s = build_scene(in, so);
+
+    const ScenePolyline* k = find_line(s, "keep-in: lane");
+    ASSERT_NE(k, nullptr);
+    EXPECT_TRUE(k->closed);
+    for (const Vec3f& pf : k->points) {
+        const Vec3 p = s.origin_m + pf.cast<double>();
+        EXPECT_LT(distance_to_ring(corridor.parts[0].outer, p.head<2>()), 1e-4);
+        EXPECT_NEAR(p.z(), *f.terrain.height_at(p.x(), p.y()) + 0.02, 1e-3);
+    }
+    const ScenePolyline* g = find_line(s, "goal");
+    ASSERT_NE(g, nullptr);
+    EXPECT_TRUE(g->closed);
+    for (const Vec3f& pf : g->points) {
+        const Vec3 p = s.origin_m + pf.cast<double>();
+        // On the circle (or on a chord of it between two of its 64 corners).
+        const double d = (p.head<2>() - goal.p_m).norm();
+        EXPECT_LE(d, goal.tolerance_m + 1e-4);
+        EXPECT_GE(d, goal.tolerance_m * std::cos(kPi / 64) - 1e-4);
+    }
+    const ScenePolyline* h = find_line(s, "goal heading");
+    ASSERT_NE(h, nullptr);
+    const Vec3 tip = s.origin_m + h->points.back().cast<double>();
+    EXPECT_NEAR(tip.x(), goal.p_m.x(), 1e-3);  // north
+    EXPECT_NEAR(tip.y(), goal.p_m.y() + goal.tolerance_m, 1e-3);
+    bool legend_goal = false, legend_keepin = false;
+    for (const LegendEntry& e : s.legend) {
+        legend_goal |= e.text.find("goal") != std::string::npos;
+        legend_keepin |= e.text == "keep-in corridor";
+    }
+    EXPECT_TRUE(legend_goal && legend_keepin);
+    // The whole goal circle is in view.
+    const float aspect = float(so.width_px) / float(so.height_px);
+    for (const Vec3f& pf : g->points) {
+        const auto ndc = project_ndc(s.camera, aspect, pf);
+        ASSERT_TRUE(ndc.has_value());
+        EXPECT_LE(std::abs(ndc->x()), 1.0f);
+        EXPECT_LE(std::abs(ndc->y()), 1.0f);
+    }
+    // Without them, none of it is drawn.
+    const Scene plain = f.scene({});
+    EXPECT_EQ(find_line(plain, "goal"), nullptr);
+    EXPECT_EQ(find_line(plain, "keep-in: lane"), nullptr);
+}
