@@ -7,6 +7,7 @@
 // on flat ground ends at the point; uphill slip loses distance by the slip
 // table) or from an independent full rehearsal, never from a run of the
 // session itself.
+#include "app/editor/editor_scene.hpp"
 #include "app/editor/session.hpp"
 
 #include "assets/dem_write.hpp"
@@ -867,6 +868,31 @@ TEST(EditorSession, EditingTheLastCommandWithTheModelOnReusesBothDrivesExactly) 
 }
 
 // ---- save and open -----------------------------------------------------------------
+
+// The editor draws what traverse check judges, as render does: the
+// scenario's keep-in corridor and goal (the same scene code, sim's zones).
+TEST(EditorSession, TheSceneShowsTheScenariosKeepInCorridorAndGoal) {
+    Site site;
+    ASSERT_TRUE(site.ok());
+    site.write("lane.geojson",
+               R"({"type": "FeatureCollection", "features": [{"type": "Feature", "properties": {"name": "lane"},)"
+               R"( "geometry": {"type": "Polygon", "coordinates": [[[-1, -1], [5, -1], [5, 1], [-1, 1], [-1, -1]]]}}]})");
+    const std::string scen = site.scenario("ARC length=2\n", 0, 0, 0,
+                                           R"("keepin": "lane.geojson", "goal": {"x": 2.0, "y": 0.0, "tolerance_m": 0.5}, )");
+    Session s;
+    open_and_wait(s, scen);
+    ASSERT_TRUE(s.has_world());
+    ASSERT_EQ(s.document().keepin.size(), 1u);
+    traverse::editor::EditorSceneOptions o;
+    const Scene sc = editor_scene(s, o);
+    bool goal = false, lane = false;
+    for (const ScenePolyline& p : sc.polylines) {
+        goal |= p.name == "goal";
+        lane |= p.name == "keep-in: lane";
+    }
+    EXPECT_TRUE(goal);
+    EXPECT_TRUE(lane);
+}
 
 TEST(EditorSession, SavedSequenceScenarioModelAndSessionReopenTheSame) {
     Site site;

@@ -25,6 +25,8 @@ Scene editor_scene(const Session& s, const EditorSceneOptions& o) {
     in.terrain = &t;
     in.rover = &s.rover();
     in.keepout = &d.keepout;
+    in.keepin = &d.keepin;
+    in.goal = s.scenario().goal ? &*s.scenario().goal : nullptr;
     in.terrain_mesh = o.terrain_mesh;
     const bool slip = res && res->slip;
     if (res) {

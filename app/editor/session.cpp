@@ -380,6 +380,7 @@ ActionResult Session::open(const std::string& path) {
     d.terrain = std::make_shared<const Terrain>(std::move(*world.terrain));
     d.commands = world.sequence.commands;
     d.keepout = world.keepout;
+    d.keepin = world.keepin;
     doc_ = std::move(d);
     undo_.clear();
     redo_.clear();

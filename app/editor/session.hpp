@@ -44,6 +44,7 @@ struct Document {
     std::shared_ptr<const RoverModel> rover;
     std::vector<Command> commands;
     std::vector<Zone> keepout;
+    std::vector<Zone> keepin;  // the scenario's keep-in corridors: drawn, not edited
     ModelSpec model;                            // the effects switched on
     std::map<std::string, EffectSpec> parked;   // effects switched off, by label, kept with their parameters
     bool slip = true;                           // show the drive with the model (when it has effects)
