@@ -308,10 +308,10 @@ void print_check(const CheckRun& run, bool quiet) {
             for (const auto& [name, p] : zone ? s.zones : s.rules)
                 if ((zone ? "keepout:" + name : name) == f)
                     std::fprintf(stderr,
-                                 "violation: dispersion: %s %s in %d of %d samples (P = %.3f, 95%% CI %.3f-%.3f), above "
+                                 "violation: dispersion: %s in %d of %d samples (P = %.3f, 95%% CI %.3f-%.3f), above "
                                  "the %.3g allowed\n",
                                  zone ? ("keep-out zone '" + name + "' entered").c_str() : ("rule " + name + " broken").c_str(),
-                                 "", p.count, p.samples, p.probability, p.lo, p.hi, run.dispersion.max_probability);
+                                 p.count, p.samples, p.probability, p.lo, p.hi, run.dispersion.max_probability);
         }
     }
     if (quiet) return;

@@ -96,6 +96,12 @@ Loaded<World> load_world_diagnosed(const std::string& scenario_path, const World
         Loaded<std::vector<Zone>> z = load_zones(w.scenario.keepin_path, "name");
         if (z.ok()) w.keepin = *z.value;
         errors.insert(errors.end(), z.errors.begin(), z.errors.end());
+        // Keep-in means "inside one of these corridors": a file with none
+        // would make every pose a violation, or (read as no rule) none.
+        if (z.ok() && z.value->empty())
+            errors.push_back({w.scenario.keepin_path, 0, 0, "/features",
+                              "no keep-in corridor in the file: add a Polygon feature, or remove \"keepin\" from the "
+                              "scenario"});
     }
     MaterialMap materials;
     if (!w.scenario.materials_path.empty()) {

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -143,6 +144,54 @@ Loaded<Scenario> load_scenario(const std::string& path, FrameConvention frame) {
 
 namespace {
 
+// Do segments ab and cd cross at a point inside both (touching and collinear
+// overlaps are let through)?
+bool segments_cross(const Vec2& a, const Vec2& b, const Vec2& c, const Vec2& d) {
+    auto cross = [](const Vec2& o, const Vec2& u, const Vec2& v) {
+        return (u.x() - o.x()) * (v.y() - o.y()) - (u.y() - o.y()) * (v.x() - o.x());
+    };
+    const double o1 = cross(a, b, c), o2 = cross(a, b, d), o3 = cross(c, d, a), o4 = cross(c, d, b);
+    return ((o1 > 0 && o2 < 0) || (o1 < 0 && o2 > 0)) && ((o3 > 0 && o4 < 0) || (o3 < 0 && o4 > 0));
+}
+
+// The first pair of non-adjacent edges (i, i+1) and (j, j+1) of a closed ring
+// that cross, if any: edges bucketed on a grid of about one cell per edge, so
+// a ring of a million positions is checked in about linear time. A ring
+// whose edges pile up in a few cells (positions repeated over and over) is
+// checked for at most 20 million edge pairs, then let through unchecked.
+std::optional<std::pair<size_t, size_t>> self_crossing(const Ring& ring) {
+    const size_t n = ring.size();
+    if (n < 4) return std::nullopt;
+    Vec2 lo = ring[0], hi = ring[0];
+    for (const Vec2& p : ring) {
+        lo = lo.cwiseMin(p);
+        hi = hi.cwiseMax(p);
+    }
+    const double ext = std::max((hi - lo).maxCoeff(), 1e-9);
+    const int g = std::clamp(int(std::sqrt(double(n))), 1, 2048);
+    const double cell = ext / g * (1.0 + 1e-9);
+    std::vector<std::vector<uint32_t>> buckets(size_t(g) * size_t(g));
+    auto cell_of = [&](double v, double o) { return std::clamp(int((v - o) / cell), 0, g - 1); };
+    for (size_t i = 0; i < n; ++i) {
+        const Vec2 &a = ring[i], &b = ring[(i + 1) % n];
+        const int x0 = cell_of(std::min(a.x(), b.x()), lo.x()), x1 = cell_of(std::max(a.x(), b.x()), lo.x());
+        const int y0 = cell_of(std::min(a.y(), b.y()), lo.y()), y1 = cell_of(std::max(a.y(), b.y()), lo.y());
+        for (int y = y0; y <= y1; ++y)
+            for (int x = x0; x <= x1; ++x) buckets[size_t(y) * size_t(g) + size_t(x)].push_back(uint32_t(i));
+    }
+    size_t budget = 20'000'000;
+    for (const std::vector<uint32_t>& b : buckets)
+        for (size_t u = 0; u < b.size(); ++u)
+            for (size_t v = u + 1; v < b.size(); ++v) {
+                if (budget-- == 0) return std::nullopt;
+                const size_t i = b[u], j = b[v];
+                if (j == i + 1 || i == j + 1 || (i == 0 && j == n - 1) || (j == 0 && i == n - 1)) continue;
+                if (segments_cross(ring[i], ring[(i + 1) % n], ring[j], ring[(j + 1) % n]))
+                    return std::make_pair(std::min(i, j), std::max(i, j));
+            }
+    return std::nullopt;
+}
+
 bool read_ring(JsonReader& r, const Json& j, const std::string& path, Ring& ring) {
     if (!j.is_array()) {
         r.error(path, "expected a ring: an array of [x, y] positions");
@@ -168,6 +217,17 @@ bool read_ring(JsonReader& r, const Json& j, const std::string& path, Ring& ring
     if (ring.size() >= 2 && ring.front() == ring.back()) ring.pop_back();
     if (ring.size() < 3) {
         r.error(path, "a ring needs at least three distinct positions");
+        return false;
+    }
+    if (const auto x = self_crossing(ring)) {
+        const auto [i, k] = *x;
+        char buf[320];
+        std::snprintf(buf, sizeof buf,
+                      "the ring crosses itself: its edge from position %zu (%.3f, %.3f) crosses the edge from "
+                      "position %zu (%.3f, %.3f); a self-crossing outline has no clear inside -- redraw it so that "
+                      "no two edges cross",
+                      i, ring[i].x(), ring[i].y(), k, ring[k].x(), ring[k].y());
+        r.error(path, buf);
         return false;
     }
     return true;

@@ -1,11 +1,13 @@
 // Zones written as GeoJSON (zones_geojson_text, what the editor saves) read
 // back by load_zones as the same zones: names, parts, holes, and so the same
 // answer to "is this point inside?".
+#include "app/world.hpp"
 #include "assets/scenario_io.hpp"
 #include "sim/zones.hpp"
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 
@@ -60,4 +62,55 @@ TEST(ZonesIo, WrittenZonesReadBackTheSame) {
         EXPECT_TRUE(contains(back[0], Vec2(0.5, 0.5)));
         EXPECT_FALSE(contains(back[0], Vec2(2, 2)));
     }
+}
+
+// A ring that crosses itself (a bow tie) has no clear inside: refused, naming
+// the feature's ring and the two edges; a ring that only touches itself at a
+// corner, and a concave one, are fine.
+TEST(ZonesIo, ASelfCrossingRingIsRefusedWithTheEdgesThatCross) {
+    const fs::path path = fs::temp_directory_path() / ("traverse-bowtie-" + std::to_string(::getpid()) + ".geojson");
+    auto load = [&](const std::string& ring) {
+        std::ofstream(path) << R"({"type": "FeatureCollection", "features": [{"type": "Feature", "properties": {},)"
+                               R"( "geometry": {"type": "Polygon", "coordinates": [)" + ring + "]}}]}";
+        return load_zones(path.string(), "name");
+    };
+    const auto bowtie = load("[[0, 0], [2, 2], [2, 0], [0, 2], [0, 0]]");
+    ASSERT_FALSE(bowtie.ok());
+    const std::string msg = bowtie.errors.front().where + " " + bowtie.errors.front().message;
+    EXPECT_NE(msg.find("/features/0/geometry/coordinates/0"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("crosses itself"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("position 0 (0.000, 0.000)"), std::string::npos) << msg;  // edge 0-1 crosses edge 2-3
+    EXPECT_NE(msg.find("position 2 (2.000, 0.000)"), std::string::npos) << msg;
+    EXPECT_TRUE(load("[[0, 0], [4, 0], [4, 4], [2, 1], [0, 4], [0, 0]]").ok());  // concave
+    // A long ring (a 20,000-gon) whose last edges cross its first: found too.
+    std::string big = "[";
+    const int n = 20000;
+    for (int k = 0; k < n; ++k) {
+        const double a = 2 * 3.14159265358979 * k / n;
+        big += "[" + std::to_string(10 * std::cos(a)) + ", " + std::to_string(10 * std::sin(a)) + "], ";
+    }
+    EXPECT_TRUE(load(big + "[10, 0]]").ok());
+    const auto crossed = load(big + "[5, -1], [12, 0.5], [10, 0]]");
+    EXPECT_FALSE(crossed.ok());
+    fs::remove(path);
+}
+
+// A keep-in file with no corridor is refused: "inside one of these" over none
+// would fail every pose, or (read as no rule) pass every one.
+TEST(ZonesIo, AnEmptyKeepInFileIsRefusedNamingIt) {
+    const std::string dir = TRAVERSE_SOURCE_DIR "/assets/data/scenarios/default";
+    const fs::path tmp = fs::temp_directory_path() / ("traverse-keepin-" + std::to_string(::getpid()));
+    fs::create_directories(tmp);
+    std::ofstream(tmp / "none.geojson") << R"({"type": "FeatureCollection", "features": []})";
+    std::ofstream(tmp / "scenario.json") << R"({"terrain": ")" << dir << R"(/site.dem.json", "rover": "mer",)"
+                                         << R"( "sequence": ")" << dir << R"(/drive.seq", "keepin": "none.geojson",)"
+                                         << R"( "start": {"x": -10.0, "y": -8.5, "yaw_deg": 0.0}})";
+    WorldOptions o;
+    o.quiet = true;
+    const Loaded<World> w = load_world_diagnosed((tmp / "scenario.json").string(), o);
+    ASSERT_FALSE(w.ok());
+    const Diagnostic& d = w.errors.front();
+    EXPECT_NE(d.file.find("none.geojson"), std::string::npos) << format(d);
+    EXPECT_NE(d.message.find("no keep-in corridor"), std::string::npos) << format(d);
+    fs::remove_all(tmp);
 }
