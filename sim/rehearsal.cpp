@@ -110,8 +110,8 @@ private:
             prev_pitch = state_.pitch_rad;
             prev_roll = state_.roll_rad;
             if (!step(m, ds / rover_.drive_speed_mps)) return false;
-            wheel_distance_m += ds;
-            record(i, double(k) / n, ds / rover_.drive_speed_mps, 0.0);
+            wheel_distance_m += step_fraction_ * ds;
+            record(i, (k - 1 + step_fraction_) / n, step_fraction_ * ds / rover_.drive_speed_mps, 0.0);
             if (!check(i, false)) return false;
         }
         return true;
@@ -186,7 +186,9 @@ private:
         if (limit && m.dyaw_rad * (da < 0 ? -1.0 : 1.0) > *limit) m.dyaw_rad = (da < 0 ? -1.0 : 1.0) * *limit;
         const double dt = std::abs(da) / rover_.turn_rate_radps;
         if (!step(m, dt)) return false;
-        record(i, progress_after < 0 ? progress_before : progress_after, dt, std::abs(da));
+        const double progress =
+            progress_after < 0 ? progress_before : progress_before + step_fraction_ * (progress_after - progress_before);
+        record(i, progress, step_fraction_ * dt, step_fraction_ * std::abs(da));
         return check(i, false);
     }
 
@@ -244,9 +246,47 @@ private:
         jumped_wheel_ = -1;
         blocked_wheel_ = -1;
         dropped_wheel_ = -1;
+        step_fraction_ = 1.0;
         for (int w = 0; w < kWheels; ++w) centre_before_[w] = last_.wheels[w].centre_m;
+        const RoverState s0 = state_;
+        const SettleResult c0 = last_;
         advance(m, 0);
+        if (jumped_wheel_ < 0 && blocked_wheel_ < 0 && dropped_wheel_ < 0) find_keepout_entry(m, s0, c0);
         return true;
+    }
+
+    bool in_keepout(const RoverState& s) const {
+        if (!opt_.keepout) return false;
+        for (const Zone& z : *opt_.keepout)
+            if (contains(z, Vec2(s.pose.x_m, s.pose.y_m))) return true;
+        return false;
+    }
+
+    // A step that takes the rover centre into a keep-out zone ends where it
+    // enters (bisection to 0.1 mm of motion), so that the stop is the same
+    // at every step size; step_fraction_ is the part of the step driven.
+    void find_keepout_entry(const StepMotion& m, const RoverState& s0, const SettleResult& c0) {
+        if (!in_keepout(state_) || in_keepout(s0)) return;
+        const double nominal = std::hypot(m.along_m, m.left_m) + std::abs(m.dyaw_rad) * kTurnReachM;
+        RoverState s_in = state_;
+        SettleResult c_in = last_;
+        double lo = 0.0, hi = 1.0;  // outside at lo, inside at hi
+        for (int it = 0; it < 30 && (hi - lo) * nominal > 1e-4; ++it) {
+            const double f = 0.5 * (lo + hi);
+            state_ = s0;
+            last_ = c0;
+            move_and_settle({f * m.along_m, f * m.left_m, f * m.dyaw_rad});
+            if (in_keepout(state_)) {
+                hi = f;
+                s_in = state_;
+                c_in = last_;
+            } else {
+                lo = f;
+            }
+        }
+        state_ = s_in;
+        last_ = c_in;
+        step_fraction_ = hi;
     }
 
     // The terrain height under wheel w before the step (for messages only:
@@ -635,6 +675,7 @@ private:
     int dropped_wheel_ = -1; // wheel going down beside a contact steeper than that
     std::array<Vec3, kWheels> centre_before_{};  // wheel centres before the step
     double jump_m_ = 0.0;
+    double step_fraction_ = 1.0;  // of the last step, driven (< 1: it stopped entering a keep-out zone)
 };
 
 void finish(Rehearsal& out, std::chrono::steady_clock::time_point t0, const RehearsalOptions& opt) {

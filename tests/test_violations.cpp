@@ -441,6 +441,34 @@ TEST(Violations, AKeepOutZoneHaltsTheRoverWhenItsCentreCrossesTheEdge) {
     EXPECT_LE(side.samples.back().state.pose.y_m, -0.99 + 1e-9);
 }
 
+// The halt is where the centre crosses the edge, at every step size: the
+// entering step is cut there (to 0.1 mm), and the stop sample's distance,
+// time and progress are those of the part of the step driven. On level
+// ground the centre advances the wheel distance exactly, so the edge at x = 2
+// is reached after 2 m (time 2 m / the drive speed).
+TEST(Violations, AKeepOutHaltIsWhereTheCentreEntersAtEveryStepSize) {
+    const RoverModel m = builtin_mer();
+    const Terrain t = build_or_die(tilted_plane(0.0, 0.0, 6.0, 0.5));
+    Zone z;
+    z.name = "rock garden";
+    z.parts.push_back({{{2, -1}, {3, -1}, {3, 1}, {2, 1}}, {}});
+    update_bounds(z);
+    const std::vector<Zone> zones = {z};
+    for (double step : {0.005, 0.01, 0.03, 0.07}) {
+        SCOPED_TRACE("step " + std::to_string(step));
+        const Rehearsal r = drive(m, t, {arc_command(2.55)}, {0.013, 0, 0}, step, nullptr, &zones);
+        ASSERT_EQ(count_code(r, "keepout"), 1) << codes(r);
+        const Sample& s = r.samples.back();
+        EXPECT_GE(s.state.pose.x_m, 2.0);
+        EXPECT_LE(s.state.pose.x_m, 2.0 + 2e-4);
+        EXPECT_NEAR(s.wheel_distance_m, 2.0 - 0.013, 2e-4);
+        EXPECT_NEAR(s.time_s, (2.0 - 0.013) / m.drive_speed_mps, 2e-4 / m.drive_speed_mps);
+        EXPECT_NEAR(s.progress, (2.0 - 0.013) / 2.55, 1e-4);
+        // The sample before is a whole step back, outside.
+        EXPECT_LT(r.samples[r.samples.size() - 2].state.pose.x_m, 2.0);
+    }
+}
+
 // ---- effects: an implausible step ---------------------------------------------
 //
 // The rehearsal refuses an effects step that moves the rover more than ten
