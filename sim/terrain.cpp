@@ -684,6 +684,27 @@ SurfacePoint Terrain::grid_closest_point(const Vec3& p, double max_distance_m, C
                 // The cell's box: its rectangle and the height range of its corners.
                 const double ez = std::max({0.0, double(zr[c][0]) - p.z(), p.z() - double(zr[c][1])});
                 if (ex * ex + ey2 + ez * ez > (best + slack) * (best + slack)) continue;
+                // With its four corners: the plane z = zc + A (s - 1/2) + B (t - 1/2)
+                // fitted through them (s, t the cell's coordinates) misses each
+                // corner by e = |z00 - z10 - z01 + z11| / 4, so every point of
+                // its two triangles (convex combinations of the corners) by at
+                // most e vertically, e / N along the plane's normal. Their
+                // distance from p is at least (|p.z - plane| - e) / N: on a
+                // smooth slope this culls the cells a box cannot (the box of a
+                // cell uphill reaches up towards the wheel).
+                {
+                    const float* z0 = g.z.data() + size_t(r) * size_t(g.cols) + c;
+                    const float* z1 = z0 + g.cols;
+                    const double z00 = z0[0], z10 = z0[1], z01 = z1[0], z11 = z1[1];
+                    if (!std::isnan(z00 + z10 + z01 + z11)) {
+                        const double A = 0.5 * ((z10 + z11) - (z00 + z01)), B = 0.5 * ((z01 + z11) - (z00 + z10));
+                        const double zc = 0.25 * (z00 + z10 + z01 + z11), e = 0.25 * std::abs(z00 - z10 - z01 + z11);
+                        const double s = (p.x() - xa) / g.dx - 0.5, t = (p.y() - ya) / g.dy - 0.5;
+                        const double gx = A / g.dx, gy = B / g.dy;
+                        const double dz = std::abs(p.z() - (zc + A * s + B * t)) - e;
+                        if (dz > 0 && dz * dz > (best + slack) * (best + slack) * (1.0 + gx * gx + gy * gy)) continue;
+                    }
+                }
                 const GridTriangles tris = grid_cell(c, r);
                 for (int k = 0; k < tris.count; ++k) {
                     const uint32_t t = tris.id[k];
