@@ -1045,31 +1045,23 @@ Scene build_scene(const SceneInputs& in, const SceneOptions& o) {
         }
     }
 
-    if (in.keepout && !in.keepout->empty()) {
-        for (const Zone& z : *in.keepout) {
+    // Zone outlines, draped: keep-out zones, and keep-in corridors (the drive
+    // must stay inside one: traverse check).
+    auto outline_zones = [&](const std::vector<Zone>* zones, const std::string& kind, const char* legend,
+                             const Rgba& colour, float width_px) {
+        if (!zones || zones->empty()) return;
+        for (const Zone& z : *zones)
             for (const PolygonPart& part : z.parts) {
-                sc.polylines.push_back({"keep-out: " + z.name, drape(t, part.outer, true, cell, lift, O),
-                                        palette::kKeepOut, 3.5f, true});
+                sc.polylines.push_back({kind + ": " + z.name, drape(t, part.outer, true, cell, lift, O), colour,
+                                        width_px, true});
                 for (const Ring& h : part.holes)
-                    sc.polylines.push_back({"keep-out hole: " + z.name, drape(t, h, true, cell, lift, O),
-                                            palette::kKeepOut, 2.0f, true});
+                    sc.polylines.push_back({kind + " hole: " + z.name, drape(t, h, true, cell, lift, O), colour, 2.0f,
+                                            true});
             }
-        }
-        sc.legend.push_back({"keep-out zone", palette::kKeepOut, true});
-    }
-
-    // Keep-in corridors: the drive must stay inside one (traverse check).
-    if (in.keepin && !in.keepin->empty()) {
-        for (const Zone& z : *in.keepin)
-            for (const PolygonPart& part : z.parts) {
-                sc.polylines.push_back({"keep-in: " + z.name, drape(t, part.outer, true, cell, lift, O),
-                                        palette::kKeepIn, 3.0f, true});
-                for (const Ring& h : part.holes)
-                    sc.polylines.push_back({"keep-in hole: " + z.name, drape(t, h, true, cell, lift, O),
-                                            palette::kKeepIn, 2.0f, true});
-            }
-        sc.legend.push_back({"keep-in corridor", palette::kKeepIn, true});
-    }
+        sc.legend.push_back({legend, colour, true});
+    };
+    outline_zones(in.keepout, "keep-out", "keep-out zone", palette::kKeepOut, 3.5f);
+    outline_zones(in.keepin, "keep-in", "keep-in corridor", palette::kKeepIn, 3.0f);
     // The goal: its tolerance circle (and the heading it asks for), framed with the drive.
     if (in.goal) {
         const Goal& g = *in.goal;

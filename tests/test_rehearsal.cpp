@@ -242,14 +242,25 @@ TEST(Rehearsal, AWallHigherThanTheWheelsCanClimbBlocksTheDrive) {
     }
 }
 
-TEST(Rehearsal, RerunFromACommandThatStartsWithALiftedWheelIsBitIdentical) {
+namespace {
+// Stiff bogies over bumps: wheels lift off, joints sit at their limits.
+RoverModel stiff_bogies() {
     RoverModel m = builtin_mer();
     m.bogie_min_rad = deg_to_rad(-5);
     m.bogie_max_rad = deg_to_rad(5);
-    // Stiff bogies over bumps: wheels lift off, joints sit at their limits.
-    const Terrain t = build_or_die(grid_mesh(-6, -6, 300, 300, 0.04, [](double x, double y) {
+    return m;
+}
+const Terrain& bumps() {
+    static const Terrain t = build_or_die(grid_mesh(-6, -6, 300, 300, 0.04, [](double x, double y) {
         return 0.06 * std::sin(3.1 * x) * std::cos(2.3 * y) + 0.04 * std::sin(5.3 * y + x);
     }));
+    return t;
+}
+}  // namespace
+
+TEST(Rehearsal, RerunFromACommandThatStartsWithALiftedWheelIsBitIdentical) {
+    const RoverModel m = stiff_bogies();
+    const Terrain& t = bumps();
     std::vector<Command> cmds = {arc(1.3), arc(0.9, 4.0), arc(1.0)};
     const Rehearsal first = rehearse(m, t, cmds, {-2, 0.3, 0.1});
     ASSERT_EQ(first.command_first_sample.size(), 3u);
@@ -270,12 +281,8 @@ TEST(Rehearsal, RerunFromACommandThatStartsWithALiftedWheelIsBitIdentical) {
 // as they were, a wheel in the air included) and gives the full run's drive
 // bit for bit, events included; a drive that stopped is run again in full.
 TEST(Rehearsal, AppendingToACompletedDriveContinuesFromItsEndBitIdentically) {
-    RoverModel m = builtin_mer();
-    m.bogie_min_rad = deg_to_rad(-5);
-    m.bogie_max_rad = deg_to_rad(5);
-    const Terrain t = build_or_die(grid_mesh(-6, -6, 300, 300, 0.04, [](double x, double y) {
-        return 0.06 * std::sin(3.1 * x) * std::cos(2.3 * y) + 0.04 * std::sin(5.3 * y + x);
-    }));
+    const RoverModel m = stiff_bogies();
+    const Terrain& t = bumps();
     std::vector<Command> cmds = {arc(1.3), arc(0.9, 4.0)};
     const Rehearsal first = rehearse(m, t, cmds, {-2, 0.3, 0.1});
     ASSERT_TRUE(first.completed);

@@ -414,14 +414,21 @@ TEST(Violations, TheRoverCentreOverAHoleIsOffTheTerrain) {
 
 // ---- keepout -------------------------------------------------------------------
 
-TEST(Violations, AKeepOutZoneHaltsTheRoverWhenItsCentreCrossesTheEdge) {
-    const RoverModel m = builtin_mer();
-    const Terrain t = build_or_die(tilted_plane(0.0, 0.0, 6.0, 0.5));
+namespace {
+// A keep-out square x 2..3, y -1..1, on level ground.
+Zone rock_garden() {
     Zone z;
     z.name = "rock garden";
     z.parts.push_back({{{2, -1}, {3, -1}, {3, 1}, {2, 1}}, {}});
     update_bounds(z);
-    const std::vector<Zone> zones = {z};
+    return z;
+}
+}  // namespace
+
+TEST(Violations, AKeepOutZoneHaltsTheRoverWhenItsCentreCrossesTheEdge) {
+    const RoverModel m = builtin_mer();
+    const Terrain t = build_or_die(tilted_plane(0.0, 0.0, 6.0, 0.5));
+    const std::vector<Zone> zones = {rock_garden()};
     const Rehearsal before = drive(m, t, {arc_command(1.99)}, {0, 0, 0}, 0.01, nullptr, &zones);
     EXPECT_TRUE(before.completed);
     EXPECT_EQ(count_code(before, "keepout"), 0);
@@ -449,11 +456,7 @@ TEST(Violations, AKeepOutZoneHaltsTheRoverWhenItsCentreCrossesTheEdge) {
 TEST(Violations, AKeepOutHaltIsWhereTheCentreEntersAtEveryStepSize) {
     const RoverModel m = builtin_mer();
     const Terrain t = build_or_die(tilted_plane(0.0, 0.0, 6.0, 0.5));
-    Zone z;
-    z.name = "rock garden";
-    z.parts.push_back({{{2, -1}, {3, -1}, {3, 1}, {2, 1}}, {}});
-    update_bounds(z);
-    const std::vector<Zone> zones = {z};
+    const std::vector<Zone> zones = {rock_garden()};
     for (double step : {0.005, 0.01, 0.03, 0.07}) {
         SCOPED_TRACE("step " + std::to_string(step));
         const Rehearsal r = drive(m, t, {arc_command(2.55)}, {0.013, 0, 0}, step, nullptr, &zones);
