@@ -11,6 +11,10 @@ target_compile_definitions(traverse_tests PRIVATE
   TRAVERSE_BINARY="$<TARGET_FILE:traverse>"
   TRAVERSE_EDITOR_BINARY="$<TARGET_FILE:traverse-editor>")
 add_dependencies(traverse_tests traverse traverse-editor)
+# tests/sanitizer_build.hpp: a few exhaustive tests check fewer cases under the sanitizers.
+if(TRAVERSE_SANITIZE)
+  target_compile_definitions(traverse_tests PRIVATE TRAVERSE_SANITIZED=1)
+endif()
 traverse_pch(traverse_tests <gtest/gtest.h> <nlohmann/json.hpp> <Eigen/Core> <Eigen/Geometry> <filesystem> <fstream>
   <functional> <optional> <string> <vector>)
 # The mesh-terrain cache (assets/terrain_cache.hpp) of the tests and the CLI

@@ -50,6 +50,7 @@
 #include "assets/rover_io.hpp"
 #include "sim/settle.hpp"
 #include "sim/synthetic_terrain.hpp"
+#include "tests/sanitizer_build.hpp"
 
 #include <gtest/gtest.h>
 
@@ -677,9 +678,14 @@ TEST(ContactSet, ColdSettleFindsTheLowerOfTwoTripods) {
 // rehearsal does), straight along x in 4 cm steps over ground with one
 // patch, from before lf reaches it to after lr leaves it. Poses with a wheel within a radius and a
 // grid cell of an edge (not flat patches) or where the answer is not sharp
-// are skipped; at least `min_judged` must be judged.
+// are skipped; at least `min_judged` must be judged. Under the sanitizers
+// (tests/sanitizer_build.hpp) every pose is still settled but only every
+// fourth is judged: the test's enumeration of every active set is what takes
+// minutes there, not the settle.
 namespace {
 void expect_drive_rests_where_gravity_puts_it(const Patch& patch, int min_judged) {
+    const int judge_every = testing_build::kSanitizerBuild ? 4 : 1;
+    if (testing_build::kSanitizerBuild) min_judged = (min_judged + judge_every - 1) / judge_every;
     const RoverModel m = mer_bogies_at(5.0);
     Ground g;
     g.patches.push_back(patch);
@@ -687,7 +693,7 @@ void expect_drive_rests_where_gravity_puts_it(const Patch& patch, int min_judged
     const double x0 = patch.x0 - 0.9, x1 = patch.x1 + 0.8;  // lf reaches the patch .. lr leaves it
     RoverState s = initial_guess(m, t, {x0, 0, 0});
     SettleScratch scratch;
-    int judged = 0;
+    int judged = 0, candidates = 0;
     for (int k = 0; x0 + 0.04 * k <= x1 + 1e-9; ++k) {
         const double x = x0 + 0.04 * k;
         SCOPED_TRACE("rover at x = " + std::to_string(x));
@@ -695,7 +701,7 @@ void expect_drive_rests_where_gravity_puts_it(const Patch& patch, int min_judged
         const SettleResult res = settle(m, t, p, s, scratch);
         bool rim = false;
         for (const Vec3& c : fk_wheel_centres(m, s)) rim |= g.near_edge(c.x(), c.y(), m.wheel_radius_m + kCell + 0.005);
-        if (rim) continue;
+        if (rim || candidates++ % judge_every != 0) continue;
         const Verdict v = judge_settle(m, g, p, s, res);
         if (!v.want || !v.invalid.empty()) continue;
         ++judged;

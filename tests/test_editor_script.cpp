@@ -536,3 +536,43 @@ TEST(EditorScript, CheckExpectationReadsTheCurrentRehearsal) {
     yaw.tol = 1.0;
     EXPECT_EQ(check_expectation(s, yaw), "");
 }
+
+// The editor judges the scenario's keep-in corridor and goal as check does
+// (the validation panel lists them; `expect violation keepin|goal` reads
+// them); `expect clean` stays about the rehearsal's events (the spec).
+// Geometry: the lane is |y| <= 1 from x = -1 to 5, the goal (2, 0) within
+// 0.5 m. ARC length=2 ends at (2, 0): inside and on the goal. A further
+// ARC length=3 radius=2 turns 86 deg left about (2, 2): it crosses y = 1
+// where it has turned 60 deg (after 2.09 m, at x = 2 + 2 sin 60 = 3.73) and
+// ends at (2 + 2 sin 1.5, 2 - 2 cos 1.5) = (3.99, 1.86), 2.73 m from the goal.
+TEST(EditorScript, TheKeepInCorridorAndTheGoalAreJudgedAsCheckJudgesThem) {
+    ScriptSite site;
+    ASSERT_TRUE(site.ok());
+    site.write("lane.geojson",
+               R"({"type": "FeatureCollection", "features": [{"type": "Feature", "properties": {"name": "lane"},)"
+               R"( "geometry": {"type": "Polygon", "coordinates": [[[-1, -1], [5, -1], [5, 1], [-1, 1], [-1, -1]]]}}]})");
+    site.write("drive.seq", "ARC length=2\n");
+    site.write("goal.json", R"({"terrain": "plane.dem.json", "rover": "mer", "sequence": "drive.seq",)"
+                            R"( "keepin": "lane.geojson", "goal": {"x": 2.0, "y": 0.0, "tolerance_m": 0.5},)"
+                            R"( "start": {"x": 0, "y": 0, "yaw_deg": 0}})");
+    Session s;
+    ScriptRun r = run(s, "open goal.json\nexpect clean\n", nullptr, site.dir());
+    ASSERT_EQ(r.code, 0) << r.messages;
+    EXPECT_TRUE(s.result()->rules.empty());
+    r = run(s, "expect violation goal\n", nullptr, site.dir());
+    EXPECT_EQ(r.code, 1);
+    EXPECT_NE(r.messages.find("found none"), std::string::npos) << r.messages;
+
+    r = run(s, "append ARC length=3 radius=2\nexpect violation keepin\nexpect violation goal\nexpect clean\n", nullptr,
+            site.dir());
+    EXPECT_EQ(r.code, 0) << r.messages;
+    std::vector<std::string> codes;
+    for (const RuleViolation& v : s.result()->rules) codes.push_back(v.code);
+    EXPECT_EQ(codes, (std::vector<std::string>{"keepin", "goal"}));
+    const RuleViolation& out = s.result()->rules.front();
+    EXPECT_EQ(out.command, 1) << "the second command leaves the lane";
+    EXPECT_NEAR(out.state.pose.y_m, 1.0, 0.02) << "where the centre crosses the lane's edge";
+    EXPECT_NEAR(out.state.pose.x_m, 2.0 + 2.0 * std::sin(kPi / 3.0), 0.02);
+    EXPECT_NEAR(s.result()->rules.back().value, std::hypot(2.0 * std::sin(1.5), 2.0 - 2.0 * std::cos(1.5)), 0.02)
+        << "the end's distance to the goal";
+}

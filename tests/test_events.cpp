@@ -7,6 +7,7 @@
 #include "assets/rover_io.hpp"
 #include "sim/rehearsal.hpp"
 #include "sim/synthetic_terrain.hpp"
+#include "tests/sanitizer_build.hpp"
 
 #include <gtest/gtest.h>
 
@@ -175,7 +176,11 @@ TEST(Events, AnEventsCommandIsTheCommandOfTheSampleItNames) {
 
 // rehearse_from keeps the events before the edit and continues the debounce
 // from the recorded samples: the events are those of a full run, one by one.
+// (At any step; under the sanitizers, tests/sanitizer_build.hpp, at 3 cm:
+// a contact-set search at nearly every pose.)
 TEST(Events, ARerunFromAnEditedCommandReportsExactlyWhatAFullRunDoes) {
+    RehearsalOptions o;
+    if (testing_build::kSanitizerBuild) o.step_m = 0.03;
     RoverModel m = builtin_mer();
     m.bogie_min_rad = deg_to_rad(-5);
     m.bogie_max_rad = deg_to_rad(5);
@@ -183,12 +188,12 @@ TEST(Events, ARerunFromAnEditedCommandReportsExactlyWhatAFullRunDoes) {
         return 0.06 * std::sin(3.1 * x) * std::cos(2.3 * y) + 0.04 * std::sin(5.3 * y + x);
     }));
     std::vector<Command> cmds = {arc_command(1.3), arc_command(0.9, 4.0), arc_command(1.0), arc_command(0.8, -3.0)};
-    const Rehearsal first = rehearse(m, t, cmds, {-2, 0.3, 0.1});
+    const Rehearsal first = rehearse(m, t, cmds, {-2, 0.3, 0.1}, o);
     cmds[2] = arc_command(0.7, -2.0);
-    const Rehearsal full = rehearse(m, t, cmds, {-2, 0.3, 0.1});
+    const Rehearsal full = rehearse(m, t, cmds, {-2, 0.3, 0.1}, o);
     ASSERT_GT(full.events.size(), 2u);
     for (int from : {1, 2}) {  // any command up to the edited one
-        const Rehearsal part = rehearse_from(m, t, cmds, first, from, {-2, 0.3, 0.1});
+        const Rehearsal part = rehearse_from(m, t, cmds, first, from, {-2, 0.3, 0.1}, o);
         auto list = [](const Rehearsal& r) {
             std::string s;
             for (const Event& e : r.events) s += e.code + "@" + std::to_string(e.command) + ":" + std::to_string(e.sample) + " ";

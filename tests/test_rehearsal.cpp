@@ -3,6 +3,7 @@
 #include "assets/rover_io.hpp"
 #include "sim/rehearsal.hpp"
 #include "sim/synthetic_terrain.hpp"
+#include "tests/sanitizer_build.hpp"
 
 #include <gtest/gtest.h>
 
@@ -256,21 +257,29 @@ const Terrain& bumps() {
     }));
     return t;
 }
+// Bit identity holds at any step; under the sanitizers (tests/sanitizer_build.hpp)
+// these drives, a contact-set search at nearly every pose, run at 3 cm.
+RehearsalOptions rerun_options() {
+    RehearsalOptions o;
+    if (testing_build::kSanitizerBuild) o.step_m = 0.03;
+    return o;
+}
 }  // namespace
 
 TEST(Rehearsal, RerunFromACommandThatStartsWithALiftedWheelIsBitIdentical) {
     const RoverModel m = stiff_bogies();
     const Terrain& t = bumps();
+    const RehearsalOptions o = rerun_options();
     std::vector<Command> cmds = {arc(1.3), arc(0.9, 4.0), arc(1.0)};
-    const Rehearsal first = rehearse(m, t, cmds, {-2, 0.3, 0.1});
+    const Rehearsal first = rehearse(m, t, cmds, {-2, 0.3, 0.1}, o);
     ASSERT_EQ(first.command_first_sample.size(), 3u);
     int lifted_at_boundary = 0;
     for (size_t k : first.command_first_sample) lifted_at_boundary += first.samples[k].contact_mask != 0x3f;
     ASSERT_GT(lifted_at_boundary, 0) << "the scene must start a command with a wheel in the air";
     cmds[2] = arc(0.7, -2.0);
+    const Rehearsal full = rehearse(m, t, cmds, {-2, 0.3, 0.1}, o);
     for (int from : {1, 2}) {
-        const Rehearsal full = rehearse(m, t, cmds, {-2, 0.3, 0.1});
-        const Rehearsal part = rehearse_from(m, t, cmds, first, from, {-2, 0.3, 0.1});
+        const Rehearsal part = rehearse_from(m, t, cmds, first, from, {-2, 0.3, 0.1}, o);
         EXPECT_EQ(hash_samples(full), hash_samples(part)) << "from command " << from;
         EXPECT_EQ(full.samples.back().distance_m, part.samples.back().distance_m);
         EXPECT_EQ(full.events.size(), part.events.size());
@@ -283,13 +292,14 @@ TEST(Rehearsal, RerunFromACommandThatStartsWithALiftedWheelIsBitIdentical) {
 TEST(Rehearsal, AppendingToACompletedDriveContinuesFromItsEndBitIdentically) {
     const RoverModel m = stiff_bogies();
     const Terrain& t = bumps();
+    const RehearsalOptions o = rerun_options();
     std::vector<Command> cmds = {arc(1.3), arc(0.9, 4.0)};
-    const Rehearsal first = rehearse(m, t, cmds, {-2, 0.3, 0.1});
+    const Rehearsal first = rehearse(m, t, cmds, {-2, 0.3, 0.1}, o);
     ASSERT_TRUE(first.completed);
     cmds.push_back(arc(1.0, -3.0));
     cmds.push_back(turn_by(25));
-    const Rehearsal full = rehearse(m, t, cmds, {-2, 0.3, 0.1});
-    const Rehearsal part = rehearse_from(m, t, cmds, first, 2, {-2, 0.3, 0.1});
+    const Rehearsal full = rehearse(m, t, cmds, {-2, 0.3, 0.1}, o);
+    const Rehearsal part = rehearse_from(m, t, cmds, first, 2, {-2, 0.3, 0.1}, o);
     ASSERT_TRUE(part.completed);
     EXPECT_EQ(hash_samples(full), hash_samples(part));
     ASSERT_EQ(full.events.size(), part.events.size());

@@ -40,6 +40,22 @@ int first_changed(const RehearsalJob& before, const RehearsalJob& after, bool wi
     return int(i);
 }
 
+std::vector<RuleViolation> editor_rule_violations(const Rehearsal& r, const RoverModel& rover,
+                                                  const std::vector<Zone>& keepin, const std::optional<Goal>& goal) {
+    if (keepin.empty() && !goal) return {};
+    CheckContext ctx;
+    ctx.rover = &rover;
+    ctx.keepin = keepin.empty() ? nullptr : &keepin;
+    ctx.goal = goal;
+    // Only the rules the events do not already give (those are the rehearsal's own verdicts).
+    CheckRules rules = default_rules(rover);
+    rules.keepout = rules.tilt = rules.stability = rules.joint_limit = rules.lift_off = rules.settle = false;
+    rules.clearance = false;
+    std::vector<RuleViolation> v = check_rehearsal(r, ctx, rules);
+    std::erase_if(v, [](const RuleViolation& x) { return x.code != rule::kKeepin && x.code != rule::kGoal; });
+    return v;
+}
+
 Rehearser::Rehearser() : thread_([this] { run(); }) {}
 
 Rehearser::~Rehearser() {
@@ -129,6 +145,7 @@ void Rehearser::run() {
         }
         if (job.measured && !job.measured->empty())
             out->comparison = compare(*out->shown(), int(job.commands.size()), *job.measured);
+        out->rules = editor_rule_violations(*out->shown(), *job.rover, job.keepin, job.goal);
         out->wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
         out->job = std::move(job);
         progress_ = 1.0;

@@ -7,6 +7,7 @@
 // result whose generation is not its own.
 #pragma once
 
+#include "sim/check.hpp"
 #include "sim/compare.hpp"
 #include "sim/effects.hpp"
 #include "sim/motion.hpp"
@@ -36,6 +37,8 @@ struct RehearsalJob {
     ModelSpec model;   // effects (empty: rigid only)
     bool slip = true;  // rehearse with the model too
     std::shared_ptr<const std::vector<MeasuredPose>> measured;  // null: no telemetry
+    std::vector<Zone> keepin;   // the scenario's keep-in corridors (flight rules)
+    std::optional<Goal> goal;   // the scenario's goal (flight rules)
 };
 
 struct RehearsalResult {
@@ -44,11 +47,22 @@ struct RehearsalResult {
     std::shared_ptr<const Rehearsal> rigid;  // no slip
     std::shared_ptr<const Rehearsal> slip;   // with the model; null when the model is off or empty
     std::optional<Comparison> comparison;    // of the shown drive with the telemetry
+    // The flight rules the rehearsal's own events do not judge (check's
+    // keep-in corridors and goal, sim/check.hpp, with the rover's default
+    // rules), on the shown drive.
+    std::vector<RuleViolation> rules;
     std::string model_error;                 // the model could not be built (shown, rigid drive only)
     double wall_s = 0.0;
     int rigid_from = 0, slip_from = 0;       // first command re-rehearsed (0 = all)
     const Rehearsal* shown() const { return slip ? slip.get() : rigid.get(); }
 };
+
+// The flight rules the editor judges besides the rehearsal's own events:
+// the drive leaving a keep-in corridor and its end missing the goal (check's
+// rules with the rover's defaults, sim/check.hpp; `traverse check` with a
+// rules file judges more). Empty corridors and no goal: nothing to judge.
+std::vector<RuleViolation> editor_rule_violations(const Rehearsal& r, const RoverModel& rover,
+                                                  const std::vector<Zone>& keepin, const std::optional<Goal>& goal);
 
 class Rehearser {
 public:

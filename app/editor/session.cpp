@@ -297,6 +297,8 @@ void Session::restart_rehearsal() {
     job.keepout = doc_.keepout;
     job.model = doc_.model;
     job.slip = doc_.slip;
+    job.keepin = doc_.keepin;
+    job.goal = scenario_.goal;
     if (doc_.telemetry != measured_source_) {
         measured_source_ = doc_.telemetry;
         measured_ = doc_.telemetry ? std::make_shared<const std::vector<MeasuredPose>>(measured_poses(*doc_.telemetry))
