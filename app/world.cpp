@@ -89,11 +89,13 @@ Loaded<World> load_world_diagnosed(const std::string& scenario_path, const World
     }
     if (!w.scenario.keepout_path.empty()) {
         Loaded<std::vector<Zone>> z = load_zones(w.scenario.keepout_path, "name");
+        warn(z.warnings);
         if (z.ok()) w.keepout = *z.value;
         errors.insert(errors.end(), z.errors.begin(), z.errors.end());
     }
     if (!w.scenario.keepin_path.empty()) {
         Loaded<std::vector<Zone>> z = load_zones(w.scenario.keepin_path, "name");
+        warn(z.warnings);
         if (z.ok()) w.keepin = *z.value;
         errors.insert(errors.end(), z.errors.begin(), z.errors.end());
         // Keep-in means "inside one of these corridors": a file with none
@@ -106,6 +108,7 @@ Loaded<World> load_world_diagnosed(const std::string& scenario_path, const World
     MaterialMap materials;
     if (!w.scenario.materials_path.empty()) {
         Loaded<std::vector<Zone>> z = load_zones(w.scenario.materials_path, "material");
+        warn(z.warnings);
         if (z.ok()) materials.zones = *z.value;
         errors.insert(errors.end(), z.errors.begin(), z.errors.end());
     }
@@ -140,6 +143,16 @@ Loaded<World> load_world_diagnosed(const std::string& scenario_path, const World
                                            "): coordinates must be site-frame metres, not longitude/latitude"}});
     };
     check_zones(w.keepout, w.scenario.keepout_path, "keep-out zone");
+    check_zones(w.keepin, w.scenario.keepin_path, "keep-in corridor");
+    if (const auto& g = w.scenario.goal; g && !w.terrain->height_at(g->p_m.x(), g->p_m.y())) {
+        const Vec3 p = to_convention(Vec3(g->p_m.x(), g->p_m.y(), 0), opt.frame);
+        char msg[320];
+        std::snprintf(msg, sizeof msg,
+                      "the goal (%.2f, %.2f) is not on the terrain (it spans %s, site frame): no drive can end "
+                      "there; check its coordinates or --frame",
+                      p.x(), p.y(), extent);
+        warn({{w.scenario.file, 0, 0, "/goal", msg}});
+    }
     check_zones(w.terrain->materials.zones, w.scenario.materials_path, "material zone");
     out.value = std::move(w);
     return out;

@@ -192,7 +192,7 @@ std::optional<std::pair<size_t, size_t>> self_crossing(const Ring& ring) {
     return std::nullopt;
 }
 
-bool read_ring(JsonReader& r, const Json& j, const std::string& path, Ring& ring) {
+bool read_ring(JsonReader& r, const Json& j, const std::string& path, Ring& ring, std::vector<Diagnostic>& warnings) {
     if (!j.is_array()) {
         r.error(path, "expected a ring: an array of [x, y] positions");
         return false;
@@ -214,7 +214,13 @@ bool read_ring(JsonReader& r, const Json& j, const std::string& path, Ring& ring
         }
         ring.push_back(v);
     }
-    if (ring.size() >= 2 && ring.front() == ring.back()) ring.pop_back();
+    if (ring.size() >= 2 && ring.front() == ring.back())
+        ring.pop_back();
+    else if (ring.size() >= 3)
+        warnings.push_back({r.file(), 0, 0, path,
+                            "the ring is not closed (a GeoJSON ring repeats its first position at the end); read "
+                            "as closed by an edge from its last position back to its first -- check that no "
+                            "position is missing"});
     if (ring.size() < 3) {
         r.error(path, "a ring needs at least three distinct positions");
         return false;
@@ -233,15 +239,16 @@ bool read_ring(JsonReader& r, const Json& j, const std::string& path, Ring& ring
     return true;
 }
 
-bool read_polygon(JsonReader& r, const Json& j, const std::string& path, PolygonPart& part) {
+bool read_polygon(JsonReader& r, const Json& j, const std::string& path, PolygonPart& part,
+                  std::vector<Diagnostic>& warnings) {
     if (!j.is_array() || j.empty()) {
         r.error(path, "expected a Polygon's coordinates: an array of rings (outer first)");
         return false;
     }
-    if (!read_ring(r, j[0], path + "/0", part.outer)) return false;
+    if (!read_ring(r, j[0], path + "/0", part.outer, warnings)) return false;
     for (size_t i = 1; i < j.size(); ++i) {
         Ring hole;
-        if (!read_ring(r, j[i], path + "/" + std::to_string(i), hole)) return false;
+        if (!read_ring(r, j[i], path + "/" + std::to_string(i), hole, warnings)) return false;
         part.holes.push_back(std::move(hole));
     }
     return true;
@@ -316,7 +323,7 @@ Loaded<std::vector<Zone>> load_zones(const std::string& path, const char* name_p
         const std::string cp = fp + "/geometry/coordinates";
         if (*gtype == "Polygon") {
             PolygonPart part;
-            if (read_polygon(r, *coords, cp, part)) z.parts.push_back(std::move(part));
+            if (read_polygon(r, *coords, cp, part, out.warnings)) z.parts.push_back(std::move(part));
         } else if (*gtype == "MultiPolygon") {
             if (!coords->is_array()) {
                 r.error(cp, "expected an array of polygons");
@@ -324,7 +331,8 @@ Loaded<std::vector<Zone>> load_zones(const std::string& path, const char* name_p
             }
             for (size_t k = 0; k < coords->size(); ++k) {
                 PolygonPart part;
-                if (read_polygon(r, (*coords)[k], cp + "/" + std::to_string(k), part)) z.parts.push_back(std::move(part));
+                if (read_polygon(r, (*coords)[k], cp + "/" + std::to_string(k), part, out.warnings))
+                    z.parts.push_back(std::move(part));
             }
         } else {
             r.error(fp + "/geometry/type", "expected Polygon or MultiPolygon, found \"" + *gtype + "\"");

@@ -114,3 +114,55 @@ TEST(ZonesIo, AnEmptyKeepInFileIsRefusedNamingIt) {
     EXPECT_NE(d.message.find("no keep-in corridor"), std::string::npos) << format(d);
     fs::remove_all(tmp);
 }
+
+// GeoJSON rings repeat their first position at the end. One that does not
+// is read as closed, with a warning naming the ring (a lost position would
+// otherwise change the zone silently).
+TEST(ZonesIo, AnUnclosedRingIsReadAsClosedWithAWarning) {
+    const fs::path path = fs::temp_directory_path() / ("traverse-open-ring-" + std::to_string(::getpid()) + ".geojson");
+    auto load = [&](const std::string& ring) {
+        std::ofstream(path) << R"({"type": "FeatureCollection", "features": [{"type": "Feature", "properties": {},)"
+                               R"( "geometry": {"type": "Polygon", "coordinates": [)" + ring + "]}}]}";
+        return load_zones(path.string(), "name");
+    };
+    const auto closed = load("[[0, 0], [2, 0], [2, 2], [0, 2], [0, 0]]");
+    ASSERT_TRUE(closed.ok());
+    EXPECT_TRUE(closed.warnings.empty());
+    const auto open = load("[[0, 0], [2, 0], [2, 2], [0, 2]]");
+    ASSERT_TRUE(open.ok());
+    ASSERT_EQ(open.warnings.size(), 1u);
+    EXPECT_EQ(open.warnings.front().where, "/features/0/geometry/coordinates/0");
+    EXPECT_NE(open.warnings.front().message.find("not closed"), std::string::npos) << format(open.warnings.front());
+    EXPECT_EQ(open.value->front().parts.front().outer, closed.value->front().parts.front().outer);
+    fs::remove(path);
+}
+
+// A goal the terrain does not reach is almost always a typo or the wrong
+// frame: a warning names it with the terrain's extent (the check still runs).
+TEST(ZonesIo, AGoalOffTheTerrainIsAWarning) {
+    const std::string dir = TRAVERSE_SOURCE_DIR "/assets/data/scenarios/default";
+    const fs::path tmp = fs::temp_directory_path() / ("traverse-goal-" + std::to_string(::getpid()));
+    fs::create_directories(tmp);
+    auto load = [&](double gx) {
+        std::ofstream(tmp / "scenario.json") << R"({"terrain": ")" << dir << R"(/site.dem.json", "rover": "mer",)"
+                                             << R"( "sequence": ")" << dir << R"(/drive.seq", "goal": {"x": )" << gx
+                                             << R"(, "y": -8.5}, "start": {"x": -10.0, "y": -8.5, "yaw_deg": 0.0}})";
+        WorldOptions o;
+        o.quiet = true;
+        return load_world_diagnosed((tmp / "scenario.json").string(), o);
+    };
+    auto goal_warnings = [](const Loaded<World>& w) {
+        int n = 0;
+        for (const Diagnostic& d : w.warnings) n += d.where == "/goal";
+        return n;
+    };
+    const Loaded<World> on = load(-5.0);
+    ASSERT_TRUE(on.ok());
+    EXPECT_EQ(goal_warnings(on), 0);
+    const Loaded<World> off = load(5000.0);
+    ASSERT_TRUE(off.ok());
+    ASSERT_EQ(goal_warnings(off), 1);
+    for (const Diagnostic& d : off.warnings)
+        if (d.where == "/goal") EXPECT_NE(d.message.find("not on the terrain"), std::string::npos) << format(d);
+    fs::remove_all(tmp);
+}

@@ -421,10 +421,12 @@ ActionResult Session::load(const std::string& what, const std::string& path) {
     } else if (what == "keepout") {
         Loaded<std::vector<Zone>> z = load_zones(path, "name");
         if (!z.ok()) return fail(errors_text(z.errors));
+        for (const Diagnostic& g : z.warnings) log_.push_back({LogLine::Level::Warning, format(g)});
         d.keepout = *z.value;
     } else if (what == "materials") {
         Loaded<std::vector<Zone>> z = load_zones(path, "material");
         if (!z.ok()) return fail(errors_text(z.errors));
+        for (const Diagnostic& g : z.warnings) log_.push_back({LogLine::Level::Warning, format(g)});
         auto t = std::make_shared<Terrain>(*doc_.terrain);
         t->materials.zones = *z.value;
         d.terrain = std::move(t);
