@@ -1,6 +1,6 @@
 # GL-free scene and the GL renderer (see issue 4).
 # traverse_scene: the pure scene description (tests inspect it without GL).
-add_library(traverse_scene STATIC scene.cpp dispersion_layer.cpp)
+add_library(traverse_scene STATIC scene.cpp dispersion_layer.cpp label_layout.cpp)
 target_include_directories(traverse_scene PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(traverse_scene PUBLIC traverse_sim)
 

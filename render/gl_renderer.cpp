@@ -1,6 +1,8 @@
 #define GL_GLEXT_PROTOTYPES 1
 #include "render/gl_renderer.hpp"
 
+#include "render/label_layout.hpp"
+
 #include <GL/gl.h>
 #include <GL/glext.h>
 
@@ -294,28 +296,6 @@ struct GlRenderer::Impl {
         const Rgba ink{0.05f, 0.05f, 0.07f, 1}, paper{1, 1, 1, 0.82f}, edge{0.1f, 0.1f, 0.1f, 0.9f};
         const Rgba halo{1.0f, 0.97f, 0.92f, 0.75f};
 
-        // World-anchored labels: tags (command numbers, start, stop) in small
-        // boxes above their anchors; halo text (grid, contours, zone names) on them.
-        for (const SceneLabel& l : sc.labels) {
-            const auto n = project_ndc(sc.camera, aspect, l.anchor);
-            if (!n || std::abs(n->x()) > 1.2f || std::abs(n->y()) > 1.2f || n->z() > 1.0f) continue;
-            const float x = (n->x() * 0.5f + 0.5f) * b.w + l.offset_px.x() * scale;
-            const float y = (0.5f - n->y() * 0.5f) * b.h + l.offset_px.y() * scale;
-            const float s = ts * l.size;
-            const float tw = text_width(l.text) * s;
-            if (l.style == SceneLabel::Style::Halo) {  // kept inside the image (a zone seen only at an edge)
-                const float m = 4.0f * scale;
-                b.halo_text(l.text, std::clamp(x - tw * 0.5f, m, std::max(m, b.w - m - tw)),
-                            std::clamp(y - 4.5f * s, m, std::max(m, b.h - m - 9.0f * s)), s, l.colour, halo);
-                continue;
-            }
-            const float pad = 3.0f * s, lh = 11.0f * s;
-            const float x0 = x - tw * 0.5f - pad, y0 = y - lh * 0.5f - pad * 0.5f;
-            b.rect(x0, y0, x0 + tw + 2 * pad, y0 + lh, paper);
-            b.frame(x0, y0, x0 + tw + 2 * pad, y0 + lh, std::max(1.0f, scale), edge);
-            b.text(l.text, x0 + pad, y0 + 2.0f * s, s, l.colour);
-        }
-
         // Boxes of the fixed overlays, so edge labels can keep clear of them.
         std::vector<std::array<float, 4>> boxes;
 
@@ -427,6 +407,53 @@ struct GlRenderer::Impl {
                 }
                 bottom = y0 - 8.0f * scale;
             }
+        }
+
+        // World-anchored labels: tags (command numbers, start, stop, goal) in
+        // small boxes above their anchors; halo text (grid, contours, zone
+        // names) on them. Drawn after the fixed overlays and kept clear of
+        // them: a tag or a zone name under the legend moves just past it, with
+        // a leader line to its anchor; a grid or contour number there is left out.
+        std::vector<PixelRect> fixed;
+        for (const auto& bx : boxes) fixed.push_back({bx[0], bx[1], bx[2], bx[3]});
+        const float clear_margin = 3.0f * scale;
+        for (const SceneLabel& l : sc.labels) {
+            const auto n = project_ndc(sc.camera, aspect, l.anchor);
+            if (!n || std::abs(n->x()) > 1.2f || std::abs(n->y()) > 1.2f || n->z() > 1.0f) continue;
+            const float x = (n->x() * 0.5f + 0.5f) * b.w + l.offset_px.x() * scale;
+            const float y = (0.5f - n->y() * 0.5f) * b.h + l.offset_px.y() * scale;
+            const float ax = (n->x() * 0.5f + 0.5f) * b.w, ay = (0.5f - n->y() * 0.5f) * b.h;  // the anchor
+            const float s = ts * l.size;
+            const float tw = text_width(l.text) * s;
+            const bool movable = l.style == SceneLabel::Style::Tag || l.kind == "zone";
+            // Moved: a line back to the anchor, unless the anchor itself is under an overlay.
+            auto leader = [&](const PixelRect& from, const PixelRect& to) {
+                if (from.x0 == to.x0 && from.y0 == to.y0) return;
+                for (const PixelRect& f : fixed)
+                    if (ax >= f.x0 && ax <= f.x1 && ay >= f.y0 && ay <= f.y1) return;
+                const float cx = std::clamp(ax, to.x0, to.x1), cy = std::clamp(ay, to.y0, to.y1);
+                b.seg(cx, cy, ax, ay, 0.75f * std::max(1.0f, scale), l.colour);
+            };
+            if (l.style == SceneLabel::Style::Halo) {  // kept inside the image (a zone seen only at an edge)
+                const float m = 4.0f * scale;
+                const PixelRect want{std::clamp(x - tw * 0.5f, m, std::max(m, b.w - m - tw)),
+                                     std::clamp(y - 4.5f * s, m, std::max(m, b.h - m - 9.0f * s)), 0, 0};
+                const PixelRect r{want.x0, want.y0, want.x0 + tw, want.y0 + 9.0f * s};
+                std::optional<PixelRect> placed = clear_of_boxes(r, fixed, b.w, b.h, clear_margin);
+                if (!movable && placed && (placed->x0 != r.x0 || placed->y0 != r.y0)) placed.reset();
+                if (!placed) continue;
+                leader(r, *placed);
+                b.halo_text(l.text, placed->x0, placed->y0, s, l.colour, halo);
+                continue;
+            }
+            const float pad = 3.0f * s, lh = 11.0f * s;
+            const PixelRect r{x - tw * 0.5f - pad, y - lh * 0.5f - pad * 0.5f, x + tw * 0.5f + pad,
+                              y + lh * 0.5f - pad * 0.5f};
+            const PixelRect p = clear_of_boxes(r, fixed, b.w, b.h, clear_margin).value_or(r);
+            leader(r, p);
+            b.rect(p.x0, p.y0, p.x1, p.y1, paper);
+            b.frame(p.x0, p.y0, p.x1, p.y1, std::max(1.0f, scale), edge);
+            b.text(l.text, p.x0 + pad, p.y0 + 2.0f * s, s, l.colour);
         }
 
         // Edge labels (grid numbers), where they do not run into the boxes above.
