@@ -515,8 +515,12 @@ SettleResult settle(const RoverModel& model, const Terrain& terrain, Pose2 comma
     for (int i = 0; i < kWheels; ++i) enabled[i] = ev.wheel[i].has_surface;
 
     SettleResult result;
+    const Vec6 q_start = q;
+    const Evaluation ev_start = ev;
+    const std::array<bool, kWheels> enabled_start = enabled;
     int budget = options.max_iterations;
     bool feasible = false;
+    auto rounds = [&] {
     for (int round = 0; round < 2 * kWheels && budget > 0; ++round) {
         const int used = sys.solve(q, ev, enabled, budget);
         result.iterations += used;
@@ -547,6 +551,20 @@ SettleResult settle(const RoverModel& model, const Terrain& terrain, Pose2 comma
             if (lift < 0) break;  // all conflicting wheels penetrate: no consistent support
             enabled[lift] = false;
         }
+    }
+    };
+    rounds();
+    // Out of iterations before the contacts were met: where a wheel touches
+    // down with joints at their limits the rounds can spend the budget
+    // swapping wheels (seen on undulating ground with stiff bogies, where the
+    // pose then fell apart: no wheel in contact). Once more from the start
+    // with a larger budget; the usual pose never gets here.
+    if (!feasible && budget <= 0) {
+        q = q_start;
+        ev = ev_start;
+        enabled = enabled_start;
+        budget = 10 * options.max_iterations;
+        rounds();
     }
 
     // Gravity's rest on these contacts. Not over a hole: where the terrain
