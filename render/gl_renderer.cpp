@@ -297,7 +297,7 @@ struct GlRenderer::Impl {
         const Rgba halo{1.0f, 0.97f, 0.92f, 0.75f};
 
         // Boxes of the fixed overlays, so edge labels can keep clear of them.
-        std::vector<std::array<float, 4>> boxes;
+        std::vector<PixelRect> boxes;
 
         // Legend, top left.
         if (!sc.legend.empty() || !sc.title.empty()) {
@@ -409,13 +409,12 @@ struct GlRenderer::Impl {
             }
         }
 
-        // World-anchored labels: tags (command numbers, start, stop, goal) in
+        // World-anchored labels: tags (command numbers, start, stop) in
         // small boxes above their anchors; halo text (grid, contours, zone
         // names) on them. Drawn after the fixed overlays and kept clear of
         // them: a tag or a zone name under the legend moves just past it, with
         // a leader line to its anchor; a grid or contour number there is left out.
-        std::vector<PixelRect> fixed;
-        for (const auto& bx : boxes) fixed.push_back({bx[0], bx[1], bx[2], bx[3]});
+        const std::vector<PixelRect>& fixed = boxes;
         const float clear_margin = 3.0f * scale;
         for (const SceneLabel& l : sc.labels) {
             const auto n = project_ndc(sc.camera, aspect, l.anchor);
@@ -465,11 +464,9 @@ struct GlRenderer::Impl {
                 float x0 = ax - l.align_x * tw, y0 = ay - (1.0f - l.align_y) * th;
                 x0 = std::clamp(x0, margin, b.w - margin - tw);
                 y0 = std::clamp(y0, margin, b.h - margin - th);
-                bool clear = true;
-                for (const auto& bx : boxes)
-                    clear = clear && (x0 + tw + margin < bx[0] || x0 - margin > bx[2] || y0 + th + margin < bx[1] ||
-                                      y0 - margin > bx[3]);
-                if (!clear) continue;
+                const PixelRect r{x0, y0, x0 + tw, y0 + th};
+                if (std::any_of(boxes.begin(), boxes.end(), [&](const PixelRect& bx) { return r.overlaps(bx, margin); }))
+                    continue;
                 b.halo_text(l.text, x0, y0, es, l.colour, halo);
             }
         }

@@ -23,12 +23,15 @@ std::optional<PixelRect> clear_of_boxes(const PixelRect& r, const std::vector<Pi
             best_d = d;
         }
     };
+    // Half a pixel beyond the margin, so that rounding cannot leave the moved
+    // rectangle a hair inside it.
+    const float past = margin + 0.5f;
     for (const PixelRect& b : boxes) {
         if (!r.overlaps(b, margin)) continue;  // moves past the boxes it is under, not across the image
-        consider(b.x1 + margin - r.x0, 0);  // right of it
-        consider(b.x0 - margin - r.x1, 0);  // left of it
-        consider(0, b.y1 + margin - r.y0);  // below it
-        consider(0, b.y0 - margin - r.y1);  // above it
+        consider(b.x1 + past - r.x0, 0);  // right of it
+        consider(b.x0 - past - r.x1, 0);  // left of it
+        consider(0, b.y1 + past - r.y0);  // below it
+        consider(0, b.y0 - past - r.y1);  // above it
     }
     return best;
 }

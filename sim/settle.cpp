@@ -521,37 +521,37 @@ SettleResult settle(const RoverModel& model, const Terrain& terrain, Pose2 comma
     int budget = options.max_iterations;
     bool feasible = false;
     auto rounds = [&] {
-    for (int round = 0; round < 2 * kWheels && budget > 0; ++round) {
-        const int used = sys.solve(q, ev, enabled, budget);
-        result.iterations += used;
-        budget -= std::max(used, 1);
-        feasible = ContactSystem::max_abs_residual(ev, enabled) <= 10 * options.tolerance_m;
-        if (feasible) {
-            // Probe the relaxed wheels: one that would penetrate must carry load.
-            int worst = -1;
-            double worst_gap = -options.contact_gap_m;
-            for (int i = 0; i < kWheels; ++i)
-                if (!enabled[i] && ev.wheel[i].has_surface && ev.wheel[i].gap_m < worst_gap) {
-                    worst = i;
-                    worst_gap = ev.wheel[i].gap_m;
-                }
-            if (worst < 0) break;
-            enabled[worst] = true;
-            feasible = false;
-        } else {
-            // The contacts conflict (a joint at its limit): the wheel that sits
-            // highest above the ground is the one that lifts off.
-            int lift = -1;
-            double lift_gap = 10 * options.tolerance_m;
-            for (int i = 0; i < kWheels; ++i)
-                if (enabled[i] && ev.residual[i] > lift_gap) {
-                    lift = i;
-                    lift_gap = ev.residual[i];
-                }
-            if (lift < 0) break;  // all conflicting wheels penetrate: no consistent support
-            enabled[lift] = false;
+        for (int round = 0; round < 2 * kWheels && budget > 0; ++round) {
+            const int used = sys.solve(q, ev, enabled, budget);
+            result.iterations += used;
+            budget -= std::max(used, 1);
+            feasible = ContactSystem::max_abs_residual(ev, enabled) <= 10 * options.tolerance_m;
+            if (feasible) {
+                // Probe the relaxed wheels: one that would penetrate must carry load.
+                int worst = -1;
+                double worst_gap = -options.contact_gap_m;
+                for (int i = 0; i < kWheels; ++i)
+                    if (!enabled[i] && ev.wheel[i].has_surface && ev.wheel[i].gap_m < worst_gap) {
+                        worst = i;
+                        worst_gap = ev.wheel[i].gap_m;
+                    }
+                if (worst < 0) break;
+                enabled[worst] = true;
+                feasible = false;
+            } else {
+                // The contacts conflict (a joint at its limit): the wheel that sits
+                // highest above the ground is the one that lifts off.
+                int lift = -1;
+                double lift_gap = 10 * options.tolerance_m;
+                for (int i = 0; i < kWheels; ++i)
+                    if (enabled[i] && ev.residual[i] > lift_gap) {
+                        lift = i;
+                        lift_gap = ev.residual[i];
+                    }
+                if (lift < 0) break;  // all conflicting wheels penetrate: no consistent support
+                enabled[lift] = false;
+            }
         }
-    }
     };
     rounds();
     // Out of iterations before the contacts were met: where a wheel touches
@@ -559,6 +559,10 @@ SettleResult settle(const RoverModel& model, const Terrain& terrain, Pose2 comma
     // swapping wheels (seen on undulating ground with stiff bogies, where the
     // pose then fell apart: no wheel in contact). Once more from the start
     // with a larger budget; the usual pose never gets here.
+    // (Failing again, the second attempt is kept: the two are not comparable
+    // by their residuals, which are over different sets of wheels.) A pose
+    // that has no solution pays the retry too: a jam, which stops the drive,
+    // or a pose the drive goes on through flagged not-converged.
     if (!feasible && budget <= 0) {
         q = q_start;
         ev = ev_start;

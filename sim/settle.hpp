@@ -40,7 +40,8 @@ struct SettleOptions {
     double contact_gap_m = 1e-3;   // a relaxed wheel closer than this counts as touching
     double search_m = 0.05;        // exact wheel-surface distance within radius + this; beyond, the
                                    // wheel falls towards the ground below it (cold starts)
-    int max_iterations = 40;
+    int max_iterations = 40;       // per solve; a settle that runs out before meeting its contacts
+                                   // tries once more with ten times as many (sim/settle.cpp)
 };
 
 struct WheelContact {

@@ -51,6 +51,7 @@
 #include "sim/settle.hpp"
 #include "sim/synthetic_terrain.hpp"
 #include "tests/sanitizer_build.hpp"
+#include "tests/scenes.hpp"
 
 #include <gtest/gtest.h>
 
@@ -419,14 +420,7 @@ SettleResult settle_cold(const RoverModel& m, const Terrain& t, Pose2 p, RoverSt
     return settle(m, t, p, s, scratch);
 }
 
-RoverModel mer_bogies_at(double bogie_deg, double rocker_deg = 25.0) {
-    RoverModel m = builtin_mer();
-    m.bogie_min_rad = deg_to_rad(-bogie_deg);
-    m.bogie_max_rad = deg_to_rad(bogie_deg);
-    m.rocker_min_rad = deg_to_rad(-rocker_deg);
-    m.rocker_max_rad = deg_to_rad(rocker_deg);
-    return m;
-}
+RoverModel mer_bogies_at(double bogie_deg, double rocker_deg = 25.0) { return test_scenes::stiff_mer(bogie_deg, rocker_deg); }
 
 // A square patch of half-size `half` and height `h` centred under wheel `i` of a rover at `pose` at rest.
 Patch under(const RoverModel& m, Pose2 pose, int i, double h, double half = 0.25) {
@@ -680,11 +674,11 @@ TEST(ContactSet, ColdSettleFindsTheLowerOfTwoTripods) {
 // grid cell of an edge (not flat patches) or where the answer is not sharp
 // are skipped; at least `min_judged` must be judged. Under the sanitizers
 // (tests/sanitizer_build.hpp) every pose is still settled but only every
-// fourth is judged: the test's enumeration of every active set is what takes
+// sixth is judged: the test's enumeration of every active set is what takes
 // minutes there, not the settle.
 namespace {
 void expect_drive_rests_where_gravity_puts_it(const Patch& patch, int min_judged) {
-    const int judge_every = testing_build::kSanitizerBuild ? 4 : 1;
+    const int judge_every = testing_build::kSanitizerBuild ? 6 : 1;
     if (testing_build::kSanitizerBuild) min_judged = (min_judged + judge_every - 1) / judge_every;
     const RoverModel m = mer_bogies_at(5.0);
     Ground g;

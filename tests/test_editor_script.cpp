@@ -558,7 +558,7 @@ TEST(EditorScript, TheKeepInCorridorAndTheGoalAreJudgedAsCheckJudgesThem) {
     Session s;
     ScriptRun r = run(s, "open goal.json\nexpect clean\n", nullptr, site.dir());
     ASSERT_EQ(r.code, 0) << r.messages;
-    EXPECT_TRUE(s.result()->rules.empty());
+    EXPECT_TRUE(s.result()->rule_violations.empty());
     r = run(s, "expect violation goal\n", nullptr, site.dir());
     EXPECT_EQ(r.code, 1);
     EXPECT_NE(r.messages.find("found none"), std::string::npos) << r.messages;
@@ -567,12 +567,12 @@ TEST(EditorScript, TheKeepInCorridorAndTheGoalAreJudgedAsCheckJudgesThem) {
             site.dir());
     EXPECT_EQ(r.code, 0) << r.messages;
     std::vector<std::string> codes;
-    for (const RuleViolation& v : s.result()->rules) codes.push_back(v.code);
+    for (const RuleViolation& v : s.result()->rule_violations) codes.push_back(v.code);
     EXPECT_EQ(codes, (std::vector<std::string>{"keepin", "goal"}));
-    const RuleViolation& out = s.result()->rules.front();
+    const RuleViolation& out = s.result()->rule_violations.front();
     EXPECT_EQ(out.command, 1) << "the second command leaves the lane";
     EXPECT_NEAR(out.state.pose.y_m, 1.0, 0.02) << "where the centre crosses the lane's edge";
     EXPECT_NEAR(out.state.pose.x_m, 2.0 + 2.0 * std::sin(kPi / 3.0), 0.02);
-    EXPECT_NEAR(s.result()->rules.back().value, std::hypot(2.0 * std::sin(1.5), 2.0 - 2.0 * std::cos(1.5)), 0.02)
+    EXPECT_NEAR(s.result()->rule_violations.back().value, std::hypot(2.0 * std::sin(1.5), 2.0 - 2.0 * std::cos(1.5)), 0.02)
         << "the end's distance to the goal";
 }

@@ -8,6 +8,7 @@
 #include "sim/rehearsal.hpp"
 #include "sim/synthetic_terrain.hpp"
 #include "tests/sanitizer_build.hpp"
+#include "tests/scenes.hpp"
 
 #include <gtest/gtest.h>
 
@@ -152,16 +153,12 @@ TEST(Events, EveryConditionsEventsFollowFromItsFlagsByTheDebounceRule) {
 // sample (the start pose's as -1); an end in the command of the sample where
 // the condition ended, even when the debounce is confirmed in the next one.
 TEST(Events, AnEventsCommandIsTheCommandOfTheSampleItNames) {
-    RoverModel m = builtin_mer();
     // Bogies held to +-8 degrees: lift-offs and joint limits come and go.
     // (Stiffer, the settle can lose its support on this ground within these
     // twelve arcs -- the contact set is the solver's weak point, see
     // docs/kinematics.md -- which is not what this test is about.)
-    m.bogie_min_rad = deg_to_rad(-8);
-    m.bogie_max_rad = deg_to_rad(8);
-    const Terrain t = build_or_die(grid_mesh(-6, -6, 300, 300, 0.04, [](double x, double y) {
-        return 0.06 * std::sin(3.1 * x) * std::cos(2.3 * y) + 0.04 * std::sin(5.3 * y + x);
-    }));
+    const RoverModel m = test_scenes::stiff_mer(8.0);
+    const Terrain t = test_scenes::undulating_ground(-6, -6, 300);
     std::vector<Command> cmds;
     for (int i = 0; i < 12; ++i) cmds.push_back(arc_command(0.3, i % 2 ? 3.0 : -3.0));
     const Rehearsal r = rehearse(m, t, cmds, {-2, 0.3, 0.1});
@@ -180,13 +177,9 @@ TEST(Events, AnEventsCommandIsTheCommandOfTheSampleItNames) {
 // a contact-set search at nearly every pose.)
 TEST(Events, ARerunFromAnEditedCommandReportsExactlyWhatAFullRunDoes) {
     RehearsalOptions o;
-    if (testing_build::kSanitizerBuild) o.step_m = 0.03;
-    RoverModel m = builtin_mer();
-    m.bogie_min_rad = deg_to_rad(-5);
-    m.bogie_max_rad = deg_to_rad(5);
-    const Terrain t = build_or_die(grid_mesh(-6, -6, 300, 300, 0.04, [](double x, double y) {
-        return 0.06 * std::sin(3.1 * x) * std::cos(2.3 * y) + 0.04 * std::sin(5.3 * y + x);
-    }));
+    o.step_m = testing_build::kCheapStepM;
+    const RoverModel m = test_scenes::stiff_mer(5.0);
+    const Terrain t = test_scenes::undulating_ground(-6, -6, 300);
     std::vector<Command> cmds = {arc_command(1.3), arc_command(0.9, 4.0), arc_command(1.0), arc_command(0.8, -3.0)};
     const Rehearsal first = rehearse(m, t, cmds, {-2, 0.3, 0.1}, o);
     cmds[2] = arc_command(0.7, -2.0);

@@ -4,6 +4,7 @@
 #include "sim/rehearsal.hpp"
 #include "sim/synthetic_terrain.hpp"
 #include "tests/sanitizer_build.hpp"
+#include "tests/scenes.hpp"
 
 #include <gtest/gtest.h>
 
@@ -245,23 +246,16 @@ TEST(Rehearsal, AWallHigherThanTheWheelsCanClimbBlocksTheDrive) {
 
 namespace {
 // Stiff bogies over bumps: wheels lift off, joints sit at their limits.
-RoverModel stiff_bogies() {
-    RoverModel m = builtin_mer();
-    m.bogie_min_rad = deg_to_rad(-5);
-    m.bogie_max_rad = deg_to_rad(5);
-    return m;
-}
+RoverModel stiff_bogies() { return test_scenes::stiff_mer(5.0); }
 const Terrain& bumps() {
-    static const Terrain t = build_or_die(grid_mesh(-6, -6, 300, 300, 0.04, [](double x, double y) {
-        return 0.06 * std::sin(3.1 * x) * std::cos(2.3 * y) + 0.04 * std::sin(5.3 * y + x);
-    }));
+    static const Terrain t = test_scenes::undulating_ground(-6, -6, 300);
     return t;
 }
 // Bit identity holds at any step; under the sanitizers (tests/sanitizer_build.hpp)
 // these drives, a contact-set search at nearly every pose, run at 3 cm.
 RehearsalOptions rerun_options() {
     RehearsalOptions o;
-    if (testing_build::kSanitizerBuild) o.step_m = 0.03;
+    o.step_m = testing_build::kCheapStepM;
     return o;
 }
 }  // namespace

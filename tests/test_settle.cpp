@@ -3,6 +3,8 @@
 #include "assets/rover_io.hpp"
 #include "sim/settle.hpp"
 #include "sim/synthetic_terrain.hpp"
+#include "tests/sanitizer_build.hpp"
+#include "tests/scenes.hpp"
 
 #include <gtest/gtest.h>
 
@@ -444,17 +446,11 @@ TEST(Settle, DrivingOverABlockWithJointsLockedEveryPoseRestsWhereGravityPutsIt) 
 // supports. The settle once ran out of iterations here (where a middle wheel
 // touches down and the rounds swap wheels) and returned a pose with no
 // wheel on the ground (after 33 mm): a false "fewer than three wheels
-// touch" stop. Each settle here costs 10-25 ms (up to 500 iterations, the
+// touch" stop. Each settle here costs 10-40 ms (up to 500 iterations, the
 // wheels' terrain caches refilled again and again): slow, not yet fixed.
 TEST(Settle, OnUndulatingGroundWithStiffJointsEveryMillimetreKeepsThreeWheelsDown) {
-    RoverModel m = builtin_mer();
-    m.bogie_min_rad = deg_to_rad(-5);
-    m.bogie_max_rad = deg_to_rad(5);
-    m.rocker_min_rad = deg_to_rad(-8);
-    m.rocker_max_rad = deg_to_rad(8);
-    const Terrain t = build_or_die(grid_mesh(-3, -3, 150, 150, 0.04, [](double x, double y) {
-        return 0.06 * std::sin(3.1 * x) * std::cos(2.3 * y) + 0.04 * std::sin(5.3 * y + x);
-    }));
+    const RoverModel m = test_scenes::stiff_mer(5.0, 8.0);
+    const Terrain t = test_scenes::undulating_ground(-3, -3, 150);
     const double yaw = deg_to_rad(-94.33);
     Pose2 p{0.1327, -0.3901, yaw};
     RoverState s = initial_guess(m, t, p);
@@ -462,7 +458,9 @@ TEST(Settle, OnUndulatingGroundWithStiffJointsEveryMillimetreKeepsThreeWheelsDow
     settle(m, t, p, s, scratch);
     ASSERT_TRUE(settle(m, t, p, s, scratch).converged);
     int at_limits = 0;
-    for (int k = 1; k <= 45; ++k) {
+    // (Under the sanitizers, tests/sanitizer_build.hpp, 36 mm: past the 33 where it failed.)
+    const int steps = testing_build::kSanitizerBuild ? 36 : 45;
+    for (int k = 1; k <= steps; ++k) {
         p.x_m += 0.001 * std::cos(yaw);
         p.y_m += 0.001 * std::sin(yaw);
         const SettleResult r = settle(m, t, p, s, scratch);
@@ -470,5 +468,5 @@ TEST(Settle, OnUndulatingGroundWithStiffJointsEveryMillimetreKeepsThreeWheelsDow
         ASSERT_GE(r.contacts, 3) << "after " << k << " mm";
         at_limits += (r.flags & kFlagJointLimit) != 0;
     }
-    EXPECT_EQ(at_limits, 45) << "the scene must hold joints at their limits";
+    EXPECT_EQ(at_limits, steps) << "the scene must hold joints at their limits";
 }

@@ -137,9 +137,10 @@ TEST(ZonesIo, AnUnclosedRingIsReadAsClosedWithAWarning) {
     fs::remove(path);
 }
 
-// A goal the terrain does not reach is almost always a typo or the wrong
-// frame: a warning names it with the terrain's extent (the check still runs).
-TEST(ZonesIo, AGoalOffTheTerrainIsAWarning) {
+// A goal or a keep-in corridor the terrain does not reach is almost always a
+// typo or the wrong frame: a warning names it with the terrain's extent (the
+// check still runs).
+TEST(ZonesIo, AGoalOrAKeepInCorridorOffTheTerrainIsAWarning) {
     const std::string dir = TRAVERSE_SOURCE_DIR "/assets/data/scenarios/default";
     const fs::path tmp = fs::temp_directory_path() / ("traverse-goal-" + std::to_string(::getpid()));
     fs::create_directories(tmp);
@@ -164,5 +165,22 @@ TEST(ZonesIo, AGoalOffTheTerrainIsAWarning) {
     ASSERT_EQ(goal_warnings(off), 1);
     for (const Diagnostic& d : off.warnings)
         if (d.where == "/goal") EXPECT_NE(d.message.find("not on the terrain"), std::string::npos) << format(d);
+
+    // A corridor in longitude/latitude-like numbers, far off the terrain.
+    std::ofstream(tmp / "lane.geojson")
+        << R"({"type": "FeatureCollection", "features": [{"type": "Feature", "properties": {"name": "lane"},)"
+           R"( "geometry": {"type": "Polygon", "coordinates": [[[137.4, -4.6], [137.5, -4.6], [137.5, -4.5], [137.4, -4.6]]]}}]})";
+    std::ofstream(tmp / "scenario.json") << R"({"terrain": ")" << dir << R"(/site.dem.json", "rover": "mer",)"
+                                         << R"( "sequence": ")" << dir << R"(/drive.seq", "keepin": "lane.geojson",)"
+                                         << R"( "start": {"x": -10.0, "y": -8.5, "yaw_deg": 0.0}})";
+    WorldOptions o;
+    o.quiet = true;
+    const Loaded<World> lane = load_world_diagnosed((tmp / "scenario.json").string(), o);
+    ASSERT_TRUE(lane.ok());
+    int outside = 0;
+    for (const Diagnostic& d : lane.warnings)
+        outside += d.file.find("lane.geojson") != std::string::npos &&
+                   d.message.find("keep-in corridor 'lane' lies wholly outside the terrain") != std::string::npos;
+    EXPECT_EQ(outside, 1);
     fs::remove_all(tmp);
 }

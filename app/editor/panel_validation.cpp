@@ -53,7 +53,7 @@ void draw_validation_panel(EditorGui& gui, Session& s) {
     }
     // The flight rules the events do not judge: keep-in corridors and the goal.
     const auto res = s.result();
-    for (const RuleViolation& v : res->rules) {
+    for (const RuleViolation& v : res->rule_violations) {
         ++shown;
         ImGui::PushID(shown);
         ImGui::PushStyleColor(ImGuiCol_Text, IM_COL32(255, 90, 80, 255));

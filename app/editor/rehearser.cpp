@@ -47,7 +47,9 @@ std::vector<RuleViolation> editor_rule_violations(const Rehearsal& r, const Rove
     ctx.rover = &rover;
     ctx.keepin = keepin.empty() ? nullptr : &keepin;
     ctx.goal = goal;
-    // Only the rules the events do not already give (those are the rehearsal's own verdicts).
+    // Only the rules the events do not already give (those are the rehearsal's
+    // own verdicts): the erase below decides (the drive's stops always come back
+    // as terrain or stopped entries); switching the others off saves their work.
     CheckRules rules = default_rules(rover);
     rules.keepout = rules.tilt = rules.stability = rules.joint_limit = rules.lift_off = rules.settle = false;
     rules.clearance = false;
@@ -145,7 +147,7 @@ void Rehearser::run() {
         }
         if (job.measured && !job.measured->empty())
             out->comparison = compare(*out->shown(), int(job.commands.size()), *job.measured);
-        out->rules = editor_rule_violations(*out->shown(), *job.rover, job.keepin, job.goal);
+        out->rule_violations = editor_rule_violations(*out->shown(), *job.rover, job.keepin, job.goal);
         out->wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
         out->job = std::move(job);
         progress_ = 1.0;

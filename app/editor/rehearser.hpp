@@ -1,8 +1,9 @@
 // The editor's rehearsal worker: one background thread that rehearses the
 // document the session hands it, the rigid (no-slip) drive and, when the
 // model has effects, the drive with the model, each from the first command
-// that changed since the last finished result (rehearse_from), and compares
-// the drive with the telemetry when there is some. Jobs carry the session's
+// that changed since the last finished result (rehearse_from), compares
+// the drive with the telemetry when there is some, and judges its keep-in
+// corridors and goal (editor_rule_violations). Jobs carry the session's
 // generation; only the newest pending job runs, and the session drops a
 // result whose generation is not its own.
 #pragma once
@@ -49,8 +50,8 @@ struct RehearsalResult {
     std::optional<Comparison> comparison;    // of the shown drive with the telemetry
     // The flight rules the rehearsal's own events do not judge (check's
     // keep-in corridors and goal, sim/check.hpp, with the rover's default
-    // rules), on the shown drive.
-    std::vector<RuleViolation> rules;
+    // rules), on the shown drive: editor_rule_violations.
+    std::vector<RuleViolation> rule_violations;
     std::string model_error;                 // the model could not be built (shown, rigid drive only)
     double wall_s = 0.0;
     int rigid_from = 0, slip_from = 0;       // first command re-rehearsed (0 = all)
@@ -60,7 +61,8 @@ struct RehearsalResult {
 // The flight rules the editor judges besides the rehearsal's own events:
 // the drive leaving a keep-in corridor and its end missing the goal (check's
 // rules with the rover's defaults, sim/check.hpp; `traverse check` with a
-// rules file judges more). Empty corridors and no goal: nothing to judge.
+// rules file judges more). On the drive as given: the editor's halts at a
+// keep-out zone, check's does not. Empty corridors and no goal: nothing to judge.
 std::vector<RuleViolation> editor_rule_violations(const Rehearsal& r, const RoverModel& rover,
                                                   const std::vector<Zone>& keepin, const std::optional<Goal>& goal);
 

@@ -108,7 +108,7 @@ std::string check_expectation(const Session& s, const Expectation& e) {
         if (e.kind == K::Clean)
             return found.empty() ? "" : "expected a clean drive, found " + found;
         // The flight rules the events do not judge (keep-in, goal: the validation panel's too).
-        for (const RuleViolation& v : s.result()->rules) {
+        for (const RuleViolation& v : s.result()->rule_violations) {
             if (v.code == e.code) hit = true;
             found += (found.empty() ? "" : ", ") + v.code + " (rule, " +
                      (v.command < 0 ? std::string("start") : "command " + std::to_string(v.command + 1)) + ")";

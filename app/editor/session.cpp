@@ -420,13 +420,13 @@ ActionResult Session::load(const std::string& what, const std::string& path) {
         d.commands = seq.value->commands;
     } else if (what == "keepout") {
         Loaded<std::vector<Zone>> z = load_zones(path, "name");
-        if (!z.ok()) return fail(errors_text(z.errors));
         for (const Diagnostic& g : z.warnings) log_.push_back({LogLine::Level::Warning, format(g)});
+        if (!z.ok()) return fail(errors_text(z.errors));
         d.keepout = *z.value;
     } else if (what == "materials") {
         Loaded<std::vector<Zone>> z = load_zones(path, "material");
-        if (!z.ok()) return fail(errors_text(z.errors));
         for (const Diagnostic& g : z.warnings) log_.push_back({LogLine::Level::Warning, format(g)});
+        if (!z.ok()) return fail(errors_text(z.errors));
         auto t = std::make_shared<Terrain>(*doc_.terrain);
         t->materials.zones = *z.value;
         d.terrain = std::move(t);

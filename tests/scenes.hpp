@@ -1,0 +1,33 @@
+// Scenes that several test files drive over.
+#pragma once
+
+#include "assets/rover_io.hpp"
+#include "sim/synthetic_terrain.hpp"
+
+#include <cmath>
+
+namespace traverse::test_scenes {
+
+// Undulating ground: bumps up to 10 cm high, 1.2-2 m apart, slopes up to
+// about 22 degrees, no edges.
+inline double undulating_height(double x, double y) {
+    return 0.06 * std::sin(3.1 * x) * std::cos(2.3 * y) + 0.04 * std::sin(5.3 * y + x);
+}
+
+// That ground as a mesh of 0.04 m cells, n a side, from (x0, y0).
+inline Terrain undulating_ground(double x0, double y0, int n) {
+    return build_or_die(grid_mesh(x0, y0, n, n, 0.04, undulating_height));
+}
+
+// The MER with its bogies held to +-bogie_deg (and the rocker to +-rocker_deg,
+// its own +-25 by default): on such ground wheels lift and joints sit at limits.
+inline RoverModel stiff_mer(double bogie_deg, double rocker_deg = 25.0) {
+    RoverModel m = builtin_mer();
+    m.bogie_min_rad = deg_to_rad(-bogie_deg);
+    m.bogie_max_rad = deg_to_rad(bogie_deg);
+    m.rocker_min_rad = deg_to_rad(-rocker_deg);
+    m.rocker_max_rad = deg_to_rad(rocker_deg);
+    return m;
+}
+
+}  // namespace traverse::test_scenes
