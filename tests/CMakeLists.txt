@@ -12,16 +12,12 @@ target_compile_definitions(traverse_tests PRIVATE
   TRAVERSE_EDITOR_BINARY="$<TARGET_FILE:traverse-editor>")
 add_dependencies(traverse_tests traverse traverse-editor)
 # tests/sanitizer_build.hpp: a few exhaustive tests check fewer cases under the sanitizers.
-# There the suite's own code compiles at -O0 (the libraries it tests stay at
-# the build's -O1): about 40 % less build time for tools/test's sanitizer
-# stage. The two files whose own code computes much (an independent
-# kinematics, every active set solved by Newton) keep -O1, without the PCH
-# (built at -O0).
+# (Compiling the tests' own code at -O0 there was tried: 40 % less build time
+# for the tests, but library-heavy tests slowed down too -- the libraries'
+# calls to inline Eigen and std code can bind to the tests' -O0 copies -- and
+# the suite's test times grew by 11 minutes in total, more than was saved.)
 if(TRAVERSE_SANITIZE)
   target_compile_definitions(traverse_tests PRIVATE TRAVERSE_SANITIZED=1)
-  target_compile_options(traverse_tests PRIVATE -O0)
-  set_source_files_properties(test_contact_set.cpp test_settle.cpp PROPERTIES COMPILE_OPTIONS -O1
-    SKIP_PRECOMPILE_HEADERS ON)
 endif()
 traverse_pch(traverse_tests <gtest/gtest.h> <nlohmann/json.hpp> <Eigen/Core> <Eigen/Geometry> <filesystem> <fstream>
   <functional> <optional> <string> <vector>)

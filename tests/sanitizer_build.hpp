@@ -1,6 +1,5 @@
 // Whether this is the sanitizer build of the suite (tools/test's second
-// stage: ASan + UBSan, the libraries at -O1 and most of the tests' own code
-// at -O0, tests/CMakeLists.txt), where the kinematics run 15-30 times slower
+// stage: ASan + UBSan at -O1), where the kinematics run 15-30 times slower
 // than in the Release build. The few exhaustive tests that would take
 // minutes there check fewer cases in it (each says which and why): the
 // sanitizers look for memory errors and undefined behaviour, which the same
