@@ -30,4 +30,9 @@ inline RoverModel stiff_mer(double bogie_deg, double rocker_deg = 25.0) {
     return m;
 }
 
+// A keep-in corridor "lane": |y| <= 1 from x = -1 to 5, as zones GeoJSON.
+inline constexpr const char* kLaneGeojson =
+    R"({"type": "FeatureCollection", "features": [{"type": "Feature", "properties": {"name": "lane"},)"
+    R"( "geometry": {"type": "Polygon", "coordinates": [[[-1, -1], [5, -1], [5, 1], [-1, 1], [-1, -1]]]}}]})";
+
 }  // namespace traverse::test_scenes

@@ -3,6 +3,7 @@
 // action it names, and run_script's exit codes and messages against a real
 // session on a flat plane (where a drive's end is known without running it).
 #include "app/editor/script.hpp"
+#include "tests/scenes.hpp"
 
 #include "assets/dem_write.hpp"
 
@@ -548,9 +549,7 @@ TEST(EditorScript, CheckExpectationReadsTheCurrentRehearsal) {
 TEST(EditorScript, TheKeepInCorridorAndTheGoalAreJudgedAsCheckJudgesThem) {
     ScriptSite site;
     ASSERT_TRUE(site.ok());
-    site.write("lane.geojson",
-               R"({"type": "FeatureCollection", "features": [{"type": "Feature", "properties": {"name": "lane"},)"
-               R"( "geometry": {"type": "Polygon", "coordinates": [[[-1, -1], [5, -1], [5, 1], [-1, 1], [-1, -1]]]}}]})");
+    site.write("lane.geojson", test_scenes::kLaneGeojson);
     site.write("drive.seq", "ARC length=2\n");
     site.write("goal.json", R"({"terrain": "plane.dem.json", "rover": "mer", "sequence": "drive.seq",)"
                             R"( "keepin": "lane.geojson", "goal": {"x": 2.0, "y": 0.0, "tolerance_m": 0.5},)"

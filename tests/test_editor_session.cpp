@@ -8,6 +8,7 @@
 // table) or from an independent full rehearsal, never from a run of the
 // session itself.
 #include "app/editor/editor_scene.hpp"
+#include "tests/scenes.hpp"
 #include "app/editor/session.hpp"
 
 #include "assets/dem_write.hpp"
@@ -874,9 +875,7 @@ TEST(EditorSession, EditingTheLastCommandWithTheModelOnReusesBothDrivesExactly) 
 TEST(EditorSession, TheSceneShowsTheScenariosKeepInCorridorAndGoal) {
     Site site;
     ASSERT_TRUE(site.ok());
-    site.write("lane.geojson",
-               R"({"type": "FeatureCollection", "features": [{"type": "Feature", "properties": {"name": "lane"},)"
-               R"( "geometry": {"type": "Polygon", "coordinates": [[[-1, -1], [5, -1], [5, 1], [-1, 1], [-1, -1]]]}}]})");
+    site.write("lane.geojson", test_scenes::kLaneGeojson);
     const std::string scen = site.scenario("ARC length=2\n", 0, 0, 0,
                                            R"("keepin": "lane.geojson", "goal": {"x": 2.0, "y": 0.0, "tolerance_m": 0.5}, )");
     Session s;

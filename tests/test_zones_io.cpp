@@ -18,6 +18,13 @@ namespace fs = std::filesystem;
 
 namespace {
 
+// A zones file of one Polygon feature with the given outer ring (GeoJSON text), read back.
+Loaded<std::vector<Zone>> load_one_ring(const fs::path& path, const std::string& ring) {
+    std::ofstream(path) << R"({"type": "FeatureCollection", "features": [{"type": "Feature", "properties": {},)"
+                           R"( "geometry": {"type": "Polygon", "coordinates": [)" + ring + "]}}]}";
+    return load_zones(path.string(), "name");
+}
+
 Ring square(double x0, double y0, double side) {
     return {{x0, y0}, {x0 + side, y0}, {x0 + side, y0 + side}, {x0, y0 + side}};
 }
@@ -69,11 +76,7 @@ TEST(ZonesIo, WrittenZonesReadBackTheSame) {
 // corner, and a concave one, are fine.
 TEST(ZonesIo, ASelfCrossingRingIsRefusedWithTheEdgesThatCross) {
     const fs::path path = fs::temp_directory_path() / ("traverse-bowtie-" + std::to_string(::getpid()) + ".geojson");
-    auto load = [&](const std::string& ring) {
-        std::ofstream(path) << R"({"type": "FeatureCollection", "features": [{"type": "Feature", "properties": {},)"
-                               R"( "geometry": {"type": "Polygon", "coordinates": [)" + ring + "]}}]}";
-        return load_zones(path.string(), "name");
-    };
+    auto load = [&](const std::string& ring) { return load_one_ring(path, ring); };
     const auto bowtie = load("[[0, 0], [2, 2], [2, 0], [0, 2], [0, 0]]");
     ASSERT_FALSE(bowtie.ok());
     const std::string msg = bowtie.errors.front().where + " " + bowtie.errors.front().message;
@@ -120,11 +123,7 @@ TEST(ZonesIo, AnEmptyKeepInFileIsRefusedNamingIt) {
 // otherwise change the zone silently).
 TEST(ZonesIo, AnUnclosedRingIsReadAsClosedWithAWarning) {
     const fs::path path = fs::temp_directory_path() / ("traverse-open-ring-" + std::to_string(::getpid()) + ".geojson");
-    auto load = [&](const std::string& ring) {
-        std::ofstream(path) << R"({"type": "FeatureCollection", "features": [{"type": "Feature", "properties": {},)"
-                               R"( "geometry": {"type": "Polygon", "coordinates": [)" + ring + "]}}]}";
-        return load_zones(path.string(), "name");
-    };
+    auto load = [&](const std::string& ring) { return load_one_ring(path, ring); };
     const auto closed = load("[[0, 0], [2, 0], [2, 2], [0, 2], [0, 0]]");
     ASSERT_TRUE(closed.ok());
     EXPECT_TRUE(closed.warnings.empty());
