@@ -51,7 +51,7 @@ std::vector<Diagnostic> check_zone_names(const RulesFile& rules, const std::vect
     return out;
 }
 
-Json prediction_json(const Prediction& p, const CheckRun& run) {
+Json prediction_json(const CheckPrediction& p, const CheckRun& run) {
     const Rehearsal& r = p.rehearsal;
     const std::vector<CommandRow> rows = command_table(r);
     double max_tilt = 0.0;
@@ -173,21 +173,21 @@ std::optional<CheckRun> run_check(const CheckArgs& a) {
     opt.keepout = nullptr;  // the check finds every zone itself (sim/check.hpp)
     {
         Progress progress("rehearsing", a.quiet);
-        Prediction p;
+        CheckPrediction p;
         p.name = "no_slip";
         p.rehearsal = rehearse(world.rover, *world.terrain, world.sequence.commands, world.scenario.start, opt);
         run.predictions.push_back(std::move(p));
         if (run.model) {
             RehearsalOptions so = opt;
             so.effects = run.model->model.get();
-            Prediction q;
+            CheckPrediction q;
             q.name = "slip";
             q.rehearsal = rehearse(world.rover, *world.terrain, world.sequence.commands, world.scenario.start, so);
             run.predictions.push_back(std::move(q));
         }
         progress.done();
     }
-    for (Prediction& p : run.predictions) p.violations = check_rehearsal(p.rehearsal, run.context(), run.rules.check);
+    for (CheckPrediction& p : run.predictions) p.violations = check_rehearsal(p.rehearsal, run.context(), run.rules.check);
     run.command_violations = check_command_limits(world.sequence.commands, run.rules.commands, world.rover,
                                                   world.scenario.start.yaw_rad);
     // Command limits sit at the start of their command (of the primary prediction).
@@ -201,7 +201,7 @@ std::optional<CheckRun> run_check(const CheckArgs& a) {
         }
     }
     bool passed = run.command_violations.empty();
-    for (const Prediction& p : run.predictions) passed = passed && p.violations.empty();
+    for (const CheckPrediction& p : run.predictions) passed = passed && p.violations.empty();
 
     if (a.dispersion > 0) {
         const uint64_t seed = a.seed ? *a.seed : run.rules.dispersion.seed.value_or(1);
@@ -269,11 +269,11 @@ Json check_report_json(const CheckRun& run) {
     Json violations = Json::array();
     for (const RuleViolation& v : run.command_violations)
         violations.push_back(violation_json(v, w.sequence.text, lines, "sequence", run.frame));
-    for (const Prediction& p : run.predictions)
+    for (const CheckPrediction& p : run.predictions)
         for (const RuleViolation& v : p.violations)
             violations.push_back(violation_json(v, w.sequence.text, lines, p.name, run.frame));
     Json preds = Json::array();
-    for (const Prediction& p : run.predictions) preds.push_back(prediction_json(p, run));
+    for (const CheckPrediction& p : run.predictions) preds.push_back(prediction_json(p, run));
     Json j = {{"scenario", w.scenario.file},
               {"frame", run.frame == FrameConvention::Mer ? "mer" : "site"},
               {"rover", w.rover.name},
@@ -299,7 +299,7 @@ void print_check(const CheckRun& run, bool quiet) {
                      violation_text(v, run.frame).c_str(), v.code.c_str());
     };
     for (const RuleViolation& v : run.command_violations) show(v, "sequence");
-    for (const Prediction& p : run.predictions)
+    for (const CheckPrediction& p : run.predictions)
         for (const RuleViolation& v : p.violations) show(v, p.name == "slip" ? "with slip" : "no slip");
     if (run.summary) {
         const DispersionSummary& s = *run.summary;
@@ -415,7 +415,7 @@ int replay_record(const std::string& record_path, const std::string& out_dir, bo
                x.bogie_right_rad == y.bogie_right_rad;
     };
     bool ok = true;
-    for (const Prediction& p : run->predictions) {
+    for (const CheckPrediction& p : run->predictions) {
         const RecordPrediction& want = p.name == "slip" ? r.slip_prediction : r.no_slip_prediction;
         const Sample& end = p.rehearsal.samples.back();
         if (!want.present) {

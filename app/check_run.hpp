@@ -34,7 +34,7 @@ struct CheckArgs {
 };
 
 // One prediction (no slip, or with the model) and what the check found.
-struct Prediction {
+struct CheckPrediction {
     std::string name;            // "no_slip" | "slip"
     Rehearsal rehearsal;
     std::vector<RuleViolation> violations;
@@ -50,14 +50,14 @@ struct CheckRun {
     // What the rules read (pointers into `world`: made on demand, so moving a CheckRun is safe).
     CheckContext context() const { return {&world.rover, &world.keepout, &world.keepin, world.scenario.goal}; }
     std::vector<RuleViolation> command_violations;  // command limits (no rehearsal needed)
-    std::vector<Prediction> predictions;            // no_slip first, then slip when there is a model
+    std::vector<CheckPrediction> predictions;            // no_slip first, then slip when there is a model
     bool passed = false;                            // no violation anywhere (and the dispersion passed)
     // Dispersion (when asked).
     std::optional<DispersionSpec> spec;
     DispersionFile dispersion;
     std::optional<DispersionSummary> summary;       // absent for a shard
     double dispersion_wall_s = 0.0;
-    const Prediction& primary() const { return predictions.back(); }
+    const CheckPrediction& primary() const { return predictions.back(); }
 };
 
 // Loads and runs; prints every problem and returns nullopt on bad input.

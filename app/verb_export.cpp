@@ -68,7 +68,7 @@ Json zone_feature(const Zone& z, const char* kind, double margin_m) {
 // Paths and zones in site-frame metres (as the scenario's own GeoJSON).
 Json plan_geojson(const CheckRun& run) {
     Json features = Json::array();
-    for (const Prediction& p : run.predictions) {
+    for (const CheckPrediction& p : run.predictions) {
         Json coords = Json::array();
         const std::vector<Sample>& s = p.rehearsal.samples;
         Vec3 last(1e300, 1e300, 1e300);
@@ -144,7 +144,7 @@ int run_export(const ExportArgs& a) {
     }
     for (const Command& c : seq.value->commands) r.commands.push_back(canonical_text(c));
     r.source = w.sequence.text;
-    for (const Prediction& p : run->predictions) {
+    for (const CheckPrediction& p : run->predictions) {
         RecordPrediction& rp = p.name == "slip" ? r.slip_prediction : r.no_slip_prediction;
         rp.present = true;
         rp.completed = p.rehearsal.completed;

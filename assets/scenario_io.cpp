@@ -144,16 +144,6 @@ Loaded<Scenario> load_scenario(const std::string& path, FrameConvention frame) {
 
 namespace {
 
-// Do segments ab and cd cross at a point inside both (touching and collinear
-// overlaps are let through)?
-bool segments_cross(const Vec2& a, const Vec2& b, const Vec2& c, const Vec2& d) {
-    auto cross = [](const Vec2& o, const Vec2& u, const Vec2& v) {
-        return (u.x() - o.x()) * (v.y() - o.y()) - (u.y() - o.y()) * (v.x() - o.x());
-    };
-    const double o1 = cross(a, b, c), o2 = cross(a, b, d), o3 = cross(c, d, a), o4 = cross(c, d, b);
-    return ((o1 > 0 && o2 < 0) || (o1 < 0 && o2 > 0)) && ((o3 > 0 && o4 < 0) || (o3 < 0 && o4 > 0));
-}
-
 // The first pair of non-adjacent edges (i, i+1) and (j, j+1) of a closed ring
 // that cross, if any: edges bucketed on a grid of about one cell per edge, so
 // a ring of a million positions is checked in about linear time. A ring

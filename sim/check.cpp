@@ -16,12 +16,8 @@ double segment_point_distance(Vec2 a, Vec2 b, Vec2 p) {
 
 double cross(Vec2 a, Vec2 b) { return a.x() * b.y() - a.y() * b.x(); }
 
-bool segments_cross(Vec2 a, Vec2 b, Vec2 c, Vec2 d) {
-    const double d1 = cross(b - a, c - a), d2 = cross(b - a, d - a);
-    const double d3 = cross(d - c, a - c), d4 = cross(d - c, b - c);
-    return ((d1 > 0) != (d2 > 0)) && ((d3 > 0) != (d4 > 0));
-}
-
+// (A touching or collinear pair that segments_cross lets through has an end
+// on the other segment: distance 0 by the ends.)
 double segment_distance(Vec2 a, Vec2 b, Vec2 c, Vec2 d) {
     if (segments_cross(a, b, c, d)) return 0.0;
     return std::min({segment_point_distance(a, b, c), segment_point_distance(a, b, d), segment_point_distance(c, d, a),

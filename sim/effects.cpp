@@ -91,8 +91,6 @@ const std::array<const char*, kVarCount> kVarNames = {
     "curvature", "speed", "distance", "total_distance", "direction", "is_arc", "is_turn", "turn_step",
     "x", "y", "heading", "roll", "pitch", "material"};
 
-constexpr double kInf = std::numeric_limits<double>::infinity();
-
 }  // namespace
 
 const std::vector<EffectInfo>& effect_catalogue() {

@@ -57,7 +57,8 @@ struct WheelContact {
 
 struct SettleResult {
     bool converged = false;
-    int iterations = 0;
+    int iterations = 0;  // every solve and descent summed (the retry and the contact-set
+                         // search included), so it may exceed SettleOptions::max_iterations
     int contacts = 0;
     uint32_t flags = 0;
     double max_residual_m = 0.0;  // over wheels in contact

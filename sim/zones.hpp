@@ -27,6 +27,10 @@ struct Zone {
 void update_bounds(Zone& zone);
 bool contains(const Zone& zone, Vec2 p_m);
 
+// Do segments ab and cd cross at a point strictly inside both? Touching (an
+// end on the other segment) and collinear overlaps are not crossings.
+bool segments_cross(Vec2 a, Vec2 b, Vec2 c, Vec2 d);
+
 // The later zone wins where zones overlap; outside all zones: "default".
 struct MaterialMap {
     std::vector<Zone> zones;

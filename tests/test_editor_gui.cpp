@@ -108,9 +108,9 @@ TEST_F(EditorGuiInput, AClickWithTheGotoToolDrivesThereAndCtrlZUndoesIt) {
     EXPECT_NEAR(end.state.pose.y_m, clicked.y(), 0.05);
     // Ctrl+Z: back to the one command.
     io.KeyCtrl = true;
-    io.KeysDown['Z'] = true;
+    io.KeysDown[int('Z')] = true;
     frame();
-    io.KeysDown['Z'] = false;
+    io.KeysDown[int('Z')] = false;
     io.KeyCtrl = false;
     frame();
     session_.wait();

@@ -118,9 +118,10 @@ TEST(Events, EveryConditionsEventsFollowFromItsFlagsByTheDebounceRule) {
                                                    {"tilt", kFlagTiltLimit},       {"unstable", kFlagUnstable},
                                                    {"not_converged", kFlagNotConverged}, {"high_centre", kFlagHighCentre}};
     int flickers = 0, episodes = 0;
-    for (const auto& [code, flag] : flags) {
+    for (const auto& [code, flag_bits] : flags) {
         std::vector<size_t> starts, ends;
         const auto& S = r.samples;
+        const uint32_t flag = flag_bits;  // clang 14 cannot capture a structured binding in a lambda
         auto has = [&](size_t i) { return (S[i].flags & flag) != 0; };
         size_t last_on = 0;
         bool on = false;

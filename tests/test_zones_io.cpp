@@ -64,7 +64,7 @@ TEST(ZonesIo, WrittenZonesReadBackTheSame) {
             }
         }
         // Inside the first part, in its hole, in the second part, in the triangle, outside all.
-        for (const Vec2 q : {Vec2(0.5, 0.5), Vec2(2, 2), Vec2(10.5, 0.5), Vec2(-2, -2.5), Vec2(6, 6)})
+        for (const Vec2& q : {Vec2(0.5, 0.5), Vec2(2, 2), Vec2(10.5, 0.5), Vec2(-2, -2.5), Vec2(6, 6)})
             for (size_t k = 0; k < 2; ++k) EXPECT_EQ(contains(back[k], q), contains(zones[k], q)) << q.transpose();
         EXPECT_TRUE(contains(back[0], Vec2(0.5, 0.5)));
         EXPECT_FALSE(contains(back[0], Vec2(2, 2)));
@@ -96,6 +96,19 @@ TEST(ZonesIo, ASelfCrossingRingIsRefusedWithTheEdgesThatCross) {
     const auto crossed = load(big + "[5, -1], [12, 0.5], [10, 0]]");
     EXPECT_FALSE(crossed.ok());
     fs::remove(path);
+}
+
+// The one crossing rule the ring reader and check's keep-out distance share:
+// a crossing strictly inside both segments; a touch, a T or an overlap along
+// one line is not one (a ring may touch itself at a vertex).
+TEST(Zones, SegmentsCrossOnlyStrictlyInsideBoth) {
+    EXPECT_TRUE(segments_cross({0, 0}, {2, 2}, {0, 2}, {2, 0}));     // an X
+    EXPECT_TRUE(segments_cross({0, 0}, {2, 2}, {2, 0}, {0, 2}));     // either order
+    EXPECT_FALSE(segments_cross({0, 0}, {2, 0}, {1, 0}, {1, 3}));    // a T: an end on the other
+    EXPECT_FALSE(segments_cross({0, 0}, {2, 0}, {2, 0}, {3, 1}));    // sharing an end
+    EXPECT_FALSE(segments_cross({0, 0}, {2, 0}, {1, 0}, {3, 0}));    // collinear overlap
+    EXPECT_FALSE(segments_cross({0, 0}, {2, 0}, {3, -1}, {3, 1}));   // the line crosses, the segment does not
+    EXPECT_FALSE(segments_cross({0, 0}, {2, 0}, {0, 1}, {2, 1}));    // parallel
 }
 
 // A keep-in file with no corridor is refused: "inside one of these" over none
