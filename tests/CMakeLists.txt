@@ -21,6 +21,7 @@ if(TRAVERSE_SANITIZE)
 endif()
 traverse_pch(traverse_tests <gtest/gtest.h> <nlohmann/json.hpp> <Eigen/Core> <Eigen/Geometry> <filesystem> <fstream>
   <functional> <optional> <string> <vector>)
+traverse_unity(traverse_tests 8)
 # The mesh-terrain cache (assets/terrain_cache.hpp) of the tests and the CLI
 # runs they start lives in the build tree, not the user's ~/.cache.
 gtest_discover_tests(traverse_tests DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 600

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include <cstdio>
 #include <filesystem>
@@ -31,6 +32,24 @@ inline CliRun run_program(const std::string& program, const std::string& args, c
     const int status = pclose(p);
     r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
     return r;
+}
+
+#ifdef TRAVERSE_BINARY
+// The traverse program under test, and make_truth beside it (tools/).
+inline const std::string kTraverse = TRAVERSE_BINARY;
+inline const std::string kMakeTruth =
+    (std::filesystem::path(TRAVERSE_BINARY).parent_path().parent_path() / "tools" / "make_truth").string();
+
+// Runs `traverse args`.
+inline CliRun run_traverse(const std::string& args) { return run_program(kTraverse, args); }
+#endif
+
+// Runs a whole command line.
+inline CliRun run_command(const std::string& cmd) { return run_program(cmd, ""); }
+
+inline nlohmann::json read_json(const std::filesystem::path& p) {
+    std::ifstream f(p);
+    return nlohmann::json::parse(f);
 }
 
 inline std::string slurp(const std::filesystem::path& p) {

@@ -63,4 +63,10 @@ struct Fixture {
     }
 };
 
+// The fixture on the default hills, made once for the test binary.
+inline const Fixture& hills_fixture() {
+    static const Fixture f(hills());
+    return f;
+}
+
 }  // namespace traverse::render_test

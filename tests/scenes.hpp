@@ -3,10 +3,33 @@
 
 #include "assets/rover_io.hpp"
 #include "sim/synthetic_terrain.hpp"
+#include "sim/zones.hpp"
 
 #include <cmath>
+#include <filesystem>
+#include <string>
 
 namespace traverse::test_scenes {
+
+#ifdef TRAVERSE_SHARED_DIR
+// The third-party test data beside the repository (../shared/data).
+inline const std::filesystem::path kSharedData = std::filesystem::path(TRAVERSE_SHARED_DIR) / "data";
+#endif
+
+// Level ground at z = 0, 12 m square round the origin in 0.5 m cells (made once).
+inline const Terrain& flat() {
+    static const Terrain t = build_or_die(tilted_plane(0.0, 0.0, 12.0, 0.5));
+    return t;
+}
+
+// The zone [x0, x1] x [y0, y1] called `name`.
+inline Zone box(const std::string& name, double x0, double y0, double x1, double y1) {
+    Zone z;
+    z.name = name;
+    z.parts.push_back({{Vec2(x0, y0), Vec2(x1, y0), Vec2(x1, y1), Vec2(x0, y1)}, {}});
+    update_bounds(z);
+    return z;
+}
 
 // Undulating ground: bumps up to 10 cm high, 1.2-2 m apart, slopes up to
 // about 22 degrees, no edges.

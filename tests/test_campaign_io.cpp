@@ -2,6 +2,7 @@
 // campaign's folder, defaults are what cli.md promises, and every bad input
 // is refused naming the file, the JSON path and line:col.
 #include "assets/campaign_io.hpp"
+#include "tests/diagnostics_text.hpp"
 
 #include <gtest/gtest.h>
 #include <unistd.h>
@@ -14,6 +15,8 @@ namespace {
 
 namespace fs = std::filesystem;
 using namespace traverse;
+using testing_text::all;
+using testing_text::has;
 
 class CampaignIo : public ::testing::Test {
 protected:
@@ -42,17 +45,6 @@ protected:
     }
     fs::path dir_;
 };
-
-template <typename T>
-std::string all(const std::vector<T>& ds) {
-    std::string s;
-    for (const Diagnostic& d : ds) s += format(d) + "\n";
-    return s;
-}
-
-bool has(const std::vector<Diagnostic>& ds, const std::string& needle) {
-    return all(ds).find(needle) != std::string::npos;
-}
 
 TEST_F(CampaignIo, PathsResolveAgainstTheCampaignFolderAndDefaultsApply) {
     make_drives();

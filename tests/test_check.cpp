@@ -9,6 +9,7 @@
 #include "sim/check.hpp"
 #include "sim/rehearsal.hpp"
 #include "sim/synthetic_terrain.hpp"
+#include "tests/scenes.hpp"
 
 #include <gtest/gtest.h>
 
@@ -19,21 +20,10 @@
 #include <cmath>
 
 using namespace traverse;
+using test_scenes::flat;
+using test_scenes::box;
 
 namespace {
-
-const Terrain& flat() {
-    static const Terrain t = build_or_die(tilted_plane(0.0, 0.0, 12.0, 0.5));
-    return t;
-}
-
-Zone box(const std::string& name, double x0, double y0, double x1, double y1) {
-    Zone z;
-    z.name = name;
-    z.parts.push_back({{Vec2(x0, y0), Vec2(x1, y0), Vec2(x1, y1), Vec2(x0, y1)}, {}});
-    update_bounds(z);
-    return z;
-}
 
 struct Drive {
     RoverModel rover = builtin_mer();

@@ -20,8 +20,7 @@ namespace {
 using traverse::testing_cli::CliRun;
 using traverse::testing_cli::slurp;
 
-CliRun run(const std::string& args) { return traverse::testing_cli::run_program(TRAVERSE_BINARY, args); }
-
+using traverse::testing_cli::run_traverse;
 
 class CheckCli : public ::testing::Test {
 protected:
@@ -56,7 +55,7 @@ protected:
 
 TEST_F(CheckCli, CleanSequencePassesWithItsCommandTable) {
     const std::string sc = scenario("ARC length=3\nTURN by=90\nARC length=1\n");
-    const CliRun r = run("check " + sc + " --json " + p("c.json"));
+    const CliRun r = run_traverse("check " + sc + " --json " + p("c.json"));
     ASSERT_EQ(r.code, 0) << r.output;
     EXPECT_NE(r.output.find("PASSED"), std::string::npos);
     const json j = json::parse(slurp(dir_ / "c.json"));
@@ -71,7 +70,7 @@ TEST_F(CheckCli, CleanSequencePassesWithItsCommandTable) {
     for (const char* k : {"change", "max_tilt_deg", "min_clearance_m", "events", "distance_m"})
         EXPECT_TRUE(c0.contains(k)) << k;
     // rehearse's summary.json carries the same table.
-    ASSERT_EQ(run("rehearse " + sc + " -q --out " + p("out")).code, 0);
+    ASSERT_EQ(run_traverse("rehearse " + sc + " -q --out " + p("out")).code, 0);
     const json s = json::parse(slurp(dir_ / "out/summary.json"));
     ASSERT_EQ(s["command_table"].size(), 3u);
     EXPECT_EQ(s["command_table"][2]["text"], "ARC length=1");
@@ -80,7 +79,7 @@ TEST_F(CheckCli, CleanSequencePassesWithItsCommandTable) {
 TEST_F(CheckCli, ViolationsNameCommandProgressPoseAndSentence) {
     const std::string sc = scenario("ARC length=2\nARC length=4\n");
     std::ofstream(dir_ / "rules.json") << R"({"commands": {"max_arc_m": 3.5}})";
-    const CliRun r = run("check " + sc + " --rules " + p("rules.json") + " --json " + p("c.json"));
+    const CliRun r = run_traverse("check " + sc + " --rules " + p("rules.json") + " --json " + p("c.json"));
     EXPECT_EQ(r.code, 1) << r.output;
     EXPECT_NE(r.output.find("command 2 of 2"), std::string::npos) << r.output;
     const json j = json::parse(slurp(dir_ / "c.json"));
@@ -104,12 +103,12 @@ TEST_F(CheckCli, ViolationsNameCommandProgressPoseAndSentence) {
 
 TEST_F(CheckCli, ExportRefusesThenForceIsRecorded) {
     const std::string sc = scenario("ARC length=6\n");
-    CliRun r = run("export " + sc + " --out " + p("rec.json"));
+    CliRun r = run_traverse("export " + sc + " --out " + p("rec.json"));
     EXPECT_EQ(r.code, 1) << r.output;
     EXPECT_NE(r.output.find("export refused"), std::string::npos) << r.output;
     EXPECT_FALSE(fs::exists(dir_ / "rec.json"));
     EXPECT_FALSE(fs::exists(dir_ / "rec.geojson"));
-    r = run("export " + sc + " --force --out " + p("rec.json"));
+    r = run_traverse("export " + sc + " --force --out " + p("rec.json"));
     ASSERT_EQ(r.code, 0) << r.output;
     const json j = json::parse(slurp(dir_ / "rec.json"));
     EXPECT_TRUE(j["forced"].get<bool>());
@@ -126,7 +125,7 @@ TEST_F(CheckCli, RecordRoundTripReproducesAndRefusesAChangedTerrain) {
     std::ofstream(dir_ / "scenario.json") << R"({"terrain": "flat.obj", "rover": "mer", "sequence": "drive.seq",)"
                                           << R"( "keepout": "zones.geojson", "model": "model.json",)"
                                           << R"( "start": {"x": -5, "y": -4, "yaw_deg": 0}})";
-    CliRun r = run("export " + sc + " --out " + p("rec/rec.json"));
+    CliRun r = run_traverse("export " + sc + " --out " + p("rec/rec.json"));
     ASSERT_EQ(r.code, 0) << r.output;
     const json j = json::parse(slurp(dir_ / "rec/rec.json"));
     EXPECT_FALSE(j["forced"].get<bool>());
@@ -137,7 +136,7 @@ TEST_F(CheckCli, RecordRoundTripReproducesAndRefusesAChangedTerrain) {
     EXPECT_TRUE(j["predictions"]["slip"].is_object());
     EXPECT_EQ(j["inputs"][0]["sha256"].get<std::string>().size(), 64u);
     // Re-running the record reproduces it.
-    r = run("rehearse " + p("rec/rec.json") + " --out " + p("replay"));
+    r = run_traverse("rehearse " + p("rec/rec.json") + " --out " + p("replay"));
     ASSERT_EQ(r.code, 0) << r.output;
     EXPECT_NE(r.output.find("reproduced bit for bit"), std::string::npos) << r.output;
     const json s = json::parse(slurp(dir_ / "replay/summary.json"));
@@ -146,14 +145,14 @@ TEST_F(CheckCli, RecordRoundTripReproducesAndRefusesAChangedTerrain) {
     std::string obj = slurp(dir_ / "flat.obj");
     obj[obj.find('0')] = '1';
     std::ofstream(dir_ / "flat.obj", std::ios::binary) << obj;
-    r = run("rehearse " + p("rec/rec.json") + " --out " + p("replay2"));
+    r = run_traverse("rehearse " + p("rec/rec.json") + " --out " + p("replay2"));
     EXPECT_EQ(r.code, 2) << r.output;
     EXPECT_NE(r.output.find("terrain"), std::string::npos) << r.output;
     EXPECT_NE(r.output.find("changed since the record was made"), std::string::npos) << r.output;
     EXPECT_FALSE(fs::exists(dir_ / "replay2/summary.json"));
     // A missing input.
     fs::remove(dir_ / "model.json");
-    r = run("rehearse " + p("rec/rec.json") + " --out " + p("replay3"));
+    r = run_traverse("rehearse " + p("rec/rec.json") + " --out " + p("replay3"));
     EXPECT_EQ(r.code, 2) << r.output;
     EXPECT_NE(r.output.find("missing"), std::string::npos) << r.output;
 }
@@ -163,15 +162,15 @@ TEST_F(CheckCli, ShardsMergeToTheSingleRunBitForBit) {
     // rover enters when 4.5 s >= 5, P = 1 - Phi((5/4.5 - 1)/0.05) ~ 0.013.
     const std::string sc = scenario("ARC length=4.5\n", R"( "model": "model.json",)");
     const std::string common = "check " + sc + " --dispersion 12 --seed 5 -q --step-m 0.05";
-    CliRun one = run(common + " --threads 1 --json " + p("one.json"));
+    CliRun one = run_traverse(common + " --threads 1 --json " + p("one.json"));
     ASSERT_LE(one.code, 1) << one.output;
-    CliRun two = run(common + " --threads 2 --json " + p("two.json"));
+    CliRun two = run_traverse(common + " --threads 2 --json " + p("two.json"));
     ASSERT_LE(two.code, 1) << two.output;
     for (int i = 1; i <= 3; ++i) {
-        const CliRun s = run(common + " --shard " + std::to_string(i) + "/3 --json " + p(("s" + std::to_string(i) + ".json").c_str()));
+        const CliRun s = run_traverse(common + " --shard " + std::to_string(i) + "/3 --json " + p(("s" + std::to_string(i) + ".json").c_str()));
         ASSERT_LE(s.code, 1) << s.output;
     }
-    const CliRun m = run("merge-dispersion " + p("s3.json") + " " + p("s1.json") + " " + p("s2.json") + " --json " + p("merged.json"));
+    const CliRun m = run_traverse("merge-dispersion " + p("s3.json") + " " + p("s1.json") + " " + p("s2.json") + " --json " + p("merged.json"));
     ASSERT_LE(m.code, 1) << m.output;
     const json a = json::parse(slurp(dir_ / "one.json")), b = json::parse(slurp(dir_ / "two.json")),
                c = json::parse(slurp(dir_ / "merged.json"));
@@ -185,11 +184,11 @@ TEST_F(CheckCli, ShardsMergeToTheSingleRunBitForBit) {
     EXPECT_EQ(d["zones"][0]["ci95"].size(), 2u);
     EXPECT_GT(d["end_ellipse_95"]["semi_major_m"].get<double>(), 0.0);
     // A missing shard, and a shard of another run, are refused.
-    CliRun bad = run("merge-dispersion " + p("s1.json") + " " + p("s2.json"));
+    CliRun bad = run_traverse("merge-dispersion " + p("s1.json") + " " + p("s2.json"));
     EXPECT_EQ(bad.code, 2) << bad.output;
     EXPECT_NE(bad.output.find("missing shard 3/3"), std::string::npos) << bad.output;
-    ASSERT_LE(run("check " + sc + " --dispersion 12 --seed 6 -q --step-m 0.05 --shard 3/3 --json " + p("other.json")).code, 1);
-    bad = run("merge-dispersion " + p("s1.json") + " " + p("s2.json") + " " + p("other.json"));
+    ASSERT_LE(run_traverse("check " + sc + " --dispersion 12 --seed 6 -q --step-m 0.05 --shard 3/3 --json " + p("other.json")).code, 1);
+    bad = run_traverse("merge-dispersion " + p("s1.json") + " " + p("s2.json") + " " + p("other.json"));
     EXPECT_EQ(bad.code, 2) << bad.output;
     EXPECT_NE(bad.output.find("/dispersion/config"), std::string::npos) << bad.output;
 }
@@ -218,14 +217,14 @@ TEST_F(CheckCli, BadInputIsExit2AndWritesNothing) {
         {"--shard 1/2", "needs --dispersion"},
     };
     for (const Case& c : cases) {
-        const CliRun r = run("check " + sc + " " + c.args + " --json " + p("out.json"));
+        const CliRun r = run_traverse("check " + sc + " " + c.args + " --json " + p("out.json"));
         EXPECT_EQ(r.code, 2) << c.args << "\n" << r.output;
         EXPECT_NE(r.output.find(c.words), std::string::npos) << c.args << "\n" << r.output;
         EXPECT_FALSE(fs::exists(dir_ / "out.json")) << c.args;
     }
     // A record whose inputs are missing; a file that is not a record.
     std::ofstream(dir_ / "notrec.json") << R"({"format": "traverse-sequence-record", "version": 1})";
-    const CliRun r = run("rehearse " + p("notrec.json") + " --out " + p("o"));
+    const CliRun r = run_traverse("rehearse " + p("notrec.json") + " --out " + p("o"));
     EXPECT_EQ(r.code, 2) << r.output;
     EXPECT_NE(r.output.find("notrec.json: at /tool: missing"), std::string::npos) << r.output;
 }
@@ -235,14 +234,14 @@ TEST_F(CheckCli, BadInputIsExit2AndWritesNothing) {
 // a file that is not a check report with a dispersion is a clear error.
 TEST_F(CheckCli, RenderDrawsTheDispersionAndRefusesAReportWithoutOne) {
     const std::string sc = scenario("ARC length=4.5\n", R"( "model": "model.json",)");
-    ASSERT_LE(run("check " + sc + " --dispersion 30 --seed 3 -q --step-m 0.05 --json " + p("d.json")).code, 1);
-    ASSERT_LE(run("check " + sc + " -q --step-m 0.05 --json " + p("plain.json")).code, 1);
-    const CliRun with = run("render " + sc + " --dispersion " + p("d.json") + " --view top --size 640x360 --out " + p("with.png"));
+    ASSERT_LE(run_traverse("check " + sc + " --dispersion 30 --seed 3 -q --step-m 0.05 --json " + p("d.json")).code, 1);
+    ASSERT_LE(run_traverse("check " + sc + " -q --step-m 0.05 --json " + p("plain.json")).code, 1);
+    const CliRun with = run_traverse("render " + sc + " --dispersion " + p("d.json") + " --view top --size 640x360 --out " + p("with.png"));
     ASSERT_EQ(with.code, 0) << with.output;
-    const CliRun without = run("render " + sc + " --view top --size 640x360 --out " + p("without.png"));
+    const CliRun without = run_traverse("render " + sc + " --view top --size 640x360 --out " + p("without.png"));
     ASSERT_EQ(without.code, 0) << without.output;
     EXPECT_NE(slurp(dir_ / "with.png"), slurp(dir_ / "without.png")) << "the dispersion layer drew nothing";
-    const CliRun bad = run("render " + sc + " --dispersion " + p("plain.json") + " --view top --size 640x360 --out " + p("bad.png"));
+    const CliRun bad = run_traverse("render " + sc + " --dispersion " + p("plain.json") + " --view top --size 640x360 --out " + p("bad.png"));
     EXPECT_EQ(bad.code, 2) << bad.output;
     EXPECT_NE(bad.output.find("plain.json"), std::string::npos) << bad.output;
     EXPECT_FALSE(fs::exists(dir_ / "bad.png"));

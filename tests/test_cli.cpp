@@ -17,8 +17,7 @@ namespace {
 using traverse::testing_cli::CliRun;
 using traverse::testing_cli::slurp;
 
-CliRun run(const std::string& args) { return traverse::testing_cli::run_program(TRAVERSE_BINARY, args); }
-
+using traverse::testing_cli::run_traverse;
 
 class Cli : public ::testing::Test {
 protected:
@@ -45,7 +44,7 @@ protected:
 
 TEST_F(Cli, RehearseWritesTrajectoryAndSummary) {
     const std::string sc = scenario("ARC length=2\nTURN by=90\nARC length=1\n");
-    const CliRun r = run("rehearse " + sc + " --out " + (dir_ / "out").string());
+    const CliRun r = run_traverse("rehearse " + sc + " --out " + (dir_ / "out").string());
     ASSERT_EQ(r.code, 0) << r.output;
     const std::string csv = slurp(dir_ / "out/trajectory.csv");
     for (const char* col : {"time_s", "command", "progress", "x", "y", "z", "roll_deg", "pitch_deg", "yaw_deg",
@@ -64,11 +63,11 @@ TEST_F(Cli, RehearseWritesTrajectoryAndSummary) {
 
 TEST_F(Cli, MerFrameSwapsAxesAndHeading) {
     const std::string sc = scenario("ARC length=2\n");
-    ASSERT_EQ(run("rehearse " + sc + " --out " + (dir_ / "site").string()).code, 0);
+    ASSERT_EQ(run_traverse("rehearse " + sc + " --out " + (dir_ / "site").string()).code, 0);
     // The same start given in MER's frame: x north, y east, heading clockwise from north.
     std::ofstream(dir_ / "mer.json") << R"({"terrain": "flat.obj", "rover": "mer", "sequence": "drive.seq",)"
                                      << R"( "start": {"x": 1, "y": -5, "yaw_deg": 90}})";
-    const CliRun r = run("rehearse " + (dir_ / "mer.json").string() + " --frame mer --out " + (dir_ / "mer").string());
+    const CliRun r = run_traverse("rehearse " + (dir_ / "mer.json").string() + " --frame mer --out " + (dir_ / "mer").string());
     ASSERT_EQ(r.code, 0) << r.output;
     const auto a = nlohmann::json::parse(slurp(dir_ / "site/summary.json"))["end"];
     const auto b = nlohmann::json::parse(slurp(dir_ / "mer/summary.json"))["end"];
@@ -80,14 +79,14 @@ TEST_F(Cli, MerFrameSwapsAxesAndHeading) {
 
 TEST_F(Cli, BadSequenceIsExit2WithFileLineColumn) {
     const std::string sc = scenario("ARC length=1\nARC lenght=2\n");
-    const CliRun r = run("rehearse " + sc + " --out " + (dir_ / "out").string());
+    const CliRun r = run_traverse("rehearse " + sc + " --out " + (dir_ / "out").string());
     EXPECT_EQ(r.code, 2);
     EXPECT_NE(r.output.find("drive.seq:2:5: unknown parameter 'lenght'"), std::string::npos) << r.output;
 }
 
 TEST_F(Cli, BadScenarioNamesTheField) {
     std::ofstream(dir_ / "s.json") << R"({"terrain": "flat.obj", "rover": "mer", "sequence": "missing.seq", "start": {"x": "a", "y": 0}})";
-    const CliRun r = run("rehearse " + (dir_ / "s.json").string());
+    const CliRun r = run_traverse("rehearse " + (dir_ / "s.json").string());
     EXPECT_EQ(r.code, 2);
     EXPECT_NE(r.output.find("/sequence"), std::string::npos) << r.output;
     EXPECT_NE(r.output.find("/start/x"), std::string::npos) << r.output;
@@ -98,7 +97,7 @@ TEST_F(Cli, KeepOutViolationIsExit1AndKeepsThePath) {
         << R"({"type": "FeatureCollection", "features": [{"type": "Feature", "properties": {"name": "dune"},)"
         << R"( "geometry": {"type": "Polygon", "coordinates": [[[-2, 0], [0, 0], [0, 2], [-2, 2], [-2, 0]]]}}]})";
     const std::string sc = scenario("ARC length=6\n", R"( "keepout": "zones.geojson",)");
-    const CliRun r = run("rehearse " + sc + " --out " + (dir_ / "out").string());
+    const CliRun r = run_traverse("rehearse " + sc + " --out " + (dir_ / "out").string());
     EXPECT_EQ(r.code, 1) << r.output;
     EXPECT_NE(r.output.find("keep-out zone 'dune'"), std::string::npos) << r.output;
     const auto s = nlohmann::json::parse(slurp(dir_ / "out/summary.json"));
@@ -109,15 +108,15 @@ TEST_F(Cli, KeepOutViolationIsExit1AndKeepsThePath) {
 }
 
 TEST_F(Cli, MissingFileAndBadUsageAreExit2) {
-    EXPECT_EQ(run("rehearse " + (dir_ / "nope.json").string()).code, 2);
-    EXPECT_EQ(run("rehearse").code, 2);
-    EXPECT_EQ(run("fly").code, 2);
-    EXPECT_EQ(run("rehearse --help").code, 0);
+    EXPECT_EQ(run_traverse("rehearse " + (dir_ / "nope.json").string()).code, 2);
+    EXPECT_EQ(run_traverse("rehearse").code, 2);
+    EXPECT_EQ(run_traverse("fly").code, 2);
+    EXPECT_EQ(run_traverse("rehearse --help").code, 0);
 }
 
 TEST_F(Cli, TheDefaultScenarioRehearsesCleanly) {
     const std::string sc = std::string(TRAVERSE_ASSETS_DIR) + "/scenarios/default/scenario.json";
-    const CliRun r = run("rehearse " + sc + " --quiet --out " + (dir_ / "out").string());
+    const CliRun r = run_traverse("rehearse " + sc + " --quiet --out " + (dir_ / "out").string());
     EXPECT_EQ(r.code, 0) << r.output;
     const auto s = nlohmann::json::parse(slurp(dir_ / "out/summary.json"));
     EXPECT_TRUE(s["completed"].get<bool>());
@@ -128,7 +127,7 @@ TEST_F(Cli, AStartOffTheTerrainIsBadInputNamingTheExtent) {
     std::ofstream(dir_ / "drive.seq") << "ARC length=1\n";
     std::ofstream(dir_ / "s.json") << R"({"terrain": "flat.obj", "rover": "mer", "sequence": "drive.seq",)"
                                    << R"( "start": {"x": 100, "y": 0, "yaw_deg": 0}})";
-    const CliRun r = run("rehearse " + (dir_ / "s.json").string() + " --out " + (dir_ / "out").string());
+    const CliRun r = run_traverse("rehearse " + (dir_ / "s.json").string() + " --out " + (dir_ / "out").string());
     EXPECT_EQ(r.code, 2) << r.output;
     EXPECT_NE(r.output.find("at /start: the start (100.00, 0.00) is not on the terrain (it spans x -10.0..10.0"),
               std::string::npos)
@@ -137,7 +136,7 @@ TEST_F(Cli, AStartOffTheTerrainIsBadInputNamingTheExtent) {
 
 TEST_F(Cli, AMisspeltScenarioKeyIsWarnedWithASuggestion) {
     const std::string sc = scenario("ARC length=1\n", R"( "keep_out": "zones.geojson",)");
-    const CliRun r = run("rehearse " + sc + " --out " + (dir_ / "out").string());
+    const CliRun r = run_traverse("rehearse " + sc + " --out " + (dir_ / "out").string());
     EXPECT_EQ(r.code, 0) << r.output;
     EXPECT_NE(r.output.find("warning: " + sc + ": at /keep_out: unknown key ignored; did you mean \"keepout\"?"),
               std::string::npos)
@@ -146,8 +145,8 @@ TEST_F(Cli, AMisspeltScenarioKeyIsWarnedWithASuggestion) {
 
 TEST_F(Cli, NonFiniteStepsAreRefused) {
     const std::string sc = scenario("ARC length=1\n");
-    EXPECT_EQ(run("rehearse " + sc + " --step-m nan").code, 2);
-    EXPECT_EQ(run("rehearse " + sc + " --step-deg inf").code, 2);
+    EXPECT_EQ(run_traverse("rehearse " + sc + " --step-m nan").code, 2);
+    EXPECT_EQ(run_traverse("rehearse " + sc + " --step-deg inf").code, 2);
 }
 
 TEST_F(Cli, MessagesNumberCommandsFromOneAndQuoteTheLine) {
@@ -155,7 +154,7 @@ TEST_F(Cli, MessagesNumberCommandsFromOneAndQuoteTheLine) {
         << R"({"type": "FeatureCollection", "features": [{"type": "Feature", "properties": {"name": "dune"},)"
         << R"( "geometry": {"type": "Polygon", "coordinates": [[[-2, 0], [0, 0], [0, 2], [-2, 2], [-2, 0]]]}}]})";
     const std::string sc = scenario("# approach\nTURN by=0\nARC length=6\n", R"( "keepout": "zones.geojson",)");
-    const CliRun r = run("rehearse " + sc + " --out " + (dir_ / "out").string());
+    const CliRun r = run_traverse("rehearse " + sc + " --out " + (dir_ / "out").string());
     EXPECT_EQ(r.code, 1);
     EXPECT_NE(r.output.find("violation: command 2 of 2 (" + (dir_ / "drive.seq").string() + ":3: ARC length=6)"),
               std::string::npos)
@@ -166,7 +165,7 @@ TEST_F(Cli, MerFrameHeadingsAreClockwiseFromNorth) {
     std::ofstream(dir_ / "drive.seq") << "TURN heading=90\n";  // east, in MER's convention
     std::ofstream(dir_ / "mer.json") << R"({"terrain": "flat.obj", "rover": "mer", "sequence": "drive.seq",)"
                                      << R"( "start": {"x": 0, "y": 0, "yaw_deg": 0}})";  // facing north
-    const CliRun r = run("rehearse " + (dir_ / "mer.json").string() + " --frame mer --out " + (dir_ / "mer").string());
+    const CliRun r = run_traverse("rehearse " + (dir_ / "mer.json").string() + " --frame mer --out " + (dir_ / "mer").string());
     ASSERT_EQ(r.code, 0) << r.output;
     const auto s = nlohmann::json::parse(slurp(dir_ / "mer/summary.json"));
     EXPECT_NEAR(s["end"]["yaw_deg"].get<double>(), 90.0, 1e-9);

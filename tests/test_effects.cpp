@@ -6,23 +6,19 @@
 #include "assets/rover_io.hpp"
 #include "sim/effects.hpp"
 #include "sim/synthetic_terrain.hpp"
+#include "tests/scenes.hpp"
 
 #include <gtest/gtest.h>
 
 #include <limits>
 
 using namespace traverse;
+using test_scenes::flat;
 
 namespace {
 
 Command arc(double length, double radius = std::numeric_limits<double>::infinity()) { return arc_command(length, radius); }
 Command turn_by(double deg) { return turn_command(deg, false); }
-
-
-const Terrain& flat() {
-    static const Terrain t = build_or_die(tilted_plane(0.0, 0.0, 12.0, 0.5));
-    return t;
-}
 
 // A plane of `slope_deg` rising towards compass heading `uphill_deg`.
 const Terrain& slope(double slope_deg, double uphill_deg) {

@@ -2,6 +2,7 @@
 // one line at a time read back equal, a crash mid-append costs only that
 // entry, and every bad line is refused naming its line and field.
 #include "assets/history_io.hpp"
+#include "tests/diagnostics_text.hpp"
 
 #include <gtest/gtest.h>
 #include <unistd.h>
@@ -15,6 +16,8 @@ namespace {
 
 namespace fs = std::filesystem;
 using namespace traverse;
+using testing_text::all;
+using testing_text::has;
 
 class HistoryIo : public ::testing::Test {
 protected:
@@ -36,16 +39,6 @@ protected:
     fs::path dir_;
     std::string path_;
 };
-
-std::string all(const std::vector<Diagnostic>& ds) {
-    std::string s;
-    for (const Diagnostic& d : ds) s += format(d) + "\n";
-    return s;
-}
-
-bool has(const std::vector<Diagnostic>& ds, const std::string& needle) {
-    return all(ds).find(needle) != std::string::npos;
-}
 
 HistoryEntry compare_entry() {
     HistoryEntry e;

@@ -23,15 +23,10 @@ namespace fs = std::filesystem;
 using Json = nlohmann::json;
 
 using ToolResult = traverse::testing_cli::CliRun;
-ToolResult run(const std::string& cmd) { return traverse::testing_cli::run_program(cmd, ""); }
-
-Json read_json(const fs::path& p) {
-    std::ifstream f(p);
-    return Json::parse(f);
-}
-
-const std::string kTraverse = TRAVERSE_BINARY;
-const std::string kMakeTruth = (fs::path(TRAVERSE_BINARY).parent_path().parent_path() / "tools" / "make_truth").string();
+using traverse::testing_cli::kMakeTruth;
+using traverse::testing_cli::kTraverse;
+using traverse::testing_cli::read_json;
+using traverse::testing_cli::run_command;
 
 class InvestigateCli : public ::testing::Test {
 protected:
@@ -54,7 +49,7 @@ protected:
                         {"effects", effects},
                         {"noise", {{"position_m", 0.01}, {"heading_deg", 0.15}, {"seed", seed}}}};
         std::ofstream(dir_ / (name + ".json")) << c.dump(2);
-        const ToolResult r = run(kMakeTruth + " " + (dir_ / (name + ".json")).string() + " --out " +
+        const ToolResult r = run_command(kMakeTruth + " " + (dir_ / (name + ".json")).string() + " --out " +
                                  (dir_ / name).string() + " --quiet");
         EXPECT_EQ(r.code, 0) << r.output;
         return dir_ / name;
@@ -89,7 +84,7 @@ TEST_F(InvestigateCli, ACampaignFitPredictsADriveItNeverSaw) {
                                       {"telemetry", std::string(n) + "/telemetry.csv"}});
     std::ofstream(dir_ / "campaign.json") << campaign.dump(2);
 
-    ToolResult r = run(kTraverse + " diagnose --campaign " + (dir_ / "campaign.json").string() +
+    ToolResult r = run_command(kTraverse + " diagnose --campaign " + (dir_ / "campaign.json").string() +
                        " --no-slip --quiet --json " + (dir_ / "d.json").string());
     ASSERT_EQ(r.code, 0) << r.output;
     const Json d = read_json(dir_ / "d.json");
@@ -97,7 +92,7 @@ TEST_F(InvestigateCli, ACampaignFitPredictsADriveItNeverSaw) {
     EXPECT_EQ(d["candidates"][0]["effect"], "downslope_slide") << d["finding"];
     EXPECT_EQ(d["drives"].size(), 3u);
 
-    r = run(kTraverse + " fit --campaign " + (dir_ / "campaign.json").string() +
+    r = run_command(kTraverse + " fit --campaign " + (dir_ / "campaign.json").string() +
             " --no-slip --add downslope_slide --quiet --out " + (dir_ / "model.json").string());
     ASSERT_EQ(r.code, 0) << r.output;
     const Json m = read_json(dir_ / "model.json");
@@ -107,9 +102,9 @@ TEST_F(InvestigateCli, ACampaignFitPredictsADriveItNeverSaw) {
     EXPECT_TRUE(fs::exists(dir_ / "history.jsonl")) << "fit appends to the history beside its output";
 
     // The unseen drive: the no-slip prediction is off, the campaign's model is not.
-    r = run(kTraverse + " compare " + args(unseen) + " --no-slip --quiet --no-history --out " + (dir_ / "u0").string());
+    r = run_command(kTraverse + " compare " + args(unseen) + " --no-slip --quiet --no-history --out " + (dir_ / "u0").string());
     ASSERT_EQ(r.code, 0) << r.output;
-    r = run(kTraverse + " compare " + args(unseen) + " --model " + (dir_ / "model.json").string() +
+    r = run_command(kTraverse + " compare " + args(unseen) + " --model " + (dir_ / "model.json").string() +
             " --quiet --no-history --out " + (dir_ / "u1").string());
     ASSERT_EQ(r.code, 0) << r.output;
     const double rms0 = read_json(dir_ / "u0" / "metrics.json")["rms_position_m"];
@@ -140,7 +135,7 @@ TEST_F(InvestigateCli, BadArgumentsAreClearErrorsAndWriteNothing) {
         {"compare --campaign x.json", "campaign"},
     };
     for (const Bad& b : bad) {
-        const ToolResult r = run(kTraverse + " " + b.args + " --out " + out);
+        const ToolResult r = run_command(kTraverse + " " + b.args + " --out " + out);
         EXPECT_EQ(r.code, 2) << b.args << "\n" << r.output;
         EXPECT_NE(r.output.find(b.says), std::string::npos) << b.args << "\n" << r.output;
         EXPECT_FALSE(fs::exists(out)) << b.args;
@@ -160,7 +155,7 @@ TEST_F(InvestigateCli, TelemetryThatDoesNotBelongToTheScenarioIsRefused) {
     for (const std::string& r : rows) edited += r + "\n";
     const std::string where = "bad.csv:" + std::to_string(rows.size()) + ":";
     std::ofstream(dir_ / "bad.csv") << edited;
-    const ToolResult r = run(kTraverse + " compare " + (d / "scenario.json").string() + " --telemetry " +
+    const ToolResult r = run_command(kTraverse + " compare " + (d / "scenario.json").string() + " --telemetry " +
                              (dir_ / "bad.csv").string() + " --quiet --out " + (dir_ / "c").string());
     EXPECT_EQ(r.code, 2) << r.output;
     EXPECT_NE(r.output.find(where), std::string::npos) << r.output;
@@ -170,7 +165,7 @@ TEST_F(InvestigateCli, TelemetryThatDoesNotBelongToTheScenarioIsRefused) {
 
 TEST_F(InvestigateCli, AFitThatDoesNotConvergeSaysSoAndWritesNoModel) {
     const fs::path d = small_drive();
-    const ToolResult r = run(kTraverse + " fit " + args(d) +
+    const ToolResult r = run_command(kTraverse + " fit " + args(d) +
                              " --no-slip --add downslope_slide --add yaw_drift --max-iterations 1 --out " +
                              (dir_ / "m.json").string());
     EXPECT_EQ(r.code, 1) << r.output;
@@ -186,15 +181,15 @@ TEST_F(InvestigateCli, AVisualOdometryOutlierIsReportedAndKeptOutOfTheFit) {
                     {"noise", {{"position_m", 0.01}, {"heading_deg", 0.15}, {"seed", 5}}},
                     {"outliers", {{{"row", 30}, {"offset_m", {1000, 0, 0}}}}}};
     std::ofstream(dir_ / "o.json") << c.dump(2);
-    ToolResult r = run(kMakeTruth + " " + (dir_ / "o.json").string() + " --out " + (dir_ / "o").string() + " --quiet");
+    ToolResult r = run_command(kMakeTruth + " " + (dir_ / "o.json").string() + " --out " + (dir_ / "o").string() + " --quiet");
     ASSERT_EQ(r.code, 0) << r.output;
-    r = run(kTraverse + " compare " + args(dir_ / "o") + " --no-slip --no-history --out " + (dir_ / "c").string());
+    r = run_command(kTraverse + " compare " + args(dir_ / "o") + " --no-slip --no-history --out " + (dir_ / "c").string());
     ASSERT_EQ(r.code, 0) << r.output;
     EXPECT_NE(r.output.find("visual-odometry outlier"), std::string::npos) << r.output;
     const Json m = read_json(dir_ / "c" / "metrics.json");
     ASSERT_EQ(m["outliers"].size(), 1u);
     EXPECT_LT(m["max_position_m"].get<double>(), 5.0) << "the outlier is not in the statistics";
-    r = run(kTraverse + " fit " + args(dir_ / "o") + " --no-slip --add downslope_slide --quiet --no-history --out " +
+    r = run_command(kTraverse + " fit " + args(dir_ / "o") + " --no-slip --add downslope_slide --quiet --no-history --out " +
             (dir_ / "m.json").string());
     ASSERT_EQ(r.code, 0) << r.output;
     const Json f = read_json(dir_ / "m.json");
@@ -204,7 +199,7 @@ TEST_F(InvestigateCli, AVisualOdometryOutlierIsReportedAndKeptOutOfTheFit) {
 
 TEST_F(InvestigateCli, HistoryOfABrokenFileIsAClearError) {
     std::ofstream(dir_ / "h.jsonl") << "{\"format\": \"traverse-history/1\", \"verb\": \"compare\"\n{not json}\n";
-    const ToolResult r = run(kTraverse + " history " + (dir_ / "h.jsonl").string());
+    const ToolResult r = run_command(kTraverse + " history " + (dir_ / "h.jsonl").string());
     EXPECT_EQ(r.code, 2) << r.output;
     EXPECT_NE(r.output.find("h.jsonl:"), std::string::npos) << r.output;
     EXPECT_FALSE(fs::exists(dir_ / "history.png"));

@@ -30,15 +30,10 @@ namespace fs = std::filesystem;
 using Json = nlohmann::json;
 
 using ToolResult = traverse::testing_cli::CliRun;
-ToolResult run(const std::string& cmd) { return traverse::testing_cli::run_program(cmd, ""); }
-
-Json read_json(const fs::path& p) {
-    std::ifstream f(p);
-    return Json::parse(f);
-}
-
-const std::string kTraverse = TRAVERSE_BINARY;
-const std::string kMakeTruth = (fs::path(TRAVERSE_BINARY).parent_path().parent_path() / "tools" / "make_truth").string();
+using traverse::testing_cli::kMakeTruth;
+using traverse::testing_cli::kTraverse;
+using traverse::testing_cli::read_json;
+using traverse::testing_cli::run_command;
 const std::string kGale = std::string(TRAVERSE_SHARED_DIR) + "/data/terrains-real/gale-dem/gale_1m.tif";
 constexpr double kNoiseM = 0.01;  // injected position noise (horizontal, as the generator adds it)
 
@@ -126,7 +121,7 @@ protected:
     }
     fs::path generate(const Json& c) {
         std::ofstream(dir_ / "case.json") << c.dump(2);
-        const ToolResult r = run(kMakeTruth + " " + (dir_ / "case.json").string() + " --out " + (dir_ / "drive").string() +
+        const ToolResult r = run_command(kMakeTruth + " " + (dir_ / "case.json").string() + " --out " + (dir_ / "drive").string() +
                           " --quiet");
         EXPECT_EQ(r.code, 0) << r.output;
         return dir_ / "drive";
@@ -155,7 +150,7 @@ TEST_P(Investigation, TheUsersLoopFindsTheHiddenEffectAndTheErrorFalls) {
     const fs::path drive = generate(cs.truth);
     const std::string inv = (dir_ / "inv").string();
 
-    ToolResult r = run(kTraverse + " compare " + drive_args() + " --no-slip --quiet --out " + inv + "/c0");
+    ToolResult r = run_command(kTraverse + " compare " + drive_args() + " --no-slip --quiet --out " + inv + "/c0");
     ASSERT_EQ(r.code, 0) << r.output;
     const double rms0 = read_json(inv + "/c0/metrics.json")["rms_position_m"];
     EXPECT_GT(rms0, 10 * kNoiseM) << "the hidden effect must matter without slip";
@@ -164,7 +159,7 @@ TEST_P(Investigation, TheUsersLoopFindsTheHiddenEffectAndTheErrorFalls) {
     std::vector<std::string> found;
     for (int step = 0; step < 4; ++step) {
         const std::string dj = inv + "/d" + std::to_string(step) + ".json";
-        r = run(kTraverse + " diagnose " + drive_args() + (model.empty() ? " --no-slip" : " --model " + model) +
+        r = run_command(kTraverse + " diagnose " + drive_args() + (model.empty() ? " --no-slip" : " --model " + model) +
                 " --quiet --json " + dj);
         ASSERT_EQ(r.code, 0) << r.output;
         const Json d = read_json(dj);
@@ -187,14 +182,14 @@ TEST_P(Investigation, TheUsersLoopFindsTheHiddenEffectAndTheErrorFalls) {
                 << "ranked first: " << top["effect"] << "; finding: " << d["finding"];
         }
         const std::string next = inv + "/m" + std::to_string(step + 1) + ".json";
-        r = run(kTraverse + " fit " + drive_args() + (model.empty() ? " --no-slip" : " --model " + model) + " --add '" +
+        r = run_command(kTraverse + " fit " + drive_args() + (model.empty() ? " --no-slip" : " --model " + model) + " --add '" +
                 top["add"].get<std::string>() + "' --quiet --out " + next);
         ASSERT_EQ(r.code, 0) << r.output;
         model = next;
         found.push_back(top["effect"]);
     }
     ASSERT_FALSE(model.empty());
-    r = run(kTraverse + " compare " + drive_args() + " --model " + model + " --quiet --out " + inv + "/final");
+    r = run_command(kTraverse + " compare " + drive_args() + " --model " + model + " --quiet --out " + inv + "/final");
     ASSERT_EQ(r.code, 0) << r.output;
     const double rms1 = read_json(inv + "/final/metrics.json")["rms_position_m"];
     EXPECT_LE(rms1, rms0 / 5.0) << "the error must fall at least five-fold";
@@ -220,7 +215,7 @@ TEST_P(Investigation, TheUsersLoopFindsTheHiddenEffectAndTheErrorFalls) {
         }
     }
     // The history shows every step, the error falling.
-    r = run(kTraverse + " history " + inv + "/history.jsonl --quiet");
+    r = run_command(kTraverse + " history " + inv + "/history.jsonl --quiet");
     EXPECT_EQ(r.code, 0) << r.output;
     EXPECT_TRUE(fs::exists(inv + "/history.png"));
     std::printf("[ investigation ] %s: RMS %.1f cm -> %.2f cm after %zu step(s):", cs.name, 100 * rms0, 100 * rms1,
@@ -244,11 +239,11 @@ TEST_F(InvestigationQuick, NoEffectFindsNothingAndTheFitInventsNothing) {
                         {"ARC length=7", "ARC length=6 radius=-7", "TURN by=75", "ARC length=8 radius=20", "ARC length=-2"},
                         Json::array());
     std::ofstream(dir / "case.json") << c.dump(2);
-    ToolResult r = run(kMakeTruth + " " + (dir / "case.json").string() + " --out " + (dir / "drive").string() + " --quiet");
+    ToolResult r = run_command(kMakeTruth + " " + (dir / "case.json").string() + " --out " + (dir / "drive").string() + " --quiet");
     ASSERT_EQ(r.code, 0) << r.output;
     const std::string args = (dir / "drive" / "scenario.json").string() + " --telemetry " +
                              (dir / "drive" / "telemetry.csv").string();
-    r = run(kTraverse + " diagnose " + args + " --no-slip --quiet --json " + (dir / "d.json").string());
+    r = run_command(kTraverse + " diagnose " + args + " --no-slip --quiet --json " + (dir / "d.json").string());
     ASSERT_EQ(r.code, 0) << r.output;
     const Json d = read_json(dir / "d.json");
     EXPECT_FALSE(d["significant"].get<bool>()) << d["finding"];
@@ -257,7 +252,7 @@ TEST_F(InvestigationQuick, NoEffectFindsNothingAndTheFitInventsNothing) {
     EXPECT_LE(d["baseline"]["rms_position_m"].get<double>(), 2.0 * kNoiseM);
 
     // Fitting a slide to slide-free data: beta stays at zero within its uncertainty.
-    r = run(kTraverse + " fit " + args + " --no-slip --add downslope_slide --quiet --no-history --out " +
+    r = run_command(kTraverse + " fit " + args + " --no-slip --add downslope_slide --quiet --no-history --out " +
             (dir / "m.json").string());
     ASSERT_EQ(r.code, 0) << r.output;
     const Json m = read_json(dir / "m.json");

@@ -8,6 +8,8 @@
 #include "assets/mesh_io.hpp"
 #include "assets/terrain_cache.hpp"
 #include "assets/terrain_io.hpp"
+#include "tests/diagnostics_text.hpp"
+#include "tests/scenes.hpp"
 
 #include <gtest/gtest.h>
 
@@ -21,11 +23,12 @@
 
 namespace fs = std::filesystem;
 using namespace traverse;
+using testing_text::all;
+using testing_text::has;
 
 namespace {
 
 const fs::path kSource = TRAVERSE_SOURCE_DIR;
-const fs::path kShared = fs::path(TRAVERSE_SHARED_DIR) / "data";
 const fs::path kBadPly = kSource / "tests/regressions/mesh/ply-face-not-an-index-assimp-abort.ply";
 
 fs::path scratch(const std::string& name) {
@@ -33,18 +36,6 @@ fs::path scratch(const std::string& name) {
     fs::remove_all(dir);
     fs::create_directories(dir);
     return dir;
-}
-
-std::string errors_of(const std::vector<Diagnostic>& ds) {
-    std::string s;
-    for (const Diagnostic& d : ds) s += format(d) + "\n";
-    return s;
-}
-
-bool has(const std::vector<Diagnostic>& ds, const std::string& text) {
-    for (const Diagnostic& d : ds)
-        if (format(d).find(text) != std::string::npos) return true;
-    return false;
 }
 
 void write_file(const fs::path& p, const std::string& bytes) { std::ofstream(p, std::ios::binary) << bytes; }
@@ -100,24 +91,24 @@ TEST(MeshImport, AssimpCrashInTheChildIsAnErrorNamingTheFile) {
     ASSERT_FALSE(r.ok());
     ASSERT_FALSE(r.errors.empty());
     EXPECT_EQ(r.errors[0].file, kBadPly.string());
-    EXPECT_TRUE(has(r.errors, "assimp crashed (signal 6")) << errors_of(r.errors);
-    EXPECT_TRUE(has(r.errors, "malformed")) << errors_of(r.errors);
+    EXPECT_TRUE(has(r.errors, "assimp crashed (signal 6")) << all(r.errors);
+    EXPECT_TRUE(has(r.errors, "malformed")) << all(r.errors);
     // The import server died with it; the next import forks a new one.
-    const Loaded<ImportedMesh> next = import_mesh((kShared / "meshes-assimp/OBJ/box.obj").string());
-    EXPECT_TRUE(next.ok()) << errors_of(next.errors);
+    const Loaded<ImportedMesh> next = import_mesh((test_scenes::kSharedData / "meshes-assimp/OBJ/box.obj").string());
+    EXPECT_TRUE(next.ok()) << all(next.errors);
 }
 
 // With the pre-checks, the same file never reaches assimp: a precise reason.
 TEST(MeshImport, PrecheckRefusesThePlyBeforeAssimp) {
     const Loaded<ImportedMesh> r = import_mesh(kBadPly.string());
     ASSERT_FALSE(r.ok());
-    EXPECT_TRUE(has(r.errors, "PLY face 0")) << errors_of(r.errors);
+    EXPECT_TRUE(has(r.errors, "PLY face 0")) << all(r.errors);
 }
 
 // OutOfMemory.off makes assimp spin (and allocate) for minutes when its
 // header is trusted: the child is stopped at the timeout.
 TEST(MeshImport, AHangingImportIsStoppedAtTheTimeout) {
-    const fs::path off = kShared / "meshes-assimp/invalid/OutOfMemory.off";
+    const fs::path off = test_scenes::kSharedData / "meshes-assimp/invalid/OutOfMemory.off";
     if (!fs::exists(off)) GTEST_SKIP() << off << " not found";
     MeshImportOptions opt;
     opt.prechecks = false;
@@ -131,15 +122,15 @@ TEST(MeshImport, AHangingImportIsStoppedAtTheTimeout) {
     // the allocation first; either way an error and well before minutes.
     EXPECT_TRUE(has(r.errors, "did not finish reading the mesh within 2 s") || has(r.errors, "assimp") ||
                 has(r.errors, "mesh import"))
-        << errors_of(r.errors);
+        << all(r.errors);
     EXPECT_LT(s, 30.0);
-    const Loaded<ImportedMesh> next = import_mesh((kShared / "meshes-assimp/OBJ/box.obj").string());
-    EXPECT_TRUE(next.ok()) << errors_of(next.errors);
+    const Loaded<ImportedMesh> next = import_mesh((test_scenes::kSharedData / "meshes-assimp/OBJ/box.obj").string());
+    EXPECT_TRUE(next.ok()) << all(next.errors);
 }
 
 TEST(MeshImport, ChildAndInProcessGiveTheSameTriangles) {
     for (const char* rel : {"OBJ/box.obj", "PLY/cube.ply", "glTF2/BoxTextured-glTF/BoxTextured.gltf", "STL/Spider_ascii.stl"}) {
-        const fs::path p = kShared / "meshes-assimp" / rel;
+        const fs::path p = test_scenes::kSharedData / "meshes-assimp" / rel;
         if (!fs::exists(p)) continue;
         SCOPED_TRACE(rel);
         MeshImportOptions opt;
@@ -151,8 +142,8 @@ TEST(MeshImport, ChildAndInProcessGiveTheSameTriangles) {
             ScopedMeshImportIsolation in_process(MeshImportIsolation::InProcess);
             local = import_mesh(p.string(), opt);
         }
-        ASSERT_TRUE(child.ok()) << errors_of(child.errors);
-        ASSERT_TRUE(local.ok()) << errors_of(local.errors);
+        ASSERT_TRUE(child.ok()) << all(child.errors);
+        ASSERT_TRUE(local.ok()) << all(local.errors);
         EXPECT_EQ(child.value->vertices_m, local.value->vertices_m);
         EXPECT_EQ(child.value->normals, local.value->normals);
         EXPECT_EQ(child.value->triangles, local.value->triangles);
@@ -168,8 +159,8 @@ TEST(MeshImport, VisualsAndTerrainsShareThePrechecks) {
     ASSERT_FALSE(visual.ok());
     ASSERT_FALSE(terrain.ok());
     EXPECT_EQ(visual.errors[0].message, terrain.errors[0].message);
-    const Loaded<MeshData> dup = load_mesh((kShared / "meshes-assimp/PLY/payload_JVN42386607").string());
-    EXPECT_TRUE(has(dup.errors, "declared twice")) << errors_of(dup.errors);
+    const Loaded<MeshData> dup = load_mesh((test_scenes::kSharedData / "meshes-assimp/PLY/payload_JVN42386607").string());
+    EXPECT_TRUE(has(dup.errors, "declared twice")) << all(dup.errors);
 }
 
 // The report: this PLY as a rover visual aborted `traverse render`
@@ -224,7 +215,7 @@ protected:
 
 TEST_F(TerrainCache, SecondOpenReadsTheCacheAndGivesTheSameMesh) {
     const Loaded<TerrainMesh> uncached = load_terrain_mesh(obj_.string(), {}, {false, ""});
-    ASSERT_TRUE(uncached.ok()) << errors_of(uncached.errors);
+    ASSERT_TRUE(uncached.ok()) << all(uncached.errors);
     EXPECT_EQ(uncached.value->triangles.size(), 30u * 20u * 2u);
     const Loaded<TerrainMesh> first = load_terrain_mesh(obj_.string(), {}, cache_);
     ASSERT_TRUE(first.ok());
@@ -235,7 +226,7 @@ TEST_F(TerrainCache, SecondOpenReadsTheCacheAndGivesTheSameMesh) {
     const fs::path copy = dir_ / "copy.notamesh";
     fs::copy_file(obj_, copy);
     const Loaded<TerrainMesh> second = load_terrain_mesh(copy.string(), {}, cache_);
-    ASSERT_TRUE(second.ok()) << errors_of(second.errors);
+    ASSERT_TRUE(second.ok()) << all(second.errors);
     expect_same(*uncached.value, *first.value);
     expect_same(*uncached.value, *second.value);
     EXPECT_EQ(entries().size(), 1u);
@@ -274,7 +265,7 @@ TEST_F(TerrainCache, CorruptTruncatedOrForeignCacheIsIgnoredAndRewritten) {
         SCOPED_TRACE("bad cache " + std::to_string(i));
         write_file(entry, bad[i]);
         const Loaded<TerrainMesh> r = load_terrain_mesh(obj_.string(), {}, cache_);
-        ASSERT_TRUE(r.ok()) << errors_of(r.errors);
+        ASSERT_TRUE(r.ok()) << all(r.errors);
         expect_same(*reference.value, *r.value);
         EXPECT_EQ(read_file(entry), good) << "the bad entry is rewritten";
     }
@@ -286,7 +277,7 @@ TEST_F(TerrainCache, AnUnwritableCacheNeverFailsTheLoad) {
     blocked.directory = (dir_ / "file" / "below").string();  // a directory under a file: cannot exist
     EXPECT_EQ(terrain_cache_directory(blocked), "");
     const Loaded<TerrainMesh> r = load_terrain_mesh(obj_.string(), {}, blocked);
-    ASSERT_TRUE(r.ok()) << errors_of(r.errors);
+    ASSERT_TRUE(r.ok()) << all(r.errors);
 }
 
 TEST_F(TerrainCache, TheMemoryLimitStillAppliesToACachedMesh) {
@@ -295,7 +286,7 @@ TEST_F(TerrainCache, TheMemoryLimitStillAppliesToACachedMesh) {
     tight.max_memory_bytes = 1000;
     const Loaded<TerrainMesh> r = load_terrain_mesh(obj_.string(), tight, cache_);
     EXPECT_FALSE(r.ok());
-    EXPECT_TRUE(has(r.errors, "MiB")) << errors_of(r.errors);
+    EXPECT_TRUE(has(r.errors, "MiB")) << all(r.errors);
 }
 
 TEST(TerrainCacheFormat, RandomBytesNeverParse) {

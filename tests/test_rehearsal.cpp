@@ -12,17 +12,12 @@
 #include <functional>
 
 using namespace traverse;
+using test_scenes::flat;
 
 namespace {
 
 Command arc(double length, double radius = std::numeric_limits<double>::infinity()) { return arc_command(length, radius); }
 Command turn_by(double deg) { return turn_command(deg, false); }
-
-
-const Terrain& flat() {
-    static const Terrain t = build_or_die(tilted_plane(0.0, 0.0, 12.0, 0.5));
-    return t;
-}
 
 uint64_t hash_samples(const Rehearsal& r) {
     uint64_t h = 1469598103934665603ull;

@@ -16,11 +16,6 @@ using namespace traverse::render_test;
 
 namespace {
 
-const Fixture& fixture() {
-    static const Fixture f(hills());
-    return f;
-}
-
 struct Rendered {
     Scene scene;
     Image image;
@@ -35,7 +30,7 @@ Rendered render_top(int w, int h, int samples = 4) {
     so.labels = false;  // keep the path visible for the pixel checks
     so.grid = false;    // overlays off: this test looks at the map itself
     so.contours = false;
-    Rendered r{fixture().scene(so), {}};
+    Rendered r{hills_fixture().scene(so), {}};
     r.scene.legend.clear();  // overlays off: this test looks at the map itself
     r.scene.title.clear();
     r.scene.scale_bar_m = 0;
@@ -96,7 +91,7 @@ TEST(RenderPixels, ContextIsCompatibilityProfileWithoutDisplay) {
 TEST(RenderPixels, TopViewShowsBluePathRedKeepOutAndShadedTerrain) {
     const Rendered r = render_top(480, 360);
     ASSERT_FALSE(r.image.rgba.empty());
-    const Fixture& f = fixture();
+    const Fixture& f = hills_fixture();
     // Blue where the trajectory projects, away from the rover bodies at the command ends.
     int checked = 0, hits = 0;
     for (size_t i = 0; i < f.rehearsal.samples.size(); i += 10) {
@@ -156,7 +151,7 @@ TEST(RenderPixels, RendersAreDeterministic) {
 TEST(RenderPixels, AThumbnailShowsThePathTheZoneAndTheGroundWhereTheyAre) {
     const Rendered r = render_top(160, 120);
     ASSERT_FALSE(r.image.rgba.empty());
-    const Fixture& f = fixture();
+    const Fixture& f = hills_fixture();
     using P2 = Eigen::Vector2d;
     auto px = [&](const Vec3& p) {
         const auto [x, y] = pixel_of(r, p);

@@ -12,11 +12,6 @@ using namespace traverse::render_test;
 
 namespace {
 
-const Fixture& fixture() {
-    static const Fixture f(hills());
-    return f;
-}
-
 const ScenePolyline* find_line(const Scene& s, const std::string& name) {
     for (const ScenePolyline& p : s.polylines)
         if (p.name == name) return &p;
@@ -36,7 +31,7 @@ double distance_to_ring(const Ring& r, const Vec2& p) {
 }  // namespace
 
 TEST(RenderScene, CentrePathFollowsTheTrajectoryOnTheGround) {
-    const Fixture& f = fixture();
+    const Fixture& f = hills_fixture();
     ASSERT_TRUE(f.rehearsal.completed);
     const Scene s = f.scene({});
     const ScenePolyline* c = find_line(s, "no slip: rover centre path");
@@ -53,7 +48,7 @@ TEST(RenderScene, CentrePathFollowsTheTrajectoryOnTheGround) {
 }
 
 TEST(RenderScene, GreenTracksAreTheMiddleWheelContacts) {
-    const Fixture& f = fixture();
+    const Fixture& f = hills_fixture();
     const Scene s = f.scene({});
     const ScenePolyline* lm = find_line(s, "no slip: track lm");
     const ScenePolyline* rm = find_line(s, "no slip: track rm");
@@ -71,7 +66,7 @@ TEST(RenderScene, GreenTracksAreTheMiddleWheelContacts) {
 }
 
 TEST(RenderScene, KeepOutOutlineMatchesTheZoneAndIsDraped) {
-    const Fixture& f = fixture();
+    const Fixture& f = hills_fixture();
     const Scene s = f.scene({});
     const ScenePolyline* k = find_line(s, "keep-out: rock field");
     ASSERT_NE(k, nullptr);
@@ -96,7 +91,7 @@ TEST(RenderScene, KeepOutOutlineMatchesTheZoneAndIsDraped) {
 }
 
 TEST(RenderScene, CameraFramesTheWholeDriveInEveryFittedView) {
-    const Fixture& f = fixture();
+    const Fixture& f = hills_fixture();
     for (ViewKind v : {ViewKind::Top, ViewKind::Oblique}) {
         for (auto [w, h] : {std::pair{1920, 1080}, std::pair{600, 900}}) {
             SceneOptions o;
@@ -123,7 +118,7 @@ TEST(RenderScene, CameraFramesTheWholeDriveInEveryFittedView) {
 }
 
 TEST(RenderScene, TopViewIsNorthUpOrthographic) {
-    const Scene s = fixture().scene({});
+    const Scene s = hills_fixture().scene({});
     EXPECT_EQ(s.camera.projection, Camera::Projection::Orthographic);
     const auto a = project_ndc(s.camera, 16.0f / 9.0f, Vec3f(0, 0, 0));
     const auto n = project_ndc(s.camera, 16.0f / 9.0f, Vec3f(0, 1, 0));
@@ -156,7 +151,7 @@ TEST(RenderScene, DrawnLinksAgreeWithTheKinematics) {
 }
 
 TEST(RenderScene, GhostsLabelsLegendAndScaleBar) {
-    const Fixture& f = fixture();
+    const Fixture& f = hills_fixture();
     const Scene s = f.scene({});
     int ghosts = 0, rovers = 0;
     for (const SceneMesh& m : s.meshes) {
@@ -229,7 +224,7 @@ TEST(RenderScene, AStoppedDriveIsMarkedWhereItStopped) {
 // on the ground, and the goal's tolerance circle (with the heading it asks
 // for), which the camera frames even when the drive ends far from it.
 TEST(RenderScene, KeepInCorridorAndGoalAreDrawnWhereTheScenarioPutsThem) {
-    const Fixture& f = fixture();
+    const Fixture& f = hills_fixture();
     Zone corridor;
     corridor.name = "lane";
     const Vec3 a = p_site_rover(f.rehearsal.samples.front().state), b = p_site_rover(f.rehearsal.samples.back().state);

@@ -2,6 +2,7 @@
 // tools load, and every class of bad input is refused (or warned about)
 // naming the file, the line and the CSV column of the offending cell.
 #include "assets/telemetry_io.hpp"
+#include "tests/diagnostics_text.hpp"
 
 #include <gtest/gtest.h>
 
@@ -11,6 +12,8 @@
 namespace {
 
 using namespace traverse;
+using testing_text::all;
+using testing_text::has;
 
 const std::string kHeader = "time_s,command,progress,x,y,z,roll_deg,pitch_deg,yaw_deg\n";
 
@@ -20,17 +23,7 @@ const std::string kRows = "0,0,0,1,2,0,0,0,0\n"
                           "2,1,0.25,3,2,0,0,0,10\n"
                           "3,2,1,4,2.5,0,0,0,20\n";
 
-std::string all(const std::vector<Diagnostic>& ds) {
-    std::string s;
-    for (const Diagnostic& d : ds) s += format(d) + "\n";
-    return s;
-}
-
-bool has(const std::vector<Diagnostic>& ds, const std::string& needle) {
-    return all(ds).find(needle) != std::string::npos;
-}
-
-Loaded<Telemetry> parse(const std::string& text, const TelemetryExpectations& e = {},
+Loaded<Telemetry> parse_csv(const std::string& text, const TelemetryExpectations& e = {},
                         FrameConvention f = FrameConvention::Site) {
     return parse_telemetry(text, "t.csv", f, e);
 }
@@ -45,7 +38,7 @@ TelemetryExpectations drive_expectations() {
 // ------------------------------------------------------- other tools' files ----
 
 TEST(TelemetryIo, AValidFileLoadsWithEveryRowsLine) {
-    const auto t = parse("# from the rover\n" + kHeader + kRows, drive_expectations());
+    const auto t = parse_csv("# from the rover\n" + kHeader + kRows, drive_expectations());
     ASSERT_TRUE(t.ok()) << all(t.errors);
     EXPECT_TRUE(t.warnings.empty()) << all(t.warnings);
     ASSERT_EQ(t.value->size(), 4u);
@@ -56,7 +49,7 @@ TEST(TelemetryIo, AValidFileLoadsWithEveryRowsLine) {
 }
 
 TEST(TelemetryIo, AByteOrderMarkIsAccepted) {
-    const auto t = parse("\xEF\xBB\xBF" + kHeader + kRows);
+    const auto t = parse_csv("\xEF\xBB\xBF" + kHeader + kRows);
     ASSERT_TRUE(t.ok()) << all(t.errors);
     EXPECT_EQ(t.value->size(), 4u);
 }
@@ -68,7 +61,7 @@ TEST(TelemetryIo, CrlfAndCrOnlyLineEndsAreAccepted) {
         cr += c == '\n' ? '\r' : c;
     }
     for (const std::string& text : {crlf, cr}) {
-        const auto t = parse(text, drive_expectations());
+        const auto t = parse_csv(text, drive_expectations());
         ASSERT_TRUE(t.ok()) << all(t.errors);
         ASSERT_EQ(t.value->size(), 4u);
         EXPECT_EQ(t.value->rows[3].line, 5);
@@ -81,7 +74,7 @@ TEST(TelemetryIo, ColumnsInAnotherOrderQuotedCellsAndExtraColumnsLoad) {
     const std::string text = ",\"yaw_deg\",\"x\",y,z,roll_deg,pitch_deg,progress,command,time_s,\"vo, quality\",flags\n"
                              "0, 90 ,+1,2,0,0,0,0,0,0,0.9,\n"
                              "1,90,2,2,0,0,0,1,0,1.5,,\"lift, slip\"\n";
-    const auto t = parse(text);
+    const auto t = parse_csv(text);
     ASSERT_TRUE(t.ok()) << all(t.errors);
     ASSERT_EQ(t.value->size(), 2u);
     EXPECT_DOUBLE_EQ(t.value->rows[1].time_s, 1.5);
@@ -96,7 +89,7 @@ TEST(TelemetryIo, ColumnsInAnotherOrderQuotedCellsAndExtraColumnsLoad) {
 TEST(TelemetryIo, MerFrameTelemetryLoadsWithFrameMer) {
     // The same drive as kRows in MER's convention: x north, y east, z down, heading clockwise from north.
     const std::string mer = kHeader + "0,0,0,2,1,0,0,0,90\n1,0,0.5,2,2,0,0,0,90\n2,1,0.3,2,3,-0.5,0,0,80\n";
-    const auto t = parse(mer, drive_expectations(), FrameConvention::Mer);
+    const auto t = parse_csv(mer, drive_expectations(), FrameConvention::Mer);
     ASSERT_TRUE(t.ok()) << all(t.errors);
     EXPECT_TRUE(t.warnings.empty()) << all(t.warnings);
     EXPECT_DOUBLE_EQ(t.value->rows[2].p_m.x(), 3.0);  // east
@@ -109,7 +102,7 @@ TEST(TelemetryIo, MerFrameTelemetryLoadsWithFrameMer) {
 // ------------------------------------------------------------------ header ----
 
 TEST(TelemetryIo, EveryMissingColumnIsListedWithTheClosestName) {
-    const auto t = parse("time,command,progres,x,y,z,roll_deg,pitch_deg\n0,0,0,0,0,0,0,0\n");
+    const auto t = parse_csv("time,command,progres,x,y,z,roll_deg,pitch_deg\n0,0,0,0,0,0,0,0\n");
     EXPECT_FALSE(t.ok());
     EXPECT_TRUE(has(t.errors, "t.csv:1:1: the header has no column \"time_s\"; column 1 is \"time\": did you mean"))
         << all(t.errors);
@@ -120,15 +113,15 @@ TEST(TelemetryIo, EveryMissingColumnIsListedWithTheClosestName) {
 
 TEST(TelemetryIo, ABytOrderMarkIsNotPartOfTheFirstColumnsName) {
     // The old reader said "no column time_s" here.
-    const auto t = parse("\xEF\xBB\xBFtime_s,command,progress,x,y,z,roll_deg,pitch_deg,yaw\n0,0,0,0,0,0,0,0,0\n");
+    const auto t = parse_csv("\xEF\xBB\xBFtime_s,command,progress,x,y,z,roll_deg,pitch_deg,yaw\n0,0,0,0,0,0,0,0,0\n");
     EXPECT_EQ(t.errors.size(), 2u) << all(t.errors);
     EXPECT_TRUE(has(t.errors, "t.csv:1:9: the header has no column \"yaw_deg\"; column 9 is \"yaw\"")) << all(t.errors);
 }
 
 TEST(TelemetryIo, ADuplicateColumnNamesBothPositions) {
-    const auto t = parse("time_s,command,progress,x,y,z,roll_deg,pitch_deg,yaw_deg,x\n" + std::string(9, '0'));
+    const auto t = parse_csv("time_s,command,progress,x,y,z,roll_deg,pitch_deg,yaw_deg,x\n" + std::string(9, '0'));
     EXPECT_TRUE(has(t.errors, "t.csv:1:10: column \"x\" appears twice (columns 4 and 10)")) << all(t.errors);
-    const auto extra = parse("time_s,command,progress,x,y,z,roll_deg,pitch_deg,yaw_deg,vo,vo\n"
+    const auto extra = parse_csv("time_s,command,progress,x,y,z,roll_deg,pitch_deg,yaw_deg,vo,vo\n"
                              "0,0,0,1,2,0,0,0,0,1,2\n1,0,1,2,2,0,0,0,0,1,2\n");
     ASSERT_TRUE(extra.ok()) << all(extra.errors);
     EXPECT_TRUE(has(extra.warnings, "t.csv:1:11: column \"vo\" appears twice (columns 10 and 11)")) << all(extra.warnings);
@@ -140,7 +133,7 @@ TEST(TelemetryIo, ManyRepeatedExtraColumnNamesAreWarnedOnceEachAndCapped) {
         header += ",a";
         row += ",1";
     }
-    const auto t = parse(header + "\n" + row + "\n" + "1" + row.substr(1) + "\n");
+    const auto t = parse_csv(header + "\n" + row + "\n" + "1" + row.substr(1) + "\n");
     ASSERT_TRUE(t.ok()) << all(t.errors);
     ASSERT_EQ(t.warnings.size(), kMaxTelemetryErrorsListed + 1);
     EXPECT_TRUE(has(t.warnings, "t.csv:1:11: column \"a\" appears twice (columns 10 and 11)")) << all(t.warnings);
@@ -148,41 +141,41 @@ TEST(TelemetryIo, ManyRepeatedExtraColumnNamesAreWarnedOnceEachAndCapped) {
 }
 
 TEST(TelemetryIo, AnEmptyFileAndAHeaderOnlyAreRefused) {
-    EXPECT_TRUE(has(parse("").errors, "t.csv: the telemetry file is empty"));
-    EXPECT_TRUE(has(parse("\xEF\xBB\xBF\r\n").errors, "t.csv: the telemetry file is empty"));
-    EXPECT_TRUE(has(parse(kHeader).errors, "t.csv:1: the telemetry file has a header but no rows"));
+    EXPECT_TRUE(has(parse_csv("").errors, "t.csv: the telemetry file is empty"));
+    EXPECT_TRUE(has(parse_csv("\xEF\xBB\xBF\r\n").errors, "t.csv: the telemetry file is empty"));
+    EXPECT_TRUE(has(parse_csv(kHeader).errors, "t.csv:1: the telemetry file has a header but no rows"));
 }
 
 // ------------------------------------------------------------------- cells ----
 
 TEST(TelemetryIo, NonFiniteRequiredCellsAreErrors) {
-    const auto t = parse(kHeader + "0,0,0,1,2,0,0,0,0\n1,0,0.5,NaN,2,0,0,0,0\n2,0,1,3,2,0,-inf,0,0\n");
+    const auto t = parse_csv(kHeader + "0,0,0,1,2,0,0,0,0\n1,0,0.5,NaN,2,0,0,0,0\n2,0,1,3,2,0,-inf,0,0\n");
     EXPECT_TRUE(has(t.errors, "t.csv:3:4: column \"x\" holds a non-finite number \"NaN\"")) << all(t.errors);
     EXPECT_TRUE(has(t.errors, "t.csv:4:7: column \"roll_deg\" holds a non-finite number \"-inf\""));
 }
 
 TEST(TelemetryIo, EmptyAndTextCellsAreErrors) {
-    const auto t = parse(kHeader + "0,0,0,1,2,0,0,0,0\n1,0,0.5,2,,0,0,0,0\n2,0,1,3,2,0,0,0,north\n");
+    const auto t = parse_csv(kHeader + "0,0,0,1,2,0,0,0,0\n1,0,0.5,2,,0,0,0,0\n2,0,1,3,2,0,0,0,north\n");
     EXPECT_TRUE(has(t.errors, "t.csv:3:5: column \"y\" is empty: every row needs all nine values")) << all(t.errors);
     EXPECT_TRUE(has(t.errors, "t.csv:4:9: column \"yaw_deg\" is not a number: \"north\""));
 }
 
 TEST(TelemetryIo, ARowWithTheWrongCellCountIsAnError) {
-    const auto t = parse(kHeader + "0,0,0,1,2,0,0,0,0\n1,0,0.5,2,2,0,0,0\n");
+    const auto t = parse_csv(kHeader + "0,0,0,1,2,0,0,0,0\n1,0,0.5,2,2,0,0,0\n");
     EXPECT_TRUE(has(t.errors, "t.csv:3: expected 9 columns (as the header), found 8")) << all(t.errors);
-    EXPECT_TRUE(has(parse(kHeader + "0,0,0,\"1,2,0,0,0,0\n").errors, "t.csv:2:4: a quote opened in this row is not closed"))
-        << all(parse(kHeader + "0,0,0,\"1,2,0,0,0,0\n").errors);
+    EXPECT_TRUE(has(parse_csv(kHeader + "0,0,0,\"1,2,0,0,0,0\n").errors, "t.csv:2:4: a quote opened in this row is not closed"))
+        << all(parse_csv(kHeader + "0,0,0,\"1,2,0,0,0,0\n").errors);
 }
 
 // ------------------------------------------------------------------- order ----
 
 TEST(TelemetryIo, BackwardTimesNameBothLines) {
-    const auto t = parse(kHeader + "0,0,0,1,2,0,0,0,0\n2,0,0.5,2,2,0,0,0,0\n1.5,0,0.7,2.5,2,0,0,0,0\n");
+    const auto t = parse_csv(kHeader + "0,0,0,1,2,0,0,0,0\n2,0,0.5,2,2,0,0,0,0\n1.5,0,0.7,2.5,2,0,0,0,0\n");
     EXPECT_TRUE(has(t.errors, "t.csv:4:1: time goes backwards: 1.5 s after 2 s (line 3)")) << all(t.errors);
 }
 
 TEST(TelemetryIo, TwoDifferentPosesAtOneTimeAreAnError) {
-    const auto t = parse(kHeader + "0,0,0,1,2,0,0,0,0\n1,0,0.5,2,2,0,0,0,0\n1,0,0.6,2.1,2,0,0,0,0\n");
+    const auto t = parse_csv(kHeader + "0,0,0,1,2,0,0,0,0\n1,0,0.5,2,2,0,0,0,0\n1,0,0.6,2.1,2,0,0,0,0\n");
     EXPECT_TRUE(has(t.errors, "t.csv:4:1: a second, different pose at time 1 s (line 3)")) << all(t.errors);
 }
 
@@ -190,7 +183,7 @@ TEST(TelemetryIo, TwoDifferentPosesAtOneTimeAreAnError) {
 // count twice in an RMS: dropped, with one warning. The same pose at the same
 // time under the next command is a zero-length command, kept.
 TEST(TelemetryIo, ARepeatedRowIsDroppedWithOneWarning) {
-    const auto t = parse(kHeader + "0,0,0,1,2,0,0,0,0\n0,0,0,1,2,0,0,0,0\n1,0,1,2,2,0,0,0,0\n1,0,1,2,2,0,0,0,0\n"
+    const auto t = parse_csv(kHeader + "0,0,0,1,2,0,0,0,0\n0,0,0,1,2,0,0,0,0\n1,0,1,2,2,0,0,0,0\n1,0,1,2,2,0,0,0,0\n"
                                    "1,1,0,2,2,0,0,0,0\n");
     ASSERT_TRUE(t.ok()) << all(t.errors);
     EXPECT_EQ(t.value->size(), 3u);
@@ -200,39 +193,39 @@ TEST(TelemetryIo, ARepeatedRowIsDroppedWithOneWarning) {
 }
 
 TEST(TelemetryIo, CommandsMustBeWholeNonNegativeAndInOrder) {
-    const auto half = parse(kHeader + "0,0,0,1,2,0,0,0,0\n1,0.5,0.5,2,2,0,0,0,0\n");
+    const auto half = parse_csv(kHeader + "0,0,0,1,2,0,0,0,0\n1,0.5,0.5,2,2,0,0,0,0\n");
     EXPECT_TRUE(has(half.errors, "t.csv:3:2: the command index 0.5 is not a whole number")) << all(half.errors);
-    const auto neg = parse(kHeader + "0,-1,0,1,2,0,0,0,0\n1,0,0.5,2,2,0,0,0,0\n");
+    const auto neg = parse_csv(kHeader + "0,-1,0,1,2,0,0,0,0\n1,0,0.5,2,2,0,0,0,0\n");
     EXPECT_TRUE(has(neg.errors, "t.csv:2:2: the command index -1 is negative")) << all(neg.errors);
-    const auto back = parse(kHeader + "0,0,0,1,2,0,0,0,0\n1,3,0.5,2,2,0,0,0,0\n2,2,0.6,2,2,0,0,0,0\n");
+    const auto back = parse_csv(kHeader + "0,0,0,1,2,0,0,0,0\n1,3,0.5,2,2,0,0,0,0\n2,2,0.6,2,2,0,0,0,0\n");
     EXPECT_TRUE(has(back.errors, "t.csv:4:2: command 2 after command 3 (line 3): commands run in order"))
         << all(back.errors);
-    EXPECT_TRUE(parse(kHeader + "0,0,0,1,2,0,0,0,0\n1,2.0,0.5,2,2,0,0,0,0\n").ok());  // 2.0 is 2; skipping 1 is fine
+    EXPECT_TRUE(parse_csv(kHeader + "0,0,0,1,2,0,0,0,0\n1,2.0,0.5,2,2,0,0,0,0\n").ok());  // 2.0 is 2; skipping 1 is fine
 }
 
 TEST(TelemetryIo, ProgressMustStayIn0To1AndNotDecreaseWithinACommand) {
-    const auto big = parse(kHeader + "0,0,0,1,2,0,0,0,0\n1,0,1.5,2,2,0,0,0,0\n");
+    const auto big = parse_csv(kHeader + "0,0,0,1,2,0,0,0,0\n1,0,1.5,2,2,0,0,0,0\n");
     EXPECT_TRUE(has(big.errors, "t.csv:3:3: progress 1.5 is outside 0..1")) << all(big.errors);
-    const auto neg = parse(kHeader + "0,0,-0.1,1,2,0,0,0,0\n1,0,0.5,2,2,0,0,0,0\n");
+    const auto neg = parse_csv(kHeader + "0,0,-0.1,1,2,0,0,0,0\n1,0,0.5,2,2,0,0,0,0\n");
     EXPECT_TRUE(has(neg.errors, "t.csv:2:3: progress -0.1 is outside 0..1")) << all(neg.errors);
-    const auto down = parse(kHeader + "0,0,0,1,2,0,0,0,0\n1,0,0.6,2,2,0,0,0,0\n2,0,0.4,3,2,0,0,0,0\n");
+    const auto down = parse_csv(kHeader + "0,0,0,1,2,0,0,0,0\n1,0,0.6,2,2,0,0,0,0\n2,0,0.4,3,2,0,0,0,0\n");
     EXPECT_TRUE(has(down.errors, "t.csv:4:3: progress goes back from 0.6 (line 3) to 0.4 within command 0"))
         << all(down.errors);
     // A writer's rounding past 1 is 1; a new command starts again from 0.
-    const auto ok = parse(kHeader + "0,0,0,1,2,0,0,0,0\n1,0,1.0000000001,2,2,0,0,0,0\n2,1,0,2,2,0,0,0,0\n");
+    const auto ok = parse_csv(kHeader + "0,0,0,1,2,0,0,0,0\n1,0,1.0000000001,2,2,0,0,0,0\n2,1,0,2,2,0,0,0,0\n");
     ASSERT_TRUE(ok.ok()) << all(ok.errors);
     EXPECT_EQ(ok.value->rows[1].progress, 1.0);
 }
 
 TEST(TelemetryIo, OneRowIsTooFewToCompare) {
-    const auto t = parse(kHeader + "0,0,0,1,2,0,0,0,0\n");
+    const auto t = parse_csv(kHeader + "0,0,0,1,2,0,0,0,0\n");
     EXPECT_TRUE(has(t.errors, "t.csv:2: the telemetry file has 1 row; at least 2 are needed")) << all(t.errors);
 }
 
 TEST(TelemetryIo, ErrorsAreCappedWithACount) {
     std::string text = kHeader;
     for (int i = 0; i < 50; ++i) text += std::to_string(i) + ",0,0,x,2,0,0,0,0\n";
-    const auto t = parse(text);
+    const auto t = parse_csv(text);
     ASSERT_EQ(t.errors.size(), kMaxTelemetryErrorsListed + 1) << all(t.errors);
     EXPECT_EQ(t.errors.back().message, "and 30 more errors");
     EXPECT_EQ(t.errors.front().line, 2);
@@ -241,7 +234,7 @@ TEST(TelemetryIo, ErrorsAreCappedWithACount) {
 // ----------------------------------------------------- against a scenario ----
 
 TEST(TelemetryIo, ACommandBeyondTheSequenceIsAnErrorOncePerIndex) {
-    const auto t = parse(kHeader + "0,0,0,1,2,0,0,0,0\n1,3,0.5,2,2,0,0,0,0\n2,7,0.5,3,2,0,0,0,0\n3,7,0.6,3.5,2,0,0,0,0\n",
+    const auto t = parse_csv(kHeader + "0,0,0,1,2,0,0,0,0\n1,3,0.5,2,2,0,0,0,0\n2,7,0.5,3,2,0,0,0,0\n3,7,0.6,3.5,2,0,0,0,0\n",
                          drive_expectations());
     EXPECT_EQ(t.errors.size(), 2u) << all(t.errors);
     EXPECT_TRUE(has(t.errors, "t.csv:3:2: command 3 is beyond the sequence: the sequence has 3 commands (indices 0 to 2)"))
@@ -249,11 +242,11 @@ TEST(TelemetryIo, ACommandBeyondTheSequenceIsAnErrorOncePerIndex) {
     EXPECT_TRUE(has(t.errors, "t.csv:4:2: command 7 is beyond the sequence: the sequence has 3 commands (indices 0 to 2) "
                               "(2 rows)"));
     // Without the sequence length nothing is known to be beyond it.
-    EXPECT_TRUE(parse(kHeader + "0,0,0,1,2,0,0,0,0\n1,7,0.5,2,2,0,0,0,0\n").ok());
+    EXPECT_TRUE(parse_csv(kHeader + "0,0,0,1,2,0,0,0,0\n1,7,0.5,2,2,0,0,0,0\n").ok());
 }
 
 TEST(TelemetryIo, SiteTelemetryReadAsMerSaysUseFrameSite) {
-    const auto t = parse(kHeader + kRows, drive_expectations(), FrameConvention::Mer);
+    const auto t = parse_csv(kHeader + kRows, drive_expectations(), FrameConvention::Mer);
     EXPECT_TRUE(has(t.errors, "t.csv:2:4: the first pose is")) << all(t.errors);
     EXPECT_TRUE(has(t.errors, "looks like site frame (x east, y north, z up, yaw counter-clockwise from east): use "
                               "--telemetry-frame site"));
@@ -261,7 +254,7 @@ TEST(TelemetryIo, SiteTelemetryReadAsMerSaysUseFrameSite) {
 
 TEST(TelemetryIo, MerTelemetryReadAsSiteSaysUseFrameMer) {
     // Written in MER's convention (x north = 2, y east = 1): read as site it starts at (2, 1), 1.41 m away.
-    const auto t = parse(kHeader + "0,0,0,2,1,0,0,0,90\n1,0,0.5,2,2,0,0,0,90\n", drive_expectations());
+    const auto t = parse_csv(kHeader + "0,0,0,2,1,0,0,0,90\n1,0,0.5,2,2,0,0,0,90\n", drive_expectations());
     EXPECT_TRUE(has(t.errors, "t.csv:2:4: the first pose is 1.41 m from the scenario start (1.00, 2.00) but 0.00 m "
                               "from it read in MER's convention: looks like MER frame (x north, y east, z down, "
                               "heading clockwise from north): use --telemetry-frame mer"))
@@ -272,7 +265,7 @@ TEST(TelemetryIo, OnTheDiagonalTheHeadingTellsTheFramesApart) {
     // Start (3, 3) facing east: MER writes x = y = 3 too, but heading 90.
     TelemetryExpectations e;
     e.start = Pose2{3.0, 3.0, 0.0};
-    const auto t = parse(kHeader + "0,0,0,3,3,0,0,0,90\n1,0,0.5,3,4,0,0,0,90\n", e);
+    const auto t = parse_csv(kHeader + "0,0,0,3,3,0,0,0,90\n1,0,0.5,3,4,0,0,0,90\n", e);
     EXPECT_TRUE(has(t.errors, "t.csv:2:9: the first heading is 90 degrees from the scenario start's but 0 degrees read "
                               "in MER's convention: looks like MER frame"))
         << all(t.errors);
@@ -281,7 +274,7 @@ TEST(TelemetryIo, OnTheDiagonalTheHeadingTellsTheFramesApart) {
 TEST(TelemetryIo, FarFromTheStartInBothFramesIsAWarning) {
     TelemetryExpectations e = drive_expectations();
     e.start = Pose2{20.0, -5.0, 0.0};
-    const auto t = parse(kHeader + kRows, e);  // (1, 2) is hypot(19, 7) = 20.25 m away; (2, 1) is 18.97 m
+    const auto t = parse_csv(kHeader + kRows, e);  // (1, 2) is hypot(19, 7) = 20.25 m away; (2, 1) is 18.97 m
     ASSERT_TRUE(t.ok()) << all(t.errors);
     EXPECT_TRUE(has(t.warnings, "t.csv:2:4: the telemetry does not start at the scenario start: the first pose is 20.25 m "
                                 "from (20.00, -5.00)"))
@@ -289,7 +282,7 @@ TEST(TelemetryIo, FarFromTheStartInBothFramesIsAWarning) {
 }
 
 TEST(TelemetryIo, ValidateTelemetryChecksTelemetryAlreadyRead) {
-    const auto t = parse(kHeader + kRows);
+    const auto t = parse_csv(kHeader + kRows);
     ASSERT_TRUE(t.ok());
     std::vector<Diagnostic> errors, warnings;
     TelemetryExpectations two;

@@ -3,6 +3,7 @@
 // analytic surface they were written from, with north up and holes kept.
 #include "assets/dem_write.hpp"
 #include "assets/terrain_io.hpp"
+#include "tests/scenes.hpp"
 
 #include <gdal.h>
 #include <ogr_srs_api.h>
@@ -28,7 +29,6 @@ using traverse::load_terrain_mesh;
 
 namespace {
 
-const fs::path kShared = fs::path(TRAVERSE_SHARED_DIR) / "data";
 
 std::string lower(std::string s) {
     for (char& c : s) c = char(std::tolower(static_cast<unsigned char>(c)));
@@ -95,7 +95,7 @@ const Expected kRefused[] = {
 // ------------------------------------------------------------ meshes ----
 
 TEST(TerrainIoMesh, EveryThirdPartyFileLoadsOrIsRefusedWithAReason) {
-    const fs::path root = kShared / "meshes-assimp";
+    const fs::path root = traverse::test_scenes::kSharedData / "meshes-assimp";
     ASSERT_TRUE(fs::is_directory(root)) << root;
     int loaded = 0, refused = 0;
     for (const auto& entry : fs::recursive_directory_iterator(root)) {
@@ -126,7 +126,7 @@ TEST(TerrainIoMesh, EveryThirdPartyFileLoadsOrIsRefusedWithAReason) {
 
 TEST(TerrainIoMesh, BrokenFilesAreRefusedForTheRightReason) {
     for (const Expected& e : kRefused) {
-        const std::string path = (kShared / "meshes-assimp" / e.path).string();
+        const std::string path = (traverse::test_scenes::kSharedData / "meshes-assimp" / e.path).string();
         SCOPED_TRACE(path);
         const auto r = load_terrain_mesh(path);
         ASSERT_FALSE(r.ok());
@@ -139,18 +139,18 @@ TEST(TerrainIoMesh, MissingAndEmptyInputs) {
     const auto missing = load_terrain("/nonexistent/terrain.obj");
     ASSERT_FALSE(missing.ok());
     EXPECT_NE(missing.errors[0].message.find("not found"), std::string::npos);
-    const auto dir = load_terrain(kShared.string());
+    const auto dir = load_terrain(traverse::test_scenes::kSharedData.string());
     ASSERT_FALSE(dir.ok());
     EXPECT_NE(dir.errors[0].message.find("directory"), std::string::npos);
 }
 
 TEST(TerrainIoMesh, ValidFilesKeepTheirGeometry) {
-    const auto box = load_terrain_mesh((kShared / "meshes-assimp/OBJ/box.obj").string());
+    const auto box = load_terrain_mesh((traverse::test_scenes::kSharedData / "meshes-assimp/OBJ/box.obj").string());
     ASSERT_TRUE(box.ok()) << all_errors(box);
     EXPECT_EQ(box.value->triangles.size(), 12u);
     EXPECT_EQ(box.value->vertices_m.size(), 8u);  // JoinIdenticalVertices
     // testmixed.obj: a box plus points and lines; the points and lines are dropped.
-    const auto mixed = load_terrain_mesh((kShared / "meshes-assimp/OBJ/testmixed.obj").string());
+    const auto mixed = load_terrain_mesh((traverse::test_scenes::kSharedData / "meshes-assimp/OBJ/testmixed.obj").string());
     ASSERT_TRUE(mixed.ok()) << all_errors(mixed);
     EXPECT_EQ(mixed.value->triangles.size(), 12u);
 }
@@ -192,7 +192,7 @@ TEST(TerrainIoMesh, GltfIsTurnedFromYUpToZUp) {
 
 TEST(TerrainIoMesh, RealTerrainsComeOutZUpWithSensibleExtents) {
     {
-        const auto r = load_terrain((kShared / "terrains-real/curiosity-path/curiosity_path.gltf").string());
+        const auto r = load_terrain((traverse::test_scenes::kSharedData / "terrains-real/curiosity-path/curiosity_path.gltf").string());
         ASSERT_TRUE(r.ok()) << all_errors(r);
         const traverse::Vec3 size = r.value->max_m() - r.value->min_m();
         EXPECT_NEAR(size.x(), 304.0, 10.0);
@@ -204,7 +204,7 @@ TEST(TerrainIoMesh, RealTerrainsComeOutZUpWithSensibleExtents) {
         // Vertices at z ~ -3,900 m; the node <matrix> lifts them by 3,928.959 m
         // and shifts x/y by (184.6, 64.4), so the site sits near the origin.
         const auto r = load_terrain(
-            (kShared / "terrains-real/hirise-mountain/terrain_export_mountain_lowpoly.dae").string());
+            (traverse::test_scenes::kSharedData / "terrains-real/hirise-mountain/terrain_export_mountain_lowpoly.dae").string());
         ASSERT_TRUE(r.ok()) << all_errors(r);
         const traverse::Vec3 lo = r.value->min_m(), hi = r.value->max_m();
         EXPECT_NEAR(hi.x() - lo.x(), 300.0, 15.0);

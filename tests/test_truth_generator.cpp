@@ -14,6 +14,7 @@
 #include <nlohmann/json.hpp>
 
 #include <cmath>
+#include <numbers>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -27,8 +28,7 @@ using Json = nlohmann::json;
 
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
-double rad(double deg) { return deg * kPi / 180.0; }
+double rad(double deg) { return deg * std::numbers::pi / 180.0; }
 
 // The docs/effects.md default slip table at the tilts these tests use.
 constexpr double kS10 = 0.10, kS15 = 0.15;
@@ -242,7 +242,7 @@ TEST_F(TruthGenerator, DownslopeSlideAcrossARampSlidesDownBetaTimesTheTable) {
     Json t = plain_case(ramp(15, 0), 0, 0, 90, {"TURN by=90"});
     t["effects"] = c["effects"];
     const Json tend = final_pose(generate("slide_turn", t));
-    const double nominal = beta * kS15 * (kPi / 2) * kMeanWheelRadiusM * std::cos(rad(15));
+    const double nominal = beta * kS15 * (std::numbers::pi / 2) * kMeanWheelRadiusM * std::cos(rad(15));
     EXPECT_LT(tend["x"].get<double>(), -nominal * std::cos(rad(15)));  // horizontal distances: at most cos(15) shorter
     EXPECT_GT(tend["x"].get<double>(), -nominal);
     EXPECT_NEAR(tend["y"].get<double>(), 0.0, 1e-5);  // the quantised DEM's gradient is east within 1e-5
@@ -325,7 +325,7 @@ TEST_F(TruthGenerator, OdometryScaleShortensArcsOnTheirCircle) {
     const double a = 0.9 * 5.0 / 4.0;  // the angle swept on the circle of radius 4 centred at (0, 4)
     EXPECT_NEAR(end["x"].get<double>(), 4.0 * std::sin(a), 1e-6);
     EXPECT_NEAR(end["y"].get<double>(), 4.0 - 4.0 * std::cos(a), 1e-6);
-    EXPECT_NEAR(end["yaw_deg"].get<double>(), a * 180.0 / kPi, 1e-9);
+    EXPECT_NEAR(end["yaw_deg"].get<double>(), a * 180.0 / std::numbers::pi, 1e-9);
 }
 
 TEST_F(TruthGenerator, RateEffectsAddTheirTermsPerMetreOfWheelTravel) {
@@ -335,7 +335,7 @@ TEST_F(TruthGenerator, RateEffectsAddTheirTermsPerMetreOfWheelTravel) {
     y["effects"] = {{{"effect", "rate"}, {"target", "yaw"}, {"variable", "curvature"}, {"k", -0.2}}};
     const Json ye = final_pose(generate("yaw", y));
     const double a = 4.0 * (1 - 0.2) / 4.0, r = 4.0 / a;  // heading swept, the radius that gives it
-    EXPECT_NEAR(ye["yaw_deg"].get<double>(), a * 180.0 / kPi, 1e-9);
+    EXPECT_NEAR(ye["yaw_deg"].get<double>(), a * 180.0 / std::numbers::pi, 1e-9);
     EXPECT_NEAR(ye["x"].get<double>(), r * std::sin(a), 1e-6);
     EXPECT_NEAR(ye["y"].get<double>(), r - r * std::cos(a), 1e-6);
     // Lateral 0.02 m/m to the left and along -0.1 m/m in the direction of travel, reversing.

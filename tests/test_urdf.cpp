@@ -14,6 +14,8 @@
 #include "sim/rehearsal.hpp"
 #include "sim/settle.hpp"
 #include "sim/synthetic_terrain.hpp"
+#include "tests/diagnostics_text.hpp"
+#include "tests/scenes.hpp"
 
 #include <gtest/gtest.h>
 
@@ -28,19 +30,15 @@
 #include <set>
 
 using namespace traverse;
+using testing_text::all;
+using testing_text::has;
 namespace fs = std::filesystem;
 
 namespace {
 
-const fs::path kShared = TRAVERSE_SHARED_DIR "/data";
-const fs::path kUrdf = kShared / "m2020-rsvp/m2020.urdf";
+const fs::path kUrdf = test_scenes::kSharedData / "m2020-rsvp/m2020.urdf";
 const fs::path kScenarios = fs::path(TRAVERSE_ASSETS_DIR) / "scenarios";
 
-std::string all(const std::vector<Diagnostic>& d) {
-    std::string s;
-    for (const Diagnostic& x : d) s += format(x) + "\n";
-    return s;
-}
 bool any_contains(const std::vector<Diagnostic>& d, const std::string& needle) {
     return std::any_of(d.begin(), d.end(), [&](const Diagnostic& x) {
         return (x.file + " " + x.message).find(needle) != std::string::npos;
@@ -260,7 +258,7 @@ const World& world(const std::string& name) {
         auto w = load_world((kScenarios / name / "scenario.json").string(), o);
         // A clean failure of the test that asked (gtest reports the
         // exception), not an abort: the scenarios read ../shared/data.
-        if (!w) throw std::runtime_error("scenario " + name + " does not load (is " + kShared.string() + " there?)");
+        if (!w) throw std::runtime_error("scenario " + name + " does not load (is " + test_scenes::kSharedData.string() + " there?)");
         it = cache.emplace(name, std::move(*w)).first;
     }
     return it->second;
