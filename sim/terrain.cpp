@@ -701,8 +701,25 @@ SurfacePoint Terrain::grid_closest_point(const Vec3& p, double max_distance_m, C
                         const double zc = 0.25 * (z00 + z10 + z01 + z11), e = 0.25 * std::abs(z00 - z10 - z01 + z11);
                         const double s = (p.x() - xa) / g.dx - 0.5, t = (p.y() - ya) / g.dy - 0.5;
                         const double gx = A / g.dx, gy = B / g.dy;
-                        const double dz = std::abs(p.z() - (zc + A * s + B * t)) - e;
-                        if (dz > 0 && dz * dz > (best + slack) * (best + slack) * (1.0 + gx * gx + gy * gy)) continue;
+                        const double n2 = 1.0 + gx * gx + gy * gy;
+                        const double h = p.z() - (zc + A * s + B * t);  // p above the plane, vertically
+                        const double dz = std::abs(h) - e;
+                        if (dz > 0 && dz * dz > (best + slack) * (best + slack) * n2) continue;
+                        // And sideways: p's foot f on the plane, at distance
+                        // d0 = |h| / N, lies a horizontal distance hd from the
+                        // cell's rectangle. A triangle point q is within e
+                        // vertically of the plane point q0 over it, and q0 is
+                        // in the plane with q0's x-y in the rectangle, so
+                        // |p - q| >= |p - q0| - e >= sqrt(d0^2 + hd^2) - e.
+                        // On smooth ground that leaves the few cells round the
+                        // contact, however fine the grid (the box and the
+                        // bound above keep every cell of a plane the wheel
+                        // rests on within its radius).
+                        const double fx = p.x() + gx * h / n2, fy = p.y() + gy * h / n2;
+                        const double hx = std::max({0.0, std::min(xa, xb) - fx, fx - std::max(xa, xb)});
+                        const double hy = std::max({0.0, std::min(ya, yb) - fy, fy - std::max(ya, yb)});
+                        const double reach = best + slack + e;
+                        if (h * h / n2 + hx * hx + hy * hy > reach * reach) continue;
                     }
                 }
                 const GridTriangles tris = grid_cell(c, r);

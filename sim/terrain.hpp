@@ -16,8 +16,10 @@
 // height per node of its regular x-y grid, 4 bytes a node instead of about
 // 170 bytes a triangle, the triangles implicit (the same two per cell as
 // triangulate()). Its queries walk the grid cells near the query point,
-// culled by each cell's box (x-y rectangle and height range), so their cost
-// follows the cells within one wheel radius, not the size of the DEM.
+// culled by each cell's box (x-y rectangle and height range) and by the plane
+// fitted to its corners (the distance to it, and how far the query point's
+// foot on it lies from the cell), so their cost follows the cells within one
+// wheel radius, not the size of the DEM.
 //
 // Precision: vertices are stored as float relative to a local origin (the
 // centre of the bounds, kept in double), so a DTM at z = -3,900 m or UTM-sized

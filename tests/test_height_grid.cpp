@@ -47,6 +47,27 @@ HeightGrid rough_grid(int cols, int rows, double dx, double dy, unsigned seed, b
     return g;
 }
 
+// Smooth ground: an 11-degree slope with 30 cm swells, at fine cells (where
+// the wheel query culls cells by their distance from p's foot on each cell's
+// plane: every cell under a wheel is nearly in one plane).
+HeightGrid smooth_grid(int cols, int rows, double cell) {
+    HeightGrid g;
+    g.cols = cols;
+    g.rows = rows;
+    g.dx_m = cell;
+    g.dy_m = -cell;
+    g.x0_m = -0.5 * (cols - 1) * cell;
+    g.y0_m = 0.5 * (rows - 1) * cell;
+    g.z_m.resize(size_t(cols) * rows);
+    g.valid.assign(size_t(cols) * rows, 1);
+    for (int r = 0; r < rows; ++r)
+        for (int c = 0; c < cols; ++c) {
+            const double x = c * cell, y = r * cell;
+            g.z_m[size_t(r) * cols + c] = 0.2 * x - 0.05 * y + 0.3 * std::sin(0.7 * x) * std::cos(0.5 * y);
+        }
+    return g;
+}
+
 struct Pair {
     Terrain grid;
     Terrain mesh;
@@ -150,6 +171,10 @@ TEST(HeightGrid, IsTheSameSurfaceAsItsTriangulation) {
 TEST(HeightGrid, IsTheSameSurfaceWithHolesAndEitherAxisDirection) {
     expect_same_surface(rough_grid(50, 40, 0.1, -0.1, 2, true));
     expect_same_surface(rough_grid(40, 50, -0.08, 0.12, 3, true));  // x falls with c, y grows with r
+}
+
+TEST(HeightGrid, IsTheSameSurfaceOnSmoothGroundAtFineCells) {
+    expect_same_surface(smooth_grid(150, 120, 0.03));
 }
 
 TEST(HeightGrid, RefusesAGridWithoutATriangle) {
