@@ -14,10 +14,12 @@ namespace traverse {
 
 using Json = nlohmann::json;
 
-// 1-based line and column of a byte offset in text.
 // Levenshtein distance, for "did you mean" suggestions.
 size_t edit_distance(const std::string& a, const std::string& b);
+// s in ASCII lower case (names and extensions compared without case).
+std::string ascii_lower(std::string s);
 
+// 1-based line and column of a byte offset in text.
 void line_col(const std::string& text, size_t byte, int& line, int& col);
 
 // Reads and parses a JSON file (at most max_bytes).

@@ -14,6 +14,7 @@
 // the parent's and runs no atexit handlers.
 #include "assets/mesh_import.hpp"
 
+#include "assets/json_util.hpp"
 #include "assets/mesh_precheck.hpp"
 #include "assets/terrain_detail.hpp"
 #include "assets/terrain_io.hpp"
@@ -49,7 +50,6 @@ namespace traverse {
 namespace {
 
 using terrain_detail::ends_with;
-using terrain_detail::lower;
 using terrain_detail::with_commas;
 
 constexpr uint64_t kMaxMeshTriangles = 50'000'000;
@@ -169,7 +169,7 @@ Loaded<ImportedMesh> read_scene(const std::string& path, const MeshImportOptions
         while (!why.empty() && std::isspace(static_cast<unsigned char>(why.back()))) why.pop_back();
         if (why.empty()) why = "unknown error";
         // SortByPType removing every point/line mesh leaves nothing to validate.
-        const std::string lw = lower(why);
+        const std::string lw = ascii_lower(why);
         if (lw.find("no meshes") != std::string::npos || lw.find("mnummeshes") != std::string::npos ||
             lw.find("no faces") != std::string::npos)
             return failure(path, "no triangles: nothing but points, lines or empty meshes (assimp: " + why + ")");
@@ -191,7 +191,7 @@ Loaded<ImportedMesh> read_scene(const std::string& path, const MeshImportOptions
         int depth;
     };
     const Mat4 y_up_to_z_up = (Mat4() << 1, 0, 0, 0, 0, 0, -1, 0, 0, 1, 0, 0, 0, 0, 0, 1).finished();
-    const Mat4 root = opt.y_up_to_z_up && is_y_up_format(lower(path)) ? y_up_to_z_up : Mat4::Identity();
+    const Mat4 root = opt.y_up_to_z_up && is_y_up_format(ascii_lower(path)) ? y_up_to_z_up : Mat4::Identity();
     std::vector<Frame> stack{{scene->mRootNode, root, 0}};
     uint64_t visits = 0;
     while (!stack.empty()) {
@@ -284,7 +284,7 @@ Loaded<ImportedMesh> read_scene(const std::string& path, const MeshImportOptions
     for (const auto* lines : {&log.errors(), &log.warnings()}) {
         for (const std::string& raw : *lines) {
             const std::string m = strip_assimp_prefix(raw);
-            const std::string lm = lower(m);
+            const std::string lm = ascii_lower(m);
             if (lm.find("out-of-range") != std::string::npos || lm.find("out of range") != std::string::npos)
                 return failure(path, "indices out of range: " + m);
             if (lm.find("were dropped") != std::string::npos) return failure(path, "broken geometry: " + m);

@@ -2,6 +2,7 @@
 // headers (mesh_precheck.hpp). Plain text scans, no assimp.
 #include "assets/mesh_precheck.hpp"
 
+#include "assets/json_util.hpp"
 #include "assets/terrain_detail.hpp"
 
 #include <algorithm>
@@ -21,7 +22,6 @@ namespace {
 
 namespace fs = std::filesystem;
 using terrain_detail::ends_with;
-using terrain_detail::lower;
 using terrain_detail::with_commas;
 
 // Counts whitespace-separated tokens (or non-empty, non-comment lines) after
@@ -289,7 +289,7 @@ std::string mesh_precheck(const std::string& path) {
     if (ec) return {};
     std::ifstream in(path, std::ios::binary);
     if (!in) return {};
-    if (ends_with(lower(path), ".dae")) return preflight_collada(path, size);
+    if (ends_with(ascii_lower(path), ".dae")) return preflight_collada(path, size);
     char magic[4] = {0, 0, 0, 0};
     in.read(magic, 4);
     if (in.gcount() == 4 && std::string(magic, 3) == "ply" && (magic[3] == '\n' || magic[3] == '\r'))

@@ -101,18 +101,13 @@ bool is_non_finite_number(const std::string& s) {
     return !s.empty() && r.ec == std::errc() && r.ptr == end && !std::isfinite(v);
 }
 
-std::string lower(std::string s) {
-    for (char& c : s) c = char(std::tolower(static_cast<unsigned char>(c)));
-    return s;
-}
-
 // The header column (index) that looks like a misspelling of `want`, or -1.
 int closest_column(const std::vector<std::string>& header, const std::vector<bool>& used, const std::string& want) {
     int best = -1;
     size_t best_d = want.size() <= 2 ? 1 : 3;  // "y" must not suggest "z"
     for (size_t i = 0; i < header.size(); ++i) {
         if (used[i] || header[i].empty()) continue;
-        const std::string h = lower(header[i]);
+        const std::string h = ascii_lower(header[i]);
         size_t d = best_d;
         for (const auto& [alias, name] : kAliases)
             if (want == name && h == alias) d = 0;

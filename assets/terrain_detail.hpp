@@ -24,7 +24,6 @@ Loaded<T> failure(const std::string& file, std::string message) {
     return out;
 }
 
-std::string lower(std::string s);
 bool ends_with(const std::string& s, const std::string& suffix);
 std::string with_commas(uint64_t n);
 

@@ -8,6 +8,7 @@
 // - GeoTIFF DEMs through the GDAL C API (terrain_geotiff_io.cpp).
 #include "assets/terrain_io.hpp"
 
+#include "assets/json_util.hpp"
 #include "assets/terrain_detail.hpp"
 
 #include <cctype>
@@ -27,11 +28,6 @@ Diagnostic diag(const std::string& file, std::string message) {
     d.file = file;
     d.message = std::move(message);
     return d;
-}
-
-std::string lower(std::string s) {
-    for (char& c : s) c = char(std::tolower(static_cast<unsigned char>(c)));
-    return s;
 }
 
 bool ends_with(const std::string& s, const std::string& suffix) {
@@ -91,7 +87,7 @@ uint64_t estimate_mesh_bytes(uint64_t vertices, uint64_t triangles) {
 namespace {
 
 bool is_dem_file(const std::string& path) {
-    const std::string lp = lower(path);
+    const std::string lp = ascii_lower(path);
     return ends_with(lp, ".dem.json") || ends_with(lp, ".tif") || ends_with(lp, ".tiff");
 }
 
@@ -117,7 +113,7 @@ Loaded<T> guarded(const std::string& path, F&& read) {
 }
 
 Loaded<HeightGrid> load_height_grid(const std::string& path, const TerrainLimits& limits) {
-    return ends_with(lower(path), ".dem.json") ? load_dem_descriptor(path, limits) : load_geotiff(path, limits);
+    return ends_with(ascii_lower(path), ".dem.json") ? load_dem_descriptor(path, limits) : load_geotiff(path, limits);
 }
 
 }  // namespace

@@ -1,5 +1,6 @@
 #include "assets/urdf_io.hpp"
 
+#include "assets/json_util.hpp"
 #include "assets/mesh_io.hpp"
 
 #include <console_bridge/console.h>
@@ -70,11 +71,6 @@ bool movable(const urdf::JointConstSharedPtr& j) {
     return rotary(j) || (j && j->type == urdf::Joint::PRISMATIC);
 }
 
-std::string lower(std::string s) {
-    for (char& c : s) c = char(std::tolower(static_cast<unsigned char>(c)));
-    return s;
-}
-
 // ---- the sidecar -------------------------------------------------------------
 
 struct Sidecar {
@@ -143,7 +139,7 @@ constexpr KnownRover kKnownRovers[] = {
 };
 const KnownRover* known_rover(const std::string& robot) {
     for (const KnownRover& k : kKnownRovers)
-        if (lower(robot) == k.robot) return &k;
+        if (ascii_lower(robot) == k.robot) return &k;
     return nullptr;
 }
 
@@ -231,16 +227,16 @@ std::optional<fs::path> first_existing(const std::vector<fs::path>& c) {
 std::optional<fs::path> low_res_substitute(const fs::path& missing) {
     const fs::path dir = missing.parent_path();
     if (!fs::is_directory(dir)) return std::nullopt;
-    const std::string want = lower(missing.stem().string() + "_low_res");
+    const std::string want = ascii_lower(missing.stem().string() + "_low_res");
     for (const auto& e : fs::directory_iterator(dir))
-        if (e.is_regular_file() && lower(e.path().stem().string()) == want) return e.path();
+        if (e.is_regular_file() && ascii_lower(e.path().stem().string()) == want) return e.path();
     return std::nullopt;
 }
 
 // Texture images a glTF file names that are not there.
 std::vector<std::string> missing_gltf_textures(const fs::path& gltf) {
     std::vector<std::string> out;
-    if (lower(gltf.extension().string()) != ".gltf") return out;
+    if (ascii_lower(gltf.extension().string()) != ".gltf") return out;
     std::ifstream in(gltf);
     Json j = Json::parse(in, nullptr, false);
     if (j.is_discarded() || !j.contains("images") || !j["images"].is_array()) return out;
@@ -395,7 +391,7 @@ Loaded<RoverModel> urdf_rover_from_string(const std::string& xml, const std::str
     RoverModel m = RoverModel{};
     m.visuals.clear();
     const KnownRover* known = known_rover(model->getName());
-    m.name = sc.name ? *sc.name : lower(model->getName());
+    m.name = sc.name ? *sc.name : ascii_lower(model->getName());
     std::vector<std::string>& notes = m.notes;
     notes.push_back(std::string("frame: ") +
                     (convention == "rnav" ? "link " + N[nav].link->name +
@@ -429,7 +425,7 @@ Loaded<RoverModel> urdf_rover_from_string(const std::string& xml, const std::str
         const bool mimic = (lj->mimic && lj->mimic->joint_name == rj->name) || (rj->mimic && rj->mimic->joint_name == lj->name);
         std::string diff;
         for (int c : N[chassis].children)
-            if (rotary(N[c].joint) && lower(N[c].joint->name).find("diff") != std::string::npos &&
+            if (rotary(N[c].joint) && ascii_lower(N[c].joint->name).find("diff") != std::string::npos &&
                 c != side_rocker[0].rocker && c != side_rocker[1].rocker)
                 diff = N[c].joint->name;
         notes.push_back("rockers " + lj->name + " and " + rj->name +
