@@ -157,7 +157,7 @@ TEST(Events, ATiltBeyondTheLimitFromTheStartIsTheStartsAndReportedOnce) {
     const Rehearsal r = rehearse(m, t, {arc_command(1.0), turn_command(20, false), arc_command(1.0)}, {0, 0, 0});
     ASSERT_EQ(count_code(r, "tilt"), 1) << "a condition that persists is reported when it starts";
     for (const Event& e : r.events)
-        if (e.code == "tilt") EXPECT_EQ(e.command, -1) << "it started at the start pose, not in command 1";
+        if (e.code == "tilt") { EXPECT_EQ(e.command, -1) << "it started at the start pose, not in command 1"; }
 }
 
 TEST(Events, ATiltJustInsideTheLimitIsNoViolation) {

@@ -608,7 +608,7 @@ TEST(EditorSession, KeepOutOnTheDefaultSiteFollowsTheMovedVertex) {
     s.wait();
     ASSERT_TRUE(has_event(*s.current(), "keepout"));
     for (const Event& e : s.current()->events)
-        if (e.code == "keepout") EXPECT_EQ(e.command, 0) << e.message;
+        if (e.code == "keepout") { EXPECT_EQ(e.command, 0) << e.message; }
     EXPECT_NEAR(end_pose(*s.current()).x_m, -8.3, 0.1);
     ASSERT_TRUE(s.apply(keepout_move("boulder field", 1, -12.0, 6.0)).ok);
     s.wait();

@@ -232,7 +232,7 @@ TEST(Effects, AnAbsoluteTurnEndsAtItsHeadingWhateverTheTurnSlip) {
             for (size_t k = 1; k < r.samples.size(); ++k) EXPECT_GE(r.samples[k].progress, r.samples[k - 1].progress);
             // Under-rotating costs time: the wheels turn 1 / (1 - fraction) as far.
             const double no_slip_s = std::abs(target) / rad_to_deg(builtin_mer().turn_rate_radps);
-            if (fraction > 0) EXPECT_NEAR(r.samples.back().time_s, no_slip_s / (1.0 - fraction), 0.02 * no_slip_s);
+            if (fraction > 0) { EXPECT_NEAR(r.samples.back().time_s, no_slip_s / (1.0 - fraction), 0.02 * no_slip_s); }
         }
     }
 }

@@ -148,7 +148,7 @@ TEST(Obstacles, EveryVerdictIsTheSameAtEveryStepSizeAndFollowsTheKinematicLimit)
             EXPECT_EQ(v[k].completed, v[0].completed) << ob.name << " at step " << k;
             EXPECT_EQ(v[k].stop, v[0].stop) << ob.name << " at step " << k << ": " << v[k].message;
         }
-        if (ob.climbable) EXPECT_EQ(v[1].completed, *ob.climbable) << ob.name << ": " << v[1].message;
+        if (ob.climbable) { EXPECT_EQ(v[1].completed, *ob.climbable) << ob.name << ": " << v[1].message; }
     }
 }
 

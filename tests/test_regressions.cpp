@@ -63,7 +63,7 @@ TEST(Regressions, EveryFolderNamesAFuzzTarget) {
     for (const fs::path& dir : {kSource / "tests/regressions", kSource / "tests/fuzz/corpus"}) {
         if (!fs::is_directory(dir, ec)) continue;
         for (const auto& e : fs::directory_iterator(dir))
-            if (e.is_directory()) EXPECT_TRUE(names.count(e.path().filename().string())) << e.path();
+            if (e.is_directory()) { EXPECT_TRUE(names.count(e.path().filename().string())) << e.path(); }
     }
 }
 

@@ -212,7 +212,7 @@ TEST(Rehearsal, RoughTerrainWithStepsStaysOnTheSurfaceAndReports) {
         const auto centres = wheel_centres(m, s.state);
         for (const Vec3& c : centres) {
             const SurfacePoint sp = t.closest_point(c, m.wheel_radius_m);
-            if (sp.found) EXPECT_GT(sp.distance_m, m.wheel_radius_m - 5e-3);
+            if (sp.found) { EXPECT_GT(sp.distance_m, m.wheel_radius_m - 5e-3); }
         }
     }
     EXPECT_GT(converged, r.samples.size() * 9 / 10);

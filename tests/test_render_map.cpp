@@ -349,7 +349,7 @@ TEST(RenderMap, VisualOdometryOutliersDoNotMoveTheCamera) {
         EXPECT_EQ(with_outlier.camera.ortho_half_height_m, clean.camera.ortho_half_height_m);
         // The measured line skips it; it is out of the frame, so no marker, but the legend says so.
         for (const ScenePolyline& p : with_outlier.polylines)
-            if (p.name == mp.label) EXPECT_EQ(p.points.size(), mp.points_m.size() - 1);
+            if (p.name == mp.label) { EXPECT_EQ(p.points.size(), mp.points_m.size() - 1); }
         EXPECT_EQ(count_lines(with_outlier, "VO outlier"), 0);
         bool legend = false;
         for (const LegendEntry& e : with_outlier.legend) legend = legend || e.text == "VO outlier (excluded)";
@@ -386,18 +386,18 @@ TEST(RenderMap, TheStopReasonIsWrittenAtTheStopMarker) {
     EXPECT_EQ(l->text.rfind("stopped: ", 0), 0u) << l->text;
     EXPECT_EQ(l->text.find("{at}"), std::string::npos) << l->text;
     EXPECT_LE(l->text.size(), 75u) << l->text;
-    if (ev.code == "blocked") EXPECT_NE(l->text.find("blocked"), std::string::npos) << l->text;
+    if (ev.code == "blocked") { EXPECT_NE(l->text.find("blocked"), std::string::npos) << l->text; }
     EXPECT_NE(l->text, "stopped: " + ev.code) << "a sentence, not the event code";
 }
 
 TEST(RenderMap, TheLastRoverDoesNotHideTheEndOfThePathInTheTopView) {
     const Fixture& f = fixture();
     for (const SceneMesh& m : f.scene({}).meshes)
-        if (m.name == "no slip: rover") EXPECT_LT(m.alpha, 1.0f);  // translucent: lines draw over it
+        if (m.name == "no slip: rover") { EXPECT_LT(m.alpha, 1.0f); }  // translucent: lines draw over it
     SceneOptions so;
     so.view = ViewKind::Oblique;
     for (const SceneMesh& m : f.scene(so).meshes)
-        if (m.name == "no slip: rover") EXPECT_EQ(m.alpha, 1.0f);
+        if (m.name == "no slip: rover") { EXPECT_EQ(m.alpha, 1.0f); }
 }
 
 // ---- Pixels (OSMesa, no display) --------------------------------------------

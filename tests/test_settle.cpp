@@ -285,7 +285,7 @@ TEST(Settle, StepTooHighForTheBogieHitsTheLimitAndLiftsAWheel) {
     EXPECT_TRUE(std::isfinite(s.z_m) && std::isfinite(s.roll_rad));
     // No wheel sinks into the terrain by more than the contact tolerance.
     for (const WheelContact& w : r.wheels)
-        if (w.has_surface) EXPECT_GT(w.gap_m, -2e-3);
+        if (w.has_surface) { EXPECT_GT(w.gap_m, -2e-3); }
 }
 
 TEST(Settle, ScratchReusedOnAnotherTerrainGivesTheSameAnswerAsAFreshOne) {

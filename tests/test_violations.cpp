@@ -140,7 +140,7 @@ TEST(Violations, AStepUpLowerThanTheWheelRadiusIsClimbedAtEveryStepSize) {
         for (const Sample& s : d.samples)
             for (const Vec3& c : wheel_centres(m, s.state)) {
                 const SurfacePoint sp = t.closest_point(c, r);
-                if (sp.found) ASSERT_GT(sp.distance_m, r - 2e-3) << "step " << step << " at x " << s.state.pose.x_m;
+                if (sp.found) { ASSERT_GT(sp.distance_m, r - 2e-3) << "step " << step << " at x " << s.state.pose.x_m; }
             }
     }
 }
@@ -155,7 +155,9 @@ TEST(Violations, AStepUpHigherThanTheWheelRadiusStopsTheDriveOnceAtTheWall) {
         EXPECT_FALSE(d.completed) << step;
         EXPECT_EQ(count_kind(d, Event::Kind::Stop), 1) << step << ": " << codes(d);
         EXPECT_EQ(count_code(d, "blocked"), 1) << step << ": " << codes(d);
-        if (const Event* e = find_code(d, "blocked")) EXPECT_NEAR(e->at_m.x(), x_edge, 0.02) << "at the wall: " << step;
+        if (const Event* e = find_code(d, "blocked")) {
+            EXPECT_NEAR(e->at_m.x(), x_edge, 0.02) << "at the wall: " << step;
+        }
         // Stopped with the front wheels against the face (centre r before it),
         // not through it and not short of it by more than a step.
         const auto c = wheel_centres(m, d.samples.back().state);

@@ -176,7 +176,7 @@ TEST(ZonesIo, AGoalOrAKeepInCorridorOffTheTerrainIsAWarning) {
     ASSERT_TRUE(off.ok());
     ASSERT_EQ(goal_warnings(off), 1);
     for (const Diagnostic& d : off.warnings)
-        if (d.where == "/goal") EXPECT_NE(d.message.find("not on the terrain"), std::string::npos) << format(d);
+        if (d.where == "/goal") { EXPECT_NE(d.message.find("not on the terrain"), std::string::npos) << format(d); }
 
     // A corridor in longitude/latitude-like numbers, far off the terrain.
     std::ofstream(tmp / "lane.geojson")
