@@ -43,7 +43,9 @@ endfunction()
 # nlohmann::json's and GoogleTest's inline code again, and code generation,
 # not parsing, is 80 % of such a file's build; a batch compiles it once.
 # Files are compiled in batches of traverse_unity(); a name one file defines
-# at namespace scope must not clash with another's in the same target.
+# at namespace scope must not clash with another's in the same target, and a
+# file's using-declarations and overloads are seen by the files after it in
+# its batch (a helper local to one file wants a name of its own).
 # -DTRAVERSE_UNITY=OFF builds file by file (faster after a one-file edit).
 option(TRAVERSE_UNITY "Unity-build the app, the editor and the test suite" ON)
 function(traverse_unity target batch)

@@ -39,7 +39,7 @@ set(TRAVERSE_APP_PCH <CLI/CLI.hpp> <nlohmann/json.hpp> <Eigen/Core> <Eigen/Geome
   <optional> <string> <vector>)
 traverse_pch(traverse_app ${TRAVERSE_APP_PCH})
 traverse_pch(traverse ${TRAVERSE_APP_PCH})
-traverse_unity(traverse 0)  # all ten verbs in one file
+traverse_unity(traverse 0)  # main.cpp and the nine verb files in one
 traverse_unity(traverse_app 0)
 traverse_unity(traverse_editor_core 0)
 traverse_unity(traverse_editor_gui 0)

@@ -637,7 +637,8 @@ std::optional<double> Terrain::grid_height_at(double x, double y, Vec3* normal) 
 
 // The closest point of a grid: every cell whose x-y rectangle comes within
 // the best distance so far of p, each culled by the distance from p to its
-// box (rectangle x height range) before its triangles are tested exactly.
+// box (rectangle x height range) and by two bounds from the plane fitted to
+// its corners (below) before its triangles are tested exactly.
 // The last triangle found for this wheel (cache.last_triangle) starts the
 // search, so the rectangle is about one wheel radius wide.
 SurfacePoint Terrain::grid_closest_point(const Vec3& p, double max_distance_m, ContactCache& cache) const {

@@ -21,7 +21,9 @@ bool ring_contains(const Ring& ring, Vec2 p) {
 }  // namespace
 
 bool segments_cross(Vec2 a, Vec2 b, Vec2 c, Vec2 d) {
-    auto side = [](Vec2 o, Vec2 u, Vec2 v) { return (u.x() - o.x()) * (v.y() - o.y()) - (u.y() - o.y()) * (v.x() - o.x()); };
+    auto side = [](Vec2 o, Vec2 u, Vec2 v) {
+        return (u.x() - o.x()) * (v.y() - o.y()) - (u.y() - o.y()) * (v.x() - o.x());
+    };
     const double o1 = side(a, b, c), o2 = side(a, b, d), o3 = side(c, d, a), o4 = side(c, d, b);
     return ((o1 > 0 && o2 < 0) || (o1 < 0 && o2 > 0)) && ((o3 > 0 && o4 < 0) || (o3 < 0 && o4 > 0));
 }

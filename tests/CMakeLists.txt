@@ -3,9 +3,10 @@ find_package(PNG REQUIRED)  # PNG::PNG is directory-scoped: assets/ finds it for
 include(GoogleTest)
 
 file(GLOB TRAVERSE_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp)
-# The test files compile as an object library, so that they build alongside
-# the libraries and programs; only the test binary's link waits for the
-# programs the CLI tests run (traverse, traverse-editor; tools/: make_truth).
+# The test files compile as an object library, so that (with Ninja) they
+# build alongside the libraries and programs; only the test binary's link
+# waits for the programs the CLI tests run (traverse, traverse-editor;
+# tools/: make_truth).
 set(TRAVERSE_TEST_LIBS traverse_synthetic traverse_app traverse_editor_gui traverse_render traverse_plot GDAL::GDAL PNG::PNG
   GTest::gtest_main)
 add_library(traverse_test_objects OBJECT ${TRAVERSE_TEST_SOURCES})

@@ -15,8 +15,8 @@ inline std::string all(const std::vector<Diagnostic>& ds) {
     return s;
 }
 
-// Whether that text contains `needle` (which may end in the "\n" after a
-// diagnostic, to match one whole).
+// Whether that text contains `needle` (a needle ending in "\n" matches only
+// at the end of a diagnostic).
 inline bool has(const std::vector<Diagnostic>& ds, const std::string& needle) {
     return all(ds).find(needle) != std::string::npos;
 }

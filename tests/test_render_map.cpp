@@ -19,11 +19,6 @@ using namespace traverse::render_test;
 
 namespace {
 
-const Fixture& fixture() {
-    static const Fixture f(hills());
-    return f;
-}
-
 const SceneLabel* find_label(const Scene& s, const std::string& kind) {
     for (const SceneLabel& l : s.labels)
         if (l.kind == kind) return &l;
@@ -87,7 +82,7 @@ TEST(RenderMap, NiceSpacings) {
 }
 
 TEST(RenderMap, TopViewGridIsLabelledWithTheSiteCoordinatesAlongTheEdges) {
-    const Fixture& f = fixture();
+    const Fixture& f = hills_fixture();
     SceneOptions so;
     so.width_px = 1600;
     so.height_px = 900;
@@ -143,7 +138,7 @@ TEST(RenderMap, GridAndContoursCanBeTurnedOff) {
     SceneOptions so;
     so.grid = false;
     so.contours = false;
-    const Scene s = fixture().scene(so);
+    const Scene s = hills_fixture().scene(so);
     EXPECT_EQ(s.grid_spacing_m, 0.0);
     EXPECT_EQ(s.contour_interval_m, 0.0);
     EXPECT_TRUE(s.screen_labels.empty());
@@ -228,7 +223,7 @@ TEST(RenderMap, ContourCostIsBoundedOnAHugeTerrain) {
 }
 
 TEST(RenderMap, TheStartIsMarkedAndLabelled) {
-    const Fixture& f = fixture();
+    const Fixture& f = hills_fixture();
     const Scene s = f.scene({});
     const ScenePolyline* ring = nullptr;
     for (const ScenePolyline& p : s.polylines)
@@ -252,7 +247,7 @@ TEST(RenderMap, TheStartIsMarkedAndLabelled) {
 }
 
 TEST(RenderMap, KeepOutZonesAreNamedInsideTheirOutline) {
-    const Fixture& f = fixture();
+    const Fixture& f = hills_fixture();
     const Scene s = f.scene({});
     const SceneLabel* l = find_label(s, "zone");
     ASSERT_NE(l, nullptr);
@@ -265,7 +260,7 @@ TEST(RenderMap, KeepOutZonesAreNamedInsideTheirOutline) {
 }
 
 TEST(RenderMap, AColourBarExactlyWhenColourCarriesAValue) {
-    const Fixture& f = fixture();
+    const Fixture& f = hills_fixture();
     EXPECT_TRUE(f.scene({}).colour_bars.empty());  // shaded: colour is light, not a value
     SceneOptions so;
     so.colouring = TerrainColouring::Material;
@@ -301,7 +296,7 @@ TEST(RenderMap, AColourBarExactlyWhenColourCarriesAValue) {
 }
 
 TEST(RenderMap, WhiskersRunFromMeasuredToModelColouredByTheError) {
-    const Fixture& f = fixture();
+    const Fixture& f = hills_fixture();
     const MeasuredPath mp = measured_from(f.rehearsal, Vec3(0.8, 0.4, 0));
     const Scene s = scene_with(f, &mp);
     std::vector<const ScenePolyline*> w;
@@ -332,7 +327,7 @@ TEST(RenderMap, WhiskersRunFromMeasuredToModelColouredByTheError) {
 }
 
 TEST(RenderMap, VisualOdometryOutliersDoNotMoveTheCamera) {
-    const Fixture& f = fixture();
+    const Fixture& f = hills_fixture();
     MeasuredPath mp = measured_from(f.rehearsal, Vec3(0.3, 0.1, 0));
     for (ViewKind v : {ViewKind::Top, ViewKind::Oblique}) {
         SceneOptions so;
@@ -391,7 +386,7 @@ TEST(RenderMap, TheStopReasonIsWrittenAtTheStopMarker) {
 }
 
 TEST(RenderMap, TheLastRoverDoesNotHideTheEndOfThePathInTheTopView) {
-    const Fixture& f = fixture();
+    const Fixture& f = hills_fixture();
     for (const SceneMesh& m : f.scene({}).meshes)
         if (m.name == "no slip: rover") { EXPECT_LT(m.alpha, 1.0f); }  // translucent: lines draw over it
     SceneOptions so;
@@ -430,7 +425,7 @@ int luminance(const Image& im, int x, int y) {
 }  // namespace
 
 TEST(RenderMap, PixelsTheColourBarIsDrawnBottomRight) {
-    const Fixture& f = fixture();
+    const Fixture& f = hills_fixture();
     SceneOptions so;
     so.colouring = TerrainColouring::Slope;
     so.width_px = 640;

@@ -19,10 +19,6 @@
 #include <set>
 #include <string>
 
-#ifndef TRAVERSE_SHARED_DIR
-#define TRAVERSE_SHARED_DIR "../shared"
-#endif
-
 namespace fs = std::filesystem;
 using traverse::load_terrain;
 using traverse::load_terrain_mesh;

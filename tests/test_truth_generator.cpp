@@ -36,20 +36,10 @@ constexpr double kS10 = 0.10, kS15 = 0.15;
 // rover origin, wheels at x = 0.66, 0, -0.6 and y = +-0.53.
 const double kMeanWheelRadiusM = (std::hypot(0.66, 0.53) + 0.53 + std::hypot(0.6, 0.53)) / 3.0;
 
-fs::path make_truth_binary() {
-    // Both binaries live in one build tree: build/app/traverse, build/tools/make_truth.
-    return fs::path(TRAVERSE_BINARY).parent_path().parent_path() / "tools" / "make_truth";
-}
-
 using ToolRun = traverse::testing_cli::CliRun;
-ToolRun run(const std::string& cmd) { return traverse::testing_cli::run_program(cmd, ""); }
-
-std::string slurp(const fs::path& p) {
-    std::ifstream f(p);
-    std::stringstream ss;
-    ss << f.rdbuf();
-    return ss.str();
-}
+using traverse::testing_cli::kMakeTruth;
+using traverse::testing_cli::run_command;
+using traverse::testing_cli::slurp;
 
 // A CSV with a header, as name -> column of numbers (text cells read as NaN).
 struct Csv {
@@ -95,7 +85,7 @@ protected:
                                             ::testing::UnitTest::GetInstance()->current_test_info()->name());
         fs::remove_all(dir_);
         fs::create_directories(dir_);
-        ASSERT_TRUE(fs::exists(make_truth_binary())) << make_truth_binary() << " is not built";
+        ASSERT_TRUE(fs::exists(kMakeTruth)) << kMakeTruth << " is not built";
     }
     void TearDown() override {
         if (!HasFailure()) fs::remove_all(dir_);
@@ -106,7 +96,7 @@ protected:
         const fs::path case_path = dir_ / (name + ".json");
         std::ofstream(case_path) << c.dump(2);
         const fs::path out = dir_ / name;
-        const ToolRun r = run(make_truth_binary().string() + " " + case_path.string() + " --out " + out.string() +
+        const ToolRun r = run_command(kMakeTruth + " " + case_path.string() + " --out " + out.string() +
                           " --quiet " + extra_args);
         EXPECT_EQ(r.code, 0) << r.output;
         return out;
@@ -170,7 +160,7 @@ TEST_F(TruthGenerator, KinematicsAgreeWithRehearseOnEveryTerrain) {
             continue;
         }
         const fs::path out = generate(ac.name, ac.c);
-        const ToolRun r = run(std::string(TRAVERSE_BINARY) + " rehearse " + (out / "scenario.json").string() +
+        const ToolRun r = run_command(std::string(TRAVERSE_BINARY) + " rehearse " + (out / "scenario.json").string() +
                           " --no-slip --quiet --out " + (out / "rehearsal").string());
         ASSERT_EQ(r.code, 0) << r.output;
         const Csv truth = read_csv(out / "truth.csv");
@@ -414,7 +404,7 @@ TEST_F(TruthGenerator, ArcEffectsAgreeWithTraverseModelsOfTheSameParameters) {
         const fs::path out = generate(pr.name, c);
         const Json model = {{"effects", {pr.traverse_effect.is_null() ? pr.truth_effect : pr.traverse_effect}}};
         std::ofstream(out / "model.json") << model.dump(2);
-        const ToolRun r = run(std::string(TRAVERSE_BINARY) + " rehearse " + (out / "scenario.json").string() +
+        const ToolRun r = run_command(std::string(TRAVERSE_BINARY) + " rehearse " + (out / "scenario.json").string() +
                               " --model " + (out / "model.json").string() + " --quiet --out " + (out / "rehearsal").string());
         ASSERT_EQ(r.code, 0) << r.output;
         const Json te = final_pose(out);
@@ -535,13 +525,13 @@ TEST_F(TruthGenerator, BadCaseFilesNameTheFileAndTheField) {
     for (size_t i = 0; i < bad.size(); ++i) {
         const fs::path p = dir_ / ("bad" + std::to_string(i) + ".json");
         std::ofstream(p) << bad[i].text;
-        const ToolRun r = run(make_truth_binary().string() + " " + p.string() + " --out " + (dir_ / "out").string());
+        const ToolRun r = run_command(kMakeTruth + " " + p.string() + " --out " + (dir_ / "out").string());
         EXPECT_EQ(r.code, 2) << bad[i].text << "\n" << r.output;
         EXPECT_NE(r.output.find(p.string()), std::string::npos) << r.output;
         EXPECT_NE(r.output.find(bad[i].expect), std::string::npos) << "expected '" << bad[i].expect << "' in: " << r.output;
     }
-    EXPECT_EQ(run(make_truth_binary().string() + " " + (dir_ / "missing.json").string() + " --out x").code, 2);
-    EXPECT_EQ(run(make_truth_binary().string()).code, 2);
+    EXPECT_EQ(run_command(kMakeTruth + " " + (dir_ / "missing.json").string() + " --out x").code, 2);
+    EXPECT_EQ(run_command(kMakeTruth).code, 2);
 }
 
 }  // namespace
