@@ -2,6 +2,7 @@
 // is refused with a reason; DEMs (PNG16 descriptor, GeoTIFF) reproduce the
 // analytic surface they were written from, with north up and holes kept.
 #include "assets/dem_write.hpp"
+#include "assets/json_util.hpp"
 #include "assets/terrain_io.hpp"
 #include "tests/scenes.hpp"
 
@@ -24,12 +25,6 @@ using traverse::load_terrain;
 using traverse::load_terrain_mesh;
 
 namespace {
-
-
-std::string lower(std::string s) {
-    for (char& c : s) c = char(std::tolower(static_cast<unsigned char>(c)));
-    return s;
-}
 
 std::string all_errors(const traverse::Loaded<traverse::Terrain>& r) {
     std::string s;
@@ -56,9 +51,9 @@ void write_text(const fs::path& p, const std::string& text) {
 
 bool is_mesh_file(const fs::path& p) {
     static const std::set<std::string> skip = {".mtl", ".jpg", ".jpeg", ".png", ".bin", ".txt", ".md", ".config"};
-    const std::string name = lower(p.filename().string());
+    const std::string name = traverse::ascii_lower(p.filename().string());
     if (name.rfind("license", 0) == 0 || name.rfind("readme", 0) == 0) return false;
-    return !skip.count(lower(p.extension().string()));
+    return !skip.count(traverse::ascii_lower(p.extension().string()));
 }
 
 // Files assimp (plus our pre-checks) must refuse, and a word the reason must contain.
