@@ -246,6 +246,7 @@ private:
         jumped_wheel_ = -1;
         blocked_wheel_ = -1;
         dropped_wheel_ = -1;
+        rocked_wheel_ = -1;
         step_fraction_ = 1.0;
         for (int w = 0; w < kWheels; ++w) centre_before_[w] = last_.wheels[w].centre_m;
         const RoverState s0 = state_;
@@ -314,6 +315,28 @@ private:
         return wc.has_surface && wc.gap_m < -kBlockedDepthM && wc.normal.z() < std::cos(kJamFaceAngleRad);
     }
 
+    // A wheel that jumps into the air is the rover rocking onto another set
+    // of wheels where a joint is at its limit (the others hold it up). One
+    // that was in the air and comes down onto the ground right under it
+    // (falling no further than it was above that ground, within `slack`) is
+    // the rover rocking onto it -- a stiff bogie on bumps tips the chassis a
+    // few degrees at once. Not a drop: that needs the ground to fall away
+    // under a wheel on it (one hanging on an edge is touching it).
+    bool rocks_onto(const WheelContact& a, const WheelContact& b, double slack) const {
+        if (!a.has_surface || a.gap_m <= opt_.settle.contact_gap_m) return false;
+        const double down = a.centre_m.z() - b.centre_m.z();
+        const auto ground = terrain_.height_at(a.centre_m.x(), a.centre_m.y());
+        if (down <= 0 || !ground) return false;
+        const double above = a.centre_m.z() - rover_.wheel_radius_m - *ground;  // vertically, the wheel's lowest point
+        return down <= above + slack;
+    }
+
+    // The angle the chassis' z axis turns through from s0 to s1.
+    static double tip_rad(const RoverState& s0, const RoverState& s1) {
+        const Vec3 z0 = R_site_rover(s0).col(2), z1 = R_site_rover(s1).col(2);
+        return std::atan2(z0.cross(z1).norm(), z0.dot(z1));
+    }
+
     // The horizontal motion of a point carried rigidly with the rover by m.
     static Vec2 commanded_motion(const RoverState& s, const StepMotion& m, const Vec3& point) {
         const double yaw_mid = s.pose.yaw_rad + 0.5 * m.dyaw_rad;
@@ -356,14 +379,24 @@ private:
         // At the finest resolution a wheel may still move fast: rolling up or
         // down a face just inside the climbing limit raises it up to
         // 1 / cos(kMaxClimbAngleRad) times the motion. Further than that is a
-        // discontinuity -- the solution jumped onto something or off it.
-        // (A wheel that jumps into the air is the rover rocking onto another
-        // set of wheels where a joint reaches its limit: no obstacle.)
-        const bool lands = worst_w >= 0 && last_.wheels[worst_w].has_surface &&
-                           last_.wheels[worst_w].gap_m <= opt_.settle.contact_gap_m;
-        if (worst > 2.0 * nominal / std::cos(kMaxClimbAngleRad) + 0.005 && lands && jumped_wheel_ < 0) {
-            jumped_wheel_ = worst_w;
-            jump_m_ = last_.wheels[worst_w].centre_m.z() - c0.wheels[worst_w].centre_m.z();
+        // discontinuity: the solution jumped onto something or off it, or
+        // the rover rocked onto another set of wheels (below).
+        const double jump_limit = 2.0 * nominal / std::cos(kMaxClimbAngleRad) + 0.005;
+        if (worst > jump_limit && worst_w >= 0 && jumped_wheel_ < 0) {
+            const WheelContact& a = c0.wheels[worst_w];
+            const WheelContact& b = last_.wheels[worst_w];
+            const bool lands = b.has_surface && b.gap_m <= opt_.settle.contact_gap_m;
+            if (!lands || rocks_onto(a, b, jump_limit)) {
+                if (rocked_wheel_ < 0) {  // the step's first rock is the one reported
+                    rocked_wheel_ = worst_w;
+                    rock_rad_ = tip_rad(s0, state_);
+                    rock_at_ = b.centre_m;
+                    rock_lands_ = lands;
+                }
+            } else {
+                jumped_wheel_ = worst_w;
+                jump_m_ = b.centre_m.z() - a.centre_m.z();
+            }
         }
         // A wheel pressed into an edge or face that no suspension motion lifts
         // it out of (the contact equations have no solution with it on the
@@ -489,6 +522,11 @@ private:
         return buf;
     }
 
+    static std::string hole_message(int w) {
+        return std::string("wheel ") + kWheelNames[w] +
+               " is over a hole or off the terrain (no surface under it) at {at}; rehearsal stopped";
+    }
+
     // Checks the last sample; records events. False when the drive must stop.
     bool check(int command, bool at_start) {
         Sample& s = out_.samples.back();
@@ -511,11 +549,23 @@ private:
                 const WheelContact& wc = last_.wheels[w];
                 if (!wc.has_surface && !terrain_.height_at(wc.centre_m.x(), wc.centre_m.y())) {
                     event_at(Event::Kind::Stop, who, "hole",
-                             std::string("wheel ") + kWheelNames[w] +
-                                 " is over a hole or off the terrain (no surface under it) at {at}; rehearsal stopped",
+                             hole_message(w),
                              wc.centre_m);
                     return false;
                 }
+            }
+        }
+        // A wheel past the edge of the map (or of a hole) that meets the
+        // edge from outside -- below it, or beside it -- is off the terrain,
+        // not blocked by or dropping off an obstacle.
+        for (int w : {blocked_wheel_, dropped_wheel_, jumped_wheel_}) {
+            if (w < 0) continue;
+            const WheelContact& wc = last_.wheels[w];
+            if (!terrain_.height_at(wc.centre_m.x(), wc.centre_m.y())) {
+                event_at(Event::Kind::Stop, who, "hole",
+                         hole_message(w),
+                         wc.centre_m);
+                return false;
             }
         }
         if (blocked_wheel_ >= 0 || (jumped_wheel_ >= 0 && jump_m_ >= 0)) {
@@ -554,6 +604,15 @@ private:
                     return false;
                 }
             }
+        }
+        if (rocked_wheel_ >= 0) {
+            char b[400];
+            std::snprintf(b, sizeof b,
+                          "the rover rocks onto another set of wheels at {at}: wheel %s %s and the chassis tips %.1f "
+                          "deg within a millimetre of driving (a suspension joint at its limit; the model is "
+                          "quasi-static, so how hard the real rover rocks is not rehearsed)",
+                          kWheelNames[rocked_wheel_], rock_lands_ ? "comes down" : "lifts off", rad_to_deg(rock_rad_));
+            event_at(Event::Kind::Warning, who, "rock", b, rock_at_);
         }
         if (!last_.converged) ++out_.not_converged;
         conditions(who, where);
@@ -673,6 +732,10 @@ private:
     int jumped_wheel_ = -1;  // wheel whose centre jumped in the last step (a discontinuity)
     int blocked_wheel_ = -1; // wheel pushed into a contact steeper than kMaxClimbAngleRad
     int dropped_wheel_ = -1; // wheel going down beside a contact steeper than that
+    int rocked_wheel_ = -1;  // wheel that jumped as the rover rocked onto another set of wheels
+    double rock_rad_ = 0.0;  // how far the chassis tipped in that substep
+    Vec3 rock_at_{0, 0, 0};
+    bool rock_lands_ = false;  // the wheel came down (else it went up into the air)
     std::array<Vec3, kWheels> centre_before_{};  // wheel centres before the step
     double jump_m_ = 0.0;
     double step_fraction_ = 1.0;  // of the last step, driven (< 1: it stopped entering a keep-out zone)

@@ -78,7 +78,7 @@ struct Event {
     int command = -1;     // -1: the start pose, before the first command
     size_t sample = 0;
     // Stable id: off_terrain, hole, keepout, blocked, drop, no_support, nan, effects, turn_not_converged
-    // (stops); tilt, unstable, high_centre, not_converged, joint_limit, lift_off (conditions, reported when
+    // (stops); rock (a warning: the rover rocked onto another set of wheels within a substep); tilt, unstable, high_centre, not_converged, joint_limit, lift_off (conditions, reported when
     // they start; "<code>_end", an Info event, when they have been absent for kConditionGapS seconds).
     std::string code;
     std::string message;  // for a rover driver; "{at}" stands for at_m in the user's frame

@@ -3,9 +3,14 @@
 #include <Eigen/Cholesky>
 #include <algorithm>
 #include <cmath>
+#include <optional>
 
 namespace traverse {
 namespace {
+
+// A wheel this close to the ground at the start of a settle (the last pose's
+// contact set, moved one step) carries in the first retry (settle()).
+constexpr double kNearGapM = 0.005;
 
 using Vec6 = Eigen::Matrix<double, 6, 1>;
 using Mat6 = Eigen::Matrix<double, 6, 6>;
@@ -553,30 +558,135 @@ SettleResult settle(const RoverModel& model, const Terrain& terrain, Pose2 comma
             }
         }
     };
+    bool any_hole = false;
+    for (int i = 0; i < kWheels; ++i) any_hole |= sys.over_hole(i);
+
+    // A set of carrying wheels judged as a rest: its centre of mass's height
+    // and whether that is over the support polygon of the touching wheels.
+    struct Choice {
+        Vec6 q;
+        Evaluation ev;
+        std::array<bool, kWheels> enabled;
+        bool stable = false;
+        double com_z = 0.0;
+    };
+    auto judge = [&](Choice& c) {
+        RoverState st = state;
+        from_q(c.q, st);
+        const Vec3 com = p_site_rover(st) + R_site_rover(st) * model.centre_of_mass_m;
+        c.com_z = com.z();
+        std::array<Vec2, kWheels> pts;
+        size_t n = 0;
+        for (int i = 0; i < kWheels; ++i) {
+            const WheelContact& w = c.ev.wheel[i];
+            const bool touching = w.has_surface && (c.enabled[i] ? std::abs(c.ev.residual[i]) <= 10 * options.tolerance_m
+                                                                 : w.gap_m <= options.contact_gap_m);
+            if (touching) pts[n++] = Vec2(w.point_m.x(), w.point_m.y());
+        }
+        c.stable = inside_support(pts, n, com.head<2>());
+    };
+    // One alternative from q_from: the set's contacts met, gravity's rest
+    // on them, no other wheel in the ground; kept in `best` if it is stable
+    // where best is not, or lower by more than 0.01 mm (no flicker between
+    // equals). Returns whether it was a valid rest.
+    auto consider = [&](std::array<bool, kWheels> set, const Vec6& q_from, std::optional<Choice>& best) {
+        if (std::count(set.begin(), set.end(), true) < 3) return false;
+        Choice c{q_from, Evaluation{}, set};
+        sys.evaluate(c.q, c.ev);
+        const int used = sys.solve(c.q, c.ev, set, options.max_iterations);
+        result.iterations += used;
+        if (ContactSystem::max_abs_residual(c.ev, set) > 10 * options.tolerance_m) return false;
+        if (!any_hole) result.iterations += sys.descend(c.q, c.ev, c.enabled, options.max_iterations);
+        set = c.enabled;
+        for (int i = 0; i < kWheels; ++i)
+            if (!set[i] && c.ev.wheel[i].has_surface && c.ev.wheel[i].gap_m < -options.contact_gap_m) return false;
+        judge(c);
+        if (!best || (c.stable && !best->stable) || (c.stable == best->stable && c.com_z < best->com_z - 1e-5)) best = c;
+        return true;
+    };
+
     rounds();
-    // Out of iterations before the contacts were met: where a wheel touches
-    // down with joints at their limits the rounds can spend the budget
-    // swapping wheels (seen on undulating ground with stiff bogies, where the
-    // pose then fell apart: no wheel in contact). Once more from the start
-    // with a larger budget; the usual pose never gets here.
-    // (Failing again, the second attempt is kept: the two are not comparable
-    // by their residuals, which are over different sets of wheels.) A pose
-    // that has no solution pays the retry too: a jam, which stops the drive,
-    // or a pose the drive goes on through flagged not-converged.
-    if (!feasible && budget <= 0) {
-        q = q_start;
-        ev = ev_start;
-        enabled = enabled_start;
-        budget = 10 * options.max_iterations;
-        rounds();
+    // The greedy rounds can fail where joints at their limits make the
+    // contacts conflict (stiff bogies on bumps): from the least-squares
+    // compromise of all six they wander far from the pose before (a wheel
+    // lifted 25 cm) and end on fewer than three wheels, or run out of
+    // iterations swapping wheels. Then every set of three or more wheels
+    // over terrain is tried from the start, and gravity's choice among the
+    // valid rests is kept (as in the search below). First, cheaply, the
+    // rounds once more from the start with the wheels that touch there
+    // carrying (within kNearGapM: the last pose's contact set moved one
+    // step), which mends most such poses. The usual pose never gets here;
+    // one that needs the search costs up to 42 solves.
+    auto touching = [&] {
+        int n = 0;
+        for (int i = 0; i < kWheels; ++i)
+            n += ev.wheel[i].has_surface && (enabled[i] ? std::abs(ev.residual[i]) <= 10 * options.tolerance_m
+                                                        : ev.wheel[i].gap_m <= options.contact_gap_m);
+        return n;
+    };
+    bool searched = false;
+    if (!feasible || touching() < 3) {
+        std::array<bool, kWheels> near{};
+        for (int i = 0; i < kWheels; ++i)
+            near[i] = ev_start.wheel[i].has_surface && ev_start.wheel[i].gap_m <= kNearGapM;
+        if (std::count(near.begin(), near.end(), true) >= 3 && near != enabled_start) {
+            const Vec6 q_first = q;
+            const Evaluation ev_first = ev;
+            const std::array<bool, kWheels> enabled_first = enabled;
+            const bool feasible_first = feasible;
+            const int budget_first = budget;
+            q = q_start;
+            ev = ev_start;
+            enabled = near;
+            budget = options.max_iterations;
+            rounds();
+            if (!feasible || touching() < 3) {
+                q = q_first;
+                ev = ev_first;
+                enabled = enabled_first;
+                feasible = feasible_first;
+                budget = budget_first;
+            }
+        }
+    }
+    if (!feasible || touching() < 3) {
+        std::optional<Choice> best;
+        for (unsigned bits = 1; bits < (1u << kWheels); ++bits) {
+            std::array<bool, kWheels> set{};
+            bool over_terrain = true;
+            for (int i = 0; i < kWheels; ++i) {
+                set[i] = (bits >> i) & 1u;
+                over_terrain &= !set[i] || enabled_start[i];
+            }
+            if (over_terrain) consider(set, q_start, best);
+        }
+        if (best) {
+            q = best->q;
+            ev = best->ev;
+            enabled = best->enabled;
+            feasible = true;
+            searched = true;
+        } else if (!feasible && budget <= 0) {
+            // No set of wheels meets its contacts, and the rounds ran out of
+            // iterations: once more from the start with a larger budget.
+            // (Failing again, this attempt is kept: the attempts are not
+            // comparable by their residuals, which are over different sets
+            // of wheels.) A pose with no solution pays the retries too: a
+            // jam, which stops the drive, or a pose the drive goes on
+            // through flagged not-converged.
+            q = q_start;
+            ev = ev_start;
+            enabled = enabled_start;
+            budget = 10 * options.max_iterations;
+            rounds();
+        }
     }
 
     // Gravity's rest on these contacts. Not over a hole: where the terrain
     // is unknown so is the rest (the drive stops there); the pose stays the
-    // nearest that meets the known contacts.
-    bool any_hole = false;
-    for (int i = 0; i < kWheels; ++i) any_hole |= sys.over_hole(i);
-    if (feasible && !any_hole) result.iterations += sys.descend(q, ev, enabled, options.max_iterations);
+    // nearest that meets the known contacts. (A set the search chose has
+    // had its descent.)
+    if (feasible && !any_hole && !searched) result.iterations += sys.descend(q, ev, enabled, options.max_iterations);
 
     // The contact set gravity chooses. Where joints at their limits leave
     // wheels relaxed, other sets of wheels may hold the rover too: try
@@ -587,71 +697,35 @@ SettleResult settle(const RoverModel& model, const Terrain& terrain, Pose2 comma
     // lower by more than 0.01 mm: no flicker between equals).
     bool at_limit = false;
     for (int j = kRocker; j <= kBogieR; ++j) at_limit |= q[j] <= sys.lo()[j] + 1e-9 || q[j] >= sys.hi()[j] - 1e-9;
-    if (feasible && at_limit) {
+    if (feasible && at_limit && !searched) {
         bool relaxed = false;
         for (int i = 0; i < kWheels; ++i) relaxed |= !enabled[i] && ev.wheel[i].has_surface && !sys.over_hole(i);
         if (relaxed) {
-            struct Choice {
-                Vec6 q;
-                Evaluation ev;
-                std::array<bool, kWheels> enabled;
-                bool stable = false;
-                double com_z = 0.0;
-            };
-            auto judge = [&](Choice& c) {
-                RoverState st = state;
-                from_q(c.q, st);
-                const Vec3 com = p_site_rover(st) + R_site_rover(st) * model.centre_of_mass_m;
-                c.com_z = com.z();
-                std::array<Vec2, kWheels> pts;
-                size_t n = 0;
-                for (int i = 0; i < kWheels; ++i) {
-                    const WheelContact& w = c.ev.wheel[i];
-                    const bool touching = w.has_surface && (c.enabled[i] ? std::abs(c.ev.residual[i]) <= 10 * options.tolerance_m
-                                                                         : w.gap_m <= options.contact_gap_m);
-                    if (touching) pts[n++] = Vec2(w.point_m.x(), w.point_m.y());
-                }
-                c.stable = inside_support(pts, n, com.head<2>());
-            };
-            Choice best{q, ev, enabled};
-            judge(best);
+            std::optional<Choice> best = Choice{q, ev, enabled};
+            judge(*best);
             const Vec6 q0 = q;  // every alternative starts from the same pose
-            auto consider = [&](std::array<bool, kWheels> set) {
-                if (std::count(set.begin(), set.end(), true) < 3) return;
-                Choice c{q0, Evaluation{}, set};
-                sys.evaluate(c.q, c.ev);
-                const int used = sys.solve(c.q, c.ev, set, options.max_iterations);
-                result.iterations += used;
-                if (ContactSystem::max_abs_residual(c.ev, set) > 10 * options.tolerance_m) return;
-                if (!any_hole) result.iterations += sys.descend(c.q, c.ev, c.enabled, options.max_iterations);
-                set = c.enabled;
-                for (int i = 0; i < kWheels; ++i)
-                    if (!set[i] && c.ev.wheel[i].has_surface && c.ev.wheel[i].gap_m < -options.contact_gap_m) return;
-                judge(c);
-                if ((c.stable && !best.stable) || (c.stable == best.stable && c.com_z < best.com_z - 1e-5)) best = c;
-            };
             const std::array<bool, kWheels> base = enabled;
             for (int i = 0; i < kWheels; ++i) {
                 if (!base[i] && base_has_surface(ev, i) && !sys.over_hole(i)) {
                     std::array<bool, kWheels> with = base;
                     with[i] = true;
-                    consider(with);
+                    consider(with, q0, best);
                     for (int j = 0; j < kWheels; ++j)
                         if (base[j]) {
                             std::array<bool, kWheels> swap = with;
                             swap[j] = false;
-                            consider(swap);
+                            consider(swap, q0, best);
                         }
                 }
                 if (base[i]) {
                     std::array<bool, kWheels> without = base;
                     without[i] = false;
-                    consider(without);
+                    consider(without, q0, best);
                 }
             }
-            q = best.q;
-            ev = best.ev;
-            enabled = best.enabled;
+            q = best->q;
+            ev = best->ev;
+            enabled = best->enabled;
         }
     }
 

@@ -8,6 +8,7 @@
 
 #include <gtest/gtest.h>
 
+#include <bit>
 #include <cstring>
 #include <functional>
 
@@ -307,6 +308,41 @@ TEST(Rehearsal, AppendingToACompletedDriveContinuesFromItsEndBitIdentically) {
     ASSERT_FALSE(stopped.completed);
     const Rehearsal again = rehearse_from(m, small, {arc(10.0), arc(1.0)}, stopped, 1, {0, 0, 0});
     EXPECT_EQ(hash_samples(again), hash_samples(rehearse(m, small, {arc(10.0), arc(1.0)}, {0, 0, 0})));
+}
+
+// Smooth bumps (slopes up to 22 degrees, no edge anywhere) cannot make a
+// wheel drop off a ledge, and a rigid rover rests on three wheels or more
+// wherever it stands on them. With bogies held to +-5 degrees and the rocker
+// to +-8 the rover rocks from one set of wheels onto another, a wheel coming
+// down a few centimetres within a millimetre of driving: that is reported as
+// a rock, and the drive goes on. (Starts from tools/stiff-joints-drives,
+// where these three stopped with "drop" or "fewer than three wheels touch".)
+TEST(Rehearsal, StiffBogiesOnSmoothBumpsRockOntoOtherWheelsAndNeverStop) {
+    const RoverModel m = test_scenes::stiff_mer(5.0, 8.0);
+    const Terrain& t = bumps();
+    RehearsalOptions o;
+    o.step_m = testing_build::kCheapStepM;
+    const Pose2 starts[] = {{0.1327, -0.3901, deg_to_rad(-94.33)},
+                            {1.0692, 1.4730, deg_to_rad(154.42)},
+                            {-0.6451, -1.3096, deg_to_rad(26.47)}};
+    int rocks = 0;
+    for (const Pose2& start : starts) {
+        const Rehearsal r = rehearse(m, t, {arc(0.8)}, start, o);
+        std::string stops;
+        for (const Event& e : r.events) {
+            if (e.kind == Event::Kind::Stop) stops += e.code + ": " + e.message + "\n";
+            if (e.code == "rock") {
+                ++rocks;
+                EXPECT_EQ(e.kind, Event::Kind::Warning);
+                EXPECT_NE(e.message.find("tips"), std::string::npos) << e.message;
+            }
+        }
+        EXPECT_TRUE(r.completed) << "from (" << start.x_m << ", " << start.y_m << "):\n" << stops;
+        for (const Sample& s : r.samples) {
+            ASSERT_GE(std::popcount(unsigned(s.contact_mask)), 3) << "at " << s.time_s << " s from (" << start.x_m << ", " << start.y_m << ")";
+        }
+    }
+    EXPECT_GT(rocks, 0) << "the scene must rock the rover";
 }
 
 TEST(Rehearsal, ATurnToTheHeadingAlreadyHeldAddsNoDistance) {
