@@ -16,6 +16,9 @@ constexpr double kBlockedDepthM = 0.005;
 // converts a heading change to motion, and how far a contact direction may
 // turn within a sub-step before it is halved again.
 constexpr double kMinSubstepM = 0.001;
+// A wheel coming down onto the ground under it within this of how high it was
+// above that ground (Driver::rocks_onto).
+constexpr double kRockToleranceM = 0.005;
 // A contact this far from straight below the axle is an obstacle's edge or face.
 const double kJamFaceAngleRad = deg_to_rad(30.0);
 constexpr double kTurnReachM = 1.0;
@@ -246,7 +249,7 @@ private:
         jumped_wheel_ = -1;
         blocked_wheel_ = -1;
         dropped_wheel_ = -1;
-        rocked_wheel_ = -1;
+        rocks_.clear();
         step_fraction_ = 1.0;
         for (int w = 0; w < kWheels; ++w) centre_before_[w] = last_.wheels[w].centre_m;
         const RoverState s0 = state_;
@@ -317,18 +320,21 @@ private:
 
     // A wheel that jumps into the air is the rover rocking onto another set
     // of wheels where a joint is at its limit (the others hold it up). One
-    // that was in the air and comes down onto the ground right under it
-    // (falling no further than it was above that ground, within `slack`) is
-    // the rover rocking onto it -- a stiff bogie on bumps tips the chassis a
-    // few degrees at once. Not a drop: that needs the ground to fall away
-    // under a wheel on it (one hanging on an edge is touching it).
-    bool rocks_onto(const WheelContact& a, const WheelContact& b, double slack) const {
+    // that was in the air and comes down onto the ground right under it --
+    // falling no further than its lowest point was above that ground, within
+    // kRockToleranceM (the ground under it moves a little as it does) -- is
+    // the rover rocking onto it: a stiff bogie on bumps tips the chassis a
+    // few degrees at once. Not a ledge: that needs the ground to fall away
+    // under a wheel on it (one hanging on an edge is touching it). (A rock
+    // that lets a wheel down further than its radius is still a drop, see
+    // advance().)
+    bool rocks_onto(const WheelContact& a, const WheelContact& b) const {
         if (!a.has_surface || a.gap_m <= opt_.settle.contact_gap_m) return false;
         const double down = a.centre_m.z() - b.centre_m.z();
         const auto ground = terrain_.height_at(a.centre_m.x(), a.centre_m.y());
         if (down <= 0 || !ground) return false;
         const double above = a.centre_m.z() - rover_.wheel_radius_m - *ground;  // vertically, the wheel's lowest point
-        return down <= above + slack;
+        return down <= above + kRockToleranceM;
     }
 
     // The angle the chassis' z axis turns through from s0 to s1.
@@ -351,16 +357,11 @@ private:
         move_and_settle(m);
         const double nominal = std::hypot(m.along_m, m.left_m) + std::abs(m.dyaw_rad) * kTurnReachM;
         double worst = 0.0;
-        int worst_w = -1;
         bool changed = false;
         for (int w = 0; w < kWheels; ++w) {
             const WheelContact& a = c0.wheels[w];
             const WheelContact& b = last_.wheels[w];
-            const double d = (b.centre_m - a.centre_m).norm();
-            if (d > worst) {
-                worst = d;
-                worst_w = w;
-            }
+            worst = std::max(worst, (b.centre_m - a.centre_m).norm());
             changed |= a.in_contact != b.in_contact;
             changed |= a.in_contact && b.in_contact && a.normal.dot(b.normal) < kContactTurnCos;
             // A wheel starting to sink into the terrain (a contact the solver cannot meet).
@@ -382,20 +383,40 @@ private:
         // discontinuity: the solution jumped onto something or off it, or
         // the rover rocked onto another set of wheels (below).
         const double jump_limit = 2.0 * nominal / std::cos(kMaxClimbAngleRad) + 0.005;
-        if (worst > jump_limit && worst_w >= 0 && jumped_wheel_ < 0) {
-            const WheelContact& a = c0.wheels[worst_w];
-            const WheelContact& b = last_.wheels[worst_w];
-            const bool lands = b.has_surface && b.gap_m <= opt_.settle.contact_gap_m;
-            if (!lands || rocks_onto(a, b, jump_limit)) {
-                if (rocked_wheel_ < 0) {  // the step's first rock is the one reported
-                    rocked_wheel_ = worst_w;
-                    rock_rad_ = tip_rad(s0, state_);
-                    rock_at_ = b.centre_m;
-                    rock_lands_ = lands;
+        if (worst > jump_limit && jumped_wheel_ < 0) {
+            // Every wheel that jumped is judged: one landing on something
+            // that is not the ground it was above is a jump, even where
+            // another wheel's jump is the rover rocking.
+            int rock_w = -1;
+            bool rock_lands = false;
+            double rock_d = 0.0;
+            for (int w = 0; w < kWheels; ++w) {
+                const WheelContact& a = c0.wheels[w];
+                const WheelContact& b = last_.wheels[w];
+                const double d = (b.centre_m - a.centre_m).norm();
+                if (d <= jump_limit) continue;
+                const bool lands = b.has_surface && b.gap_m <= opt_.settle.contact_gap_m;
+                const bool rocks = !lands || rocks_onto(a, b);
+                // Coming down further than its radius a wheel falls, as off
+                // a ledge higher than that: a drop, rocking or not.
+                const bool falls = lands && a.centre_m.z() - b.centre_m.z() > rover_.wheel_radius_m;
+                if (!rocks || falls) {
+                    if (jumped_wheel_ < 0 || d > (last_.wheels[jumped_wheel_].centre_m -
+                                                  c0.wheels[jumped_wheel_].centre_m).norm()) {
+                        jumped_wheel_ = w;
+                        jump_m_ = b.centre_m.z() - a.centre_m.z();
+                        jump_rocks_ = rocks;
+                        jump_above_m_ = a.gap_m;
+                    }
+                } else if (d > rock_d) {
+                    rock_w = w;
+                    rock_lands = lands;
+                    rock_d = d;
                 }
-            } else {
-                jumped_wheel_ = worst_w;
-                jump_m_ = b.centre_m.z() - a.centre_m.z();
+            }
+            if (jumped_wheel_ < 0 && rock_w >= 0) {
+                const WheelContact& b = last_.wheels[rock_w];
+                rocks_.push_back({rock_w, rock_lands, tip_rad(s0, state_), rock_lands ? b.point_m : b.centre_m});
             }
         }
         // A wheel pressed into an edge or face that no suspension motion lifts
@@ -575,7 +596,17 @@ private:
         }
         if (dropped_wheel_ >= 0 || jumped_wheel_ >= 0) {
             const int w = dropped_wheel_ >= 0 ? dropped_wheel_ : jumped_wheel_;
-            event_at(Event::Kind::Stop, who, "drop", drop_message(w), last_.wheels[w].point_m);
+            std::string message = drop_message(w);
+            if (dropped_wheel_ < 0 && jump_rocks_) {
+                char b[400];
+                std::snprintf(b, sizeof b,
+                              "wheel %s falls %.0f cm at {at} as the rover rocks onto it (a suspension joint at its "
+                              "limit held it %.0f cm above the ground): further than it can roll down (its radius, "
+                              "%.0f cm); rehearsal stopped",
+                              kWheelNames[w], -100.0 * jump_m_, 100.0 * jump_above_m_, 100.0 * rover_.wheel_radius_m);
+                message = b;
+            }
+            event_at(Event::Kind::Stop, who, "drop", message, last_.wheels[w].point_m);
             return false;
         }
         if (!last_.converged) {
@@ -605,14 +636,14 @@ private:
                 }
             }
         }
-        if (rocked_wheel_ >= 0) {
+        for (const Rock& k : rocks_) {
             char b[400];
             std::snprintf(b, sizeof b,
                           "the rover rocks onto another set of wheels at {at}: wheel %s %s and the chassis tips %.1f "
-                          "deg within a millimetre of driving (a suspension joint at its limit; the model is "
-                          "quasi-static, so how hard the real rover rocks is not rehearsed)",
-                          kWheelNames[rocked_wheel_], rock_lands_ ? "comes down" : "lifts off", rad_to_deg(rock_rad_));
-            event_at(Event::Kind::Warning, who, "rock", b, rock_at_);
+                          "deg within 2 mm of driving (a suspension joint at its limit; the model is quasi-static, so "
+                          "how hard the real rover rocks is not rehearsed)",
+                          kWheelNames[k.wheel], k.lands ? "comes down" : "lifts off", rad_to_deg(k.tip_rad));
+            event_at(Event::Kind::Warning, who, "rock", b, k.at_m);
         }
         if (!last_.converged) ++out_.not_converged;
         conditions(who, where);
@@ -732,12 +763,19 @@ private:
     int jumped_wheel_ = -1;  // wheel whose centre jumped in the last step (a discontinuity)
     int blocked_wheel_ = -1; // wheel pushed into a contact steeper than kMaxClimbAngleRad
     int dropped_wheel_ = -1; // wheel going down beside a contact steeper than that
-    int rocked_wheel_ = -1;  // wheel that jumped as the rover rocked onto another set of wheels
-    double rock_rad_ = 0.0;  // how far the chassis tipped in that substep
-    Vec3 rock_at_{0, 0, 0};
-    bool rock_lands_ = false;  // the wheel came down (else it went up into the air)
+    // The rover rocking onto another set of wheels, each time within the step
+    // (found at the finest sub-step, so the same at any step size).
+    struct Rock {
+        int wheel;        // the wheel that jumped furthest
+        bool lands;       // it came down (else it went up into the air)
+        double tip_rad;   // how far the chassis tipped in that sub-step
+        Vec3 at_m;        // its contact point (lifting: its centre)
+    };
+    std::vector<Rock> rocks_;
     std::array<Vec3, kWheels> centre_before_{};  // wheel centres before the step
     double jump_m_ = 0.0;
+    bool jump_rocks_ = false;     // the jump was the rover rocking onto the wheel (falling further than its radius)
+    double jump_above_m_ = 0.0;   // how high that wheel was above the ground before
     double step_fraction_ = 1.0;  // of the last step, driven (< 1: it stopped entering a keep-out zone)
 };
 

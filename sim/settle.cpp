@@ -431,6 +431,12 @@ private:
 
 bool base_has_surface(const Evaluation& ev, int i) { return ev.wheel[i].has_surface; }
 
+// Does wheel i touch? Carrying (enabled): its contact met; relaxed: within the contact gap.
+bool touches(const Evaluation& ev, int i, bool enabled, const SettleOptions& o) {
+    const WheelContact& w = ev.wheel[i];
+    return w.has_surface && (enabled ? std::abs(ev.residual[i]) <= 10 * o.tolerance_m : w.gap_m <= o.contact_gap_m);
+}
+
 // Is p inside the convex hull of the n <= 6 points (2-D)? Monotone-chain hull, then side tests.
 bool inside_support(std::array<Vec2, kWheels> pts, size_t n, Vec2 p) {
     if (n < 3) return false;
@@ -577,32 +583,29 @@ SettleResult settle(const RoverModel& model, const Terrain& terrain, Pose2 comma
         c.com_z = com.z();
         std::array<Vec2, kWheels> pts;
         size_t n = 0;
-        for (int i = 0; i < kWheels; ++i) {
-            const WheelContact& w = c.ev.wheel[i];
-            const bool touching = w.has_surface && (c.enabled[i] ? std::abs(c.ev.residual[i]) <= 10 * options.tolerance_m
-                                                                 : w.gap_m <= options.contact_gap_m);
-            if (touching) pts[n++] = Vec2(w.point_m.x(), w.point_m.y());
-        }
+        for (int i = 0; i < kWheels; ++i)
+            if (touches(c.ev, i, c.enabled[i], options)) pts[n++] = c.ev.wheel[i].point_m.head<2>();
         c.stable = inside_support(pts, n, com.head<2>());
     };
     // One alternative from q_from: the set's contacts met, gravity's rest
-    // on them, no other wheel in the ground; kept in `best` if it is stable
-    // where best is not, or lower by more than 0.01 mm (no flicker between
-    // equals). Returns whether it was a valid rest.
+    // on them, no other wheel in the ground; kept in `best` if there is none
+    // yet, if it is stable where best is not, or if it is as stable and lower
+    // by more than 0.01 mm (no flicker between equals). So where no set is
+    // stable the lowest unstable one is kept, and the pose is flagged
+    // unstable (a tip-over risk, reported).
     auto consider = [&](std::array<bool, kWheels> set, const Vec6& q_from, std::optional<Choice>& best) {
-        if (std::count(set.begin(), set.end(), true) < 3) return false;
+        if (std::count(set.begin(), set.end(), true) < 3) return;
         Choice c{q_from, Evaluation{}, set};
         sys.evaluate(c.q, c.ev);
         const int used = sys.solve(c.q, c.ev, set, options.max_iterations);
         result.iterations += used;
-        if (ContactSystem::max_abs_residual(c.ev, set) > 10 * options.tolerance_m) return false;
+        if (ContactSystem::max_abs_residual(c.ev, set) > 10 * options.tolerance_m) return;
         if (!any_hole) result.iterations += sys.descend(c.q, c.ev, c.enabled, options.max_iterations);
         set = c.enabled;
         for (int i = 0; i < kWheels; ++i)
-            if (!set[i] && c.ev.wheel[i].has_surface && c.ev.wheel[i].gap_m < -options.contact_gap_m) return false;
+            if (!set[i] && c.ev.wheel[i].has_surface && c.ev.wheel[i].gap_m < -options.contact_gap_m) return;
         judge(c);
         if (!best || (c.stable && !best->stable) || (c.stable == best->stable && c.com_z < best->com_z - 1e-5)) best = c;
-        return true;
     };
 
     rounds();
@@ -612,16 +615,16 @@ SettleResult settle(const RoverModel& model, const Terrain& terrain, Pose2 comma
     // lifted 25 cm) and end on fewer than three wheels, or run out of
     // iterations swapping wheels. Then every set of three or more wheels
     // over terrain is tried from the start, and gravity's choice among the
-    // valid rests is kept (as in the search below). First, cheaply, the
+    // valid rests is kept (as in the search below; wheels with terrain in
+    // reach at the start only). First, cheaply, the
     // rounds once more from the start with the wheels that touch there
     // carrying (within kNearGapM: the last pose's contact set moved one
     // step), which mends most such poses. The usual pose never gets here;
-    // one that needs the search costs up to 42 solves.
+    // one that needs the search costs up to 42 solves (a jam, which has no
+    // solution, pays them each time it is settled).
     auto touching = [&] {
         int n = 0;
-        for (int i = 0; i < kWheels; ++i)
-            n += ev.wheel[i].has_surface && (enabled[i] ? std::abs(ev.residual[i]) <= 10 * options.tolerance_m
-                                                        : ev.wheel[i].gap_m <= options.contact_gap_m);
+        for (int i = 0; i < kWheels; ++i) n += touches(ev, i, enabled[i], options);
         return n;
     };
     bool searched = false;
@@ -734,8 +737,7 @@ SettleResult settle(const RoverModel& model, const Terrain& terrain, Pose2 comma
     bool off_terrain = false;
     for (int i = 0; i < kWheels; ++i) {
         WheelContact& w = result.wheels[i];
-        w.in_contact = w.has_surface && (enabled[i] ? std::abs(w.gap_m) <= 10 * options.tolerance_m
-                                                    : w.gap_m <= options.contact_gap_m);
+        w.in_contact = touches(ev, i, enabled[i], options);
         if (w.in_contact) {
             ++result.contacts;
             result.max_residual_m = std::max(result.max_residual_m, std::abs(w.gap_m));

@@ -6,6 +6,7 @@
 #include "assets/rover_io.hpp"
 #include "sim/rehearsal.hpp"
 #include "sim/synthetic_terrain.hpp"
+#include "tests/scenes.hpp"
 
 #include <gtest/gtest.h>
 
@@ -48,10 +49,11 @@ struct Verdict {
     std::string message;
 };
 
-Verdict drive(const Terrain& t, double start_x, double yaw_deg, double length, double step_m) {
+Verdict drive(const Terrain& t, double start_x, double yaw_deg, double length, double step_m,
+              const RoverModel& rover = builtin_mer()) {
     RehearsalOptions o;
     o.step_m = step_m;
-    const Rehearsal r = rehearse(builtin_mer(), t, {arc_command(length)}, {start_x, 0.0, deg_to_rad(yaw_deg)}, o);
+    const Rehearsal r = rehearse(rover, t, {arc_command(length)}, {start_x, 0.0, deg_to_rad(yaw_deg)}, o);
     Verdict v;
     v.completed = r.completed;
     for (const Event& e : r.events)
@@ -149,6 +151,25 @@ TEST(Obstacles, EveryVerdictIsTheSameAtEveryStepSizeAndFollowsTheKinematicLimit)
             EXPECT_EQ(v[k].stop, v[0].stop) << ob.name << " at step " << k << ": " << v[k].message;
         }
         if (ob.climbable) { EXPECT_EQ(v[1].completed, *ob.climbable) << ob.name << ": " << v[1].message; }
+    }
+}
+
+// A rover whose stiff joints let it rock (bogies +-5 deg, rocker +-8) still
+// drops off a ledge higher than a wheel radius, and rolls down a low one:
+// rocking onto a wheel is told from a ledge by the ground under the wheel,
+// and a wheel coming down further than its radius is a drop either way.
+TEST(Obstacles, AStiffRoverRollsDownALowLedgeAndDropsOffAHighOneAtEveryStepSize) {
+    const RoverModel stiff = test_scenes::stiff_mer(5.0, 8.0);
+    for (const double h : {0.05, 0.20}) {
+        const Terrain t = profile_terrain({{-4, h}, {1, h}, {1, 0}, {6, 0}});
+        for (const double step : {0.01, 0.02, 0.05}) {
+            const Verdict v = drive(t, -2.0, 0, 5.0, step, stiff);
+            if (h < stiff.wheel_radius_m) {
+                EXPECT_TRUE(v.completed) << h << " m at step " << step << ": " << v.stop << " " << v.message;
+            } else {
+                EXPECT_EQ(v.stop, "drop") << h << " m at step " << step << ": " << v.message;
+            }
+        }
     }
 }
 

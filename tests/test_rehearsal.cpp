@@ -11,6 +11,7 @@
 #include <bit>
 #include <cstring>
 #include <functional>
+#include <map>
 
 using namespace traverse;
 using test_scenes::flat;
@@ -327,19 +328,34 @@ TEST(Rehearsal, StiffBogiesOnSmoothBumpsRockOntoOtherWheelsAndNeverStop) {
                             {-0.6451, -1.3096, deg_to_rad(26.47)}};
     int rocks = 0;
     for (const Pose2& start : starts) {
-        const Rehearsal r = rehearse(m, t, {arc(0.8)}, start, o);
+        const std::vector<Command> cmds = {arc(0.4), arc(0.4)};
+        const Rehearsal r = rehearse(m, t, cmds, start, o);
+        // A re-run from the second command is the full run's, bit for bit
+        // (the retries and the search depend on the pose alone).
+        EXPECT_EQ(hash_samples(rehearse_from(m, t, cmds, r, 1, start, o)), hash_samples(r));
         std::string stops;
+        std::map<size_t, int> rocks_at;  // rock events per sample
         for (const Event& e : r.events) {
             if (e.kind == Event::Kind::Stop) stops += e.code + ": " + e.message + "\n";
             if (e.code == "rock") {
                 ++rocks;
                 EXPECT_EQ(e.kind, Event::Kind::Warning);
-                EXPECT_NE(e.message.find("tips"), std::string::npos) << e.message;
+                ASSERT_GT(e.sample, 0u);
+                ++rocks_at[e.sample];
             }
+        }
+        // A rock is a sudden turn of the chassis: where a step rocked once
+        // (not onto a set and back), the chassis tips by more than half a
+        // degree between the sample before and the step's.
+        for (const auto& [k, n] : rocks_at) {
+            if (n != 1) continue;
+            const Vec3 before = R_site_rover(r.samples[k - 1].state).col(2), now = R_site_rover(r.samples[k].state).col(2);
+            EXPECT_GT(rad_to_deg(std::acos(std::clamp(before.dot(now), -1.0, 1.0))), 0.5) << "at sample " << k;
         }
         EXPECT_TRUE(r.completed) << "from (" << start.x_m << ", " << start.y_m << "):\n" << stops;
         for (const Sample& s : r.samples) {
-            ASSERT_GE(std::popcount(unsigned(s.contact_mask)), 3) << "at " << s.time_s << " s from (" << start.x_m << ", " << start.y_m << ")";
+            ASSERT_GE(std::popcount(unsigned(s.contact_mask)), 3)
+                << "at " << s.time_s << " s from (" << start.x_m << ", " << start.y_m << ")";
         }
     }
     EXPECT_GT(rocks, 0) << "the scene must rock the rover";
