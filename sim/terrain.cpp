@@ -191,6 +191,42 @@ std::optional<Terrain> Terrain::build(const HeightGrid& g, std::string* error) {
             float& m = grid->block_zmax[size_t(r / B) * size_t(grid->bcols) + size_t(c / B)];
             if (!std::isnan(z)) m = std::max(m, z);
         }
+    grid->block_plane.assign(size_t(grid->bcols) * size_t(grid->brows), {});
+    for (int bj = 0; bj < grid->brows; ++bj)
+        for (int bi = 0; bi < grid->bcols; ++bi) {
+            // Least squares z = a + b u + c v over the block's nodes (u, v in nodes from its first).
+            const int ca = bi * B, cb = std::min(g.cols, ca + B), ra = bj * B, rb = std::min(g.rows, ra + B);
+            Eigen::Matrix3d AtA = Eigen::Matrix3d::Zero();
+            Eigen::Vector3d Atz = Eigen::Vector3d::Zero();
+            int n_valid = 0;
+            for (int r = ra; r < rb; ++r)
+                for (int c = ca; c < cb; ++c) {
+                    const float z = grid->z[size_t(r) * size_t(g.cols) + size_t(c)];
+                    if (std::isnan(z)) continue;
+                    const Eigen::Vector3d a(1.0, c - ca, r - ra);
+                    AtA += a * a.transpose();
+                    Atz += a * double(z);
+                    ++n_valid;
+                }
+            if (n_valid < 3) continue;
+            const Eigen::Vector3d abc = AtA.ldlt().solve(Atz);
+            if (!abc.allFinite()) continue;  // nodes in a line: no plane (the box bound alone)
+            Grid::BlockPlane bp;
+            bp.zc = float(abc[0]);
+            bp.gx = float(abc[1] / g.dx_m);
+            bp.gy = float(abc[2] / g.dy_m);
+            // The largest miss upwards, of the plane as stored (in float).
+            double above = 0.0;
+            for (int r = ra; r < rb; ++r)
+                for (int c = ca; c < cb; ++c) {
+                    const float z = grid->z[size_t(r) * size_t(g.cols) + size_t(c)];
+                    if (std::isnan(z)) continue;
+                    const double plane = double(bp.zc) + double(bp.gx) * ((c - ca) * g.dx_m) + double(bp.gy) * ((r - ra) * g.dy_m);
+                    above = std::max(above, double(z) - plane);
+                }
+            bp.above = std::nextafter(float(above), std::numeric_limits<float>::infinity());
+            grid->block_plane[size_t(bj) * size_t(grid->bcols) + size_t(bi)] = bp;
+        }
     t.grid_ = std::move(grid);
     t.lazy_ = std::make_shared<LazyMesh>();
     t.cell_ = std::max(std::abs(g.dx_m), std::abs(g.dy_m));
@@ -636,11 +672,67 @@ std::optional<double> Terrain::grid_height_at(double x, double y, Vec3* normal) 
 }
 
 // The closest point of a grid: every cell whose x-y rectangle comes within
-// the best distance so far of p, each culled by the distance from p to its
-// box (rectangle x height range) and by two bounds from the plane fitted to
-// its corners (below) before its triangles are tested exactly.
+// the best distance so far of p, each culled by a lower bound on the distance
+// from p to its triangles (cell_lower_bound: its box, and two bounds from the
+// plane fitted to its corners) before its triangles are tested exactly.
 // The last triangle found for this wheel (cache.last_triangle) starts the
 // search, so the rectangle is about one wheel radius wide.
+//
+// A wheel is queried many times within a few centimetres (every solver
+// iteration, every step), so a scan also gathers, into the cache, every cell
+// whose bound comes within kGridGatherMarginM of the best: a later query
+// within shift of the scan's point is answered from those cells alone when
+// its best is within (best + margin - shift), because every other cell was
+// further than best + margin from the scan's point, so further than
+// best + margin - shift from this one. The answer is the full scan's.
+namespace {
+constexpr double kGridGatherMarginM = 0.02;
+}
+
+double Terrain::grid_cell_lower_bound(int c, int r, const Vec3& p, double reach) const {
+    const Grid& g = *grid_;
+    const double xa = g.x0 + c * g.dx, xb = xa + g.dx;
+    const double ya = g.y0 + r * g.dy, yb = ya + g.dy;
+    const double ex = std::max({0.0, std::min(xa, xb) - p.x(), p.x() - std::max(xa, xb)});
+    const double ey = std::max({0.0, std::min(ya, yb) - p.y(), p.y() - std::max(ya, yb)});
+    // The cell's box: its rectangle and the height range of its corners.
+    const std::array<float, 2>& zr = g.zrange[size_t(r) * size_t(g.cols - 1) + size_t(c)];
+    const double ez = std::max({0.0, double(zr[0]) - p.z(), p.z() - double(zr[1])});
+    const double box2 = ex * ex + ey * ey + ez * ez;
+    if (box2 > reach * reach) return std::sqrt(box2);
+    double bound = std::sqrt(box2);
+    // With its four corners: the plane z = zc + A (s - 1/2) + B (t - 1/2)
+    // fitted through them (s, t the cell's coordinates) misses each corner by
+    // e = |z00 - z10 - z01 + z11| / 4, so every point of its two triangles
+    // (convex combinations of the corners) by at most e vertically, e / N
+    // along the plane's normal. Their distance from p is at least
+    // (|p.z - plane| - e) / N: on a smooth slope this culls the cells a box
+    // cannot (the box of a cell uphill reaches up towards the wheel).
+    const float* z0 = g.z.data() + size_t(r) * size_t(g.cols) + c;
+    const float* z1 = z0 + g.cols;
+    const double z00 = z0[0], z10 = z0[1], z01 = z1[0], z11 = z1[1];
+    if (std::isnan(z00 + z10 + z01 + z11)) return bound;
+    const double A = 0.5 * ((z10 + z11) - (z00 + z01)), B = 0.5 * ((z01 + z11) - (z00 + z10));
+    const double zc = 0.25 * (z00 + z10 + z01 + z11), e = 0.25 * std::abs(z00 - z10 - z01 + z11);
+    const double s = (p.x() - xa) / g.dx - 0.5, t = (p.y() - ya) / g.dy - 0.5;
+    const double gx = A / g.dx, gy = B / g.dy;
+    const double n2 = 1.0 + gx * gx + gy * gy;
+    const double h = p.z() - (zc + A * s + B * t);  // p above the plane, vertically
+    bound = std::max(bound, (std::abs(h) - e) / std::sqrt(n2));
+    // And sideways: p's foot f on the plane, at distance d0 = |h| / N, lies a
+    // horizontal distance hd from the cell's rectangle. A triangle point q is
+    // within e vertically of the plane point q0 over it, and q0 is in the
+    // plane with q0's x-y in the rectangle, so
+    // |p - q| >= |p - q0| - e >= sqrt(d0^2 + hd^2) - e. On smooth ground that
+    // leaves the few cells round the contact, however fine the grid (the box
+    // and the bound above keep every cell of a plane the wheel rests on
+    // within its radius).
+    const double fx = p.x() + gx * h / n2, fy = p.y() + gy * h / n2;
+    const double hx = std::max({0.0, std::min(xa, xb) - fx, fx - std::max(xa, xb)});
+    const double hy = std::max({0.0, std::min(ya, yb) - fy, fy - std::max(ya, yb)});
+    return std::max(bound, std::sqrt(h * h / n2 + hx * hx + hy * hy) - e);
+}
+
 SurfacePoint Terrain::grid_closest_point(const Vec3& p, double max_distance_m, ContactCache& cache) const {
     const Grid& g = *grid_;
     double best = max_distance_m;
@@ -661,83 +753,67 @@ SurfacePoint Terrain::grid_closest_point(const Vec3& p, double max_distance_m, C
             }
         }
     }
-    const double ua = (p.x() - best - g.x0) / g.dx, ub = (p.x() + best - g.x0) / g.dx;
-    const double va = (p.y() - best - g.y0) / g.dy, vb = (p.y() + best - g.y0) / g.dy;
-    const double umin = std::min(ua, ub), umax = std::max(ua, ub), vmin = std::min(va, vb), vmax = std::max(va, vb);
-    if (umax >= 0 && vmax >= 0 && umin <= g.cols - 1 && vmin <= g.rows - 1) {
-        const int c0 = std::clamp(int(std::floor(umin)), 0, g.cols - 2), c1 = std::clamp(int(std::floor(umax)), 0, g.cols - 2);
-        const int r0 = std::clamp(int(std::floor(vmin)), 0, g.rows - 2), r1 = std::clamp(int(std::floor(vmax)), 0, g.rows - 2);
-        const double slack = 1e-9;
-        for (int r = r0; r <= r1; ++r) {
-            const double ya = g.y0 + r * g.dy, yb = ya + g.dy;
-            const double ey = std::max({0.0, std::min(ya, yb) - p.y(), p.y() - std::max(ya, yb)});
-            if (ey > best + slack) continue;
-            const std::array<float, 2>* zr = g.zrange.data() + size_t(r) * size_t(g.cols - 1);
-            const double ey2 = ey * ey;
-            // The cells of this row within the disk of radius best about p.
-            const double half = std::sqrt(std::max(0.0, (best + slack) * (best + slack) - ey2));
-            const double ra = (p.x() - half - g.x0) / g.dx, rb = (p.x() + half - g.x0) / g.dx;
-            const int rc0 = std::max(c0, int(std::floor(std::min(ra, rb))));
-            const int rc1 = std::min(c1, int(std::floor(std::max(ra, rb))));
-            for (int c = rc0; c <= rc1; ++c) {
-                const double xa = g.x0 + c * g.dx, xb = xa + g.dx;
-                const double ex = std::max({0.0, std::min(xa, xb) - p.x(), p.x() - std::max(xa, xb)});
-                // The cell's box: its rectangle and the height range of its corners.
-                const double ez = std::max({0.0, double(zr[c][0]) - p.z(), p.z() - double(zr[c][1])});
-                if (ex * ex + ey2 + ez * ez > (best + slack) * (best + slack)) continue;
-                // With its four corners: the plane z = zc + A (s - 1/2) + B (t - 1/2)
-                // fitted through them (s, t the cell's coordinates) misses each
-                // corner by e = |z00 - z10 - z01 + z11| / 4, so every point of
-                // its two triangles (convex combinations of the corners) by at
-                // most e vertically, e / N along the plane's normal. Their
-                // distance from p is at least (|p.z - plane| - e) / N: on a
-                // smooth slope this culls the cells a box cannot (the box of a
-                // cell uphill reaches up towards the wheel).
-                {
-                    const float* z0 = g.z.data() + size_t(r) * size_t(g.cols) + c;
-                    const float* z1 = z0 + g.cols;
-                    const double z00 = z0[0], z10 = z0[1], z01 = z1[0], z11 = z1[1];
-                    if (!std::isnan(z00 + z10 + z01 + z11)) {
-                        const double A = 0.5 * ((z10 + z11) - (z00 + z01)), B = 0.5 * ((z01 + z11) - (z00 + z10));
-                        const double zc = 0.25 * (z00 + z10 + z01 + z11), e = 0.25 * std::abs(z00 - z10 - z01 + z11);
-                        const double s = (p.x() - xa) / g.dx - 0.5, t = (p.y() - ya) / g.dy - 0.5;
-                        const double gx = A / g.dx, gy = B / g.dy;
-                        const double n2 = 1.0 + gx * gx + gy * gy;
-                        const double h = p.z() - (zc + A * s + B * t);  // p above the plane, vertically
-                        const double dz = std::abs(h) - e;
-                        if (dz > 0 && dz * dz > (best + slack) * (best + slack) * n2) continue;
-                        // And sideways: p's foot f on the plane, at distance
-                        // d0 = |h| / N, lies a horizontal distance hd from the
-                        // cell's rectangle. A triangle point q is within e
-                        // vertically of the plane point q0 over it, and q0 is
-                        // in the plane with q0's x-y in the rectangle, so
-                        // |p - q| >= |p - q0| - e >= sqrt(d0^2 + hd^2) - e.
-                        // On smooth ground that leaves the few cells round the
-                        // contact, however fine the grid (the box and the
-                        // bound above keep every cell of a plane the wheel
-                        // rests on within its radius).
-                        const double fx = p.x() + gx * h / n2, fy = p.y() + gy * h / n2;
-                        const double hx = std::max({0.0, std::min(xa, xb) - fx, fx - std::max(xa, xb)});
-                        const double hy = std::max({0.0, std::min(ya, yb) - fy, fy - std::max(ya, yb)});
-                        const double reach = best + slack + e;
-                        if (h * h / n2 + hx * hx + hy * hy > reach * reach) continue;
-                    }
-                }
-                const GridTriangles tris = grid_cell(c, r);
-                for (int k = 0; k < tris.count; ++k) {
-                    const uint32_t t = tris.id[k];
-                    if (t == best_t) continue;
-                    q = closest_point_triangle(p, tris.corner[k][0], tris.corner[k][1], tris.corner[k][2]);
-                    const double d = (p - q).norm();
-                    if (d < best || (d == best && t < best_t)) {
-                        best = d;
-                        best_q = q;
-                        best_t = t;
-                        best_tri = tris.corner[k];
-                    }
+    const double slack = 1e-9;
+    auto test_cell = [&](int c, int r) {
+        const GridTriangles tris = grid_cell(c, r);
+        for (int k = 0; k < tris.count; ++k) {
+            const uint32_t t = tris.id[k];
+            if (t == best_t) continue;
+            q = closest_point_triangle(p, tris.corner[k][0], tris.corner[k][1], tris.corner[k][2]);
+            const double d = (p - q).norm();
+            if (d < best || (d == best && t < best_t)) {
+                best = d;
+                best_q = q;
+                best_t = t;
+                best_tri = tris.corner[k];
+            }
+        }
+    };
+    const uint32_t row_cells = uint32_t(g.cols - 1);
+    const double shift = cache.gather_radius_m < 0 ? 1e300 : (p - cache.gather_centre_local).norm();
+    if (best + shift <= cache.gather_radius_m) {
+        // Every cell that can hold a point within best of p was gathered.
+        for (size_t i = 0; i < cache.triangles.size(); ++i) {
+            if (double(cache.lower_bound_m[i]) - shift > best + slack) continue;
+            const uint32_t cell = cache.triangles[i];
+            const int c = int(cell % row_cells), r = int(cell / row_cells);
+            if (grid_cell_lower_bound(c, r, p, best + slack) > best + slack) continue;
+            test_cell(c, r);
+        }
+    } else {
+        cache.triangles.clear();
+        cache.lower_bound_m.clear();
+        const double r0m = best + kGridGatherMarginM;
+        const double ua = (p.x() - r0m - g.x0) / g.dx, ub = (p.x() + r0m - g.x0) / g.dx;
+        const double va = (p.y() - r0m - g.y0) / g.dy, vb = (p.y() + r0m - g.y0) / g.dy;
+        const double umin = std::min(ua, ub), umax = std::max(ua, ub), vmin = std::min(va, vb), vmax = std::max(va, vb);
+        if (umax >= 0 && vmax >= 0 && umin <= g.cols - 1 && vmin <= g.rows - 1) {
+            const int c0 = std::clamp(int(std::floor(umin)), 0, g.cols - 2), c1 = std::clamp(int(std::floor(umax)), 0, g.cols - 2);
+            const int r0 = std::clamp(int(std::floor(vmin)), 0, g.rows - 2), r1 = std::clamp(int(std::floor(vmax)), 0, g.rows - 2);
+            for (int r = r0; r <= r1; ++r) {
+                // Cells within best + margin are gathered (best shrinking as
+                // the scan goes, so the gathered set covers the final one's).
+                const double reach = best + kGridGatherMarginM + slack;
+                const double ya = g.y0 + r * g.dy, yb = ya + g.dy;
+                const double ey = std::max({0.0, std::min(ya, yb) - p.y(), p.y() - std::max(ya, yb)});
+                if (ey > reach) continue;
+                // The cells of this row within the disk of radius reach about p.
+                const double half = std::sqrt(std::max(0.0, reach * reach - ey * ey));
+                const double ra = (p.x() - half - g.x0) / g.dx, rb = (p.x() + half - g.x0) / g.dx;
+                const int rc0 = std::max(c0, int(std::floor(std::min(ra, rb))));
+                const int rc1 = std::min(c1, int(std::floor(std::max(ra, rb))));
+                for (int c = rc0; c <= rc1; ++c) {
+                    const double lb = grid_cell_lower_bound(c, r, p, best + kGridGatherMarginM + slack);
+                    if (lb > best + kGridGatherMarginM + slack) continue;
+                    cache.triangles.push_back(uint32_t(r) * row_cells + uint32_t(c));
+                    // Rounded down, so the stored bound stays a bound.
+                    cache.lower_bound_m.push_back(std::max(0.0f, std::nextafter(float(lb), 0.0f)));
+                    if (lb <= best + slack) test_cell(c, r);
                 }
             }
         }
+        cache.gather_centre_local = p;
+        cache.gather_radius_m = best + kGridGatherMarginM;
     }
     SurfacePoint out;
     if (best_t == UINT32_MAX) return out;
@@ -817,8 +893,12 @@ std::optional<Vec3> Terrain::max_vertex_along(const Vec3& dir, double x0, double
     const int r0 = std::clamp(int(std::ceil(std::min(va, vb))), 0, g.rows - 1);
     const int r1 = std::clamp(int(std::floor(std::max(va, vb))), 0, g.rows - 1);
     if (c0 > c1 || r0 > r1) return best;
-    // Each block's bound: dir . v <= the x-y part at the best corner of the
-    // block's node range (within the query) + dir.z * its highest node.
+    // Each block's bound on dir . v (dir.z >= 0: the x-y part at the best
+    // corner of the block's node range within the query, + dir.z * its
+    // highest node; and, tighter on a slope where the chassis leans with the
+    // ground, dir . v with z the block's plane plus its miss above it, a
+    // linear function of x-y whose largest value is at a corner). Going
+    // down (dir.z < 0) every block is scanned.
     constexpr int B = Grid::kBlock;
     struct Block {
         double bound;
@@ -827,13 +907,28 @@ std::optional<Vec3> Terrain::max_vertex_along(const Vec3& dir, double x0, double
     std::vector<Block> blocks;
     for (int bj = r0 / B; bj <= r1 / B; ++bj)
         for (int bi = c0 / B; bi <= c1 / B; ++bi) {
-            const float zmax = g.block_zmax[size_t(bj) * size_t(g.bcols) + size_t(bi)];
+            const size_t k = size_t(bj) * size_t(g.bcols) + size_t(bi);
+            const float zmax = g.block_zmax[k];
             if (zmax == -std::numeric_limits<float>::infinity()) continue;
             Block b{0, std::max(c0, bi * B), std::min(c1, bi * B + B - 1), std::max(r0, bj * B), std::min(r1, bj * B + B - 1)};
             const double xa = g.x0 + b.ca * g.dx, xb = g.x0 + b.cb * g.dx;
             const double ya = g.y0 + b.ra * g.dy, yb = g.y0 + b.rb * g.dy;
-            b.bound = std::max(dir.x() * xa, dir.x() * xb) + std::max(dir.y() * ya, dir.y() * yb) + dir.z() * zmax +
-                      dir.dot(origin_);
+            if (dir.z() < 0) {
+                b.bound = std::numeric_limits<double>::infinity();
+            } else {
+                b.bound = std::max(dir.x() * xa, dir.x() * xb) + std::max(dir.y() * ya, dir.y() * yb) + dir.z() * zmax;
+                const Grid::BlockPlane& bp = g.block_plane[k];
+                if (std::isfinite(bp.above)) {
+                    const double xc = g.x0 + bi * B * g.dx, yc = g.y0 + bj * B * g.dy;
+                    const double kx = dir.x() + dir.z() * bp.gx, ky = dir.y() + dir.z() * bp.gy;
+                    const double plane = std::max(kx * (xa - xc), kx * (xb - xc)) + std::max(ky * (ya - yc), ky * (yb - yc)) +
+                                         dir.x() * xc + dir.y() * yc + dir.z() * (double(bp.zc) + double(bp.above));
+                    // Rounding: the plane's bound is computed in double from
+                    // float parameters; a micrometre of slack keeps it a bound.
+                    b.bound = std::min(b.bound, plane + 1e-6);
+                }
+                b.bound += dir.dot(origin_);
+            }
             blocks.push_back(b);
         }
     std::sort(blocks.begin(), blocks.end(), [](const Block& a, const Block& b) { return a.bound > b.bound; });

@@ -182,6 +182,13 @@ private:
         static constexpr int kBlock = 8;
         int bcols = 0, brows = 0;
         std::vector<float> block_zmax;
+        // And a plane under which every node of the block lies: z <= zc +
+        // gx (x - xc) + gy (y - yc) + above, (xc, yc) the block's first node
+        // (a least-squares fit, `above` its largest miss upwards).
+        struct BlockPlane {
+            float zc = 0, gx = 0, gy = 0, above = std::numeric_limits<float>::infinity();
+        };
+        std::vector<BlockPlane> block_plane;
     };
     struct GridTriangles;  // the triangles of one cell (terrain.cpp)
     struct LazyMesh;       // a grid's vertices and triangles, made for rendering
@@ -192,6 +199,9 @@ private:
     bool grid_triangle(uint32_t id, Vec3* a, Vec3* b, Vec3* c) const;
     std::optional<double> grid_height_at(double x_local, double y_local, Vec3* normal) const;
     SurfacePoint grid_closest_point(const Vec3& p_local, double max_distance_m, ContactCache& cache) const;
+    // A lower bound on the distance from p to cell (c, r)'s triangles (exact enough
+    // to cull; above `reach` it may stop at the first bound that exceeds it).
+    double grid_cell_lower_bound(int c, int r, const Vec3& p_local, double reach) const;
 };
 
 }  // namespace traverse

@@ -160,6 +160,31 @@ void expect_same_surface(const HeightGrid& g) {
     };
     EXPECT_EQ(inside_count(t.grid), inside_count(t.mesh));
     EXPECT_GT(inside_count(t.grid), 100);
+
+    // The highest node along a direction within a rotated footprint (the
+    // body clearance's query, culled by block bounds) is the brute-force
+    // maximum over every node in the box: chassis-like tilts up to 30
+    // degrees, footprints up to 2 m, anywhere on the grid.
+    std::uniform_real_distribution<double> tilt(-0.5, 0.5), yaw(-3.2, 3.2), side(0.2, 2.0);
+    for (int i = 0; i < 300; ++i) {
+        const Vec3 dir = Vec3(tilt(rng), tilt(rng), 1.0).normalized();
+        const double cx = ux(rng), cy = uy(rng), a = yaw(rng), hx = side(rng), hy = side(rng);
+        const double bx = std::abs(hx * std::cos(a)) + std::abs(hy * std::sin(a));
+        const double by = std::abs(hx * std::sin(a)) + std::abs(hy * std::cos(a));
+        auto inside = [&](const Vec3& v) {
+            const double dx = v.x() - cx, dy = v.y() - cy;
+            return std::abs(std::cos(a) * dx + std::sin(a) * dy) <= hx && std::abs(-std::sin(a) * dx + std::cos(a) * dy) <= hy;
+        };
+        double brute = -std::numeric_limits<double>::infinity();
+        t.grid.for_each_vertex_in(cx - bx, cy - by, cx + bx, cy + by, [&](const Vec3& v) {
+            if (inside(v)) brute = std::max(brute, dir.dot(v));
+        });
+        const auto got = t.grid.max_vertex_along(dir, cx - bx, cy - by, cx + bx, cy + by, inside);
+        ASSERT_EQ(got.has_value(), std::isfinite(brute)) << "footprint " << i;
+        if (got) {
+            EXPECT_EQ(dir.dot(*got), brute) << "footprint " << i;
+        }
+    }
 }
 
 }  // namespace
@@ -175,6 +200,56 @@ TEST(HeightGrid, IsTheSameSurfaceWithHolesAndEitherAxisDirection) {
 
 TEST(HeightGrid, IsTheSameSurfaceOnSmoothGroundAtFineCells) {
     expect_same_surface(smooth_grid(150, 120, 0.03));
+}
+
+// A wheel's cache answers from the cells gathered near an earlier query
+// while the wheel stays close to it. Its answers must be the cold query's,
+// bit for bit: a wheel walking in millimetre steps (as the solver's
+// iterations move it), rising and sinking, with now and then a jump away (as
+// the contact-set search tries a far pose), on rough ground with holes and
+// on smooth ground at fine cells.
+namespace {
+void expect_warm_answers_are_cold(const HeightGrid& hg, unsigned seed) {
+    const Pair t = both(hg);
+    const Vec3 lo = t.grid.min_m(), hi = t.grid.max_m();
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<double> step(-0.004, 0.004), u01(0.0, 1.0);
+    ContactCache warm;
+    Vec3 p(0.5 * (lo.x() + hi.x()), 0.5 * (lo.y() + hi.y()), 0.0);
+    double above = 0.13;
+    int reused = 0, found = 0;
+    for (int i = 0; i < 6000; ++i) {
+        if (u01(rng) < 0.02) {  // a jump
+            p.x() = lo.x() + u01(rng) * (hi.x() - lo.x());
+            p.y() = lo.y() + u01(rng) * (hi.y() - lo.y());
+        } else {
+            p.x() = std::clamp(p.x() + step(rng), lo.x(), hi.x());
+            p.y() = std::clamp(p.y() + step(rng), lo.y(), hi.y());
+        }
+        above = std::clamp(above + step(rng), 0.05, 0.3);
+        p.z() = t.grid.height_at(p.x(), p.y()).value_or(lo.z()) + above;
+        const Vec3 gathered_at = warm.gather_centre_local;
+        const SurfacePoint w = t.grid.closest_point(p, 0.25, warm);
+        reused += warm.gather_centre_local == gathered_at;
+        const SurfacePoint c = t.grid.closest_point(p, 0.25);
+        ASSERT_EQ(w.found, c.found) << "query " << i << " at " << p.transpose();
+        if (!c.found) continue;
+        ++found;
+        ASSERT_EQ(w.distance_m, c.distance_m) << "query " << i << " at " << p.transpose();
+        ASSERT_EQ(w.triangle, c.triangle) << "query " << i << " at " << p.transpose();
+        ASSERT_EQ(w.point_m, c.point_m) << "query " << i;
+    }
+    EXPECT_GT(found, 4000);
+    // The cache is used (most steps stay within its margin) and refilled
+    // (after every jump, and as the wheel walks on).
+    EXPECT_GT(reused, 3000);
+    EXPECT_LT(reused, 5900);
+}
+}  // namespace
+
+TEST(HeightGrid, AWarmWheelQueryAnswersExactlyAsAColdOne) {
+    expect_warm_answers_are_cold(rough_grid(50, 40, 0.1, -0.1, 2, true), 11);
+    expect_warm_answers_are_cold(smooth_grid(150, 120, 0.03), 12);
 }
 
 TEST(HeightGrid, RefusesAGridWithoutATriangle) {
