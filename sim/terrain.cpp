@@ -209,12 +209,13 @@ std::optional<Terrain> Terrain::build(const HeightGrid& g, std::string* error) {
                     ++n_valid;
                 }
             if (n_valid < 3) continue;
+            // (Nodes in a line give some plane through them, as good a bound as any.)
             const Eigen::Vector3d abc = AtA.ldlt().solve(Atz);
-            if (!abc.allFinite()) continue;  // nodes in a line: no plane (the box bound alone)
             Grid::BlockPlane bp;
             bp.zc = float(abc[0]);
             bp.gx = float(abc[1] / g.dx_m);
             bp.gy = float(abc[2] / g.dy_m);
+            if (!std::isfinite(bp.zc) || !std::isfinite(bp.gx) || !std::isfinite(bp.gy)) continue;  // the highest node alone
             // The largest miss upwards, of the plane as stored (in float).
             double above = 0.0;
             for (int r = ra; r < rb; ++r)
@@ -225,6 +226,7 @@ std::optional<Terrain> Terrain::build(const HeightGrid& g, std::string* error) {
                     above = std::max(above, double(z) - plane);
                 }
             bp.above = std::nextafter(float(above), std::numeric_limits<float>::infinity());
+            if (!std::isfinite(bp.above)) continue;
             grid->block_plane[size_t(bj) * size_t(grid->bcols) + size_t(bi)] = bp;
         }
     t.grid_ = std::move(grid);
@@ -773,9 +775,11 @@ SurfacePoint Terrain::grid_closest_point(const Vec3& p, double max_distance_m, C
     const double shift = cache.gather_radius_m < 0 ? 1e300 : (p - cache.gather_centre_local).norm();
     if (best + shift <= cache.gather_radius_m) {
         // Every cell that can hold a point within best of p was gathered.
+        const uint64_t cells = uint64_t(row_cells) * uint64_t(g.rows - 1);
         for (size_t i = 0; i < cache.triangles.size(); ++i) {
             if (double(cache.lower_bound_m[i]) - shift > best + slack) continue;
             const uint32_t cell = cache.triangles[i];
+            if (cell >= cells) continue;  // a cache from another terrain at this one's address
             const int c = int(cell % row_cells), r = int(cell / row_cells);
             if (grid_cell_lower_bound(c, r, p, best + slack) > best + slack) continue;
             test_cell(c, r);
@@ -783,7 +787,7 @@ SurfacePoint Terrain::grid_closest_point(const Vec3& p, double max_distance_m, C
     } else {
         cache.triangles.clear();
         cache.lower_bound_m.clear();
-        const double r0m = best + kGridGatherMarginM;
+        const double r0m = best + kGridGatherMarginM + slack;
         const double ua = (p.x() - r0m - g.x0) / g.dx, ub = (p.x() + r0m - g.x0) / g.dx;
         const double va = (p.y() - r0m - g.y0) / g.dy, vb = (p.y() + r0m - g.y0) / g.dy;
         const double umin = std::min(ua, ub), umax = std::max(ua, ub), vmin = std::min(va, vb), vmax = std::max(va, vb);
@@ -923,11 +927,12 @@ std::optional<Vec3> Terrain::max_vertex_along(const Vec3& dir, double x0, double
                     const double kx = dir.x() + dir.z() * bp.gx, ky = dir.y() + dir.z() * bp.gy;
                     const double plane = std::max(kx * (xa - xc), kx * (xb - xc)) + std::max(ky * (ya - yc), ky * (yb - yc)) +
                                          dir.x() * xc + dir.y() * yc + dir.z() * (double(bp.zc) + double(bp.above));
-                    // Rounding: the plane's bound is computed in double from
-                    // float parameters; a micrometre of slack keeps it a bound.
-                    b.bound = std::min(b.bound, plane + 1e-6);
+                    b.bound = std::min(b.bound, plane);
                 }
-                b.bound += dir.dot(origin_);
+                // Rounding (the bounds are sums of products of local
+                // coordinates, the plane's with float parameters): a
+                // micrometre of slack keeps them bounds.
+                b.bound += dir.dot(origin_) + 1e-6;
             }
             blocks.push_back(b);
         }

@@ -219,19 +219,20 @@ void expect_warm_answers_are_cold(const HeightGrid& hg, unsigned seed) {
     double above = 0.13;
     int reused = 0, found = 0;
     for (int i = 0; i < 6000; ++i) {
-        if (u01(rng) < 0.02) {  // a jump
-            p.x() = lo.x() + u01(rng) * (hi.x() - lo.x());
-            p.y() = lo.y() + u01(rng) * (hi.y() - lo.y());
+        if (u01(rng) < 0.02) {  // a jump, now and then off the grid's edge
+            p.x() = lo.x() - 0.4 + u01(rng) * (hi.x() - lo.x() + 0.8);
+            p.y() = lo.y() - 0.4 + u01(rng) * (hi.y() - lo.y() + 0.8);
         } else {
-            p.x() = std::clamp(p.x() + step(rng), lo.x(), hi.x());
-            p.y() = std::clamp(p.y() + step(rng), lo.y(), hi.y());
+            p.x() = std::clamp(p.x() + step(rng), lo.x() - 0.4, hi.x() + 0.4);
+            p.y() = std::clamp(p.y() + step(rng), lo.y() - 0.4, hi.y() + 0.4);
         }
         above = std::clamp(above + step(rng), 0.05, 0.3);
         p.z() = t.grid.height_at(p.x(), p.y()).value_or(lo.z()) + above;
+        const double reach = 0.2 + 0.1 * u01(rng);  // the search distance changes too
         const Vec3 gathered_at = warm.gather_centre_local;
-        const SurfacePoint w = t.grid.closest_point(p, 0.25, warm);
+        const SurfacePoint w = t.grid.closest_point(p, reach, warm);
         reused += warm.gather_centre_local == gathered_at;
-        const SurfacePoint c = t.grid.closest_point(p, 0.25);
+        const SurfacePoint c = t.grid.closest_point(p, reach);
         ASSERT_EQ(w.found, c.found) << "query " << i << " at " << p.transpose();
         if (!c.found) continue;
         ++found;
@@ -239,7 +240,7 @@ void expect_warm_answers_are_cold(const HeightGrid& hg, unsigned seed) {
         ASSERT_EQ(w.triangle, c.triangle) << "query " << i << " at " << p.transpose();
         ASSERT_EQ(w.point_m, c.point_m) << "query " << i;
     }
-    EXPECT_GT(found, 4000);
+    EXPECT_GT(found, 3500);
     // The cache is used (most steps stay within its margin) and refilled
     // (after every jump, and as the wheel walks on).
     EXPECT_GT(reused, 3000);

@@ -327,7 +327,11 @@ TEST(Rehearsal, StiffBogiesOnSmoothBumpsRockOntoOtherWheelsAndNeverStop) {
                             {1.0692, 1.4730, deg_to_rad(154.42)},
                             {-0.6451, -1.3096, deg_to_rad(26.47)}};
     int rocks = 0;
-    for (const Pose2& start : starts) {
+    // (Under the sanitizers, tests/sanitizer_build.hpp, the first two: those
+    // that stopped before the rock rule and the settle's retries.)
+    const size_t n_starts = testing_build::kSanitizerBuild ? 2 : std::size(starts);
+    for (size_t k = 0; k < n_starts; ++k) {
+        const Pose2& start = starts[k];
         const std::vector<Command> cmds = {arc(0.4), arc(0.4)};
         const Rehearsal r = rehearse(m, t, cmds, start, o);
         // A re-run from the second command is the full run's, bit for bit
