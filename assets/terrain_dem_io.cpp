@@ -153,7 +153,14 @@ Loaded<HeightGrid> load_dem_descriptor(const std::string& path, const TerrainLim
         std::ifstream header(png, std::ios::binary);
         unsigned char b[24] = {};
         header.read(reinterpret_cast<char*>(b), sizeof b);
-        if (header.gcount() == 24 && std::memcmp(b, "\x89PNG\r\n\x1a\n", 8) == 0 && std::memcmp(b + 12, "IHDR", 4) == 0) {
+        // Only a PNG: stb reads other formats too (a 16-bit PGM with its
+        // bytes swapped, silently wrong heights).
+        if (header.gcount() < 8 || std::memcmp(b, "\x89PNG\r\n\x1a\n", 8) != 0)
+            return png_error("the DEM image \"" + png +
+                             "\" is not a PNG file: a DEM descriptor names a 16-bit greyscale PNG (convert the "
+                             "image, e.g. gdal_translate -of PNG -ot UInt16, or give a GeoTIFF DEM as the terrain "
+                             "itself)");
+        if (header.gcount() == 24 && std::memcmp(b + 12, "IHDR", 4) == 0) {
             auto be32 = [](const unsigned char* p) {
                 return uint64_t(p[0]) << 24 | uint64_t(p[1]) << 16 | uint64_t(p[2]) << 8 | uint64_t(p[3]);
             };

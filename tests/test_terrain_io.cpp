@@ -337,6 +337,12 @@ TEST(TerrainIoDem, BadDescriptorsSayWhatAndWhere) {
     std::string error;
     ASSERT_TRUE(traverse::write_png16_grey((dir / "ok.png").string(), 3, 3, std::vector<uint16_t>(9, 1), &error));
     write_png8(dir / "grey8.png", 3, 3);
+    // A 16-bit binary PGM (heights 1000): stb reads it, with its bytes swapped.
+    {
+        std::string pgm = "P5\n3 3\n65535\n";
+        for (int i = 0; i < 9; ++i) pgm += std::string{char(0x03), char(0xE8)};
+        write_text(dir / "heights.pgm", pgm);
+    }
 
     struct Case {
         const char* name;
@@ -355,6 +361,8 @@ TEST(TerrainIoDem, BadDescriptorsSayWhatAndWhere) {
          "z_min < z_max"},
         {"eight_bit", R"({"dem": "grey8.png", "cell_m": 0.5, "origin": [0, 0], "z_range": [0, 1]})", "/dem", 0,
          "16-bit"},
+        {"pgm16", R"({"dem": "heights.pgm", "cell_m": 0.5, "origin": [0, 0], "z_range": [0, 1]})", "/dem", 0,
+         "not a PNG file"},
         {"missing_png", R"({"dem": "nope.png", "cell_m": 0.5, "origin": [0, 0], "z_range": [0, 1]})", "/dem", 0,
          "not found"},
         {"malformed", "{\"dem\": \"ok.png\",\n  \"cell_m\": 0.5,\n  \"origin\": [0, 0]\n  \"z_range\": [0, 1]}", "", 4,
