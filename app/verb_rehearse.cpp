@@ -27,12 +27,23 @@ struct RehearseArgs {
     std::string out = "out";
     std::string frame = "site";
     bool quiet = false;
+    std::vector<std::string> given;  // the options given on the command line (of those a record fixes)
 };
 
 int run_rehearse(const RehearseArgs& a) {
     // A validated sequence record (traverse export) re-runs its recorded inputs.
-    if (Loaded<Json> j = read_json_file(a.scenario); j.ok() && is_record(*j.value))
+    if (Loaded<Json> j = read_json_file(a.scenario); j.ok() && is_record(*j.value)) {
+        if (!a.given.empty()) {
+            std::string names;
+            for (const std::string& g : a.given) names += (names.empty() ? "" : ", ") + g;
+            std::fprintf(stderr,
+                         "%s: a sequence record (traverse export) re-runs with the model, steps and frame it was "
+                         "validated with, so %s cannot change them: rehearse the record's scenario instead\n",
+                         a.scenario.c_str(), names.c_str());
+            return 2;
+        }
         return replay_record(a.scenario, a.out, a.quiet);
+    }
     WorldOptions wo;
     wo.frame = a.frame == "mer" ? FrameConvention::Mer : FrameConvention::Site;
     wo.quiet = a.quiet;
@@ -118,7 +129,11 @@ Verb add_rehearse_verb(CLI::App& app) {
                                             "(x north, y east, z down, heading clockwise from north)")
         ->check(CLI::IsMember({"site", "mer"}));
     sub->add_flag("--quiet,-q", args->quiet, "no progress or summary line");
-    return {sub, [args] { return run_rehearse(*args); }};
+    return {sub, [args, sub] {
+                for (const char* o : {"--model", "--no-slip", "--step-m", "--step-deg", "--frame"})
+                    if (sub->count(o) > 0) args->given.push_back(o);
+                return run_rehearse(*args);
+            }};
 }
 
 }  // namespace traverse

@@ -141,6 +141,13 @@ TEST_F(CheckCli, RecordRoundTripReproducesAndRefusesAChangedTerrain) {
     EXPECT_NE(r.output.find("reproduced bit for bit"), std::string::npos) << r.output;
     const json s = json::parse(slurp(dir_ / "replay/summary.json"));
     EXPECT_TRUE(s["record"]["reproduced"].get<bool>());
+    // Options the record fixes are refused, not silently ignored.
+    for (const char* o : {"--no-slip", "--step-m 0.02", "--frame mer", "--model " "x.json"}) {
+        r = run_traverse("rehearse " + p("rec/rec.json") + " " + o + " --out " + p("replay_opt"));
+        EXPECT_EQ(r.code, 2) << o << ": " << r.output;
+        EXPECT_NE(r.output.find("record's scenario"), std::string::npos) << r.output;
+    }
+    EXPECT_FALSE(fs::exists(dir_ / "replay_opt/summary.json"));
     // One byte of the terrain changed (a '0' becomes a '1'): the record refuses.
     std::string obj = slurp(dir_ / "flat.obj");
     obj[obj.find('0')] = '1';
