@@ -235,6 +235,7 @@ PanelWindow panel_window(const PlotPanel& pn) {
     if (bars) {  // bars stand on the axis: no padding below zero
         if (!pn.y_min && yr.lo >= 0.0) y0 = 0.0;
         if (!pn.y_max && yr.hi <= 0.0) y1 = 0.0;
+        if (!(y1 > y0)) y1 = y0 + 1.0;  // every bar zero: an axis from 0 to 1, not an empty one
         if (pn.bars.value_labels && !pn.y_max) y1 += 0.07 * (y1 - y0);  // room for the value labels
     }
     return {{x0, x1, y0, y1}, any_data};

@@ -281,6 +281,12 @@ TEST(Plot, SilentWithoutDisplayOrHomeRepeatedAndFromThreads) {
     page.panels = {panel_with_line()};
     page.panels[0].legend = true;
     page.panels[0].grid = true;
+    // Bars that are all zero (a model with no error at all): no "invalid window" warning either.
+    PlotPanel zero;
+    zero.bars.labels = {"no slip", "+ wheel_slip"};
+    zero.bars.values = {0.0, 0.0};
+    page.panels.push_back(zero);
+    page.columns = 2;
     std::vector<std::string> results;
     for (int i = 0; i < 12; ++i) results.push_back(write_plot_png(tmp_png("repeat" + std::to_string(i)), page));
     std::vector<std::string> threaded(4);
