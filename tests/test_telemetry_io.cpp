@@ -281,6 +281,18 @@ TEST(TelemetryIo, FarFromTheStartInBothFramesIsAWarning) {
         << all(t.warnings);
 }
 
+TEST(TelemetryIo, ALogThatBeginsInALaterCommandIsNotCheckedAgainstTheStart) {
+    TelemetryExpectations e = drive_expectations();
+    e.start = Pose2{20.0, -5.0, 0.0};  // far from every row, in both conventions
+    const auto t = parse_csv(kHeader + "2,1,0.25,3,2,0,0,0,10\n3,2,1,4,2.5,0,0,0,20\n", e);
+    ASSERT_TRUE(t.ok()) << all(t.errors);
+    EXPECT_TRUE(t.warnings.empty()) << all(t.warnings);
+    // Late in command 0 too: the rover has moved on.
+    const auto u = parse_csv(kHeader + "1,0,0.5,2,2,0,0,0,0\n3,2,1,4,2.5,0,0,0,20\n", e);
+    ASSERT_TRUE(u.ok()) << all(u.errors);
+    EXPECT_TRUE(u.warnings.empty()) << all(u.warnings);
+}
+
 TEST(TelemetryIo, ValidateTelemetryChecksTelemetryAlreadyRead) {
     const auto t = parse_csv(kHeader + kRows);
     ASSERT_TRUE(t.ok());
