@@ -69,6 +69,13 @@ Loaded<World> load_world_diagnosed(const std::string& scenario_path, const World
 
     Loaded<RoverModel> rover = load_rover(w.scenario.rover, "");
     if (rover.ok()) w.rover = *rover.value;
+    // An unknown built-in name (no path): the scenario's "rover" is what is wrong.
+    const bool rover_name = w.scenario.rover.find_first_of("/.") == std::string::npos;
+    for (Diagnostic& d : rover.errors)
+        if (rover_name && d.file == w.scenario.rover) {
+            d.file = scenario_path;
+            d.where = "/rover";
+        }
     errors.insert(errors.end(), rover.errors.begin(), rover.errors.end());
     warn(rover.warnings);
 

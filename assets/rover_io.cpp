@@ -235,12 +235,23 @@ Loaded<RoverModel> rover_from_json(const Json& j, const std::string& file) {
 }
 
 Loaded<RoverModel> load_rover(const std::string& spec, const std::string& base_dir) {
-    if (spec == "mer") {
+    std::string lower = spec;
+    for (char& c : lower) c = char(std::tolower(static_cast<unsigned char>(c)));
+    const bool name = spec.find('/') == std::string::npos && spec.find('.') == std::string::npos;
+    if (lower == "mer" && (spec == "mer" || !std::filesystem::exists(resolve_path(base_dir, spec)))) {
         Loaded<RoverModel> out;
         out.value = builtin_mer();
         return out;
     }
     const std::string path = resolve_path(base_dir, spec);
+    if (name && !std::filesystem::exists(path)) {
+        Loaded<RoverModel> out;
+        out.errors.push_back({spec, 0, 0, "",
+                              "no built-in rover is called \"" + spec +
+                                  "\": the built-in is \"mer\"; otherwise give a rover-model JSON file or a URDF "
+                                  "(with its extension)"});
+        return out;
+    }
     if (!std::filesystem::exists(path)) {
         Loaded<RoverModel> out;
         out.errors.push_back({path, 0, 0, "",

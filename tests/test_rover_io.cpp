@@ -85,6 +85,15 @@ TEST(RoverModel, UnknownBuiltInNameOrMissingFileIsAClearError) {
     const Loaded<RoverModel> r = load_rover("curiosity.json", "/nonexistent/");
     ASSERT_FALSE(r.ok());
     EXPECT_NE(r.errors[0].message.find("not found"), std::string::npos);
+    // A name, not a path: the built-in names are case-blind, others are named in the error.
+    const Loaded<RoverModel> upper = load_rover("MER", "/nonexistent/");
+    ASSERT_TRUE(upper.ok());
+    EXPECT_EQ(upper.value->wheel_radius_m, builtin_mer().wheel_radius_m);
+    const Loaded<RoverModel> other = load_rover("curiosity", "/nonexistent/");
+    ASSERT_FALSE(other.ok());
+    EXPECT_NE(other.errors[0].message.find("no built-in rover is called \"curiosity\": the built-in is \"mer\""),
+              std::string::npos)
+        << other.errors[0].message;
 }
 
 TEST(RoverModel, VisualMeshesAreReadWithTheirLinkAndPlacement) {
