@@ -91,6 +91,18 @@ bool is_dem_file(const std::string& path) {
     return ends_with(lp, ".dem.json") || ends_with(lp, ".tif") || ends_with(lp, ".tiff");
 }
 
+// An image given as the terrain: its heights need the descriptor that says
+// where it lies and how high (assimp would say only "no suitable reader").
+std::string image_problem(const std::string& path) {
+    const std::string lp = ascii_lower(path);
+    for (const char* ext : {".png", ".pgm", ".jpg", ".jpeg", ".bmp", ".gif"})
+        if (ends_with(lp, ext))
+            return "is an image, not a terrain: a height image needs a DEM descriptor (a *.dem.json naming it, "
+                   "with cell_m, origin and z_range; formats.md \"DEM descriptor\") given as the terrain instead, "
+                   "or use a GeoTIFF DEM";
+    return {};
+}
+
 // A reader's outcome moved into another Loaded, its value left behind.
 template <typename T, typename U>
 Loaded<T> diagnostics_of(Loaded<U>& from) {
@@ -122,6 +134,7 @@ Loaded<TerrainMesh> load_terrain_mesh(const std::string& path, const TerrainLimi
                                       const TerrainCacheOptions& cache) {
     if (const std::string problem = check_input_file(path); !problem.empty())
         return failure<TerrainMesh>(path, problem);
+    if (const std::string problem = image_problem(path); !problem.empty()) return failure<TerrainMesh>(path, problem);
     return guarded<TerrainMesh>(path, [&]() -> Loaded<TerrainMesh> {
         if (!is_dem_file(path)) return load_mesh_terrain(path, limits, cache);
         Loaded<HeightGrid> grid = load_height_grid(path, limits);
@@ -142,6 +155,7 @@ Loaded<TerrainMesh> load_terrain_mesh(const std::string& path, const TerrainLimi
 
 Loaded<Terrain> load_terrain(const std::string& path, const TerrainLimits& limits, const TerrainCacheOptions& cache) {
     if (const std::string problem = check_input_file(path); !problem.empty()) return failure<Terrain>(path, problem);
+    if (const std::string problem = image_problem(path); !problem.empty()) return failure<Terrain>(path, problem);
     return guarded<Terrain>(path, [&]() -> Loaded<Terrain> {
         // A DEM stays a height grid (sim/terrain.hpp): a few bytes a cell.
         std::string error;

@@ -133,6 +133,17 @@ TEST(TerrainIoMesh, MissingAndEmptyInputs) {
     const auto dir = load_terrain(traverse::test_scenes::kSharedData.string());
     ASSERT_FALSE(dir.ok());
     EXPECT_NE(dir.errors[0].message.find("directory"), std::string::npos);
+    // A height image given as the terrain itself: the error says what to give instead.
+    const fs::path png = scratch_dir("image_terrain") / "heights.PNG";
+    std::string error;
+    ASSERT_TRUE(traverse::write_png16_grey(png.string(), 3, 3, std::vector<uint16_t>(9, 1), &error));
+    const auto t = load_terrain(png.string());
+    const auto m = load_terrain_mesh(png.string());
+    for (const std::vector<traverse::Diagnostic>* errors : {&t.errors, &m.errors}) {
+        ASSERT_FALSE(errors->empty());
+        EXPECT_NE(errors->front().message.find("needs a DEM descriptor (a *.dem.json naming it"), std::string::npos)
+            << errors->front().message;
+    }
 }
 
 TEST(TerrainIoMesh, ValidFilesKeepTheirGeometry) {
