@@ -156,6 +156,12 @@ std::optional<ModelChoice> choose_model(const std::string& model_path, bool no_s
     for (const std::string& a : add) {
         std::vector<std::string> taken;
         for (size_t i = 0; i < mc.spec.effects.size(); ++i) taken.push_back(effect_label(mc.spec, i));
+        // Asked to add what the model has: its parameters are fitted anyway, so go on.
+        if (a.rfind("custom:", 0) != 0 && std::find(taken.begin(), taken.end(), a) != taken.end()) {
+            std::fprintf(stderr, "note: --add %s: the model already has %s; its free parameters are fitted as they are\n",
+                         a.c_str(), a.c_str());
+            continue;
+        }
         Loaded<EffectSpec> e = effect_from_argument(a, taken);
         if (!e.ok()) {
             print_diagnostics(e.errors);

@@ -115,6 +115,19 @@ TEST_F(InvestigateCli, ACampaignFitPredictsADriveItNeverSaw) {
         EXPECT_TRUE(fs::exists(dir_ / "u1" / f)) << f;
 }
 
+TEST_F(InvestigateCli, AddingAnEffectTheModelHasRefitsItWithANote) {
+    const fs::path d = small_drive();
+    std::ofstream(dir_ / "start.json") << R"({"effects": [{"effect": "downslope_slide", "params": {"beta": 0.1}}]})";
+    const ToolResult r = run_command(kTraverse + " fit " + args(d) + " --model " + (dir_ / "start.json").string() +
+                                     " --add downslope_slide --no-history --out " + (dir_ / "m2.json").string());
+    ASSERT_EQ(r.code, 0) << r.output;
+    EXPECT_NE(r.output.find("the model already has downslope_slide"), std::string::npos) << r.output;
+    const Json m = read_json(dir_ / "m2.json");
+    ASSERT_EQ(m["effects"].size(), 1u) << "added once, not twice";
+    const double beta = m["effects"][0]["params"]["beta"], sd = m["effects"][0]["std"]["beta"];
+    EXPECT_NEAR(beta, 0.5, 3 * sd + 0.05) << "the drive was made with beta 0.5; +- " << sd;
+}
+
 TEST_F(InvestigateCli, BadArgumentsAreClearErrorsAndWriteNothing) {
     const fs::path d = small_drive();
     const std::string out = (dir_ / "m.json").string();
