@@ -388,6 +388,16 @@ TEST(Effects, BadModelFilesGiveClearErrors) {
     EXPECT_TRUE(any_contains(errors_of(R"({"effect": []})"), "/effects: missing required field"));
     EXPECT_TRUE(any_contains(errors_of(R"({"effects": [1]})"), "/effects/0: expected an effect object"));
     EXPECT_TRUE(any_contains(errors_of("{\"effects\": [\n oops]}"), "model.json:2:"));
+    // A negative standard deviation is refused when the model is read (rehearse reads it too, not only check).
+    EXPECT_TRUE(any_contains(errors_of(effect(R"({"effect": "downslope_slide", "params": {"beta": 0.5}, "std": {"beta": -1}})")),
+                             "/effects/0/std/beta: a standard deviation must not be negative"));
+    // The same catalogue effect twice is legal (both apply) but rarely meant.
+    const Loaded<LoadedModel> twice = load_model_text(
+        effect(R"({"effect": "wheel_slip", "params": {"alpha": 0.1}}, {"effect": "wheel_slip", "params": {"alpha": 0.2}})"),
+        "model.json");
+    ASSERT_TRUE(twice.ok());
+    ASSERT_EQ(twice.warnings.size(), 1u);
+    EXPECT_NE(twice.warnings[0].message.find("wheel_slip is listed twice (effects 0 and 1)"), std::string::npos);
 }
 
 TEST(Effects, BundledModelsLoad) {
