@@ -117,7 +117,8 @@ private:
 
 CheckRules default_rules(const RoverModel& rover) {
     CheckRules r;
-    r.max_tilt_deg = rad_to_deg(rover.max_tilt_rad);
+    // In degrees as the rover file gave it (30, not 29.999999999999996 from the round trip through radians).
+    r.max_tilt_deg = std::round(rad_to_deg(rover.max_tilt_rad) * 1e9) / 1e9;
     return r;
 }
 

@@ -1,6 +1,7 @@
 #include "sim/terrain.hpp"
 
 #include <algorithm>
+#include <cstdio>
 #include <cmath>
 #include <limits>
 #include <mutex>
@@ -128,9 +129,12 @@ std::optional<Terrain> Terrain::build(const HeightGrid& g, std::string* error) {
     if (!std::isfinite(g.x0_m) || !std::isfinite(g.y0_m) || !std::isfinite(g.dx_m) || !std::isfinite(g.dy_m) ||
         g.dx_m == 0.0 || g.dy_m == 0.0)
         return fail("the grid's origin or spacing is not a finite, non-zero number");
-    if (std::abs(g.dx_m) < 1e-6 || std::abs(g.dy_m) < 1e-6)
-        return fail("the grid's cells are " + std::to_string(g.dx_m) + " x " + std::to_string(g.dy_m) +
-                    " m; under a micrometre they make no surface (are the units metres?)");
+    if (std::abs(g.dx_m) < 1e-6 || std::abs(g.dy_m) < 1e-6) {
+        char b[200];
+        std::snprintf(b, sizeof b, "the grid's cells are %.3g x %.3g m; under a micrometre they make no surface (are "
+                                   "the units metres?)", std::abs(g.dx_m), std::abs(g.dy_m));
+        return fail(b);
+    }
     auto valid = [&](const std::array<int, 2>& node) { return g.valid[size_t(node[1]) * size_t(g.cols) + size_t(node[0])] != 0; };
     // Bounds and count over the corners of the triangles that exist.
     Vec3 lo = Vec3::Constant(std::numeric_limits<double>::infinity());

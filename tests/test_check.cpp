@@ -89,6 +89,8 @@ TEST(CheckRules, DefaultsComeFromTheRoverModel) {
     RoverModel m = builtin_mer();
     m.max_tilt_rad = deg_to_rad(22.0);
     EXPECT_DOUBLE_EQ(default_rules(m).max_tilt_deg, 22.0);
+    // Exactly what the rover file says, as the JSON echo prints it (not 29.999999999999996).
+    EXPECT_EQ(default_rules(builtin_mer()).max_tilt_deg, 30.0);
 }
 
 TEST(CheckRules, KeepOutCentreTripsAtTheEdgeAndPassesJustShort) {

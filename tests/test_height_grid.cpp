@@ -266,6 +266,7 @@ TEST(HeightGrid, RefusesCellsSmallerThanAMicrometre) {
     std::string err;
     EXPECT_FALSE(Terrain::build(g, &err));
     EXPECT_NE(err.find("micrometre"), std::string::npos) << err;
+    EXPECT_NE(err.find("cells are 1e-09 x 1e-09 m"), std::string::npos) << err;  // their size, not 0.000000
 }
 
 // A DEM file opens as a height grid, and a drive over it is the drive over
