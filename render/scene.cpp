@@ -1062,6 +1062,23 @@ Scene build_scene(const SceneInputs& in, const SceneOptions& o) {
     };
     outline_zones(in.keepout, "keep-out", "keep-out zone", palette::kKeepOut, 3.5f);
     outline_zones(in.keepin, "keep-in", "keep-in corridor", palette::kKeepIn, 3.0f);
+    // Materials (colouring by material): each polygon outlined in its colour
+    // and named in the legend, so that a patch shows where the mesh's
+    // vertices are too far apart to colour it.
+    if (o.colouring == TerrainColouring::Material) {
+        std::vector<std::string> named;
+        for (size_t k = 0; k < t.materials.zones.size(); ++k) {
+            const Zone& z = t.materials.zones[k];
+            const Rgba fill = material_colour(int(k));
+            for (const PolygonPart& part : z.parts)
+                sc.polylines.push_back({"material: " + z.name, drape(t, part.outer, true, cell, lift, O), fill, 3.0f, true});
+            if (std::find(named.begin(), named.end(), z.name) == named.end()) {
+                named.push_back(z.name);
+                sc.legend.push_back({"material: " + z.name, fill, false});
+            }
+        }
+        if (!named.empty()) sc.legend.push_back({"material: default", material_colour(-1), false});
+    }
     // The goal: its tolerance circle (and the heading it asks for), framed with the drive.
     if (in.goal) {
         const Goal& g = *in.goal;

@@ -4,6 +4,7 @@
 #include "render_scenario.hpp"
 
 #include "sim/settle.hpp"
+#include "tests/scenes.hpp"
 
 #include <gtest/gtest.h>
 
@@ -175,6 +176,34 @@ TEST(RenderScene, GhostsLabelsLegendAndScaleBar) {
     EXPECT_EQ(nice_scale_bar_m(12.0), 2.0);
     EXPECT_EQ(nice_scale_bar_m(30.0), 5.0);
     EXPECT_EQ(nice_scale_bar_m(0.7), 0.1);
+}
+
+TEST(RenderScene, AMaterialPatchSmallerThanTheMeshCellsIsOutlinedAndNamed) {
+    // 5 m triangles, a 1 m patch of sand inside one: no vertex is in it, so only the outline shows it.
+    Terrain t = build_or_die(tilted_plane(0.0, 0.0, 5.0, 5.0));
+    t.materials.zones.push_back(test_scenes::box("sand", 1.0, 1.0, 2.0, 2.0));
+    const RoverModel rover = builtin_mer();
+    SceneInputs in;
+    in.terrain = &t;
+    in.rover = &rover;
+    SceneOptions o;
+    o.colouring = TerrainColouring::Material;
+    const Scene s = build_scene(in, o);
+    const ScenePolyline* line = find_line(s, "material: sand");
+    ASSERT_NE(line, nullptr);
+    for (const Vec3f& pf : line->points) {
+        const Vec3 p = s.origin_m + pf.cast<double>();
+        EXPECT_LT(distance_to_ring(t.materials.zones[0].parts[0].outer, p.head<2>()), 1e-4);
+    }
+    const SceneMesh m = terrain_mesh(t, TerrainColouring::Material, 30.0);
+    for (uint32_t c : m.colours) EXPECT_EQ(c, m.colours[0]) << "every vertex is outside the patch";
+    EXPECT_NE(pack_rgba(line->colour), m.colours[0]) << "the outline is not the default ground's colour";
+    bool legend = false;
+    for (const LegendEntry& e : s.legend) legend |= e.text == "material: sand";
+    EXPECT_TRUE(legend);
+    // Coloured otherwise, no material outlines.
+    o.colouring = TerrainColouring::Shaded;
+    EXPECT_EQ(find_line(build_scene(in, o), "material: sand"), nullptr);
 }
 
 TEST(RenderScene, SlopeColouringFollowsTheSlope) {
