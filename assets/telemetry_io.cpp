@@ -13,8 +13,6 @@ namespace traverse {
 namespace {
 
 constexpr int kRequired = 9;
-// The first row is checked against the scenario start only this early in command 0.
-constexpr double kStartProgress = 0.05;
 const char* const kRequiredNames[kRequired] = {"time_s", "command",  "progress",  "x",      "y",
                                                "z",      "roll_deg", "pitch_deg", "yaw_deg"};
 enum Col { kTime, kCommand, kProgress, kX, kY, kZ, kRoll, kPitch, kYaw };
@@ -175,7 +173,7 @@ void validate_telemetry(const Telemetry& t, const TelemetryExpectations& expect,
     // Only telemetry that starts where the drive does can be checked against
     // the start: one that begins later (a log cut at command 2) is elsewhere.
     if (expect.start && !t.rows.empty() && t.rows.front().command == 0 &&
-        t.rows.front().progress <= kStartProgress) {
+        t.rows.front().progress <= kTelemetryStartProgress) {
         const TelemetryRow& first = t.rows.front();
         const Pose2& s = *expect.start;
         const FrameConvention other = t.frame == FrameConvention::Mer ? FrameConvention::Site : FrameConvention::Mer;

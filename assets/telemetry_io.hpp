@@ -46,6 +46,10 @@ struct TelemetryExpectations {
     double start_tolerance_m = 1.0;  // horizontal distance allowed between the first row and `start`
 };
 
+// The first row is checked against TelemetryExpectations::start only when it
+// is in command 0 at most this far in: a log that begins later is elsewhere.
+constexpr double kTelemetryStartProgress = 0.05;
+
 // A file with more data rows than this is refused before it is parsed
 // (a million rows is about 28 hours of telemetry at 10 Hz).
 constexpr size_t kMaxTelemetryRows = 1'000'000;
