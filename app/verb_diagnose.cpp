@@ -114,11 +114,15 @@ int run_diagnose(const DiagnoseArgs& a) {
         Json sk = Json::array();
         for (const auto& [e, why] : g.skipped) sk.push_back({{"effect", e}, {"reason", why}});
         j["skipped"] = sk;
-        Json fs = Json::array();
+        // "features" holds the spec's channels (along, cross, heading); the
+        // heading error per degree of TURN goes in "turn_features" beside it.
+        Json fs = Json::array(), turn = Json::array();
         for (const FeatureCorrelation& f : g.features)
-            fs.push_back({{"channel", f.channel}, {"target", f.target}, {"feature", f.feature},
-                          {"correlation", f.correlation}, {"slope", f.slope}, {"segments", f.segments}});
+            (f.channel == "turn" ? turn : fs)
+                .push_back({{"channel", f.channel}, {"target", f.target}, {"feature", f.feature},
+                            {"correlation", f.correlation}, {"slope", f.slope}, {"segments", f.segments}});
         j["features"] = fs;
+        j["turn_features"] = turn;
         j["significant"] = g.significant;
         j["finding"] = g.finding;
         j["rehearsals"] = g.rehearsal_count;

@@ -91,6 +91,14 @@ TEST_F(InvestigateCli, ACampaignFitPredictsADriveItNeverSaw) {
     ASSERT_TRUE(d["significant"].get<bool>()) << d["finding"];
     EXPECT_EQ(d["candidates"][0]["effect"], "downslope_slide") << d["finding"];
     EXPECT_EQ(d["drives"].size(), 3u);
+    // The spec's channels in "features"; the TURNs' own channel beside them.
+    ASSERT_FALSE(d["features"].empty());
+    for (const Json& f : d["features"]) {
+        const std::string ch = f["channel"];
+        EXPECT_TRUE(ch == "along" || ch == "cross" || ch == "heading") << ch;
+    }
+    ASSERT_FALSE(d["turn_features"].empty()) << "the drives turn 45, 120 and 60 degrees";
+    for (const Json& f : d["turn_features"]) EXPECT_EQ(f["channel"], "turn");
 
     r = run_command(kTraverse + " fit --campaign " + (dir_ / "campaign.json").string() +
             " --no-slip --add downslope_slide --quiet --out " + (dir_ / "model.json").string());
