@@ -119,6 +119,16 @@ Loaded<World> load_world_diagnosed(const std::string& scenario_path, const World
         if (z.ok()) materials.zones = *z.value;
         errors.insert(errors.end(), z.errors.begin(), z.errors.end());
     }
+    // GeoJSON coordinates are the site frame's whatever --frame says: say so
+    // once, or a zone drawn in MER's axes is silently somewhere else.
+    if (opt.frame == FrameConvention::Mer)
+        for (const std::string* zones : {&w.scenario.keepout_path, &w.scenario.keepin_path, &w.scenario.materials_path})
+            if (!zones->empty()) {
+                warn({{*zones, 0, 0, "",
+                       "zones are read in the site frame (x east, y north), as GeoJSON is; --frame mer changes "
+                       "only the poses (start, goal, telemetry, outputs)"}});
+                break;
+            }
     if (!errors.empty()) return fail(errors);  // report cheap problems before the expensive terrain load
     {
         Progress p("loading terrain", opt.quiet);

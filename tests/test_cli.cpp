@@ -75,6 +75,16 @@ TEST_F(Cli, MerFrameSwapsAxesAndHeading) {
     EXPECT_NEAR(b["y"].get<double>(), a["x"].get<double>(), 1e-9);
     EXPECT_NEAR(b["z"].get<double>(), -a["z"].get<double>(), 1e-9);
     EXPECT_NEAR(b["yaw_deg"].get<double>(), 90.0 - a["yaw_deg"].get<double>(), 1e-9);
+    EXPECT_EQ(r.output.find("zones are read in the site frame"), std::string::npos) << "no zones, no note";
+    // Zones stay in the site frame (GeoJSON's): said once, not silently.
+    std::ofstream(dir_ / "ko.geojson")
+        << R"({"type": "FeatureCollection", "features": [{"type": "Feature", "properties": {"name": "far"},)"
+        << R"( "geometry": {"type": "Polygon", "coordinates": [[[40, 40], [41, 40], [41, 41], [40, 41], [40, 40]]]}}]})";
+    std::ofstream(dir_ / "merz.json") << R"({"terrain": "flat.obj", "rover": "mer", "sequence": "drive.seq",)"
+                                      << R"( "keepout": "ko.geojson", "start": {"x": 1, "y": -5, "yaw_deg": 90}})";
+    const CliRun z = run_traverse("rehearse " + (dir_ / "merz.json").string() + " --frame mer --out " + (dir_ / "merz").string());
+    ASSERT_EQ(z.code, 0) << z.output;
+    EXPECT_NE(z.output.find("ko.geojson: zones are read in the site frame"), std::string::npos) << z.output;
 }
 
 TEST_F(Cli, BadSequenceIsExit2WithFileLineColumn) {
