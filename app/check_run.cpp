@@ -451,9 +451,10 @@ int replay_record(const std::string& record_path, const std::string& out_dir, bo
         return 2;
     }
     if (!quiet)
-        std::printf("%s: %zu inputs verified (sha256); end pose%s %s bit for bit; wrote %s/summary.json\n",
+        std::printf("%s: %zu inputs verified (sha256); end pose%s %s bit for bit; wrote %s/trajectory.csv and "
+                    "%s/summary.json\n",
                     record_path.c_str(), r.inputs.size(), run->predictions.size() > 1 ? "s" : "",
-                    ok ? "reproduced" : "NOT reproduced", out_dir.c_str());
+                    ok ? "reproduced" : "NOT reproduced", out_dir.c_str(), out_dir.c_str());
     return ok ? 0 : 1;
 }
 
