@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <optional>
+#include <tuple>
 
 namespace traverse {
 namespace {
@@ -616,10 +617,10 @@ SettleResult settle(const RoverModel& model, const Terrain& terrain, Pose2 comma
     // iterations swapping wheels. Then every set of three or more wheels
     // over terrain is tried from the start, and gravity's choice among the
     // valid rests is kept (as in the search below; wheels with terrain in
-    // reach at the start only). First, cheaply, the
-    // rounds once more from the start with the wheels that touch there
-    // carrying (within kNearGapM: the last pose's contact set moved one
-    // step), which mends most such poses. The usual pose never gets here;
+    // reach at the start only). First, cheaply, the rounds once more from
+    // the start with the wheels that touch there carrying (within
+    // kNearGapM: the last pose's contact set moved one step), which mends
+    // most such poses. The usual pose never gets here;
     // one that needs the search costs up to 42 solves (a jam, which has no
     // solution, pays them each time it is settled).
     auto touching = [&] {
@@ -633,23 +634,22 @@ SettleResult settle(const RoverModel& model, const Terrain& terrain, Pose2 comma
         for (int i = 0; i < kWheels; ++i)
             near[i] = ev_start.wheel[i].has_surface && ev_start.wheel[i].gap_m <= kNearGapM;
         if (std::count(near.begin(), near.end(), true) >= 3 && near != enabled_start) {
-            const Vec6 q_first = q;
-            const Evaluation ev_first = ev;
-            const std::array<bool, kWheels> enabled_first = enabled;
-            const bool feasible_first = feasible;
-            const int budget_first = budget;
+            struct Attempt {
+                Vec6 q;
+                Evaluation ev;
+                std::array<bool, kWheels> enabled;
+                bool feasible;
+                int budget;
+            };
+            const Attempt first{q, ev, enabled, feasible, budget};
             q = q_start;
             ev = ev_start;
             enabled = near;
             budget = options.max_iterations;
             rounds();
-            if (!feasible || touching() < 3) {
-                q = q_first;
-                ev = ev_first;
-                enabled = enabled_first;
-                feasible = feasible_first;
-                budget = budget_first;
-            }
+            if (!feasible || touching() < 3)  // no better: back to the first rounds' outcome
+                std::tie(q, ev, enabled, feasible, budget) =
+                    std::tie(first.q, first.ev, first.enabled, first.feasible, first.budget);
         }
     }
     if (!feasible || touching() < 3) {
