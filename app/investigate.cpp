@@ -157,7 +157,9 @@ std::optional<ModelChoice> choose_model(const std::string& model_path, bool no_s
         std::vector<std::string> taken;
         for (size_t i = 0; i < mc.spec.effects.size(); ++i) taken.push_back(effect_label(mc.spec, i));
         // Asked to add what the model has: its parameters are fitted anyway, so go on.
-        if (a.rfind("custom:", 0) != 0 && std::find(taken.begin(), taken.end(), a) != taken.end()) {
+        const bool has = std::any_of(mc.spec.effects.begin(), mc.spec.effects.end(),
+                                     [&](const EffectSpec& e) { return e.effect == a && e.effect != "custom"; });
+        if (has) {
             std::fprintf(stderr, "note: --add %s: the model already has %s; its free parameters are fitted as they are\n",
                          a.c_str(), a.c_str());
             continue;

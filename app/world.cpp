@@ -72,7 +72,7 @@ Loaded<World> load_world_diagnosed(const std::string& scenario_path, const World
     // An unknown built-in name (no path): the scenario's "rover" is what is wrong.
     const bool rover_name = w.scenario.rover.find_first_of("/.") == std::string::npos;
     for (Diagnostic& d : rover.errors)
-        if (rover_name && d.file == w.scenario.rover) {
+        if (rover_name) {
             d.file = scenario_path;
             d.where = "/rover";
         }
@@ -121,9 +121,11 @@ Loaded<World> load_world_diagnosed(const std::string& scenario_path, const World
     }
     // GeoJSON coordinates are the site frame's whatever --frame says: say so
     // once, or a zone drawn in MER's axes is silently somewhere else.
-    if (opt.frame == FrameConvention::Mer)
+    static bool zones_frame_said = false;  // once a run (a campaign loads many worlds)
+    if (opt.frame == FrameConvention::Mer && !opt.quiet && !zones_frame_said)
         for (const std::string* zones : {&w.scenario.keepout_path, &w.scenario.keepin_path, &w.scenario.materials_path})
             if (!zones->empty()) {
+                zones_frame_said = true;
                 warn({{*zones, 0, 0, "",
                        "zones are read in the site frame (x east, y north), as GeoJSON is; --frame mer changes "
                        "only the poses (start, goal, telemetry, outputs)"}});

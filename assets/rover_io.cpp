@@ -235,23 +235,23 @@ Loaded<RoverModel> rover_from_json(const Json& j, const std::string& file) {
 }
 
 Loaded<RoverModel> load_rover(const std::string& spec, const std::string& base_dir) {
-    std::string lower = spec;
-    for (char& c : lower) c = char(std::tolower(static_cast<unsigned char>(c)));
-    const bool name = spec.find('/') == std::string::npos && spec.find('.') == std::string::npos;
-    if (lower == "mer" && (spec == "mer" || !std::filesystem::exists(resolve_path(base_dir, spec)))) {
+    // A built-in name (no '/' or '.', as the scenario reader keeps it): never
+    // a file, and blind to case.
+    if (spec.find_first_of("/.") == std::string::npos) {
+        std::string lower = spec;
+        for (char& c : lower) c = char(std::tolower(static_cast<unsigned char>(c)));
         Loaded<RoverModel> out;
-        out.value = builtin_mer();
-        return out;
-    }
-    const std::string path = resolve_path(base_dir, spec);
-    if (name && !std::filesystem::exists(path)) {
-        Loaded<RoverModel> out;
+        if (lower == "mer") {
+            out.value = builtin_mer();
+            return out;
+        }
         out.errors.push_back({spec, 0, 0, "",
                               "no built-in rover is called \"" + spec +
                                   "\": the built-in is \"mer\"; otherwise give a rover-model JSON file or a URDF "
                                   "(with its extension)"});
         return out;
     }
+    const std::string path = resolve_path(base_dir, spec);
     if (!std::filesystem::exists(path)) {
         Loaded<RoverModel> out;
         out.errors.push_back({path, 0, 0, "",

@@ -170,10 +170,10 @@ void validate_telemetry(const Telemetry& t, const TelemetryExpectations& expect,
                          "; is this the telemetry of another sequence?"});
         }
     }
-    // Only telemetry that starts where the drive does can be checked against
-    // the start: one that begins later (a log cut at command 2) is elsewhere.
-    if (expect.start && !t.rows.empty() && t.rows.front().command == 0 &&
-        t.rows.front().progress <= kTelemetryStartProgress) {
+    // Only telemetry that starts in the drive's first command can be checked
+    // against the start: one that begins later (a log cut at command 2) is
+    // elsewhere.
+    if (expect.start && !t.rows.empty() && t.rows.front().command == 0) {
         const TelemetryRow& first = t.rows.front();
         const Pose2& s = *expect.start;
         const FrameConvention other = t.frame == FrameConvention::Mer ? FrameConvention::Site : FrameConvention::Mer;

@@ -43,12 +43,9 @@ struct Telemetry {
 struct TelemetryExpectations {
     int commands = -1;           // the sequence's command count; -1 = unknown (indices not checked against it)
     std::optional<Pose2> start;  // the scenario's start, site frame; the first row must be near it
+                                 // (when it is in command 0: a log that begins in a later one is elsewhere)
     double start_tolerance_m = 1.0;  // horizontal distance allowed between the first row and `start`
 };
-
-// The first row is checked against TelemetryExpectations::start only when it
-// is in command 0 at most this far in: a log that begins later is elsewhere.
-constexpr double kTelemetryStartProgress = 0.05;
 
 // A file with more data rows than this is refused before it is parsed
 // (a million rows is about 28 hours of telemetry at 10 Hz).

@@ -42,6 +42,15 @@ Rgba material_colour(int index) {
     return table[(index + 1) % 6];
 }
 
+// The colour of zone `index` of a material map: its name's, from the first
+// zone with that name (two polygons of sand are one colour).
+Rgba material_colour_of(const MaterialMap& m, int index) {
+    if (index >= 0)
+        for (int k = 0; k < index; ++k)
+            if (m.zones[size_t(k)].name == m.zones[size_t(index)].name) return material_colour(k);
+    return material_colour(index);
+}
+
 // Helpers that append geometry to a mesh, posed by an affine transform (site frame).
 struct MeshBuilder {
     SceneMesh& m;
@@ -407,7 +416,7 @@ SceneMesh terrain_mesh(const Terrain& t, TerrainColouring colouring, double slop
         if (colouring == TerrainColouring::Slope) {
             c = slope_colour(slope_deg, slope_red_deg);
         } else if (colouring == TerrainColouring::Material) {
-            c = material_colour(t.materials.material_at(Vec2(o.x() + v[i].x(), o.y() + v[i].y())));
+            c = material_colour_of(t.materials, t.materials.material_at(Vec2(o.x() + v[i].x(), o.y() + v[i].y())));
         } else {
             // Steeper ground a little darker and redder, so slopes read even in flat light.
             const float s = float(std::clamp(slope_deg / slope_red_deg, 0.0, 1.0));
@@ -1069,9 +1078,12 @@ Scene build_scene(const SceneInputs& in, const SceneOptions& o) {
         std::vector<std::string> named;
         for (size_t k = 0; k < t.materials.zones.size(); ++k) {
             const Zone& z = t.materials.zones[k];
-            const Rgba fill = material_colour(int(k));
-            for (const PolygonPart& part : z.parts)
+            const Rgba fill = material_colour_of(t.materials, int(k));
+            for (const PolygonPart& part : z.parts) {
                 sc.polylines.push_back({"material: " + z.name, drape(t, part.outer, true, cell, lift, O), fill, 3.0f, true});
+                for (const Ring& h : part.holes)
+                    sc.polylines.push_back({"material hole: " + z.name, drape(t, h, true, cell, lift, O), fill, 2.0f, true});
+            }
             if (std::find(named.begin(), named.end(), z.name) == named.end()) {
                 named.push_back(z.name);
                 sc.legend.push_back({"material: " + z.name, fill, false});

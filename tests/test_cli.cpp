@@ -87,6 +87,16 @@ TEST_F(Cli, MerFrameSwapsAxesAndHeading) {
     EXPECT_NE(z.output.find("ko.geojson: zones are read in the site frame"), std::string::npos) << z.output;
 }
 
+TEST_F(Cli, AnUnknownBuiltInRoverIsTheScenariosError) {
+    scenario("ARC length=1\n");  // writes drive.seq
+    std::ofstream(dir_ / "cur.json") << R"({"terrain": "flat.obj", "rover": "curiosity", "sequence": "drive.seq",)"
+                                     << R"( "start": {"x": 0, "y": 0, "yaw_deg": 0}})";
+    const CliRun r = run_traverse("rehearse " + (dir_ / "cur.json").string() + " --out " + (dir_ / "cur").string());
+    EXPECT_EQ(r.code, 2) << r.output;
+    EXPECT_NE(r.output.find("cur.json: at /rover: no built-in rover is called \"curiosity\""), std::string::npos)
+        << r.output;
+}
+
 TEST_F(Cli, BadSequenceIsExit2WithFileLineColumn) {
     const std::string sc = scenario("ARC length=1\nARC lenght=2\n");
     const CliRun r = run_traverse("rehearse " + sc + " --out " + (dir_ / "out").string());

@@ -97,8 +97,9 @@ TEST_F(InvestigateCli, ACampaignFitPredictsADriveItNeverSaw) {
         const std::string ch = f["channel"];
         EXPECT_TRUE(ch == "along" || ch == "cross" || ch == "heading") << ch;
     }
-    ASSERT_FALSE(d["turn_features"].empty()) << "the drives turn 45, 120 and 60 degrees";
-    for (const Json& f : d["turn_features"]) EXPECT_EQ(f["channel"], "turn");
+    ASSERT_TRUE(d.contains("turn_features"));
+    ASSERT_FALSE(d.at("turn_features").empty()) << "the drives turn 45, 120 and 60 degrees";
+    for (const Json& f : d.at("turn_features")) EXPECT_EQ(f["channel"], "turn");
 
     r = run_command(kTraverse + " fit --campaign " + (dir_ / "campaign.json").string() +
             " --no-slip --add downslope_slide --quiet --out " + (dir_ / "model.json").string());

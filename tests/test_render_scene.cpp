@@ -201,6 +201,18 @@ TEST(RenderScene, AMaterialPatchSmallerThanTheMeshCellsIsOutlinedAndNamed) {
     bool legend = false;
     for (const LegendEntry& e : s.legend) legend |= e.text == "material: sand";
     EXPECT_TRUE(legend);
+    // A second polygon of sand is sand's colour, and named once.
+    t.materials.zones.push_back(test_scenes::box("gravel", -4.0, -4.0, -3.0, -3.0));
+    t.materials.zones.push_back(test_scenes::box("sand", 3.0, 3.0, 4.0, 4.0));
+    const Scene s2 = build_scene(in, o);
+    std::vector<uint32_t> sand;
+    for (const ScenePolyline& p : s2.polylines)
+        if (p.name == "material: sand") sand.push_back(pack_rgba(p.colour));
+    ASSERT_EQ(sand.size(), 2u);
+    EXPECT_EQ(sand[0], sand[1]);
+    int named = 0;
+    for (const LegendEntry& e : s2.legend) named += e.text == "material: sand";
+    EXPECT_EQ(named, 1);
     // Coloured otherwise, no material outlines.
     o.colouring = TerrainColouring::Shaded;
     EXPECT_EQ(find_line(build_scene(in, o), "material: sand"), nullptr);

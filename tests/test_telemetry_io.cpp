@@ -287,10 +287,10 @@ TEST(TelemetryIo, ALogThatBeginsInALaterCommandIsNotCheckedAgainstTheStart) {
     const auto t = parse_csv(kHeader + "2,1,0.25,3,2,0,0,0,10\n3,2,1,4,2.5,0,0,0,20\n", e);
     ASSERT_TRUE(t.ok()) << all(t.errors);
     EXPECT_TRUE(t.warnings.empty()) << all(t.warnings);
-    // Late in command 0 too: the rover has moved on.
+    // Beginning in command 0, it is checked (a sparse log's first row may be a little way in).
     const auto u = parse_csv(kHeader + "1,0,0.5,2,2,0,0,0,0\n3,2,1,4,2.5,0,0,0,20\n", e);
     ASSERT_TRUE(u.ok()) << all(u.errors);
-    EXPECT_TRUE(u.warnings.empty()) << all(u.warnings);
+    EXPECT_FALSE(u.warnings.empty());
 }
 
 TEST(TelemetryIo, ValidateTelemetryChecksTelemetryAlreadyRead) {

@@ -168,11 +168,11 @@ inline Outcome telemetry(const uint8_t* data, size_t size) {
     }
     // 2. A start where the first row is when read as MER: the site reading
     //    must say "use --telemetry-frame mer" whenever the two readings are
-    //    apart and the file begins at the drive's start.
+    //    apart and the file begins in the drive's first command.
     TelemetryExpectations as_mer;
     as_mer.start = Pose2{first_mer.p_m.x(), first_mer.p_m.y(), deg_to_rad(first_mer.yaw_deg)};
     const auto wrong = parse_telemetry(text, "fuzz.csv", FrameConvention::Site, as_mer);
-    const bool at_start = first.command == 0 && first.progress <= kTelemetryStartProgress;
+    const bool at_start = first.command == 0;
     const bool apart = at_start && std::hypot(first.p_m.x() - first_mer.p_m.x(), first.p_m.y() - first_mer.p_m.y()) >
                                        as_mer.start_tolerance_m;
     bool says_mer = false;
