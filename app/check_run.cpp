@@ -443,12 +443,26 @@ int replay_record(const std::string& record_path, const std::string& out_dir, bo
     s["scenario"] = run->world.scenario.file;
     s["record"] = {{"path", record_path}, {"reproduced", ok}, {"inputs_verified", r.inputs.size()}};
     s["slip"] = run->model.has_value();
-    s["command_table"] = check_report_json(*run)["commands"];
+    const Json report = check_report_json(*run);
+    s["command_table"] = report["commands"];
+    // The check's verdicts too: a record forced past a failed check replays
+    // a drive that breaks a rule, and the replay must say so, not only that
+    // it reproduces.
+    s["record"]["forced"] = r.forced;
+    s["check_violations"] = report["violations"];
     std::string err = write_trajectory_csv(out_dir + "/trajectory.csv", pr, run->frame);
     if (err.empty()) err = write_file_atomic(out_dir + "/summary.json", s.dump(2) + "\n");
     if (!err.empty()) {
         std::fprintf(stderr, "%s\n", err.c_str());
         return 2;
+    }
+    if (!report["violations"].empty()) {
+        std::fprintf(stderr, "%s: %s; the check finds %zu violation%s:\n", record_path.c_str(),
+                     r.forced ? "this record was forced past a failed check (export --force)"
+                              : "the record's drive breaks a rule",
+                     report["violations"].size(), report["violations"].size() == 1 ? "" : "s");
+        for (const Json& v : report["violations"])
+            std::fprintf(stderr, "  %s: %s\n", v.value("code", "").c_str(), v.value("message", "").c_str());
     }
     if (!quiet)
         std::printf("%s: %zu inputs verified (sha256); end pose%s %s bit for bit; wrote %s/trajectory.csv and "

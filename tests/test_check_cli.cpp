@@ -117,6 +117,16 @@ TEST_F(CheckCli, ExportRefusesThenForceIsRecorded) {
     for (const json& c : j["checks"]) failed_keepout |= c["code"] == "keepout" && !c["passed"].get<bool>();
     EXPECT_TRUE(failed_keepout);
     EXPECT_TRUE(fs::exists(dir_ / "rec.geojson"));
+    // Replayed, it reproduces -- and says the drive it reproduces breaks the keep-out rule.
+    r = run_traverse("rehearse " + p("rec.json") + " --out " + p("replay"));
+    ASSERT_EQ(r.code, 0) << r.output;
+    EXPECT_NE(r.output.find("forced past a failed check"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("keepout"), std::string::npos) << r.output;
+    const json s = json::parse(slurp(dir_ / "replay/summary.json"));
+    EXPECT_TRUE(s["record"]["forced"].get<bool>());
+    bool keepout = false;
+    for (const json& v : s["check_violations"]) keepout |= v["code"] == "keepout";
+    EXPECT_TRUE(keepout) << s["check_violations"].dump();
 }
 
 TEST_F(CheckCli, RecordRoundTripReproducesAndRefusesAChangedTerrain) {
