@@ -135,6 +135,18 @@ std::string effect_label(const ModelSpec& spec, size_t i) {
     return count > 1 ? label(i) + "#" + std::to_string(count) : label(i);
 }
 
+std::vector<ParamList> fitted_std(const FitResult& f) {
+    std::vector<ParamList> stds(f.spec.effects.size());
+    for (const ParamReport& p : f.params) {
+        if (!std::isfinite(p.std)) continue;
+        for (size_t i = 0; i < f.spec.effects.size(); ++i) {
+            const std::string prefix = effect_label(f.spec, i) + ".";
+            if (p.name.rfind(prefix, 0) == 0) stds[i].push_back({p.name.substr(prefix.size()), p.std});
+        }
+    }
+    return stds;
+}
+
 std::optional<ModelChoice> choose_model(const std::string& model_path, bool no_slip, const Drives& d,
                                         const std::vector<std::string>& add) {
     ModelChoice mc;

@@ -61,6 +61,10 @@ std::optional<ModelChoice> choose_model(const std::string& model_path, bool no_s
 // An effect's label as EffectsModel numbers them (its parameters are "label.key").
 std::string effect_label(const ModelSpec& spec, size_t i);
 
+// Each effect's fitted standard deviations (the finite ones), as a model
+// file's "std" lists them: per effect of f.spec, by parameter name.
+std::vector<ParamList> fitted_std(const FitResult& f);
+
 // The label of a model in the history and the pictures: "no slip" or
 // "wheel_slip + downslope_slide".
 std::string model_label(const ModelSpec& spec);

@@ -103,14 +103,7 @@ int run_fit(const FitArgs& a) {
         return 0;
     }
     // The model file: fitted values, their std, and the fit block.
-    std::vector<ParamList> stds(f.spec.effects.size());
-    for (const ParamReport& p : f.params) {
-        if (!std::isfinite(p.std)) continue;
-        for (size_t i = 0; i < f.spec.effects.size(); ++i) {
-            const std::string prefix = effect_label(f.spec, i) + ".";
-            if (p.name.rfind(prefix, 0) == 0) stds[i].push_back({p.name.substr(prefix.size()), p.std});
-        }
-    }
+    const std::vector<ParamList> stds = fitted_std(f);
     Json fit;
     fit["drives"] = d->telemetry_paths;
     Json scen = Json::array();

@@ -978,6 +978,38 @@ TEST(EditorSession, RedoKeepsTheSelectionWithinTheSequence) {
     EXPECT_LE(s.selected(), int(s.commands().size()));
 }
 
+TEST(EditorSession, ASavedModelKeepsTheStdFitAndCovarianceItWasReadWith) {
+    Site site;
+    ASSERT_TRUE(site.ok());
+    const std::string model = site.write(
+        "fitted.json",
+        R"({"effects": [{"effect": "downslope_slide", "params": {"beta": 0.5}, "std": {"beta": 0.03}}],)"
+        R"( "fit": {"rms_position_m_before": 0.6, "rms_position_m_after": 0.01},)"
+        R"( "covariance": {"params": ["downslope_slide.beta"], "matrix": [[0.0009]]}})");
+    Session s;
+    open_and_wait(s, site.scenario("ARC length=1\n", 0, 0, 0, R"("model": "fitted.json", )"));
+    ASSERT_TRUE(s.apply(save_action("model", site.path("same.json"))).ok);
+    const Json same = Json::parse(std::ifstream(site.path("same.json")));
+    EXPECT_EQ(same["effects"][0]["std"]["beta"], 0.03);
+    EXPECT_EQ(same["fit"]["rms_position_m_after"], 0.01);
+    EXPECT_EQ(same["covariance"]["matrix"][0][0], 0.0009);
+    // A value edited: the uncertainty still applies, the fit's figures no longer do.
+    ASSERT_TRUE(s.apply(param_action("downslope_slide.beta", 0.4)).ok);
+    ASSERT_TRUE(s.apply(save_action("model", site.path("edited.json"))).ok);
+    const Json edited = Json::parse(std::ifstream(site.path("edited.json")));
+    EXPECT_EQ(edited["effects"][0]["params"]["beta"], 0.4);
+    EXPECT_EQ(edited["effects"][0]["std"]["beta"], 0.03);
+    EXPECT_FALSE(edited.contains("fit"));
+    EXPECT_TRUE(edited.contains("covariance"));
+    // Another effect added: they describe another model, and are left out.
+    ASSERT_TRUE(s.apply(effect_on("wheel_slip", {{"alpha", "0.2"}})).ok);
+    ASSERT_TRUE(s.apply(save_action("model", site.path("other.json"))).ok);
+    const Json other = Json::parse(std::ifstream(site.path("other.json")));
+    EXPECT_EQ(other["effects"].size(), 2u);
+    EXPECT_FALSE(other["effects"][0].contains("std"));
+    EXPECT_FALSE(other.contains("covariance"));
+}
+
 TEST(EditorSession, SavingAfterUndoingALoadSavesWhatTheSessionShows) {
     // Undo restores the document's terrain and materials; a scenario saved
     // then must name the files the session shows, not the ones undone.

@@ -219,11 +219,42 @@ bool Session::finish_investigation() {
                                               rad_to_deg(f.after.overall.heading_rad.rms)});
             Document d = doc_;
             d.model = f.spec;
+            model_read_ = {f.spec, fitted_std(f), Json(), Json()};
             commit(std::move(d), "");
         }
     }
     ++view_revision_;
     return true;
+}
+
+// The model file: the edited effects, with the std, fit block and
+// covariance of the file they came from while they still describe them (the
+// same effects and parameters; the fit block only while no value changed).
+std::string Session::write_model(const std::string& path) {
+    const ModelFile& r = model_read_;
+    bool same = r.spec.effects.size() == doc_.model.effects.size();
+    for (size_t i = 0; same && i < r.spec.effects.size(); ++i) {
+        const EffectSpec &a = r.spec.effects[i], &b = doc_.model.effects[i];
+        same = a.effect == b.effect && a.name == b.name && a.target == b.target && a.formula == b.formula &&
+               a.params.size() == b.params.size();
+        for (size_t k = 0; same && k < a.params.size(); ++k) same = a.params[k].first == b.params[k].first;
+    }
+    const bool extras = std::any_of(r.std.begin(), r.std.end(), [](const ParamList& l) { return !l.empty(); }) ||
+                        !r.fit.is_null() || !r.covariance.is_null();
+    if (!same) {
+        if (extras)
+            log_.push_back({LogLine::Level::Warning,
+                            "save model: the standard deviations, fit and covariance read with the model are left "
+                            "out: the effects have changed since"});
+        return write_model_file(path, doc_.model);
+    }
+    const bool values = model_to_json(r.spec) == model_to_json(doc_.model);
+    if (!values && !r.fit.is_null())
+        log_.push_back({LogLine::Level::Info, "save model: the fit block is left out (parameters edited since the "
+                                              "fit); their standard deviations are kept"});
+    Json j = model_to_json(doc_.model, &r.std, values ? &r.fit : nullptr);
+    if (!r.covariance.is_null()) j["covariance"] = r.covariance;
+    return write_text_file(path, j.dump(2) + "\n");
 }
 
 ActionResult Session::fail(const std::string& message) {
@@ -367,8 +398,15 @@ ActionResult Session::open(const std::string& path) {
     if (!world.scenario.model_path.empty()) {
         Loaded<LoadedModel> lm = load_model(world.scenario.model_path);
         for (const Diagnostic& g : lm.warnings) log_.push_back({LogLine::Level::Warning, format(g)});
-        if (lm.ok()) d.model = lm.value->file.spec;
-        else model_message = lm.errors.empty() ? world.scenario.model_path + ": cannot read" : format(lm.errors.front());
+        if (lm.ok()) {
+            d.model = lm.value->file.spec;
+            model_read_ = lm.value->file;
+        } else {
+            model_read_ = {};
+            model_message = lm.errors.empty() ? world.scenario.model_path + ": cannot read" : format(lm.errors.front());
+        }
+    } else {
+        model_read_ = {};
     }
     job_.reset();  // a diagnosis or fit of the old scenario finishes first (its result is dropped)
     investigation_ = Investigation{};
@@ -453,6 +491,7 @@ ActionResult Session::load(const std::string& what, const std::string& path) {
         for (const Diagnostic& g : lm.warnings) log_.push_back({LogLine::Level::Warning, format(g)});
         if (!lm.ok()) return fail(errors_text(lm.errors));
         d.model = lm.value->file.spec;
+        model_read_ = lm.value->file;
         d.parked.clear();
         for (const Diagnostic& g : check_model_materials(d.model, doc_.terrain->materials, path))
             log_.push_back({LogLine::Level::Warning, format(g)});
@@ -488,7 +527,7 @@ ActionResult Session::save(const std::string& what, const std::string& path) {
     if (what == "sequence") {
         err = write_text_file(path, sequence_text());
     } else if (what == "model") {
-        err = write_model_file(path, doc_.model);
+        err = write_model(path);
     } else if (what == "scenario" || what == "session") {
         // A scenario with its own copies of what the session edited (sequence,
         // keep-out, model) beside it, and the rest named where it is.
@@ -519,7 +558,7 @@ ActionResult Session::save(const std::string& what, const std::string& path) {
         if (err.empty() && !doc_.model.effects.empty()) {
             const std::string mo = stem + ".model.json";
             s["model"] = mo;
-            err = write_model_file((folder / mo).string(), doc_.model);
+            err = write_model((folder / mo).string());
         }
         if (!doc_.materials_path.empty()) s["materials"] = relative_to(doc_.materials_path, folder);
         if (!scenario_.keepin_path.empty()) s["keepin"] = relative_to(scenario_.keepin_path, folder);

@@ -19,6 +19,7 @@
 
 #include "app/editor/rehearser.hpp"
 #include "assets/json_util.hpp"
+#include "assets/model_io.hpp"
 #include "assets/scenario_io.hpp"
 #include "assets/telemetry_io.hpp"
 #include "render/scene.hpp"
@@ -203,8 +204,12 @@ private:
     bool finish_investigation();
     void restart_rehearsal();
     ActionResult fail(const std::string& message);
+    std::string write_model(const std::string& path);
 
     Scenario scenario_;
+    // The model as last read or fitted, with what the editor does not edit
+    // (its std, fit block, covariance), written back by save (write_model()).
+    ModelFile model_read_;
     std::string session_path_;
     Json layout_ = Json::object();                 // the window's layout, kept in session files
     uint64_t layout_serial_ = 0;
