@@ -196,6 +196,11 @@ TEST_F(EditorCli, ExitCodesAndMessagesFollowTheScriptSpec) {
     r = script("load telemetry missing.csv\nexpect commands 1\n");
     EXPECT_EQ(r.code, 1);
     EXPECT_NE(r.output.find("s.txt:1:"), std::string::npos) << r.output;
+    // A SCENARIO argument that does not open is bad input (exit 2), as for traverse's verbs.
+    dir_.write("s2.txt", "append ARC length=1\n");
+    r = editor("--headless --script " + p("s2.txt") + " " + p("nope.json"));
+    EXPECT_EQ(r.code, 2) << r.output;
+    EXPECT_NE(r.output.find("nope.json"), std::string::npos) << r.output;
     // `expect error` after an action that worked is a failed expect.
     r = script("append ARC length=1\nexpect error\n");
     EXPECT_EQ(r.code, 1);

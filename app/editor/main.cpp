@@ -251,7 +251,7 @@ int run(const Args& a) {
             const ActionResult r = session.apply(open);
             if (!r.ok) {
                 std::fprintf(stderr, "%s\n", r.message.c_str());
-                if (a.headless) code = 1;  // a script cannot run on a scenario that did not open
+                if (a.headless) code = 2;  // bad input: a script cannot run on a scenario that did not open
             } else {
                 gui.remember_recent(a.scenario);
             }
