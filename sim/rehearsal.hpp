@@ -85,6 +85,15 @@ struct Event {
     Vec3 at_m{0, 0, 0};   // where it happened, site frame
 };
 
+// The codes of the events that stop a drive or are violations (Event::Kind
+// Stop and Violation), as an editor script's `expect violation CODE` names them.
+inline const std::vector<std::string>& violation_codes() {
+    static const std::vector<std::string> codes = {"off_terrain", "hole", "keepout", "blocked", "drop", "no_support",
+                                                   "nan", "effects", "turn_not_converged", "tilt", "unstable",
+                                                   "high_centre"};
+    return codes;
+}
+
 // The kinematic climbing limit: a wheel rolls onto an edge or face whose
 // contact lies less than this from straight below its axle; pushed into a
 // steeper one it is blocked. A wheel alone then climbs a vertical step of up

@@ -188,6 +188,16 @@ TEST_F(EditorCli, ExitCodesAndMessagesFollowTheScriptSpec) {
     r = script("text \"ARC length=1\n");
     EXPECT_EQ(r.code, 2);
     EXPECT_NE(r.output.find("s.txt:1:6:"), std::string::npos) << r.output;
+    // Impossible expectations are bad syntax, found before anything runs.
+    for (const char* bad : {"expect end 0 0 -1\n", "expect commands -1\n", "expect yaw 0 -2\n", "expect rms -0.1\n"}) {
+        r = script(bad);
+        EXPECT_EQ(r.code, 2) << bad << r.output;
+        EXPECT_NE(r.output.find("cannot be negative"), std::string::npos) << r.output;
+    }
+    // A violation code no event or rule has: the failure names the slip.
+    r = script("expect violation keepoot\n");
+    EXPECT_EQ(r.code, 1) << r.output;
+    EXPECT_NE(r.output.find("did you mean 'keepout'?"), std::string::npos) << r.output;
     // A failed expect: exit 1, "FILE:LINE: expected ..., found ...".
     r = script("append ARC length=1\nexpect commands 5\n");
     EXPECT_EQ(r.code, 1);

@@ -1,5 +1,10 @@
 #include "app/editor/script.hpp"
 
+#include "assets/json_util.hpp"  // edit_distance
+#include "sim/check.hpp"
+#include "sim/rehearsal.hpp"
+
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 
@@ -114,7 +119,23 @@ std::string check_expectation(const Session& s, const Expectation& e) {
                      (v.command < 0 ? std::string("start") : "command " + std::to_string(v.command + 1)) + ")";
         }
         if (hit) return "";
-        return "expected a violation '" + e.code + "', found " + (found.empty() ? std::string("none") : found);
+        // A code no event or rule has (a typing slip) is named as such.
+        std::vector<std::string> known = violation_codes();
+        for (const char* c : {rule::kKeepout, rule::kKeepin, rule::kTilt, rule::kStability, rule::kJointLimit,
+                              rule::kLiftOff, rule::kSettle, rule::kTerrain, rule::kStopped, rule::kClearance, rule::kGoal})
+            known.push_back(c);
+        std::string unknown;
+        if (std::find(known.begin(), known.end(), e.code) == known.end()) {
+            unknown = " ('" + e.code + "' is no event's or rule's code";
+            for (const std::string& c : known)
+                if (edit_distance(c, e.code) <= 2) {
+                    unknown += ": did you mean '" + c + "'?";
+                    break;
+                }
+            unknown += ")";
+        }
+        return "expected a violation '" + e.code + "'" + unknown + ", found " +
+               (found.empty() ? std::string("none") : found);
     }
     default:
         return "";

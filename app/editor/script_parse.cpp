@@ -345,6 +345,7 @@ bool LineParser::parse(ScriptStep& step) {
             e.kind = Expectation::Kind::Commands;
             int n = 0;
             if (!integer(2, n, "N") || !at_most(3, "expect commands N")) return false;
+            if (n < 0) return fail(2, "a command count cannot be negative, found " + t_[2].text);
             e.a = n;
         } else if (what == "end") {
             e.kind = Expectation::Kind::End;
@@ -352,12 +353,14 @@ bool LineParser::parse(ScriptStep& step) {
             if (!number(2, e.a, "X") || !number(3, e.b, "Y")) return false;
             if (t_.size() > 4 && !number(4, e.tol, "TOL")) return false;
             if (!at_most(5, "expect end X Y [TOL]")) return false;
+            if (e.tol < 0) return fail(4, "a tolerance cannot be negative, found " + t_[4].text + " (metres)");
         } else if (what == "yaw") {
             e.kind = Expectation::Kind::Yaw;
             e.tol = 1.0;
             if (!number(2, e.a, "DEG")) return false;
             if (t_.size() > 3 && !number(3, e.tol, "TOL")) return false;
             if (!at_most(4, "expect yaw DEG [TOL]")) return false;
+            if (e.tol < 0) return fail(3, "a tolerance cannot be negative, found " + t_[3].text + " (degrees)");
         } else if (what == "violation") {
             e.kind = Expectation::Kind::Violation;
             if (!need(3, "expect violation CODE") || !at_most(3, "expect violation CODE")) return false;
@@ -365,6 +368,7 @@ bool LineParser::parse(ScriptStep& step) {
         } else if (what == "rms") {
             e.kind = Expectation::Kind::Rms;
             if (!number(2, e.a, "M (metres)") || !at_most(3, "expect rms M")) return false;
+            if (e.a < 0) return fail(2, "an RMS error cannot be negative, found " + t_[2].text);
         } else if (what == "candidate") {
             e.kind = Expectation::Kind::Candidate;
             if (!need(3, "expect candidate EFFECT") || !at_most(3, "expect candidate EFFECT")) return false;
