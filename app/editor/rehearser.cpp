@@ -2,7 +2,9 @@
 
 #include "assets/model_io.hpp"
 
+#include <algorithm>
 #include <chrono>
+#include <iterator>
 
 namespace traverse::editor {
 
@@ -54,7 +56,9 @@ std::vector<RuleViolation> editor_rule_violations(const Rehearsal& r, const Rove
     rules.keepout = rules.tilt = rules.stability = rules.joint_limit = rules.lift_off = rules.settle = false;
     rules.clearance = false;
     std::vector<RuleViolation> v = check_rehearsal(r, ctx, rules);
-    std::erase_if(v, [](const RuleViolation& x) { return x.code != rule::kKeepin && x.code != rule::kGoal; });
+    std::erase_if(v, [](const RuleViolation& x) {
+        return std::find(std::begin(kEditorRuleCodes), std::end(kEditorRuleCodes), x.code) == std::end(kEditorRuleCodes);
+    });
     return v;
 }
 

@@ -63,6 +63,8 @@ struct RehearsalResult {
 // rules with the rover's defaults, sim/check.hpp; `traverse check` with a
 // rules file judges more). On the drive as given: the editor's halts at a
 // keep-out zone, check's does not. Empty corridors and no goal: nothing to judge.
+// The rule codes editor_rule_violations gives: the rules the events do not judge.
+inline constexpr const char* kEditorRuleCodes[] = {rule::kKeepin, rule::kGoal};
 std::vector<RuleViolation> editor_rule_violations(const Rehearsal& r, const RoverModel& rover,
                                                   const std::vector<Zone>& keepin, const std::optional<Goal>& goal);
 

@@ -1,7 +1,6 @@
 #include "app/editor/script.hpp"
 
 #include "assets/json_util.hpp"  // edit_distance
-#include "sim/check.hpp"
 #include "sim/rehearsal.hpp"
 
 #include <algorithm>
@@ -119,11 +118,9 @@ std::string check_expectation(const Session& s, const Expectation& e) {
                      (v.command < 0 ? std::string("start") : "command " + std::to_string(v.command + 1)) + ")";
         }
         if (hit) return "";
-        // A code no event or rule has (a typing slip) is named as such.
+        // A code no event or rule here has (a typing slip) is named as such.
         std::vector<std::string> known = violation_codes();
-        for (const char* c : {rule::kKeepout, rule::kKeepin, rule::kTilt, rule::kStability, rule::kJointLimit,
-                              rule::kLiftOff, rule::kSettle, rule::kTerrain, rule::kStopped, rule::kClearance, rule::kGoal})
-            known.push_back(c);
+        known.insert(known.end(), std::begin(kEditorRuleCodes), std::end(kEditorRuleCodes));
         std::string unknown;
         if (std::find(known.begin(), known.end(), e.code) == known.end()) {
             unknown = " ('" + e.code + "' is no event's or rule's code";
