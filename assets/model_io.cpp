@@ -115,12 +115,12 @@ Loaded<ModelFile> model_from_json(const Json& j, const std::string& file) {
                 if (v < 0) r.error(path + "/std/" + key, "a standard deviation must not be negative, found " + Json(v).dump());
             if (s.effect != "custom")
                 for (size_t k = 0; k < mf.spec.effects.size(); ++k)
-                        if (mf.spec.effects[k].effect == s.effect) {
-                            out.warnings.push_back({file, 0, 0, path + "/effect",
-                                                    s.effect + " is listed twice (effects " + std::to_string(k) +
-                                                        " and " + std::to_string(i) + "): both apply, one after the other"});
-                            break;
-                        }
+                    if (mf.spec.effects[k].effect == s.effect) {
+                        out.warnings.push_back({file, 0, 0, path + "/effect",
+                                                s.effect + " is listed twice (effects " + std::to_string(k) + " and " +
+                                                    std::to_string(i) + "): both apply, one after the other"});
+                        break;
+                    }
             if (const Json* f = r.member(e, path, "fixed", false)) {
                 if (!f->is_array()) {
                     r.error(path + "/fixed", "expected a list of parameter names the fit keeps, e.g. [\"s_lf\"]");
