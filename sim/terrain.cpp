@@ -233,6 +233,39 @@ std::optional<Terrain> Terrain::build(const HeightGrid& g, std::string* error) {
             if (!std::isfinite(bp.above)) continue;
             grid->block_plane[size_t(bj) * size_t(grid->bcols) + size_t(bi)] = bp;
         }
+    // The cell blocks' bands: the block plane's slope, through the middle of
+    // the block's nodes (its own and the next block's first row and column,
+    // which its last cells reach), half their spread about it.
+    grid->cell_band.assign(size_t(grid->bcols) * size_t(grid->brows), {});
+    for (int bj = 0; bj < grid->brows; ++bj)
+        for (int bi = 0; bi < grid->bcols; ++bi) {
+            const Grid::BlockPlane& bp = grid->block_plane[size_t(bj) * size_t(grid->bcols) + size_t(bi)];
+            if (!std::isfinite(bp.above)) continue;
+            const int ca = bi * B, cb = std::min(g.cols, ca + B + 1), ra = bj * B, rb = std::min(g.rows, ra + B + 1);
+            auto misses = [&](double zc, double* lo, double* hi) {
+                *lo = 0.0;
+                *hi = 0.0;
+                for (int r = ra; r < rb; ++r)
+                    for (int c = ca; c < cb; ++c) {
+                        const float z = grid->z[size_t(r) * size_t(g.cols) + size_t(c)];
+                        if (std::isnan(z)) continue;
+                        const double d = double(z) - (zc + double(bp.gx) * ((c - ca) * g.dx_m) + double(bp.gy) * ((r - ra) * g.dy_m));
+                        *lo = std::min(*lo, d);
+                        *hi = std::max(*hi, d);
+                    }
+            };
+            double lo, hi;
+            misses(double(bp.zc), &lo, &hi);
+            Grid::CellBand band;
+            band.zc = float(double(bp.zc) + 0.5 * (lo + hi));
+            band.gx = bp.gx;
+            band.gy = bp.gy;
+            // The spread about the plane as stored (in float), rounded up.
+            misses(double(band.zc), &lo, &hi);
+            band.half = std::nextafter(float(std::max(-lo, hi)), std::numeric_limits<float>::infinity());
+            if (!std::isfinite(band.zc) || !std::isfinite(band.half)) continue;
+            grid->cell_band[size_t(bj) * size_t(grid->bcols) + size_t(bi)] = band;
+        }
     t.grid_ = std::move(grid);
     t.lazy_ = std::make_shared<LazyMesh>();
     t.cell_ = std::max(std::abs(g.dx_m), std::abs(g.dy_m));
@@ -692,7 +725,7 @@ std::optional<double> Terrain::grid_height_at(double x, double y, Vec3* normal) 
 // further than best + margin from the scan's point, so further than
 // best + margin - shift from this one. The answer is the full scan's.
 namespace {
-constexpr double kGridGatherMarginM = 0.02;
+constexpr double kGridGatherMarginM = 0.015;
 }
 
 double Terrain::grid_cell_lower_bound(int c, int r, const Vec3& p, double reach) const {
@@ -798,27 +831,61 @@ SurfacePoint Terrain::grid_closest_point(const Vec3& p, double max_distance_m, C
         if (umax >= 0 && vmax >= 0 && umin <= g.cols - 1 && vmin <= g.rows - 1) {
             const int c0 = std::clamp(int(std::floor(umin)), 0, g.cols - 2), c1 = std::clamp(int(std::floor(umax)), 0, g.cols - 2);
             const int r0 = std::clamp(int(std::floor(vmin)), 0, g.rows - 2), r1 = std::clamp(int(std::floor(vmax)), 0, g.rows - 2);
-            for (int r = r0; r <= r1; ++r) {
-                // Cells within best + margin are gathered (best shrinking as
-                // the scan goes, so the gathered set covers the final one's).
-                const double reach = best + kGridGatherMarginM + slack;
-                const double ya = g.y0 + r * g.dy, yb = ya + g.dy;
-                const double ey = std::max({0.0, std::min(ya, yb) - p.y(), p.y() - std::max(ya, yb)});
-                if (ey > reach) continue;
-                // The cells of this row within the disk of radius reach about p.
-                const double half = std::sqrt(std::max(0.0, reach * reach - ey * ey));
-                const double ra = (p.x() - half - g.x0) / g.dx, rb = (p.x() + half - g.x0) / g.dx;
-                const int rc0 = std::max(c0, int(std::floor(std::min(ra, rb))));
-                const int rc1 = std::min(c1, int(std::floor(std::max(ra, rb))));
-                for (int c = rc0; c <= rc1; ++c) {
-                    const double lb = grid_cell_lower_bound(c, r, p, best + kGridGatherMarginM + slack);
-                    if (lb > best + kGridGatherMarginM + slack) continue;
-                    cache.triangles.push_back(uint32_t(r) * row_cells + uint32_t(c));
-                    // Rounded down, so the stored bound stays a bound.
-                    cache.lower_bound_m.push_back(std::max(0.0f, std::nextafter(float(lb), 0.0f)));
-                    if (lb <= best + slack) test_cell(c, r);
+            // The cells of a row within a horizontal distance `radius` of (x, y).
+            auto row_span = [&](double ya, double yb, double x, double y, double radius, int* ca, int* cb) {
+                const double ey = std::max({0.0, std::min(ya, yb) - y, y - std::max(ya, yb)});
+                if (ey > radius) return false;
+                const double half = std::sqrt(std::max(0.0, radius * radius - ey * ey));
+                const double ra = (x - half - g.x0) / g.dx, rb = (x + half - g.x0) / g.dx;
+                *ca = std::max(*ca, int(std::floor(std::min(ra, rb))));
+                *cb = std::min(*cb, int(std::floor(std::max(ra, rb))));
+                return *ca <= *cb;
+            };
+            constexpr int B = Grid::kBlock;
+            for (int bj = r0 / B; bj <= r1 / B; ++bj)
+                for (int bi = c0 / B; bi <= c1 / B; ++bi) {
+                    // Cells within best + margin are gathered (best shrinking as
+                    // the scan goes, so the gathered set covers the final one's).
+                    const double reach = best + kGridGatherMarginM + slack;
+                    // The block's band: a point q of it is within half
+                    // vertically of the plane point q0 over it, and
+                    // |p - q0| >= sqrt(d0^2 + hd^2) (d0 p's distance from the
+                    // plane, hd q0's horizontal distance from p's foot f on
+                    // it), so only cells within sqrt((reach + half)^2 - d0^2)
+                    // of f horizontally can come within reach.
+                    const Grid::CellBand& band = g.cell_band[size_t(bj) * size_t(g.bcols) + size_t(bi)];
+                    double fx = p.x(), fy = p.y(), foot_radius = -1.0;
+                    if (std::isfinite(band.half)) {
+                        const double gx = band.gx, gy = band.gy;
+                        const double h = p.z() - (double(band.zc) + gx * (p.x() - (g.x0 + bi * B * g.dx)) +
+                                                  gy * (p.y() - (g.y0 + bj * B * g.dy)));
+                        const double n2 = 1.0 + gx * gx + gy * gy;
+                        const double R = reach + double(band.half) + 1e-9;
+                        const double d0sq = h * h / n2;
+                        if (d0sq > R * R) continue;
+                        foot_radius = std::sqrt(R * R - d0sq) + 1e-9;
+                        fx = p.x() + gx * h / n2;
+                        fy = p.y() + gy * h / n2;
+                    }
+                    const int cb0 = std::max(c0, bi * B), cb1 = std::min(c1, bi * B + B - 1);
+                    const int rb0 = std::max(r0, bj * B), rb1 = std::min(r1, bj * B + B - 1);
+                    for (int r = rb0; r <= rb1; ++r) {
+                        const double ya = g.y0 + r * g.dy, yb = ya + g.dy;
+                        // The cells of this row within the disk of radius reach
+                        // about p, and within the foot's disk.
+                        int rc0 = cb0, rc1 = cb1;
+                        if (!row_span(ya, yb, p.x(), p.y(), reach, &rc0, &rc1)) continue;
+                        if (foot_radius >= 0 && !row_span(ya, yb, fx, fy, foot_radius, &rc0, &rc1)) continue;
+                        for (int c = rc0; c <= rc1; ++c) {
+                            const double lb = grid_cell_lower_bound(c, r, p, best + kGridGatherMarginM + slack);
+                            if (lb > best + kGridGatherMarginM + slack) continue;
+                            cache.triangles.push_back(uint32_t(r) * row_cells + uint32_t(c));
+                            // Rounded down, so the stored bound stays a bound.
+                            cache.lower_bound_m.push_back(std::max(0.0f, std::nextafter(float(lb), 0.0f)));
+                            if (lb <= best + slack) test_cell(c, r);
+                        }
+                    }
                 }
-            }
         }
         cache.gather_centre_local = p;
         cache.gather_radius_m = best + kGridGatherMarginM;

@@ -189,6 +189,16 @@ private:
             float zc = 0, gx = 0, gy = 0, above = std::numeric_limits<float>::infinity();
         };
         std::vector<BlockPlane> block_plane;
+        // Per block of kBlock x kBlock cells (cells i * kBlock .. + kBlock - 1,
+        // so nodes to i * kBlock + kBlock; block (i, j) at j * bcols + i): a
+        // band every point of its triangles lies in, |z - (zc + gx (x - xc) +
+        // gy (y - yc))| <= half, (xc, yc) its first node; half = inf without
+        // one. The wheel query's scan skips the cells of a block whose band is
+        // out of reach and visits only those near p's foot on it.
+        struct CellBand {
+            float zc = 0, gx = 0, gy = 0, half = std::numeric_limits<float>::infinity();
+        };
+        std::vector<CellBand> cell_band;
     };
     struct GridTriangles;  // the triangles of one cell (terrain.cpp)
     struct LazyMesh;       // a grid's vertices and triangles, made for rendering
