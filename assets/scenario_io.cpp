@@ -81,7 +81,11 @@ Loaded<Scenario> load_scenario(const std::string& path, FrameConvention frame) {
             dst = resolve_path(dir, *v);
             std::error_code ec;
             if (!std::filesystem::exists(dst, ec))
-                r.error(std::string("/") + key, "file not found: " + dst);
+                r.error(std::string("/") + key,
+                        "file not found: " + dst +
+                            (v->find('\\') != std::string::npos
+                                 ? " (the path has '\\', a Windows separator: write folders with '/', e.g. sub/drive.seq)"
+                                 : ""));
         }
     };
     file_field("terrain", true, s.terrain_path);
@@ -142,14 +146,11 @@ Loaded<Scenario> load_scenario(const std::string& path, FrameConvention frame) {
     return out;
 }
 
-namespace {
-
-// The first pair of non-adjacent edges (i, i+1) and (j, j+1) of a closed ring
-// that cross, if any: edges bucketed on a grid of about one cell per edge, so
-// a ring of a million positions is checked in about linear time. A ring
-// whose edges pile up in a few cells (positions repeated over and over) is
-// checked for at most 20 million edge pairs, then let through unchecked.
-std::optional<std::pair<size_t, size_t>> self_crossing(const Ring& ring) {
+// Edges bucketed on a grid of about one cell per edge, so a ring of a
+// million positions is checked in about linear time. A ring whose edges pile
+// up in a few cells (positions repeated over and over) is checked for at most
+// 20 million edge pairs, then let through unchecked.
+std::optional<std::pair<size_t, size_t>> ring_self_crossing(const Ring& ring) {
     const size_t n = ring.size();
     if (n < 4) return std::nullopt;
     Vec2 lo = ring[0], hi = ring[0];
@@ -181,6 +182,8 @@ std::optional<std::pair<size_t, size_t>> self_crossing(const Ring& ring) {
             }
     return std::nullopt;
 }
+
+namespace {
 
 bool read_ring(JsonReader& r, const Json& j, const std::string& path, Ring& ring, std::vector<Diagnostic>& warnings) {
     if (!j.is_array()) {
@@ -215,7 +218,7 @@ bool read_ring(JsonReader& r, const Json& j, const std::string& path, Ring& ring
         r.error(path, "a ring needs at least three distinct positions");
         return false;
     }
-    if (const auto x = self_crossing(ring)) {
+    if (const auto x = ring_self_crossing(ring)) {
         const auto [i, k] = *x;
         char buf[320];
         std::snprintf(buf, sizeof buf,
@@ -298,15 +301,29 @@ Loaded<std::vector<Zone>> load_zones(const std::string& path, const char* name_p
         const Json* geom = r.member(f, fp, "geometry", true);
         if (!geom) continue;
         Zone z;
-        if (const Json* props = f.is_object() && f.contains("properties") ? &f["properties"] : nullptr;
-            props && props->is_object() && props->contains(name_property) && (*props)[name_property].is_string())
+        const bool materials = std::strcmp(name_property, "material") == 0;
+        const Json* props = f.is_object() && f.contains("properties") && f["properties"].is_object() ? &f["properties"] : nullptr;
+        // The other kind's property: a keep-out file given as the materials
+        // map, or the other way round.
+        const char* other = materials ? "name" : "material";
+        const bool has_other = props && props->contains(other) && (*props)[other].is_string();
+        if (props && props->contains(name_property) && (*props)[name_property].is_string())
             z.name = (*props)[name_property].get<std::string>();
-        else
-            z.name = std::string(std::strcmp(name_property, "material") == 0 ? "" : "zone ") + std::to_string(i);
-        if (std::strcmp(name_property, "material") == 0 && z.name.empty()) {
-            r.error(fp + "/properties/material", "a materials feature needs properties.material (e.g. \"sand\")");
+        else if (!materials)
+            z.name = "zone " + std::to_string(i);
+        if (materials && z.name.empty()) {
+            r.error(fp + "/properties/material",
+                    std::string("a materials feature needs properties.material (e.g. \"sand\")") +
+                        (has_other ? "; this one has properties.name, as a keep-out zone does: is this the keep-out "
+                                     "file given as \"materials\"?"
+                                   : ""));
             continue;
         }
+        if (!materials && has_other && !(props->contains("name") && (*props)["name"].is_string()))
+            out.warnings.push_back({path, 0, 0, fp + "/properties",
+                                    "a keep-out feature with properties.material but no properties.name, as a "
+                                    "materials patch has: is this the materials file given as \"keepout\"? Taken as "
+                                    "keep-out zone '" + z.name + "'"});
         auto gtype = r.string(*geom, fp + "/geometry", "type", true);
         const Json* coords = r.member(*geom, fp + "/geometry", "coordinates", true);
         if (!gtype || !coords) continue;

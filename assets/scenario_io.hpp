@@ -11,6 +11,7 @@
 #include <optional>
 
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace traverse {
@@ -45,6 +46,11 @@ Loaded<std::vector<Zone>> load_zones(const std::string& path, const char* name_p
 // The zones as the GeoJSON text load_zones reads back (MultiPolygons, rings
 // closed, each zone's name under `name_property`).
 std::string zones_geojson_text(const std::vector<Zone>& zones, const char* name_property);
+
+// The first pair of non-adjacent edges (i, i+1) and (j, j+1) of a closed
+// ring that cross, if any (the zone reader refuses such a ring: a
+// self-crossing outline has no clear inside).
+std::optional<std::pair<size_t, size_t>> ring_self_crossing(const Ring& ring);
 
 // Frame conversion of a site position/heading between conventions.
 Vec3 to_convention(const Vec3& p_site, FrameConvention f);

@@ -112,6 +112,18 @@ TEST_F(Cli, BadScenarioNamesTheField) {
     EXPECT_NE(r.output.find("/start/x"), std::string::npos) << r.output;
 }
 
+// A scenario written on Windows names its files with backslashes: the
+// missing file's error says to write '/'.
+TEST_F(Cli, AWindowsPathIsMissingWithAHintAtTheSeparator) {
+    fs::create_directories(dir_ / "sub");
+    std::ofstream(dir_ / "sub" / "drive.seq") << "ARC length=1\n";
+    std::ofstream(dir_ / "w.json") << R"({"terrain": "flat.obj", "rover": "mer", "sequence": "sub\\drive.seq", "start": {"x": 0, "y": 0}})";
+    const CliRun r = run_traverse("rehearse " + (dir_ / "w.json").string());
+    EXPECT_EQ(r.code, 2) << r.output;
+    EXPECT_NE(r.output.find("/sequence"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("write folders with '/'"), std::string::npos) << r.output;
+}
+
 TEST_F(Cli, KeepOutViolationIsExit1AndKeepsThePath) {
     std::ofstream(dir_ / "zones.geojson")
         << R"({"type": "FeatureCollection", "features": [{"type": "Feature", "properties": {"name": "dune"},)"

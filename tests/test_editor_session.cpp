@@ -13,11 +13,13 @@
 
 #include "assets/dem_write.hpp"
 #include "assets/model_io.hpp"
+#include "assets/scenario_io.hpp"
 #include "sequence/parser.hpp"
 #include "sim/effects.hpp"
 #include "sim/rehearsal.hpp"
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include <chrono>
 #include <cmath>
@@ -593,6 +595,41 @@ TEST(EditorSession, MovingAKeepOutVertexOntoThePathIsAViolationAndBackIsClean) {
     r = s.apply(keepout_move("rock", 0, 0, 0));
     EXPECT_FALSE(r.ok);
     EXPECT_NE(r.message.find("rock"), std::string::npos) << r.message;
+}
+
+// A zone the editor makes must be one the zone reader takes back: an outline
+// whose edges cross (a bow tie) is refused when added or made by a moved
+// vertex, the zone stays as it was, and the saved scenario opens again.
+TEST(EditorSession, AKeepOutOutlineThatWouldCrossItselfIsRefused) {
+    Site site;
+    ASSERT_TRUE(site.ok());
+    site.rock_zone();
+    Session s;
+    open_and_wait(s, site.scenario("ARC length=3\n", 0, 0, -60, R"("keepout": "keepout.geojson", )"));
+    // A symmetric bow tie encloses no net area, but the reason is its crossing.
+    ActionResult r = s.apply(keepout_add("bow", {{5, 5}, {6, 6}, {6, 5}, {5, 6}}));
+    EXPECT_FALSE(r.ok);
+    EXPECT_NE(r.message.find("cross itself"), std::string::npos) << r.message;
+    EXPECT_EQ(r.message.find("no area"), std::string::npos) << r.message;
+    // Vertex 3 of the square x 1..2, y 1..2 moved from (2, 2) to (2, 0): the
+    // edge to vertex 4 (1, 2) now crosses the edge from (1, 1) to (2, 1).
+    r = s.apply(keepout_move("rock", 3, 2.0, 0.0));
+    EXPECT_FALSE(r.ok);
+    EXPECT_NE(r.message.find("cross itself"), std::string::npos) << r.message;
+    ASSERT_EQ(s.document().keepout.size(), 1u);
+    ASSERT_EQ(s.document().keepout[0].parts.size(), 1u);
+    EXPECT_EQ(s.document().keepout[0].parts[0].outer[2], Vec2(2, 2));
+    // A move that keeps the outline simple is still taken.
+    ASSERT_TRUE(s.apply(keepout_move("rock", 3, 2.5, 2.5)).ok);
+    ASSERT_TRUE(s.apply(save_action("scenario", site.path("saved/s.json"))).ok);
+    Loaded<std::vector<Zone>> back = load_zones(site.path("saved/s.keepout.geojson"), "name");
+    EXPECT_TRUE(back.ok()) << (back.errors.empty() ? "" : back.errors.front().message);
+    // And the start heading is saved as it was written, not through radians.
+    Loaded<Scenario> sc = load_scenario(site.path("saved/s.json"));
+    ASSERT_TRUE(sc.ok());
+    std::ifstream in(site.path("saved/s.json"));
+    const nlohmann::json j = nlohmann::json::parse(in);
+    EXPECT_EQ(j["start"]["yaw_deg"].get<double>(), -60.0) << j["start"].dump();
 }
 
 TEST(EditorSession, KeepOutOnTheDefaultSiteFollowsTheMovedVertex) {

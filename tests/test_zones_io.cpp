@@ -149,6 +149,32 @@ TEST(ZonesIo, AnUnclosedRingIsReadAsClosedWithAWarning) {
     fs::remove(path);
 }
 
+// A keep-out file given as the materials map (its features have a name, no
+// material) is refused saying so; a materials file given as the keep-out
+// zones is taken (a zone needs no name) with a warning that says what it
+// looks like.
+TEST(ZonesIo, AKeepOutFileAsMaterialsOrMaterialsAsKeepOutIsCalledOut) {
+    const fs::path path = fs::temp_directory_path() / ("traverse-swapped-" + std::to_string(::getpid()) + ".geojson");
+    auto write = [&](const char* props) {
+        std::ofstream(path) << R"({"type": "FeatureCollection", "features": [{"type": "Feature", "properties": )" << props
+                            << R"(, "geometry": {"type": "Polygon", "coordinates": [[[0, 0], [2, 0], [2, 2], [0, 0]]]}}]})";
+    };
+    write(R"({"name": "crater floor"})");
+    const auto as_materials = load_zones(path.string(), "material");
+    ASSERT_FALSE(as_materials.ok());
+    EXPECT_NE(as_materials.errors.front().message.find("keep-out file"), std::string::npos) << format(as_materials.errors.front());
+    EXPECT_EQ(as_materials.errors.front().where, "/features/0/properties/material");
+    EXPECT_TRUE(load_zones(path.string(), "name").warnings.empty());
+    write(R"({"material": "sand"})");
+    const auto as_keepout = load_zones(path.string(), "name");
+    ASSERT_TRUE(as_keepout.ok());
+    ASSERT_EQ(as_keepout.warnings.size(), 1u);
+    EXPECT_NE(as_keepout.warnings.front().message.find("materials file"), std::string::npos) << format(as_keepout.warnings.front());
+    EXPECT_TRUE(load_zones(path.string(), "material").ok());
+    EXPECT_TRUE(load_zones(path.string(), "material").warnings.empty());
+    fs::remove(path);
+}
+
 // A goal or a keep-in corridor the terrain does not reach is almost always a
 // typo or the wrong frame: a warning names it with the terrain's extent (the
 // check still runs).

@@ -7,6 +7,7 @@
 #include "assets/json_util.hpp"
 #include "assets/model_io.hpp"
 #include "assets/rover_io.hpp"
+#include "assets/scenario_io.hpp"  // ring_self_crossing
 #include "assets/terrain_io.hpp"
 #include "assets/trajectory_io.hpp"
 #include "sequence/parser.hpp"
@@ -24,6 +25,16 @@ namespace traverse::editor {
 namespace fs = std::filesystem;
 
 namespace {
+
+// Why a zone outline cannot be saved as the zone reader would read it back:
+// its edges cross (a self-crossing outline has no clear inside), or "".
+std::string crossing_problem(const Ring& ring) {
+    const auto x = ring_self_crossing(ring);
+    if (!x) return "";
+    const auto [i, k] = *x;
+    return "the outline would cross itself (its edge from vertex " + std::to_string(i + 1) + " crosses the edge from vertex " +
+           std::to_string(k + 1) + "); a self-crossing outline has no clear inside -- order the vertices round the zone";
+}
 
 std::string number(double v) {
     std::ostringstream s;
@@ -546,7 +557,9 @@ ActionResult Session::save(const std::string& what, const std::string& path) {
         s["terrain"] = relative_to(doc_.terrain_path, folder);
         std::error_code ec;
         s["rover"] = fs::exists(doc_.rover_spec, ec) ? relative_to(doc_.rover_spec, folder) : doc_.rover_spec;
-        s["start"] = {{"x", start_.x_m}, {"y", start_.y_m}, {"yaw_deg", rad_to_deg(start_.yaw_rad)}};
+        // The heading as it was typed: 60 degrees read and written back is
+        // 59.99999999999999 through radians; nine decimals are a nanodegree.
+        s["start"] = {{"x", start_.x_m}, {"y", start_.y_m}, {"yaw_deg", std::round(rad_to_deg(start_.yaw_rad) * 1e9) / 1e9}};
         const std::string seq = stem + ".seq";
         s["sequence"] = seq;
         err = write_text_file((folder / seq).string(), sequence_text());
@@ -772,6 +785,7 @@ ActionResult Session::edit_document(const Action& a, Document& d) {
         for (const Zone& z : d.keepout)
             if (z.name == a.name) return {false, "keepout add " + a.name + ": a zone of that name exists"};
         if (a.points.size() < 3) return {false, "keepout add " + a.name + ": a zone needs at least 3 vertices"};
+        if (std::string e = crossing_problem(a.points); !e.empty()) return {false, "keepout add " + a.name + ": " + e};
         double area2 = 0.0;  // twice the signed area (shoelace)
         for (size_t i = 0; i < a.points.size(); ++i) {
             const Vec2 &p = a.points[i], &q = a.points[(i + 1) % a.points.size()];
@@ -802,7 +816,11 @@ ActionResult Session::edit_document(const Action& a, Document& d) {
         int k = a.index;
         for (PolygonPart& p : it->parts) {
             if (k >= 1 && k <= int(p.outer.size())) {
-                p.outer[k - 1] = a.point;
+                Ring moved = p.outer;
+                moved[k - 1] = a.point;
+                if (std::string e = crossing_problem(moved); !e.empty())
+                    return {false, "keepout move " + a.name + " " + std::to_string(a.index) + ": " + e};
+                p.outer = std::move(moved);
                 update_bounds(*it);
                 return {};
             }
