@@ -328,7 +328,7 @@ void print_check(const CheckRun& run, bool quiet) {
                             p.lo, p.hi, p.count);
         const Vec3 c = to_convention(Vec3(s.ellipse.x_m, s.ellipse.y_m, 0), run.frame);
         std::printf("  end 95%% ellipse: centre (%.3f, %.3f), semi-axes %.3f x %.3f m, major axis at %.1f deg\n", c.x(),
-                    c.y(), s.ellipse.semi_major_m, s.ellipse.semi_minor_m, s.ellipse.angle_deg);
+                    c.y(), s.ellipse.semi_major_m, s.ellipse.semi_minor_m, ellipse_angle_deg(s.ellipse.angle_deg, run.frame));
     } else if (run.spec && run.dispersion.end > run.dispersion.first) {
         std::printf("dispersion shard %d/%d: samples %d..%d of %d in %.2f s (merge the shards with "
                     "traverse merge-dispersion)\n",
@@ -340,9 +340,11 @@ void print_check(const CheckRun& run, bool quiet) {
                     run.dispersion.shard_index, run.dispersion.shard_count, run.dispersion.samples,
                     run.dispersion.shard_count);
     }
-    std::printf("check %s: %s (%zu violation%s%s)\n", w.scenario.file.c_str(), run.passed ? "PASSED" : "FAILED", count,
-                count == 1 ? "" : "s",
-                run.summary && !run.summary->failed.empty() ? ", dispersion above the allowed probability" : "");
+    // The nominal drive's violations and, apart, the dispersion's limits exceeded.
+    const size_t over = run.summary ? run.summary->failed.size() : 0;
+    std::string tally = std::to_string(count) + " violation" + (count == 1 ? "" : "s") + (over ? " of the nominal drive" : "");
+    if (over) tally += ", " + std::to_string(over) + " dispersion limit" + (over == 1 ? "" : "s") + " exceeded";
+    std::printf("check %s: %s (%s)\n", w.scenario.file.c_str(), run.passed ? "PASSED" : "FAILED", tally.c_str());
 }
 
 // ---- replaying a record ------------------------------------------------------

@@ -21,10 +21,11 @@ namespace fs = std::filesystem;
 void add_drive_options(CLI::App* sub, DriveArgs& a, bool campaign) {
     sub->add_option("scenario", a.scenario, "scenario.json")->check(CLI::ExistingFile);
     sub->add_option("--telemetry", a.telemetry, "telemetry CSV (visual odometry) of the drive")->check(CLI::ExistingFile);
-    if (campaign)
-        sub->add_option("--campaign", a.campaign,
-                        "campaign JSON: many scenario + telemetry pairs, one model for all")
-            ->check(CLI::ExistingFile);
+    // A verb of one drive (compare) takes --campaign only to say it does not:
+    // the option is hidden from its help.
+    CLI::Option* c = sub->add_option("--campaign", a.campaign, "campaign JSON: many scenario + telemetry pairs, one model for all");
+    if (campaign) c->check(CLI::ExistingFile);
+    else c->group("");
     sub->add_option("--frame", a.frame, "pose convention of the inputs: site or mer")
         ->check(CLI::IsMember({"site", "mer"}));
     sub->add_option("--telemetry-frame", a.telemetry_frame,

@@ -32,7 +32,7 @@ struct DriveArgs {
     int threads = 0;
     bool quiet = false;
 };
-// Adds SCENARIO, --telemetry, --campaign (when allowed), --frame, --step-m, --threads, --quiet.
+// Adds SCENARIO, --telemetry, --campaign (hidden from the help when not allowed), --frame, --step-m, --threads, --quiet.
 void add_drive_options(CLI::App* sub, DriveArgs& a, bool campaign);
 
 // The drives, with the worlds that own their terrains and rovers.

@@ -203,7 +203,7 @@ Verb add_compare_verb(CLI::App& app) {
         "compare", "compare the model's rehearsal with measured poses (visual odometry) at equal (command, progress): "
                    "errors along/cross-track, height and heading overall and per command, pictures of where the "
                    "model fails, a report; appends to the investigation's history");
-    add_drive_options(sub, a->drive, true);
+    add_drive_options(sub, a->drive, false);
     auto* model = sub->add_option("--model", a->model, "effects model (slip) JSON; default: the scenario's model");
     sub->add_flag("--no-slip", a->no_slip, "rigid no-slip kinematics (ignore the scenario's model)")->excludes(model);
     sub->add_option("--out", a->out, "output folder (created)");

@@ -5,6 +5,7 @@
 
 #include "assets/trajectory_io.hpp"
 
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <unistd.h>
@@ -99,7 +100,15 @@ int run_fit(const FitArgs& a) {
         return 1;
     }
     if (a.out.empty()) {
-        if (!a.drive.quiet) std::printf("(no --out: the fitted model was not written)\n");
+        // No model file, but a history named with --history still gets the
+        // step (its entry holds the fitted model itself).
+        const bool history = !a.no_history && !a.history.empty();
+        if (!a.drive.quiet)
+            std::printf("(no --out: the fitted model was not written%s)\n",
+                        history || a.no_history ? "" : ", nor a history entry: give --history FILE for one");
+        if (history)
+            record_history(a.history, "fit", !a.label.empty() ? a.label : model_label(f.spec), *d, "", f.spec,
+                           f.after.overall, a.drive.quiet);
         return 0;
     }
     // The model file: fitted values, their std, and the fit block.
@@ -140,7 +149,30 @@ int run_fit(const FitArgs& a) {
         std::error_code ec;
         std::filesystem::create_directories(std::filesystem::path(a.out).parent_path(), ec);
     }
-    const std::string err = write_model_file(a.out, f.spec, &stds, &fit);
+    // The fitted parameters' covariance (std_i std_k correlation_ik) over
+    // those with a std and a correlation, so that check --dispersion draws
+    // them together as the fit found them (docs/check.md).
+    Json model = model_to_json(f.spec, &stds, &fit);
+    {
+        std::vector<size_t> known;
+        for (size_t i = 0; i < f.params.size(); ++i)
+            if (std::isfinite(f.params[i].std) && f.params[i].std > 0 && f.params[i].identifiable && i < f.correlation.size())
+                known.push_back(i);
+        bool finite = known.size() >= 2;
+        for (size_t i : known)
+            for (size_t k : known) finite = finite && k < f.correlation[i].size() && std::isfinite(f.correlation[i][k]);
+        if (finite) {
+            Json names = Json::array(), matrix = Json::array();
+            for (size_t i : known) {
+                names.push_back(f.params[i].name);
+                Json row = Json::array();
+                for (size_t k : known) row.push_back(f.params[i].std * f.params[k].std * f.correlation[i][k]);
+                matrix.push_back(row);
+            }
+            model["covariance"] = {{"params", names}, {"matrix", matrix}};
+        }
+    }
+    const std::string err = write_text_file(a.out, model.dump(2) + "\n");
     if (!err.empty()) {
         std::fprintf(stderr, "%s\n", err.c_str());
         return 2;

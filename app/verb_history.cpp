@@ -1,7 +1,9 @@
 // traverse history FILE [--out PNG]: the error after each step of an investigation.
 #include "app/investigate.hpp"
 #include "app/verbs.hpp"
+#include "assets/history_io.hpp"
 
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 
@@ -22,20 +24,29 @@ int run_history(const HistoryArgs& a) {
         print_diagnostics(h.errors);
         return 2;
     }
-    if (h.value->entries.empty()) {
-        std::fprintf(stderr, "%s: the history has no entries yet (compare and fit append to it)\n", a.file.c_str());
-        return 2;
+    if (h.value->entries.empty()) {  // an empty history is a history (docs/history.md), with nothing to draw
+        if (!a.quiet)
+            std::printf("%s: the history has no entries yet (compare and fit append to it); no chart written\n",
+                        a.file.c_str());
+        return 0;
     }
     if (!a.quiet) {
         std::printf("%-4s %-20s %-8s %-48s %10s %10s %10s %8s\n", "step", "time (UTC)", "verb", "model", "RMS (cm)",
                     "final (cm)", "max (cm)", "hdg (deg)");
-        auto v = [](const std::optional<double>& x, double k) { return x ? *x * k : NAN; };
+        // A metric an entry does not have is "-".
+        auto v = [](const std::optional<double>& x, double k, int width) {
+            char b[32];
+            if (x && std::isfinite(*x)) std::snprintf(b, sizeof b, "%*.2f", width, *x * k);
+            else std::snprintf(b, sizeof b, "%*s", width, "-");
+            return std::string(b);
+        };
         for (size_t i = 0; i < h.value->entries.size(); ++i) {
             const HistoryEntry& e = h.value->entries[i];
             std::string label = e.label.size() > 48 ? e.label.substr(0, 45) + "..." : e.label;
-            std::printf("%-4zu %-20s %-8s %-48s %10.2f %10.2f %10.2f %8.2f\n", i + 1, e.time_utc.c_str(), e.verb.c_str(),
-                        label.c_str(), v(e.metrics.rms_position_m, 100), v(e.metrics.final_position_m, 100),
-                        v(e.metrics.max_position_m, 100), v(e.metrics.rms_heading_deg, 1));
+            std::printf("%-4zu %-20s %-8s %-48s %s %s %s %s\n", i + 1, iso8601_as_utc(e.time_utc).c_str(), e.verb.c_str(),
+                        label.c_str(), v(e.metrics.rms_position_m, 100, 10).c_str(),
+                        v(e.metrics.final_position_m, 100, 10).c_str(), v(e.metrics.max_position_m, 100, 10).c_str(),
+                        v(e.metrics.rms_heading_deg, 1, 8).c_str());
         }
     }
     const std::string out =

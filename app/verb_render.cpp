@@ -256,6 +256,20 @@ int run_render(const RenderArgs& a) {
                              a.dispersion.c_str());
             return 2;
         }
+        // The samples must be of this drive: the check's inputs (but its
+        // rules, which a render does not read) must be this render's.
+        std::vector<InputFile> mine = scenario_inputs(w->scenario, w->rover, model_path, "");
+        if (std::vector<Diagnostic> e = hash_inputs(mine); !e.empty()) {
+            print_diagnostics(e);
+            return 2;
+        }
+        if (const std::string why = inputs_mismatch(j.value->value("inputs", Json()), mine, "rules"); !why.empty()) {
+            std::fprintf(stderr,
+                         "%s: this dispersion is not of the drive rendered: %s. Render the scenario and model the "
+                         "check ran on, or run `traverse check %s --dispersion N` again for this one\n",
+                         a.dispersion.c_str(), why.c_str(), a.scenario.c_str());
+            return 2;
+        }
         const DispersionSummary s = summarize(d.value->results, d.value->zones, d.value->codes, d.value->max_probability);
         for (const SampleResult& r : d.value->results) dispersion.end_points_m.push_back(Vec2(r.end.x_m, r.end.y_m));
         dispersion.ellipse_centre_m = Vec2(s.ellipse.x_m, s.ellipse.y_m);

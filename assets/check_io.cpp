@@ -11,6 +11,8 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <map>
+#include <set>
 #include <unistd.h>
 
 namespace traverse {
@@ -110,6 +112,34 @@ Json inputs_json(const std::vector<InputFile>& files) {
     Json a = Json::array();
     for (const InputFile& f : files) a.push_back({{"role", f.role}, {"path", f.path}, {"sha256", f.sha256}, {"bytes", f.bytes}});
     return a;
+}
+
+std::string inputs_mismatch(const Json& report_inputs, const std::vector<InputFile>& mine, const std::string& skip_role) {
+    // Each role's contents, in the order the files were read.
+    std::map<std::string, std::vector<std::string>> theirs_by_role, mine_by_role;
+    std::map<std::string, std::string> their_path;
+    if (!report_inputs.is_array()) return "it lists no inputs (not a check report of this tool?)";
+    for (const Json& f : report_inputs) {
+        if (!f.is_object() || !f.contains("role") || !f["role"].is_string() || !f.contains("sha256") || !f["sha256"].is_string())
+            return "its inputs list is not {role, path, sha256} entries";
+        const std::string role = f["role"].get<std::string>();
+        if (role == skip_role) continue;
+        theirs_by_role[role].push_back(f["sha256"].get<std::string>());
+        if (f.contains("path") && f["path"].is_string() && !their_path.count(role)) their_path[role] = f["path"].get<std::string>();
+    }
+    for (const InputFile& f : mine)
+        if (f.role != skip_role) mine_by_role[f.role].push_back(f.sha256);
+    std::set<std::string> roles;
+    for (const auto& [r, _] : theirs_by_role) roles.insert(r);
+    for (const auto& [r, _] : mine_by_role) roles.insert(r);
+    for (const std::string& r : roles) {
+        const auto t = theirs_by_role.find(r);
+        const auto m = mine_by_role.find(r);
+        if (t == theirs_by_role.end()) return "its check read no " + r + " file, this one does";
+        if (m == mine_by_role.end()) return "its check read a " + r + " file (" + their_path[r] + "), this one reads none";
+        if (t->second != m->second) return "its " + r + " file (" + their_path[r] + ") has other contents than this one's";
+    }
+    return "";
 }
 
 // ---- the uncertainty sampled -------------------------------------------------
@@ -311,7 +341,9 @@ Loaded<DispersionSpec> make_dispersion_spec(const ModelFile* mf, const std::stri
         if (ParamDraw* old = draw_for(u.name)) *old = d;
         else spec.params.push_back(d);
     }
-    if (spec.params.empty() && spec.start_x_std_m == 0 && spec.start_y_std_m == 0 && spec.start_yaw_std_rad == 0)
+    // (Only when nothing was refused: a refused std or range is not "nothing uncertain".)
+    if (out.errors.empty() && spec.params.empty() && spec.start_x_std_m == 0 && spec.start_y_std_m == 0 &&
+        spec.start_yaw_std_rad == 0)
         out.warnings.push_back({rules.file.empty() ? model_path : rules.file, 0, 0, "",
                                 "nothing is uncertain (no \"std\" in the model, no dispersion.params or "
                                 "dispersion.start in the rules): every sample is the nominal drive"});
@@ -444,8 +476,7 @@ Json dispersion_json(const DispersionFile& d, const DispersionSummary* s, FrameC
                                {"y", c.y()},
                                {"semi_major_m", s->ellipse.semi_major_m},
                                {"semi_minor_m", s->ellipse.semi_minor_m},
-                               {"angle_deg", frame == FrameConvention::Mer ? 90.0 - s->ellipse.angle_deg
-                                                                           : s->ellipse.angle_deg}};
+                               {"angle_deg", ellipse_angle_deg(s->ellipse.angle_deg, frame)}};
         j["completed"] = s->completed;
         j["failed"] = s->failed;
         j["passed"] = s->failed.empty();

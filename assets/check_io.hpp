@@ -37,6 +37,11 @@ std::vector<InputFile> scenario_inputs(const Scenario& scenario, const RoverMode
 // Fills sha256 and bytes; errors name each file that cannot be read.
 std::vector<Diagnostic> hash_inputs(std::vector<InputFile>& files);
 Json inputs_json(const std::vector<InputFile>& files);
+// Why a check report's "inputs" are not the files `mine` (hashed) by
+// content, role by role (files of role `skip_role` left out), or "" when they
+// are: a render drawing a report's dispersion must draw the drive it was
+// sampled about.
+std::string inputs_mismatch(const Json& report_inputs, const std::vector<InputFile>& mine, const std::string& skip_role);
 
 // ---- the uncertainty sampled -------------------------------------------------
 
@@ -82,6 +87,11 @@ struct DispersionFile {
 // rule codes and `fingerprint`: a hash of the inputs and rules).
 Json dispersion_config(const DispersionSpec& spec, const std::vector<std::string>& zones,
                        const std::vector<std::string>& codes, const std::string& fingerprint);
+// An ellipse axis's angle (degrees from the site x axis towards y) in the
+// user's frame (MER: from x = north towards y = east).
+inline double ellipse_angle_deg(double site_deg, FrameConvention f) {
+    return f == FrameConvention::Mer ? 90.0 - site_deg : site_deg;
+}
 // The "dispersion" block. `summary` null: a shard (per-sample results only).
 Json dispersion_json(const DispersionFile& d, const DispersionSummary* summary, FrameConvention frame);
 // Reads a check report's "dispersion" block (`report` is the whole report).

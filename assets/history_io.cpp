@@ -72,6 +72,44 @@ bool is_iso8601(const std::string& s) {
     return digits(s, i, 2, 0, 59) && i + 2 == s.size();
 }
 
+}  // namespace
+
+std::string iso8601_as_utc(const std::string& s) {
+    if (!is_iso8601(s) || s.size() < 16) return s;  // a date alone has no time to convert
+    size_t i = 16;  // after YYYY-MM-DDTHH:MM
+    int sec = 0;
+    if (i < s.size() && s[i] == ':') {
+        sec = std::stoi(s.substr(i + 1, 2));
+        i += 3;
+        while (i < s.size() && (s[i] == '.' || (s[i] >= '0' && s[i] <= '9'))) ++i;  // fractions dropped
+    }
+    long offset_s = 0;
+    if (i == s.size()) return s;  // no zone: local time of an unknown place, shown as written
+    if (s[i] != 'Z' && s[i] != 'z') {
+        const int sign = s[i] == '-' ? -1 : 1;
+        const int hh = std::stoi(s.substr(i + 1, 2));
+        size_t k = i + 3;
+        if (k < s.size() && s[k] == ':') ++k;
+        const int mm = k < s.size() ? std::stoi(s.substr(k, 2)) : 0;
+        offset_s = sign * (hh * 3600L + mm * 60L);
+    }
+    std::tm tm{};
+    tm.tm_year = std::stoi(s.substr(0, 4)) - 1900;
+    tm.tm_mon = std::stoi(s.substr(5, 2)) - 1;
+    tm.tm_mday = std::stoi(s.substr(8, 2));
+    tm.tm_hour = std::stoi(s.substr(11, 2));
+    tm.tm_min = std::stoi(s.substr(14, 2));
+    tm.tm_sec = std::min(sec, 59);  // a leap second shown as :59
+    const std::time_t t = timegm(&tm) - offset_s;
+    std::tm out{};
+    gmtime_r(&t, &out);
+    char buf[32];
+    std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &out);
+    return buf;
+}
+
+namespace {
+
 // The JSON path of the first non-finite number in `j` (nlohmann holds NaN
 // and writes it as null), or nullopt.
 std::optional<std::string> non_finite_at(const Json& j, const std::string& path) {

@@ -60,6 +60,10 @@ struct History {
 
 // The current UTC time as ISO 8601 with seconds, "2025-03-01T14:02:11Z".
 std::string now_utc_iso8601();
+// An ISO 8601 time with a zone (Z or +-HH:MM) as UTC, "YYYY-MM-DDTHH:MM:SSZ"
+// (fractions of a second dropped); a date alone, a time without a zone or
+// anything else is returned as it is.
+std::string iso8601_as_utc(const std::string& time);
 
 // One entry as its JSON object (the line append_history writes, without '\n').
 // Non-finite metrics are left out (nlohmann would write null); check_history_entry refuses them first.

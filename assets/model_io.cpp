@@ -318,23 +318,26 @@ std::vector<Diagnostic> check_model_materials(const ModelSpec& spec, const Mater
         if (std::find(known.begin(), known.end(), z.name) == known.end()) known.push_back(z.name);
     std::string listed;
     for (const std::string& k : known) listed += (listed.empty() ? "" : ", ") + k;
+    // Outside every polygon (and everywhere without a map) the material is
+    // "default" (formats.md): a loss for it always applies.
     for (size_t i = 0; i < spec.effects.size(); ++i) {
         const EffectSpec& e = spec.effects[i];
         if (e.effect != "material_slip") continue;
         const std::string where = "/effects/" + std::to_string(i);
-        if (known.empty()) {
-            out.push_back({model_file, 0, 0, where,
-                           "material_slip: the scenario has no materials map (\"materials\" in scenario.json), "
-                           "so no polygon has a material and this effect does nothing"});
-            continue;
-        }
+        bool any_named = false;
         for (const auto& [material, value] : e.params) {
             (void)value;
-            if (std::find(known.begin(), known.end(), material) != known.end()) continue;
+            if (material == "default") continue;
+            any_named = true;
+            if (known.empty() || std::find(known.begin(), known.end(), material) != known.end()) continue;
             out.push_back({model_file, 0, 0, where + "/params/" + material,
                            "material_slip: no polygon of the materials map has material '" + material +
-                               "' (it has " + listed + "), so this loss does nothing"});
+                               "' (it has " + listed + ", and 'default' outside them), so this loss does nothing"});
         }
+        if (known.empty() && any_named)
+            out.push_back({model_file, 0, 0, where,
+                           "material_slip: the scenario has no materials map (\"materials\" in scenario.json), "
+                           "so every point is 'default' and only a loss for 'default' applies"});
     }
     return out;
 }

@@ -321,6 +321,8 @@ Loaded<Telemetry> parse_telemetry(const std::string& text_in, const std::string&
 
     double prev[kRequired] = {};  // the last accepted row's nine values, as written
     int prev_line = 0;
+    double before_prev[kRequired] = {};  // and the one accepted before it
+    int before_prev_line = 0;
     size_t repeats = 0;
     int first_repeat_line = 0;
     while (next_line(line)) {
@@ -367,7 +369,7 @@ Loaded<Telemetry> parse_telemetry(const std::string& text_in, const std::string&
         }
         if (!ok) continue;
         if (prev_line > 0) {
-            const std::string where = " (line " + std::to_string(prev_line) + ")";
+            std::string where = " (line " + std::to_string(prev_line) + ")";
             if (v[kTime] < prev[kTime]) {
                 err.add({file, line_no, col[kTime] + 1, "",
                          "time goes backwards: " + f[size_t(col[kTime])] + " s after " + fmt(prev[kTime], "%g") +
@@ -390,10 +392,28 @@ Loaded<Telemetry> parse_telemetry(const std::string& text_in, const std::string&
                 }
             }
             if (v[kCommand] < prev[kCommand]) {
-                err.add({file, line_no, col[kCommand] + 1, "",
-                         "command " + fmt(v[kCommand], "%.0f") + " after command " + fmt(prev[kCommand], "%.0f") +
-                             where + ": commands run in order"});
-                continue;
+                // One row whose index jumps ahead of two neighbours in one
+                // command (0, 9, 0) is the odd one, not every row after it: say
+                // so at its line, drop it and go on from the row before it.
+                const bool lone_jump = before_prev_line > 0 && v[kCommand] == before_prev[kCommand] &&
+                                       !t.rows.empty() && t.rows.back().line == prev_line;
+                if (!lone_jump) {
+                    err.add({file, line_no, col[kCommand] + 1, "",
+                             "command " + fmt(v[kCommand], "%.0f") + " after command " + fmt(prev[kCommand], "%.0f") +
+                                 where + ": commands run in order"});
+                    continue;
+                }
+                err.add({file, prev_line, col[kCommand] + 1, "",
+                         "command " + fmt(prev[kCommand], "%.0f") + " between command " +
+                             fmt(before_prev[kCommand], "%.0f") + " (line " + std::to_string(before_prev_line) +
+                             ") and command " + fmt(v[kCommand], "%.0f") + " (line " + std::to_string(line_no) +
+                             "): out of order (a mistyped index?); commands run in order"});
+                t.rows.pop_back();
+                t.extra_values.pop_back();
+                std::copy(before_prev, before_prev + kRequired, prev);
+                prev_line = before_prev_line;
+                before_prev_line = 0;
+                where = " (line " + std::to_string(prev_line) + ")";
             }
             if (v[kCommand] == prev[kCommand] && v[kProgress] < prev[kProgress] - kProgressSlack) {
                 err.add({file, line_no, col[kProgress] + 1, "",
@@ -402,6 +422,8 @@ Loaded<Telemetry> parse_telemetry(const std::string& text_in, const std::string&
                 continue;
             }
         }
+        std::copy(prev, prev + kRequired, before_prev);
+        before_prev_line = prev_line;
         std::copy(v, v + kRequired, prev);
         prev_line = line_no;
         TelemetryRow r;

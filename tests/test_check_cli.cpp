@@ -262,4 +262,42 @@ TEST_F(CheckCli, RenderDrawsTheDispersionAndRefusesAReportWithoutOne) {
     EXPECT_EQ(bad.code, 2) << bad.output;
     EXPECT_NE(bad.output.find("plain.json"), std::string::npos) << bad.output;
     EXPECT_FALSE(fs::exists(dir_ / "bad.png"));
+    // The samples are of one drive: a render of another model, or of an
+    // edited sequence, must not draw them as its own.
+    std::ofstream(dir_ / "other_model.json") << R"({"effects": [{"effect": "odometry_scale", "params": {"scale": 1.1}}]})";
+    const CliRun other_model = run_traverse("render " + sc + " --model " + p("other_model.json") + " --dispersion " +
+                                            p("d.json") + " --view top --size 640x360 --out " + p("om.png"));
+    EXPECT_EQ(other_model.code, 2) << other_model.output;
+    EXPECT_NE(other_model.output.find("model file"), std::string::npos) << other_model.output;
+    EXPECT_FALSE(fs::exists(dir_ / "om.png"));
+    scenario("ARC length=3\n", R"( "model": "model.json",)");
+    const CliRun other_seq = run_traverse("render " + sc + " --dispersion " + p("d.json") + " --view top --size 640x360 --out " + p("os.png"));
+    EXPECT_EQ(other_seq.code, 2) << other_seq.output;
+    EXPECT_NE(other_seq.output.find("sequence file"), std::string::npos) << other_seq.output;
+    EXPECT_FALSE(fs::exists(dir_ / "os.png"));
+}
+
+// The dispersion's words agree with its numbers: the printed ellipse angle is
+// in the frame asked for (the JSON's), and a rules file whose draws are
+// refused gets that error alone, not first a warning that nothing is uncertain.
+TEST_F(CheckCli, DispersionTextMatchesItsFrameAndARefusedDrawIsTheOnlyComplaint) {
+    // Diagonal drive: the end ellipse's major axis is along it, not along an axis.
+    const std::string sc = scenario("TURN by=30\nARC length=4\n", R"( "model": "model.json",)");
+    for (const char* frame : {"site", "mer"}) {
+        const std::string report = (dir_ / (std::string(frame) + ".json")).string();
+        const CliRun r = run_traverse("check " + sc + " --dispersion 40 --seed 2 --step-m 0.05 --frame " + frame +
+                                      " --json " + report);
+        ASSERT_LE(r.code, 1) << r.output;
+        const json j = json::parse(slurp(report));
+        char want[64];
+        std::snprintf(want, sizeof want, "major axis at %.1f deg", j["dispersion"]["end_ellipse_95"]["angle_deg"].get<double>());
+        EXPECT_NE(r.output.find(want), std::string::npos) << frame << ": " << r.output;
+    }
+    std::ofstream(dir_ / "plain_model.json") << R"({"effects": [{"effect": "odometry_scale", "params": {"scale": 1.0}}]})";
+    std::ofstream(dir_ / "rules.json") << R"({"dispersion": {"params": {"no_such_effect.k": {"std": 0.1}}}})";
+    const CliRun bad = run_traverse("check " + sc + " --model " + p("plain_model.json") + " --rules " + p("rules.json") +
+                                    " --dispersion 10 --step-m 0.05");
+    EXPECT_EQ(bad.code, 2) << bad.output;
+    EXPECT_NE(bad.output.find("no_such_effect"), std::string::npos) << bad.output;
+    EXPECT_EQ(bad.output.find("nothing is uncertain"), std::string::npos) << bad.output;
 }

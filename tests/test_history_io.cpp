@@ -265,6 +265,16 @@ TEST_F(HistoryIo, AnEmptyFileIsAnEmptyHistory) {
     EXPECT_TRUE(has(load_history((dir_ / "none.jsonl").string()).errors, "none.jsonl: file not found"));
 }
 
+TEST(HistoryTime, AnOffsetTimeIsShownInUtcAndOthersAsWritten) {
+    EXPECT_EQ(iso8601_as_utc("2025-03-01T16:02:11+02:00"), "2025-03-01T14:02:11Z");
+    EXPECT_EQ(iso8601_as_utc("2025-03-01T00:30:00-0130"), "2025-03-01T02:00:00Z");
+    EXPECT_EQ(iso8601_as_utc("2025-03-01T23:30:00.25-01:00"), "2025-03-02T00:30:00Z");  // across midnight
+    EXPECT_EQ(iso8601_as_utc("2024-12-31T23:59:59Z"), "2024-12-31T23:59:59Z");
+    EXPECT_EQ(iso8601_as_utc("2025-03-01"), "2025-03-01");                 // a date alone
+    EXPECT_EQ(iso8601_as_utc("2025-03-01T10:00:00"), "2025-03-01T10:00:00");  // no zone: as written
+    EXPECT_EQ(iso8601_as_utc("not a time"), "not a time");
+}
+
 // The example in docs/history.md is a history this reader accepts.
 TEST(HistoryDoc, TheDocumentedExampleLoads) {
     std::ifstream in(std::string(TRAVERSE_SOURCE_DIR) + "/docs/history.md");

@@ -2,6 +2,7 @@
 // campaign of drives fitted at once and used to predict a drive it never saw,
 // and every kind of bad input answered with a clear error and the right exit
 // code, nothing half-written.
+#include "assets/history_io.hpp"
 #include "tests/cli_run.hpp"
 
 #include <gtest/gtest.h>
@@ -124,6 +125,33 @@ TEST_F(InvestigateCli, ACampaignFitPredictsADriveItNeverSaw) {
         EXPECT_TRUE(fs::exists(dir_ / "u1" / f)) << f;
 }
 
+// A fit of two parameters writes their covariance (std_i std_k correlation),
+// and check --dispersion with that model draws them together.
+TEST_F(InvestigateCli, AFitsCovarianceIsWrittenAndTheDispersionDrawsFromIt) {
+    const fs::path d = small_drive();
+    ToolResult r = run_command(kTraverse + " fit " + args(d) + " --no-slip --add downslope_slide --add odometry_scale"
+                               " --quiet --no-history --out " + (dir_ / "m.json").string());
+    ASSERT_EQ(r.code, 0) << r.output;
+    const Json m = read_json(dir_ / "m.json");
+    ASSERT_TRUE(m.contains("covariance")) << m.dump(1);
+    const Json& cov = m["covariance"];
+    ASSERT_EQ(cov["params"].size(), 2u);
+    const Json& fp = m["fit"]["params"];
+    for (size_t i = 0; i < 2; ++i) {
+        ASSERT_EQ(cov["params"][i], fp[i]["name"]);
+        const double sd = fp[i]["std"];
+        EXPECT_NEAR(cov["matrix"][i][i].get<double>(), sd * sd, 1e-12 * (1 + sd * sd));
+        const double c = m["fit"]["correlation"][0][1];
+        EXPECT_NEAR(cov["matrix"][0][1].get<double>(), double(fp[0]["std"]) * double(fp[1]["std"]) * c, 1e-15);
+        EXPECT_EQ(cov["matrix"][0][1], cov["matrix"][1][0]);
+    }
+    r = run_command(kTraverse + " check " + (d / "scenario.json").string() + " --model " + (dir_ / "m.json").string() +
+                    " --dispersion 10 --step-m 0.05 --quiet --json " + (dir_ / "c.json").string());
+    ASSERT_LE(r.code, 1) << r.output;
+    const Json c = read_json(dir_ / "c.json");
+    EXPECT_EQ(c["dispersion"]["config"]["correlated"].size(), 2u) << c["dispersion"]["config"].dump();
+}
+
 TEST_F(InvestigateCli, AddingAnEffectTheModelHasRefitsItWithANote) {
     const fs::path d = small_drive();
     std::ofstream(dir_ / "start.json") << R"({"effects": [{"effect": "downslope_slide", "params": {"beta": 0.1}}]})";
@@ -217,6 +245,49 @@ TEST_F(InvestigateCli, AVisualOdometryOutlierIsReportedAndKeptOutOfTheFit) {
     const Json f = read_json(dir_ / "m.json");
     EXPECT_NEAR(f["effects"][0]["params"]["beta"].get<double>(), 0.55, 0.03);
     EXPECT_LT(f["fit"]["rms_position_m_after"].get<double>(), 0.02);
+    // Without --out no model is written, but a history named with --history
+    // still gets the step, with the fitted model in it.
+    r = run_command(kTraverse + " fit " + args(dir_ / "o") + " --no-slip --add downslope_slide --history " +
+                    (dir_ / "h2.jsonl").string());
+    ASSERT_EQ(r.code, 0) << r.output;
+    const Loaded<History> h = load_history((dir_ / "h2.jsonl").string());
+    ASSERT_TRUE(h.ok());
+    ASSERT_EQ(h.value->entries.size(), 1u);
+    EXPECT_EQ(h.value->entries[0].verb, "fit");
+    EXPECT_NEAR(h.value->entries[0].model["effects"][0]["params"]["beta"].get<double>(), 0.55, 0.03);
+    ASSERT_TRUE(h.value->entries[0].metrics.rms_position_m);
+    EXPECT_LT(*h.value->entries[0].metrics.rms_position_m, 0.02);
+}
+
+// The table shows every entry's time in UTC (one written with an offset
+// converted), a metric an entry lacks as "-", and an empty history is a
+// history with nothing to draw.
+TEST_F(InvestigateCli, HistoryTableIsInUtcWithMissingMetricsShownAsADash) {
+    std::ofstream(dir_ / "h.jsonl")
+        << R"({"format": "traverse-history/1", "verb": "compare", "label": "no slip", "time_utc": "2025-03-01T16:02:11+02:00", "metrics": {"rms_position_m": 0.5}})"
+        << "\n";
+    ToolResult r = run_command(kTraverse + " history " + (dir_ / "h.jsonl").string() + " --out " + (dir_ / "h.png").string());
+    ASSERT_EQ(r.code, 0) << r.output;
+    EXPECT_NE(r.output.find("2025-03-01T14:02:11Z"), std::string::npos) << r.output;
+    EXPECT_EQ(r.output.find("nan"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("50.00          -"), std::string::npos) << r.output;
+    std::ofstream(dir_ / "empty.jsonl") << "";
+    r = run_command(kTraverse + " history " + (dir_ / "empty.jsonl").string() + " --out " + (dir_ / "e.png").string());
+    EXPECT_EQ(r.code, 0) << r.output;
+    EXPECT_NE(r.output.find("no entries yet"), std::string::npos) << r.output;
+    EXPECT_FALSE(fs::exists(dir_ / "e.png"));
+}
+
+// compare is of one drive: its help does not offer --campaign, which it
+// refuses with a pointer to the verbs that take one.
+TEST_F(InvestigateCli, CompareOffersNoCampaign) {
+    ToolResult r = run_command(kTraverse + " compare --help");
+    ASSERT_EQ(r.code, 0) << r.output;
+    EXPECT_EQ(r.output.find("--campaign"), std::string::npos) << r.output;
+    std::ofstream(dir_ / "c.json") << "{}";
+    r = run_command(kTraverse + " compare --campaign " + (dir_ / "c.json").string());
+    EXPECT_EQ(r.code, 2) << r.output;
+    EXPECT_NE(r.output.find("fit and diagnose take --campaign"), std::string::npos) << r.output;
 }
 
 TEST_F(InvestigateCli, HistoryOfABrokenFileIsAClearError) {

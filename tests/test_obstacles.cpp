@@ -3,6 +3,7 @@
 // limit: a wheel rolls onto an edge whose contact lies less than
 // kMaxClimbAngle from straight below its centre -- a vertical step up to
 // r (1 - cos kMaxClimbAngle) -- and is blocked by anything steeper.
+#include "tests/sanitizer_build.hpp"
 #include "assets/rover_io.hpp"
 #include "sim/rehearsal.hpp"
 #include "sim/synthetic_terrain.hpp"
@@ -142,15 +143,20 @@ TEST(Obstacles, AHoleInTheTerrainStopsTheDriveAtItsEdgeAtEveryStepSize) {
 TEST(Obstacles, EveryVerdictIsTheSameAtEveryStepSizeAndFollowsTheKinematicLimit) {
     for (const Obstacle& ob : obstacles()) {
         const Terrain t = ob.terrain();
+        // Under the sanitizers (20-30 times slower) the 5 mm step, half of
+        // this test's cost there, is left out; the Release suite drives it.
+        std::vector<double> steps = {0.01, 0.02, 0.05};
+        if (!testing_build::kSanitizerBuild) steps.insert(steps.begin(), 0.005);
         std::vector<Verdict> v;
-        for (double step : {0.005, 0.01, 0.02, 0.05}) v.push_back(drive(t, ob.start_x, ob.yaw_deg, ob.length, step));
+        for (double step : steps) v.push_back(drive(t, ob.start_x, ob.yaw_deg, ob.length, step));
+        const Verdict& at_1cm = v[testing_build::kSanitizerBuild ? 0 : 1];
         std::printf("[ obstacle ] %-28s %s\n", ob.name.c_str(),
-                    v[1].completed ? "climbed" : (v[1].stop + ": " + v[1].message).c_str());
+                    at_1cm.completed ? "climbed" : (at_1cm.stop + ": " + at_1cm.message).c_str());
         for (size_t k = 1; k < v.size(); ++k) {
             EXPECT_EQ(v[k].completed, v[0].completed) << ob.name << " at step " << k;
             EXPECT_EQ(v[k].stop, v[0].stop) << ob.name << " at step " << k << ": " << v[k].message;
         }
-        if (ob.climbable) { EXPECT_EQ(v[1].completed, *ob.climbable) << ob.name << ": " << v[1].message; }
+        if (ob.climbable) { EXPECT_EQ(at_1cm.completed, *ob.climbable) << ob.name << ": " << at_1cm.message; }
     }
 }
 

@@ -201,6 +201,13 @@ TEST(TelemetryIo, CommandsMustBeWholeNonNegativeAndInOrder) {
     EXPECT_TRUE(has(back.errors, "t.csv:4:2: command 2 after command 3 (line 3): commands run in order"))
         << all(back.errors);
     EXPECT_TRUE(parse_csv(kHeader + "0,0,0,1,2,0,0,0,0\n1,2.0,0.5,2,2,0,0,0,0\n").ok());  // 2.0 is 2; skipping 1 is fine
+    // One mistyped index among rows of one command is that row's error, once,
+    // not an error on every row after it.
+    const auto typo = parse_csv(kHeader + "0,0,0,1,2,0,0,0,0\n1,0,0.2,2,2,0,0,0,0\n2,9,0.3,3,2,0,0,0,0\n"
+                                          "3,0,0.4,4,2,0,0,0,0\n4,0,0.5,5,2,0,0,0,0\n5,0,0.6,6,2,0,0,0,0\n");
+    ASSERT_EQ(typo.errors.size(), 1u) << all(typo.errors);
+    EXPECT_TRUE(has(typo.errors, "t.csv:4:2: command 9 between command 0 (line 3) and command 0 (line 5): out of order"))
+        << all(typo.errors);
 }
 
 TEST(TelemetryIo, ProgressMustStayIn0To1AndNotDecreaseWithinACommand) {

@@ -111,6 +111,10 @@ TEST(Tidy, MaterialSlipNamingAnAbsentMaterialIsAWarning) {
     const auto no_map = check_model_materials(material_model({"sand"}), MaterialMap{}, "m.json");
     ASSERT_EQ(no_map.size(), 1u);
     EXPECT_NE(no_map[0].message.find("no materials map"), std::string::npos);
+    // Outside every polygon, and everywhere without a map, the material is
+    // 'default': a loss for it always does something.
+    EXPECT_TRUE(check_model_materials(material_model({"default"}), map_of({"sand"}), "m.json").empty());
+    EXPECT_TRUE(check_model_materials(material_model({"default"}), MaterialMap{}, "m.json").empty());
     ModelSpec other;
     other.effects.push_back(EffectSpec{});
     other.effects[0].effect = "wheel_slip";
