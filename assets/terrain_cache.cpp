@@ -162,6 +162,8 @@ std::string terrain_cache_directory(const TerrainCacheOptions& options) {
     fs::path dir;
     if (!options.directory.empty()) {
         dir = options.directory;
+    } else if (const char* own = std::getenv("TRAVERSE_CACHE_DIR"); own && *own) {
+        dir = own;
     } else if (const char* xdg = std::getenv("XDG_CACHE_HOME"); xdg && *xdg == '/') {
         dir = fs::path(xdg) / "traverse";
     } else if (const char* home = std::getenv("HOME"); home && *home == '/') {

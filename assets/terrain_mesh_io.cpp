@@ -6,15 +6,30 @@
 #include "assets/terrain_cache.hpp"
 #include "assets/terrain_detail.hpp"
 
+#include <filesystem>
+
 namespace traverse::terrain_detail {
 
 namespace {
 
 // Part of the cache key: bump when the import's output for the same bytes
 // changes (a new pre-check, another merge, other assimp flags). Bit 0: y-up
-// formats turned to z-up.
-constexpr uint64_t kReaderVersion = 1;
+// formats turned to z-up. Version 2: cached warnings hold the file's own
+// path as a placeholder.
+constexpr uint64_t kReaderVersion = 2;
 constexpr uint64_t kReaderOptions = (kReaderVersion << 8) | 1;
+
+// A warning names the file it was read from (assimp's "Unable to locate
+// ... /site/terrain.mtl"): the cache is keyed by content, so another file of
+// the same bytes must see its own path. The path without its extension is
+// kept as a placeholder.
+constexpr const char* kPathMark = "\x01path\x01";
+std::string replace_all(std::string s, const std::string& from, const std::string& to) {
+    if (from.empty()) return s;
+    for (size_t i = 0; (i = s.find(from, i)) != std::string::npos; i += to.size()) s.replace(i, from.size(), to);
+    return s;
+}
+std::string path_stem(const std::string& path) { return std::filesystem::path(path).replace_extension().string(); }
 
 }  // namespace
 
@@ -27,7 +42,7 @@ Loaded<TerrainMesh> load_mesh_terrain(const std::string& path, const TerrainLimi
     if (key) {
         if (std::optional<CachedTerrain> hit = read_terrain_cache(entry, *key, limits)) {
             Loaded<TerrainMesh> out;
-            for (std::string& w : hit->warnings) out.warnings.push_back(diag(path, std::move(w)));
+            for (std::string& w : hit->warnings) out.warnings.push_back(diag(path, replace_all(std::move(w), kPathMark, path_stem(path))));
             out.value = std::move(hit->mesh);
             return out;
         }
@@ -47,7 +62,7 @@ Loaded<TerrainMesh> load_mesh_terrain(const std::string& path, const TerrainLimi
         // Only a file read cleanly enough to index is worth keeping; a
         // failure to write is ignored (the next open reads the file again).
         CachedTerrain c;
-        for (const Diagnostic& d : out.warnings) c.warnings.push_back(d.message);
+        for (const Diagnostic& d : out.warnings) c.warnings.push_back(replace_all(d.message, path_stem(path), kPathMark));
         c.mesh = std::move(mesh);
         write_terrain_cache(entry, *key, c);
         mesh = std::move(c.mesh);

@@ -232,6 +232,26 @@ TEST_F(TerrainCache, SecondOpenReadsTheCacheAndGivesTheSameMesh) {
     EXPECT_EQ(entries().size(), 1u);
 }
 
+// The cache is keyed by content, and assimp's warnings name the file it read
+// (a missing material library beside it): a copy of the same bytes elsewhere
+// must be told of its own path, not the first file's.
+TEST_F(TerrainCache, ACachedWarningNamesTheFileOpenedNotTheOneCached) {
+    const fs::path a = dir_ / "a" / "site.obj", b = dir_ / "b" / "other.obj";
+    fs::create_directories(a.parent_path());
+    fs::create_directories(b.parent_path());
+    write_file(a, "mtllib site.mtl\nusemtl rock\n" + grid_obj(4, 4));
+    fs::copy_file(a, b);
+    const Loaded<TerrainMesh> first = load_terrain_mesh(a.string(), {}, cache_);
+    ASSERT_TRUE(first.ok()) << all(first.errors);
+    const Loaded<TerrainMesh> second = load_terrain_mesh(b.string(), {}, cache_);
+    ASSERT_TRUE(second.ok()) << all(second.errors);
+    ASSERT_EQ(second.warnings.size(), first.warnings.size());
+    const std::string wa = all(first.warnings), wb = all(second.warnings);
+    EXPECT_EQ(wb.find((dir_ / "a").string()), std::string::npos) << wb;
+    if (wa.find((dir_ / "a" / "site").string()) != std::string::npos)  // assimp named the file's own path
+        EXPECT_NE(wb.find((dir_ / "b" / "other").string()), std::string::npos) << wb;
+}
+
 TEST_F(TerrainCache, AnEditedFileMissesAndWritesANewEntry) {
     ASSERT_TRUE(load_terrain_mesh(obj_.string(), {}, cache_).ok());
     write_file(obj_, grid_obj(10, 10));
