@@ -148,11 +148,19 @@ Loaded<World> load_world_diagnosed(const std::string& scenario_path, const World
     std::snprintf(extent, sizeof extent, "x %.1f..%.1f, y %.1f..%.1f", lo.x(), hi.x(), lo.y(), hi.y());
     if (!w.terrain->height_at(w.scenario.start.x_m, w.scenario.start.y_m)) {
         const Vec3 p = to_convention(Vec3(w.scenario.start.x_m, w.scenario.start.y_m, 0), opt.frame);
+        const double sx = w.scenario.start.x_m, sy = w.scenario.start.y_m;
+        const bool inside = sx >= lo.x() && sx <= hi.x() && sy >= lo.y() && sy <= hi.y();
         char msg[320];
-        std::snprintf(msg, sizeof msg,
-                      "the start (%.2f, %.2f) is not on the terrain (it spans %s, site frame); "
-                      "move the start or check --frame",
-                      p.x(), p.y(), extent);
+        if (inside)  // within the terrain's extent: a hole (missing cells, a DEM's nodata) under the start
+            std::snprintf(msg, sizeof msg,
+                          "the start (%.2f, %.2f) is over a hole in the terrain (no surface there: missing cells "
+                          "or nodata); move the start onto the surface",
+                          p.x(), p.y());
+        else
+            std::snprintf(msg, sizeof msg,
+                          "the start (%.2f, %.2f) is not on the terrain (it spans %s, site frame); "
+                          "move the start or check --frame",
+                          p.x(), p.y(), extent);
         return fail({{w.scenario.file, 0, 0, "/start", msg}});
     }
     auto check_zones = [&](const std::vector<Zone>& zones, const std::string& file, const char* what) {

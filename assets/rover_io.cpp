@@ -174,6 +174,7 @@ Loaded<RoverModel> rover_from_json(const Json& j, const std::string& file) {
                     else r.error(path + "/link", "expected \"rocker\" or \"bogie\"");
                 }
                 if (auto c = r.vec3(e, path, "centre_m", true)) mount.centre_rover_m = *c;
+                if (e.is_object()) warn_unknown_keys(e, path, {"name", "side", "link", "centre_m"}, file, out.warnings);
                 m.wheels[i] = mount;
             }
         }
@@ -185,6 +186,7 @@ Loaded<RoverModel> rover_from_json(const Json& j, const std::string& file) {
                 (std::string(key) == "rocker" ? m.rocker_max_rad : m.bogie_max_rad) = deg_to_rad(v->y());
             }
         }
+        if (lim->is_object()) warn_unknown_keys(*lim, "/limits_deg", {"rocker", "bogie"}, file, out.warnings);
     }
     if (auto v = r.number(j, "", "max_tilt_deg", false)) m.max_tilt_rad = deg_to_rad(*v);
     if (auto v = r.number(j, "", "drive_speed_mps", false)) m.drive_speed_mps = *v;
@@ -193,6 +195,8 @@ Loaded<RoverModel> rover_from_json(const Json& j, const std::string& file) {
     if (const Json* c = r.member(j, "", "chassis", false)) {
         if (auto v = r.vec3(*c, "/chassis", "centre_m", false)) m.chassis_centre_m = *v;
         if (auto v = r.vec3(*c, "/chassis", "size_m", false)) m.chassis_size_m = *v;
+        // A misspelt key here would leave MER's box in place without a word.
+        if (c->is_object()) warn_unknown_keys(*c, "/chassis", {"centre_m", "size_m"}, file, out.warnings);
     }
     // "collision": boxes of the body for chassis clearance (default: the chassis box).
     if (const Json* col = r.member(j, "", "collision", false)) {
@@ -229,7 +233,19 @@ Loaded<RoverModel> rover_from_json(const Json& j, const std::string& file) {
                               "turn_rate_deg_s", "centre_of_mass_m", "chassis", "collision", "visuals", "description"},
                       file, out.warnings);
     if (!out.errors.empty()) return out;
-    for (const std::string& p : validate(m)) r.error("", p);
+    // Each of the model's problems at the field it comes from.
+    static const std::pair<const char*, const char*> kFieldOf[] = {
+        {"wheel_radius_m", "/wheel_radius_m"}, {"rocker limits", "/limits_deg/rocker"},
+        {"bogie limits", "/limits_deg/bogie"}, {"max tilt", "/max_tilt_deg"},
+        {"drive speed", "/drive_speed_mps"},   {"turn rate", "/turn_rate_deg_s"},
+        {"joint axis", "/joint_axis"},         {"wheel positions", "/wheels"},
+        {"a rocker-bogie", "/wheels"},         {"each side", "/wheels"}};
+    for (const std::string& p : validate(m)) {
+        std::string where;
+        for (const auto& [prefix, field] : kFieldOf)
+            if (p.rfind(prefix, 0) == 0) where = field;
+        r.error(where, p);
+    }
     if (out.errors.empty()) out.value = std::move(m);
     return out;
 }

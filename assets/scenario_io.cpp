@@ -105,6 +105,13 @@ Loaded<Scenario> load_scenario(const std::string& path, FrameConvention frame) {
             auto x = r.number(*st, "/start", "x", true);
             auto y = r.number(*st, "/start", "y", true);
             auto yaw = r.number(*st, "/start", "yaw_deg", true);
+            // A heading is an angle: past 100 turns a double cannot even hold
+            // its remainder (1e17 deg is off by half a degree), so say so.
+            if (yaw && std::abs(*yaw) > 36000.0) {
+                r.error("/start/yaw_deg", "a heading of " + Json(*yaw).dump() +
+                                              " degrees is beyond 100 turns: give it within -360..360");
+                yaw.reset();
+            }
             if (x && y && yaw) {
                 const Vec3 p = from_convention(Vec3(*x, *y, 0.0), frame);
                 s.start.x_m = p.x();
@@ -126,6 +133,9 @@ Loaded<Scenario> load_scenario(const std::string& path, FrameConvention frame) {
             if (tol && !(*tol > 0)) r.error("/goal/tolerance_m", "must be above zero");
             if (yaw_tol && *yaw_tol < 0) r.error("/goal/yaw_tolerance_deg", "must not be negative");
             if (yaw_tol && !yaw) r.error("/goal/yaw_tolerance_deg", "needs yaw_deg, the goal heading");
+            if (yaw && std::abs(*yaw) > 36000.0)
+                r.error("/goal/yaw_deg", "a heading of " + Json(*yaw).dump() +
+                                             " degrees is beyond 100 turns: give it within -360..360");
             if (x && y) {
                 Goal goal;
                 const Vec3 p = from_convention(Vec3(*x, *y, 0.0), frame);

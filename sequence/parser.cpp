@@ -235,8 +235,11 @@ Loaded<Sequence> parse_sequence(std::string_view text, const std::string& file, 
     size_t pos = 0;
     // A UTF-8 byte-order mark is tolerated.
     if (text.substr(0, 3) == "\xEF\xBB\xBF") pos = 3;
+    // Lines end at LF (a CRLF's CR is dropped below); a file with CRs and no
+    // LF at all (classic Mac OS) ends its lines at CR.
+    const char eol = text.find('\n') == std::string_view::npos && text.find('\r') != std::string_view::npos ? '\r' : '\n';
     while (pos <= text.size()) {
-        size_t end = text.find('\n', pos);
+        size_t end = text.find(eol, pos);
         if (end == std::string_view::npos) end = text.size();
         std::string_view line = text.substr(pos, end - pos);
         if (!line.empty() && line.back() == '\r') line.remove_suffix(1);

@@ -164,6 +164,21 @@ TEST_F(Cli, AStartOffTheTerrainIsBadInputNamingTheExtent) {
     EXPECT_NE(r.output.find("at /start: the start (100.00, 0.00) is not on the terrain (it spans x -10.0..10.0"),
               std::string::npos)
         << r.output;
+    // Within the terrain's extent but over a gap in it: a hole, not "off the terrain".
+    std::ofstream(dir_ / "gap.obj") << "v -10 -10 0\nv -1 -10 0\nv -1 10 0\nv -10 10 0\nv 1 -10 0\nv 10 -10 0\nv 10 10 0\n"
+                                       "v 1 10 0\nf 1 2 3\nf 1 3 4\nf 5 6 7\nf 5 7 8\n";
+    std::ofstream(dir_ / "g.json") << R"({"terrain": "gap.obj", "rover": "mer", "sequence": "drive.seq",)"
+                                   << R"( "start": {"x": 0, "y": 0, "yaw_deg": 0}})";
+    const CliRun hole = run_traverse("rehearse " + (dir_ / "g.json").string() + " --out " + (dir_ / "out").string());
+    EXPECT_EQ(hole.code, 2) << hole.output;
+    EXPECT_NE(hole.output.find("at /start: the start (0.00, 0.00) is over a hole in the terrain"), std::string::npos)
+        << hole.output;
+    // A heading past 100 turns is refused where it is written.
+    std::ofstream(dir_ / "y.json") << R"({"terrain": "flat.obj", "rover": "mer", "sequence": "drive.seq",)"
+                                   << R"( "start": {"x": 0, "y": 0, "yaw_deg": 1e17}})";
+    const CliRun yaw = run_traverse("rehearse " + (dir_ / "y.json").string() + " --out " + (dir_ / "out").string());
+    EXPECT_EQ(yaw.code, 2) << yaw.output;
+    EXPECT_NE(yaw.output.find("at /start/yaw_deg: a heading of"), std::string::npos) << yaw.output;
 }
 
 TEST_F(Cli, AMisspeltScenarioKeyIsWarnedWithASuggestion) {

@@ -65,10 +65,13 @@ TEST(RoverModel, BadFilesNameTheFieldAndTheProblem) {
     const std::string pivots = R"("rocker_pivot_m": [0.1, 0.9, 0.4], "bogie_pivot_m": [-0.5, 1, 0.2])";
     EXPECT_NE(error_of("{\"wheel_radius_m\": 0.2, " + pivots + "}").find("/wheels"), std::string::npos);
     EXPECT_NE(error_of("{" + pivots + ", " + wheels + "}").find("/wheel_radius_m"), std::string::npos);
-    EXPECT_NE(error_of("{\"wheel_radius_m\": -1, " + pivots + ", " + wheels + "}").find("wheel_radius_m must be"),
+    EXPECT_NE(error_of("{\"wheel_radius_m\": -1, " + pivots + ", " + wheels + "}").find("at /wheel_radius_m: wheel_radius_m must be"),
               std::string::npos);
     EXPECT_NE(error_of("{\"wheel_radius_m\": 0.2, \"limits_deg\": {\"bogie\": [30, -30]}, " + pivots + ", " + wheels + "}")
-                  .find("bogie limits"),
+                  .find("at /limits_deg/bogie: bogie limits"),
+              std::string::npos);
+    EXPECT_NE(error_of("{\"wheel_radius_m\": 0.2, \"max_tilt_deg\": -5, " + pivots + ", " + wheels + "}")
+                  .find("at /max_tilt_deg: max tilt"),
               std::string::npos);
     EXPECT_NE(error_of("{\"wheel_radius_m\": \"big\", " + pivots + ", " + wheels + "}").find("expected a number"),
               std::string::npos);
@@ -79,6 +82,28 @@ TEST(RoverModel, BadFilesNameTheFieldAndTheProblem) {
     for (size_t p; (p = all_rocker.find("bogie")) != std::string::npos;) all_rocker.replace(p, 5, "rocker");
     EXPECT_NE(error_of("{\"wheel_radius_m\": 0.2, " + pivots + ", " + all_rocker + "}").find("both the rocker and the bogie"),
               std::string::npos);
+}
+
+// A misspelt key inside the chassis, a wheel or the limits would leave MER's
+// value in place without a word (a chassis "size" for "size_m" kept MER's
+// 26 cm body): each is warned at its path, as the top level's keys are.
+TEST(RoverModel, AMisspeltNestedKeyIsWarnedAtItsPath) {
+    const Loaded<Json> j = parse_json_text(
+        R"({"wheel_radius_m": 0.2, "rocker_pivot_m": [0.1, 0.9, 0.4], "bogie_pivot_m": [-0.5, 1, 0.2],)"
+        R"( "wheels": [{"link":"rocker","centre_m":[1,1,0],"tyre":"x"},{"link":"bogie","centre_m":[0,1,0]},)"
+        R"({"link":"bogie","centre_m":[-1,1,0]},{"link":"rocker","centre_m":[1,-1,0]},)"
+        R"({"link":"bogie","centre_m":[0,-1,0]},{"link":"bogie","centre_m":[-1,-1,0]}],)"
+        R"( "chassis": {"centre_m": [0, 0, 0.75], "size": [1, 1, 1]}, "limits_deg": {"rocker": [-20, 20], "boogie": [-5, 5]}})",
+        "rover.json");
+    ASSERT_TRUE(j.ok());
+    const Loaded<RoverModel> r = rover_from_json(*j.value, "rover.json");
+    ASSERT_TRUE(r.ok());
+    std::string all;
+    for (const Diagnostic& d : r.warnings) all += format(d) + "\n";
+    EXPECT_NE(all.find("at /chassis/size"), std::string::npos) << all;
+    EXPECT_NE(all.find("at /wheels/0/tyre"), std::string::npos) << all;
+    EXPECT_NE(all.find("at /limits_deg/boogie"), std::string::npos) << all;
+    EXPECT_EQ(r.warnings.size(), 3u) << all;
 }
 
 TEST(RoverModel, UnknownBuiltInNameOrMissingFileIsAClearError) {

@@ -56,6 +56,11 @@ TEST(Sequence, KeywordsAreCaseInsensitiveAndSpacingIsFree) {
     EXPECT_DOUBLE_EQ(r.value->commands[0].length_m, 1.5);
     EXPECT_DOUBLE_EQ(r.value->commands[0].radius_m, 20.0);
     EXPECT_EQ(r.value->locations[1].line, 4);
+    // Classic Mac OS line ends (CR alone) are lines too, not one long line.
+    const auto mac = parse("ARC length=1\rTURN by=10\r\rARC length=2 radius=5\r");
+    ASSERT_TRUE(mac.ok()) << (mac.errors.empty() ? "" : format(mac.errors[0]));
+    ASSERT_EQ(mac.value->commands.size(), 3u);
+    EXPECT_EQ(mac.value->locations[2].line, 4);
 }
 
 TEST(Sequence, RoundTripsThroughText) {
