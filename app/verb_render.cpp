@@ -258,7 +258,10 @@ int run_render(const RenderArgs& a) {
         }
         // The samples must be of this drive: the check's inputs (but its
         // rules, which a render does not read) must be this render's.
-        std::vector<InputFile> mine = scenario_inputs(w->scenario, w->rover, model_path, "");
+        // (A no-slip check read no model: its samples are of the no-slip
+        // drive, which every render draws.)
+        const bool report_slip = j.value->value("slip", true);
+        std::vector<InputFile> mine = scenario_inputs(w->scenario, w->rover, report_slip ? model_path : "", "");
         if (std::vector<Diagnostic> e = hash_inputs(mine); !e.empty()) {
             print_diagnostics(e);
             return 2;

@@ -151,10 +151,11 @@ Loaded<World> load_world_diagnosed(const std::string& scenario_path, const World
         const double sx = w.scenario.start.x_m, sy = w.scenario.start.y_m;
         const bool inside = sx >= lo.x() && sx <= hi.x() && sy >= lo.y() && sy <= hi.y();
         char msg[320];
-        if (inside)  // within the terrain's extent: a hole (missing cells, a DEM's nodata) under the start
+        if (inside)  // within the terrain's box, but no surface: a hole, a gap, or outside a ragged outline
             std::snprintf(msg, sizeof msg,
-                          "the start (%.2f, %.2f) is over a hole in the terrain (no surface there: missing cells "
-                          "or nodata); move the start onto the surface",
+                          "there is no surface under the start (%.2f, %.2f): it is within the terrain's extent but "
+                          "over a hole or gap in it (a DEM's nodata, missing cells) or outside its outline; move the "
+                          "start onto the surface or check --frame",
                           p.x(), p.y());
         else
             std::snprintf(msg, sizeof msg,

@@ -29,7 +29,12 @@ std::string replace_all(std::string s, const std::string& from, const std::strin
     for (size_t i = 0; (i = s.find(from, i)) != std::string::npos; i += to.size()) s.replace(i, from.size(), to);
     return s;
 }
-std::string path_stem(const std::string& path) { return std::filesystem::path(path).replace_extension().string(); }
+// Only a stem with a folder in it is replaced: a bare "t" would match every
+// "t" of every message.
+std::string path_stem(const std::string& path) {
+    const std::string stem = std::filesystem::path(path).replace_extension().string();
+    return stem.find('/') == std::string::npos ? std::string() : stem;
+}
 
 }  // namespace
 

@@ -270,6 +270,13 @@ TEST_F(CheckCli, RenderDrawsTheDispersionAndRefusesAReportWithoutOne) {
     EXPECT_EQ(other_model.code, 2) << other_model.output;
     EXPECT_NE(other_model.output.find("model file"), std::string::npos) << other_model.output;
     EXPECT_FALSE(fs::exists(dir_ / "om.png"));
+    // A no-slip check's samples are of the no-slip drive, which the render
+    // draws too: that report is the scenario's, model or not.
+    std::ofstream(dir_ / "start_std.json") << R"({"dispersion": {"start": {"x_std_m": 0.05, "y_std_m": 0.05}}})";
+    ASSERT_LE(run_traverse("check " + sc + " --no-slip --rules " + p("start_std.json") +
+                           " --dispersion 10 -q --step-m 0.05 --json " + p("ns.json")).code, 1);
+    const CliRun no_slip = run_traverse("render " + sc + " --dispersion " + p("ns.json") + " --view top --size 320x180 --out " + p("ns.png"));
+    EXPECT_EQ(no_slip.code, 0) << no_slip.output;
     scenario("ARC length=3\n", R"( "model": "model.json",)");
     const CliRun other_seq = run_traverse("render " + sc + " --dispersion " + p("d.json") + " --view top --size 640x360 --out " + p("os.png"));
     EXPECT_EQ(other_seq.code, 2) << other_seq.output;

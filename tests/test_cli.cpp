@@ -171,7 +171,7 @@ TEST_F(Cli, AStartOffTheTerrainIsBadInputNamingTheExtent) {
                                    << R"( "start": {"x": 0, "y": 0, "yaw_deg": 0}})";
     const CliRun hole = run_traverse("rehearse " + (dir_ / "g.json").string() + " --out " + (dir_ / "out").string());
     EXPECT_EQ(hole.code, 2) << hole.output;
-    EXPECT_NE(hole.output.find("at /start: the start (0.00, 0.00) is over a hole in the terrain"), std::string::npos)
+    EXPECT_NE(hole.output.find("at /start: there is no surface under the start (0.00, 0.00): it is within the terrain's extent but over a hole or gap"), std::string::npos)
         << hole.output;
     // A heading past 100 turns is refused where it is written.
     std::ofstream(dir_ / "y.json") << R"({"terrain": "flat.obj", "rover": "mer", "sequence": "drive.seq",)"

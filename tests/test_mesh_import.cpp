@@ -247,9 +247,10 @@ TEST_F(TerrainCache, ACachedWarningNamesTheFileOpenedNotTheOneCached) {
     ASSERT_TRUE(second.ok()) << all(second.errors);
     ASSERT_EQ(second.warnings.size(), first.warnings.size());
     const std::string wa = all(first.warnings), wb = all(second.warnings);
+    // (assimp names the fallback material library after the file's own path.)
+    ASSERT_NE(wa.find((dir_ / "a" / "site").string()), std::string::npos) << wa;
     EXPECT_EQ(wb.find((dir_ / "a").string()), std::string::npos) << wb;
-    if (wa.find((dir_ / "a" / "site").string()) != std::string::npos)  // assimp named the file's own path
-        EXPECT_NE(wb.find((dir_ / "b" / "other").string()), std::string::npos) << wb;
+    EXPECT_NE(wb.find((dir_ / "b" / "other").string()), std::string::npos) << wb;
 }
 
 TEST_F(TerrainCache, AnEditedFileMissesAndWritesANewEntry) {
