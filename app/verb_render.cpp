@@ -260,13 +260,16 @@ int run_render(const RenderArgs& a) {
         // rules, which a render does not read) must be this render's.
         // (A no-slip check read no model: its samples are of the no-slip
         // drive, which every render draws.)
-        const bool report_slip = j.value->value("slip", true);
+        const Json& report = *j.value;  // (an object: dispersion_from_json read it)
+        const bool report_slip =
+            !(report.contains("slip") && report["slip"].is_boolean() && !report["slip"].get<bool>());
         std::vector<InputFile> mine = scenario_inputs(w->scenario, w->rover, report_slip ? model_path : "", "");
         if (std::vector<Diagnostic> e = hash_inputs(mine); !e.empty()) {
             print_diagnostics(e);
             return 2;
         }
-        if (const std::string why = inputs_mismatch(j.value->value("inputs", Json()), mine, "rules"); !why.empty()) {
+        if (const std::string why = inputs_mismatch(report.contains("inputs") ? report["inputs"] : Json(), mine, "rules");
+            !why.empty()) {
             std::fprintf(stderr,
                          "%s: this dispersion is not of the drive rendered: %s. Render the scenario and model the "
                          "check ran on, or run `traverse check %s --dispersion N` again for this one\n",

@@ -277,6 +277,14 @@ TEST_F(CheckCli, RenderDrawsTheDispersionAndRefusesAReportWithoutOne) {
                            " --dispersion 10 -q --step-m 0.05 --json " + p("ns.json")).code, 1);
     const CliRun no_slip = run_traverse("render " + sc + " --dispersion " + p("ns.json") + " --view top --size 320x180 --out " + p("ns.png"));
     EXPECT_EQ(no_slip.code, 0) << no_slip.output;
+    // A report edited by hand into odd types is an answer, never a crash.
+    json odd = json::parse(slurp(dir_ / "d.json"));
+    odd["slip"] = "yes";
+    odd["inputs"] = 3;
+    std::ofstream(dir_ / "odd.json") << odd.dump();
+    const CliRun odd_run = run_traverse("render " + sc + " --dispersion " + p("odd.json") + " --view top --size 320x180 --out " + p("odd.png"));
+    EXPECT_EQ(odd_run.code, 2) << odd_run.output;
+    EXPECT_NE(odd_run.output.find("lists no inputs"), std::string::npos) << odd_run.output;
     scenario("ARC length=3\n", R"( "model": "model.json",)");
     const CliRun other_seq = run_traverse("render " + sc + " --dispersion " + p("d.json") + " --view top --size 640x360 --out " + p("os.png"));
     EXPECT_EQ(other_seq.code, 2) << other_seq.output;
