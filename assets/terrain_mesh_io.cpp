@@ -29,10 +29,11 @@ std::string replace_all(std::string s, const std::string& from, const std::strin
     for (size_t i = 0; (i = s.find(from, i)) != std::string::npos; i += to.size()) s.replace(i, from.size(), to);
     return s;
 }
-// Only a stem with a folder in it is replaced: a bare "t" would match every
-// "t" of every message.
-std::string path_stem(const std::string& path) {
-    const std::string stem = std::filesystem::path(path).replace_extension().string();
+std::string path_stem(const std::string& path) { return std::filesystem::path(path).replace_extension().string(); }
+// Written to the cache: only a stem with a folder in it is replaced (a bare
+// "t" would match every "t" of every message).
+std::string stem_to_mark(const std::string& path) {
+    const std::string stem = path_stem(path);
     return stem.find('/') == std::string::npos ? std::string() : stem;
 }
 
@@ -67,7 +68,7 @@ Loaded<TerrainMesh> load_mesh_terrain(const std::string& path, const TerrainLimi
         // Only a file read cleanly enough to index is worth keeping; a
         // failure to write is ignored (the next open reads the file again).
         CachedTerrain c;
-        for (const Diagnostic& d : out.warnings) c.warnings.push_back(replace_all(d.message, path_stem(path), kPathMark));
+        for (const Diagnostic& d : out.warnings) c.warnings.push_back(replace_all(d.message, stem_to_mark(path), kPathMark));
         c.mesh = std::move(mesh);
         write_terrain_cache(entry, *key, c);
         mesh = std::move(c.mesh);
