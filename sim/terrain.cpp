@@ -458,6 +458,31 @@ std::optional<Terrain> Terrain::build(const TerrainMesh& mesh, std::string* erro
         }
         break;
     }
+
+    // The vertices by cell (counting sort), each used vertex once.
+    {
+        std::vector<uint8_t> used(t.vertices_.size(), 0);
+        for (const auto& tri : t.indices_) used[tri[0]] = used[tri[1]] = used[tri[2]] = 1;
+        const size_t cells = size_t(t.nx_) * size_t(t.ny_);
+        auto cell_of = [&](const Eigen::Vector3f& v) {
+            const int i = std::clamp(int(std::floor((double(v.x()) - t.grid_x0_) / t.cell_)), 0, t.nx_ - 1);
+            const int j = std::clamp(int(std::floor((double(v.y()) - t.grid_y0_) / t.cell_)), 0, t.ny_ - 1);
+            return size_t(j) * size_t(t.nx_) + size_t(i);
+        };
+        t.vcell_start_.assign(cells + 1, 0);
+        for (size_t v = 0; v < used.size(); ++v)
+            if (used[v]) ++t.vcell_start_[cell_of(t.vertices_[v]) + 1];
+        for (size_t c = 0; c < cells; ++c) t.vcell_start_[c + 1] += t.vcell_start_[c];
+        t.vcell_vertices_.resize(t.vcell_start_.back());
+        t.vcell_zmax_.assign(cells, -std::numeric_limits<float>::infinity());
+        std::vector<uint32_t> fill(t.vcell_start_.begin(), t.vcell_start_.end() - 1);
+        for (size_t v = 0; v < used.size(); ++v) {
+            if (!used[v]) continue;
+            const size_t c = cell_of(t.vertices_[v]);
+            t.vcell_vertices_[fill[c]++] = t.vertices_[v];
+            t.vcell_zmax_[c] = std::max(t.vcell_zmax_[c], t.vertices_[v].z());
+        }
+    }
     return t;
 }
 
@@ -917,11 +942,8 @@ void Terrain::for_each_vertex_in(double x0, double y0, double x1, double y1,
     const double lx0 = x0 - origin_.x(), ly0 = y0 - origin_.y(), lx1 = x1 - origin_.x(), ly1 = y1 - origin_.y();
     if (!grid_) {
         if (lx1 < min_local_.x() || lx0 > max_local_.x() || ly1 < min_local_.y() || ly0 > max_local_.y()) return;
-        for_mesh_triangles_in(lx0, ly0, lx1, ly1, [&](uint32_t t) {
-            const Corners& k = tri_[t];
-            f(origin_ + k.a.cast<double>());
-            f(origin_ + k.b.cast<double>());
-            f(origin_ + k.c.cast<double>());
+        for_cells(lx0, ly0, lx1, ly1, [&](size_t c) {
+            for (uint32_t e = vcell_start_[c]; e < vcell_start_[c + 1]; ++e) f(origin_ + vcell_vertices_[e].cast<double>());
         });
         return;
     }
@@ -953,12 +975,40 @@ std::optional<Vec3> Terrain::max_vertex_along(const Vec3& dir, double x0, double
             best = v;
         }
     };
+    const double lx0 = x0 - origin_.x(), ly0 = y0 - origin_.y(), lx1 = x1 - origin_.x(), ly1 = y1 - origin_.y();
     if (!grid_) {
-        for_each_vertex_in(x0, y0, x1, y1, consider);
+        if (lx1 < min_local_.x() || lx0 > max_local_.x() || ly1 < min_local_.y() || ly0 > max_local_.y()) return best;
+        // Each cell's bound on dir . v: the x-y part at the best corner of
+        // the cell, + dir.z * its highest vertex (dir.z >= 0); cells visited
+        // from the highest bound down, until no cell can beat the best.
+        // Going down (dir.z < 0) every cell is scanned.
+        struct Cell {
+            double bound;
+            uint32_t c;
+        };
+        std::vector<Cell> cells;
+        for_cells(lx0, ly0, lx1, ly1, [&](size_t c) {
+            if (vcell_start_[c] == vcell_start_[c + 1]) return;
+            double bound = std::numeric_limits<double>::infinity();
+            if (dir.z() >= 0) {
+                const int i = int(c % size_t(nx_)), j = int(c / size_t(nx_));
+                const double xa = grid_x0_ + i * cell_, ya = grid_y0_ + j * cell_;
+                bound = std::max(dir.x() * xa, dir.x() * (xa + cell_)) + std::max(dir.y() * ya, dir.y() * (ya + cell_)) +
+                        dir.z() * double(vcell_zmax_[c]) + dir.dot(origin_) + 1e-6;  // rounding slack
+            }
+            cells.push_back({bound, uint32_t(c)});
+        });
+        std::sort(cells.begin(), cells.end(), [](const Cell& a, const Cell& b) { return a.bound > b.bound; });
+        for (const Cell& k : cells) {
+            if (k.bound <= best_v) break;
+            for (uint32_t e = vcell_start_[k.c]; e < vcell_start_[k.c + 1]; ++e) {
+                const Vec3 v = origin_ + vcell_vertices_[e].cast<double>();
+                if (v.x() >= x0 && v.x() <= x1 && v.y() >= y0 && v.y() <= y1) consider(v);
+            }
+        }
         return best;
     }
     const Grid& g = *grid_;
-    const double lx0 = x0 - origin_.x(), ly0 = y0 - origin_.y(), lx1 = x1 - origin_.x(), ly1 = y1 - origin_.y();
     const double ua = (lx0 - g.x0) / g.dx, ub = (lx1 - g.x0) / g.dx;
     const double va = (ly0 - g.y0) / g.dy, vb = (ly1 - g.y0) / g.dy;
     if (std::max(ua, ub) < 0 || std::max(va, vb) < 0 || std::min(ua, ub) > g.cols - 1 || std::min(va, vb) > g.rows - 1)

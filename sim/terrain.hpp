@@ -102,9 +102,11 @@ public:
     void for_each_vertex_in(double x0, double y0, double x1, double y1,
                             const std::function<void(const Vec3&)>& f) const;
     // Of the vertices v over [x0, x1] x [y0, y1] with inside(v), the one that
-    // maximises dir . v (dir.z() > 0: the highest along dir), or nullopt. A
-    // height grid finds it by branch and bound over blocks of cells (their
-    // highest corner), so a body's footprint costs a few blocks, not every node.
+    // maximises dir . v (dir.z() > 0: the highest along dir), or nullopt. By
+    // branch and bound: a height grid over blocks of cells (their highest
+    // corner, their plane), a mesh over its index cells (their highest
+    // vertex), so a body's footprint costs a few blocks or cells, each vertex
+    // once, not every triangle corner.
     std::optional<Vec3> max_vertex_along(const Vec3& dir, double x0, double y0, double x1, double y1,
                                          const std::function<bool(const Vec3&)>& inside) const;
 
@@ -159,6 +161,13 @@ private:
     };
     std::vector<Planes> planes_;
     std::vector<std::array<int32_t, 2>> home_cell_;  // grid cell of each triangle's x-y box minimum
+    // A mesh's vertices by the x-y cell they lie in (each vertex of a usable
+    // triangle once, local frame; cell c's are vcell_vertices_[vcell_start_[c]
+    // .. vcell_start_[c + 1])), and each cell's highest z (-inf: none): the
+    // body clearance's branch and bound visits a few cells' vertices, each once.
+    std::vector<uint32_t> vcell_start_;
+    std::vector<Eigen::Vector3f> vcell_vertices_;
+    std::vector<float> vcell_zmax_;
     double lower_bound(uint32_t t, const Eigen::Vector4f& p_local_h) const;
     // Grid over x-y in the local frame.
     double cell_ = 1.0;

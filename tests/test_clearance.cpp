@@ -13,6 +13,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <random>
 #include <sstream>
 
 namespace traverse {
@@ -148,6 +149,76 @@ TEST(Clearance, JustBelowTheClearanceIsFineJustAboveIsAViolation) {
     double min_below = 1e9;
     for (const Sample& s : below.samples) min_below = std::min(min_below, s.clearance_m);
     EXPECT_NEAR(min_below, 0.01, 0.005);
+}
+
+// A mesh's highest vertex along a direction within a rotated footprint (the
+// clearance's query, by branch and bound over the index cells) is the brute
+// force maximum over the input mesh's triangle corners: an irregular mesh
+// (jittered nodes, bumps, a few large triangles over part of it, and an
+// unused vertex high above that no triangle refers to), chassis-like tilts,
+// footprints anywhere.
+TEST(Clearance, AMeshsHighestVertexUnderAFootprintIsTheBruteForceOne) {
+    std::mt19937 rng(11);
+    std::uniform_real_distribution<double> jitter(-0.04, 0.04), bump(-0.15, 0.15);
+    TerrainMesh mesh;
+    const int n = 60;
+    const double h = 0.1;
+    for (int r = 0; r < n; ++r)
+        for (int c = 0; c < n; ++c)
+            mesh.vertices_m.emplace_back(c * h + jitter(rng), r * h + jitter(rng),
+                                         0.3 * std::sin(0.7 * c * h) * std::cos(0.5 * r * h) + bump(rng));
+    for (int r = 0; r + 1 < n; ++r)
+        for (int c = 0; c + 1 < n; ++c) {
+            const uint32_t a = uint32_t(r * n + c), b = a + 1, d = a + uint32_t(n), e = d + 1;
+            if (c < n / 2 || r % 2) mesh.triangles.push_back({a, b, e});
+            mesh.triangles.push_back({a, e, d});
+        }
+    const uint32_t big = uint32_t(mesh.vertices_m.size());
+    mesh.vertices_m.emplace_back(1.0, 1.0, 0.6);
+    mesh.vertices_m.emplace_back(4.0, 1.5, 0.7);
+    mesh.vertices_m.emplace_back(2.0, 4.5, 0.5);
+    mesh.triangles.push_back({big, big + 1, big + 2});
+    mesh.vertices_m.emplace_back(3.0, 3.0, 50.0);  // in no triangle
+    const Terrain t = build_or_die(mesh);
+
+    std::uniform_real_distribution<double> tilt(-0.5, 0.5), yaw(-3.2, 3.2), side(0.1, 1.5), pos(-0.5, 6.5);
+    int found = 0;
+    for (int i = 0; i < 400; ++i) {
+        const Vec3 dir = Vec3(tilt(rng), tilt(rng), i % 10 == 0 ? -1.0 : 1.0).normalized();
+        const double cx = pos(rng), cy = pos(rng), a = yaw(rng), hx = side(rng), hy = side(rng);
+        const double bx = std::abs(hx * std::cos(a)) + std::abs(hy * std::sin(a));
+        const double by = std::abs(hx * std::sin(a)) + std::abs(hy * std::cos(a));
+        auto inside = [&](const Vec3& v) {
+            const double dx = v.x() - cx, dy = v.y() - cy;
+            return std::abs(std::cos(a) * dx + std::sin(a) * dy) <= hx &&
+                   std::abs(-std::sin(a) * dx + std::cos(a) * dy) <= hy;
+        };
+        // Brute force over every triangle's corners as the terrain stores them.
+        double brute = -std::numeric_limits<double>::infinity();
+        for (const auto& tri : t.triangles())
+            for (uint32_t k : tri) {
+                const Vec3 v = t.origin_m() + t.local_vertices()[k].cast<double>();
+                if (v.x() >= cx - bx && v.x() <= cx + bx && v.y() >= cy - by && v.y() <= cy + by && inside(v))
+                    brute = std::max(brute, dir.dot(v));
+            }
+        const auto got = t.max_vertex_along(dir, cx - bx, cy - by, cx + bx, cy + by, inside);
+        ASSERT_EQ(got.has_value(), std::isfinite(brute)) << "footprint " << i;
+        if (got) {
+            EXPECT_EQ(dir.dot(*got), brute) << "footprint " << i;
+            EXPECT_TRUE(inside(*got)) << "footprint " << i;
+            ++found;
+        }
+    }
+    EXPECT_GT(found, 300) << "most footprints lie over the mesh";
+
+    // Every vertex of a triangle over a box is visited, and none from far away.
+    int visited = 0, far = 0;
+    t.for_each_vertex_in(2.0, 2.0, 3.0, 2.5, [&](const Vec3& v) {
+        ++visited;
+        far += v.x() < 1.5 || v.x() > 3.5 || v.y() < 1.5 || v.y() > 3.0 || v.z() > 10.0;
+    });
+    EXPECT_GE(visited, 40);  // about 11 x 6 nodes in the box
+    EXPECT_EQ(far, 0);
 }
 
 TEST(Events, ATiltBeyondTheLimitFromTheStartIsTheStartsAndReportedOnce) {
