@@ -608,6 +608,8 @@ void Terrain::gather(const Vec3& p, double radius, ContactCache& cache) const {
     const double x0 = p.x() - radius, y0 = p.y() - radius;
     const int qi0 = std::clamp(int(std::floor((x0 - grid_x0_) / cell_)), 0, nx_ - 1);
     const int qj0 = std::clamp(int(std::floor((y0 - grid_y0_) / cell_)), 0, ny_ - 1);
+    const Eigen::Vector4f ph(float(p.x()), float(p.y()), float(p.z()), 1.0f);
+    const double slack = 1e-4 * (1.0 + p.norm() / 100.0);  // the float planes' rounding (closest_point)
     for_cells(x0, y0, p.x() + radius, p.y() + radius, [&](size_t c) {
         const int ci = int(c % size_t(nx_)), cj = int(c / size_t(nx_));
         for (uint32_t e = cell_start_[c]; e < cell_start_[c + 1]; ++e) {
@@ -617,10 +619,12 @@ void Terrain::gather(const Vec3& p, double radius, ContactCache& cache) const {
             const auto [ti, tj] = home_cell_[t];
             if (std::max(ti, qi0) != ci || std::max(tj, qj0) != cj) continue;
             const Eigen::Vector4f& s = sphere_[t];
-            const float lb = float((p - s.head<3>().cast<double>()).norm() - s.w());
+            const double lb = (p - s.head<3>().cast<double>()).norm() - s.w();
             if (lb <= radius) {
+                // Kept with the tighter of the sphere's bound and the planes'
+                // (a query nearby culls most candidates by it alone).
                 cache.triangles.push_back(t);
-                cache.lower_bound_m.push_back(std::max(lb, 0.0f));
+                cache.lower_bound_m.push_back(float(std::max({lb, lower_bound(t, ph) - slack, 0.0})));
             }
         }
     });

@@ -151,14 +151,10 @@ TEST(Clearance, JustBelowTheClearanceIsFineJustAboveIsAViolation) {
     EXPECT_NEAR(min_below, 0.01, 0.005);
 }
 
-// A mesh's highest vertex along a direction within a rotated footprint (the
-// clearance's query, by branch and bound over the index cells) is the brute
-// force maximum over the input mesh's triangle corners: an irregular mesh
-// (jittered nodes, bumps, a few large triangles over part of it, and an
-// unused vertex high above that no triangle refers to), chassis-like tilts,
-// footprints anywhere.
-TEST(Clearance, AMeshsHighestVertexUnderAFootprintIsTheBruteForceOne) {
-    std::mt19937 rng(11);
+// An irregular mesh: jittered nodes with bumps, part of it with every other
+// row's triangles left out, a few large triangles across it, and an unused
+// vertex high above that no triangle refers to.
+TerrainMesh irregular_mesh(std::mt19937& rng) {
     std::uniform_real_distribution<double> jitter(-0.04, 0.04), bump(-0.15, 0.15);
     TerrainMesh mesh;
     const int n = 60;
@@ -179,6 +175,16 @@ TEST(Clearance, AMeshsHighestVertexUnderAFootprintIsTheBruteForceOne) {
     mesh.vertices_m.emplace_back(2.0, 4.5, 0.5);
     mesh.triangles.push_back({big, big + 1, big + 2});
     mesh.vertices_m.emplace_back(3.0, 3.0, 50.0);  // in no triangle
+    return mesh;
+}
+
+// A mesh's highest vertex along a direction within a rotated footprint (the
+// clearance's query, by branch and bound over the index cells) is the brute
+// force maximum over the terrain's triangle corners: chassis-like tilts,
+// footprints anywhere on an irregular mesh.
+TEST(Clearance, AMeshsHighestVertexUnderAFootprintIsTheBruteForceOne) {
+    std::mt19937 rng(11);
+    const TerrainMesh mesh = irregular_mesh(rng);
     const Terrain t = build_or_die(mesh);
 
     std::uniform_real_distribution<double> tilt(-0.5, 0.5), yaw(-3.2, 3.2), side(0.1, 1.5), pos(-0.5, 6.5);
@@ -219,6 +225,53 @@ TEST(Clearance, AMeshsHighestVertexUnderAFootprintIsTheBruteForceOne) {
     });
     EXPECT_GE(visited, 40);  // about 11 x 6 nodes in the box
     EXPECT_EQ(far, 0);
+}
+
+// A wheel's query on a mesh, warm (its cache gathered a few cm back and kept
+// while the wheel rolls on) or cold, finds the closest point of all the
+// terrain's triangles (brute force, each tested exactly): wheel centres
+// along random paths over an irregular mesh, at and above the surface.
+TEST(Terrain, AWarmWheelQueryOnAMeshIsTheBruteForceClosestPoint) {
+    std::mt19937 rng(5);
+    const TerrainMesh mesh = irregular_mesh(rng);
+    const Terrain t = build_or_die(mesh);
+    std::uniform_real_distribution<double> pos(0.3, 5.6), heading(-3.2, 3.2), lift(0.0, 0.2);
+    const double reach = 0.18;
+    int found = 0;
+    for (int path = 0; path < 20; ++path) {
+        ContactCache cache;
+        const double x0 = pos(rng), y0 = pos(rng), a = heading(rng), up = lift(rng);
+        for (int k = 0; k < 60; ++k) {
+            const double x = x0 + 0.01 * k * std::cos(a), y = y0 + 0.01 * k * std::sin(a);
+            const Vec3 p(x, y, t.height_at(x, y).value_or(0.0) + 0.13 * std::cos(0.1 * k) + up);
+            double brute = std::numeric_limits<double>::infinity();
+            for (const auto& tri : t.triangles()) {
+                const Vec3 va = t.origin_m() + t.local_vertices()[tri[0]].cast<double>();
+                const Vec3 vb = t.origin_m() + t.local_vertices()[tri[1]].cast<double>();
+                const Vec3 vc = t.origin_m() + t.local_vertices()[tri[2]].cast<double>();
+                // Closest point on the triangle by its plane, or else its edges.
+                const Vec3 nrm = (vb - va).cross(vc - va).normalized();
+                const Vec3 f = p - nrm * nrm.dot(p - va);
+                const bool in = (vb - va).cross(f - va).dot(nrm) >= 0 && (vc - vb).cross(f - vb).dot(nrm) >= 0 &&
+                                (va - vc).cross(f - vc).dot(nrm) >= 0;
+                double d = in ? (p - f).norm() : std::numeric_limits<double>::infinity();
+                for (const auto& [u, v] : {std::pair{va, vb}, std::pair{vb, vc}, std::pair{vc, va}}) {
+                    const double s = std::clamp((p - u).dot(v - u) / (v - u).squaredNorm(), 0.0, 1.0);
+                    d = std::min(d, (p - (u + s * (v - u))).norm());
+                }
+                brute = std::min(brute, d);
+            }
+            const SurfacePoint warm = t.closest_point(p, reach, cache);
+            const SurfacePoint cold = t.closest_point(p, reach);
+            ASSERT_EQ(warm.found, brute <= reach) << "path " << path << " step " << k;
+            ASSERT_EQ(cold.found, warm.found);
+            if (!warm.found) continue;
+            ++found;
+            EXPECT_NEAR(warm.distance_m, brute, 1e-9) << "path " << path << " step " << k;
+            EXPECT_EQ(warm.distance_m, cold.distance_m);
+        }
+    }
+    EXPECT_GT(found, 600) << "most wheel centres are within reach of the surface";
 }
 
 TEST(Events, ATiltBeyondTheLimitFromTheStartIsTheStartsAndReportedOnce) {
