@@ -983,33 +983,27 @@ std::optional<Vec3> Terrain::max_vertex_along(const Vec3& dir, double x0, double
     if (!grid_) {
         if (lx1 < min_local_.x() || lx0 > max_local_.x() || ly1 < min_local_.y() || ly0 > max_local_.y()) return best;
         // Each cell's bound on dir . v: the x-y part at the best corner of
-        // the cell, + dir.z * its highest vertex (dir.z >= 0); cells visited
-        // from the highest bound down, until no cell can beat the best.
-        // Going down (dir.z < 0) every cell is scanned.
-        struct Cell {
-            double bound;
-            uint32_t c;
-        };
-        std::vector<Cell> cells;
+        // the cell, + dir.z * its highest vertex (dir.z >= 0); a cell whose
+        // bound cannot beat the best so far is skipped. (Raster order: on
+        // ground about parallel to the body most cells' bounds are within a
+        // few cm of the best, so ordering them by bound costs more than it
+        // saves.) Going down (dir.z < 0) every cell is scanned.
+        const double dir_origin = dir.dot(origin_) + 1e-6;  // + rounding slack
         for_cells(lx0, ly0, lx1, ly1, [&](size_t c) {
             if (vcell_start_[c] == vcell_start_[c + 1]) return;
-            double bound = std::numeric_limits<double>::infinity();
             if (dir.z() >= 0) {
                 const int i = int(c % size_t(nx_)), j = int(c / size_t(nx_));
                 const double xa = grid_x0_ + i * cell_, ya = grid_y0_ + j * cell_;
-                bound = std::max(dir.x() * xa, dir.x() * (xa + cell_)) + std::max(dir.y() * ya, dir.y() * (ya + cell_)) +
-                        dir.z() * double(vcell_zmax_[c]) + dir.dot(origin_) + 1e-6;  // rounding slack
+                const double bound = std::max(dir.x() * xa, dir.x() * (xa + cell_)) +
+                                     std::max(dir.y() * ya, dir.y() * (ya + cell_)) + dir.z() * double(vcell_zmax_[c]) +
+                                     dir_origin;
+                if (bound <= best_v) return;
             }
-            cells.push_back({bound, uint32_t(c)});
-        });
-        std::sort(cells.begin(), cells.end(), [](const Cell& a, const Cell& b) { return a.bound > b.bound; });
-        for (const Cell& k : cells) {
-            if (k.bound <= best_v) break;
-            for (uint32_t e = vcell_start_[k.c]; e < vcell_start_[k.c + 1]; ++e) {
+            for (uint32_t e = vcell_start_[c]; e < vcell_start_[c + 1]; ++e) {
                 const Vec3 v = origin_ + vcell_vertices_[e].cast<double>();
                 if (v.x() >= x0 && v.x() <= x1 && v.y() >= y0 && v.y() <= y1) consider(v);
             }
-        }
+        });
         return best;
     }
     const Grid& g = *grid_;

@@ -11,6 +11,7 @@
 
 #include <benchmark/benchmark.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 
@@ -65,6 +66,60 @@ void BM_Drive100m1M(benchmark::State& state) {
     state.SetLabel(std::to_string(poses) + " poses");
 }
 BENCHMARK(BM_Drive100m1M)->Unit(benchmark::kMillisecond)->Repetitions(5)->ReportAggregatesOnly(true);
+
+// A terrain unlike the one above: denser and rockier, as a stereo mesh of a
+// rock field is. 708 x 708 cells of 0.1 m (1.0M triangles over 71 m) of
+// gentle rolling ground with 400 rocks, 5-15 cm high and 10-30 cm across
+// (smooth caps), scattered over the middle; the drive is 100 m with a
+// 150-degree turn (40 m, 20 m on a 7.6 m radius, 40 m) across them.
+TerrainMesh rocky_million_triangle_mesh() {
+    struct Rock {
+        double x, y, r, h;
+    };
+    std::vector<std::vector<Rock>> bins(71 * 71);  // 1 m bins over [-35.4, 35.6]
+    auto bin = [](double v) { return std::clamp(int(std::floor(v + 35.4)), 0, 70); };
+    uint64_t seed = 12345;
+    auto uniform = [&] {  // a fixed LCG: the same rocks on every machine
+        seed = seed * 6364136223846793005ULL + 1442695040888963407ULL;
+        return double(seed >> 11) / double(1ULL << 53);
+    };
+    for (int k = 0; k < 400; ++k) {
+        const Rock rock{-32 + 64 * uniform(), -28 + 56 * uniform(), 0.05 + 0.10 * uniform(), 0.05 + 0.10 * uniform()};
+        bins[size_t(bin(rock.y)) * 71 + size_t(bin(rock.x))].push_back(rock);
+    }
+    const int n = 708;
+    const double cell = 0.1;
+    return grid_mesh(-n * cell / 2, -n * cell / 2, n, n, cell, [&](double x, double y) {
+        double z = 0.3 * std::sin(0.09 * x) * std::cos(0.07 * y) + 0.03 * std::sin(1.1 * x + 0.3) * std::sin(0.9 * y);
+        for (int j = bin(y) - 1; j <= bin(y) + 1; ++j)
+            for (int i = bin(x) - 1; i <= bin(x) + 1; ++i) {
+                if (i < 0 || j < 0 || i > 70 || j > 70) continue;
+                for (const Rock& rock : bins[size_t(j) * 71 + size_t(i)]) {
+                    const double q = ((x - rock.x) * (x - rock.x) + (y - rock.y) * (y - rock.y)) / (rock.r * rock.r);
+                    if (q < 1.0) z += rock.h * (1.0 - q) * (1.0 - q);
+                }
+            }
+        return z;
+    });
+}
+
+void BM_DriveRocky100m1M(benchmark::State& state) {
+    static const Terrain t = build_or_die(rocky_million_triangle_mesh());
+    const RoverModel m = builtin_mer();
+    const double turn_radius = 20.0 / (150.0 * kPi / 180.0);
+    const std::vector<Command> cmds = {arc_command(40.0), arc_command(20.0, turn_radius), arc_command(40.0)};
+    size_t poses = 0;
+    bool completed = false;
+    for (auto _ : state) {
+        Rehearsal r = rehearse(m, t, cmds, {-30, -20, 0.0});
+        poses = r.samples.size();
+        completed = r.completed;
+        benchmark::DoNotOptimize(r);
+    }
+    state.SetLabel(std::to_string(t.triangle_count()) + " triangles, " + std::to_string(poses) + " poses" +
+                   (completed ? "" : ", NOT COMPLETED"));
+}
+BENCHMARK(BM_DriveRocky100m1M)->Unit(benchmark::kMillisecond)->Repetitions(5)->ReportAggregatesOnly(true);
 
 void BM_BuildIndex1M(benchmark::State& state) {
     const TerrainMesh mesh = million_triangle_mesh();
