@@ -239,7 +239,8 @@ Loaded<RoverModel> rover_from_json(const Json& j, const std::string& file) {
         {"bogie limits", "/limits_deg/bogie"}, {"max tilt", "/max_tilt_deg"},
         {"drive speed", "/drive_speed_mps"},   {"turn rate", "/turn_rate_deg_s"},
         {"joint axis", "/joint_axis"},         {"wheel positions", "/wheels"},
-        {"a rocker-bogie", "/wheels"},         {"each side", "/wheels"}};
+        {"a rocker-bogie", "/wheels"},         {"each side", "/wheels"},
+        {"wheel ", "/wheels"},                 {"chassis size", "/chassis/size_m"}};
     for (const std::string& p : validate(m)) {
         std::string where;
         for (const auto& [prefix, field] : kFieldOf)

@@ -1,5 +1,8 @@
 #include "sim/rover_model.hpp"
 
+#include <cmath>
+#include <string>
+
 namespace traverse {
 
 std::vector<std::string> validate(const RoverModel& m) {
@@ -28,6 +31,18 @@ std::vector<std::string> validate(const RoverModel& m) {
         if (w.link == Link::Bogie) (w.side == Side::Left ? bogie_left : bogie_right)++;
     }
     if (left != 3 || right != 3) problems.push_back("a rocker-bogie has three wheels on each side");
+    // The rover frame's y axis points left: a wheel on the wrong side would
+    // put both of one side's contacts under the other's rocker.
+    for (int i = 0; i < kWheels; ++i) {
+        const WheelMount& w = m.wheels[i];
+        const double y = w.centre_rover_m.y();
+        if (std::isfinite(y) && (w.side == Side::Left ? !(y > 0.0) : !(y < 0.0)))
+            problems.push_back(std::string("wheel ") + kWheelNames[i] + " is a " + (w.side == Side::Left ? "left" : "right") +
+                               " wheel at y = " + std::to_string(y) + " m; the rover's y axis points left, so " +
+                               (w.side == Side::Left ? "left wheels need y > 0" : "right wheels need y < 0"));
+    }
+    if (!(m.chassis_size_m.allFinite() && m.chassis_size_m.minCoeff() > 0.0))
+        problems.push_back("chassis size must be positive in every extent (metres along the rover's x, y, z)");
     if (bogie_left == 0 || bogie_right == 0 || bogie_left == 3 || bogie_right == 3)
         problems.push_back("each side needs wheels on both the rocker and the bogie");
     return problems;

@@ -82,6 +82,18 @@ TEST(RoverModel, BadFilesNameTheFieldAndTheProblem) {
     for (size_t p; (p = all_rocker.find("bogie")) != std::string::npos;) all_rocker.replace(p, 5, "rocker");
     EXPECT_NE(error_of("{\"wheel_radius_m\": 0.2, " + pivots + ", " + all_rocker + "}").find("both the rocker and the bogie"),
               std::string::npos);
+    // A right wheel on the left (the rover's y points left): refused, named.
+    std::string crossed = wheels;
+    crossed.replace(crossed.find("[1,-1,0]"), 8, "[1,1,0]");
+    EXPECT_NE(error_of("{\"wheel_radius_m\": 0.2, " + pivots + ", " + crossed + "}").find("at /wheels: wheel rf is a right wheel at y = 1"),
+              std::string::npos);
+    // A chassis box with no volume would clear every rock: refused like a collision box.
+    for (const char* size : {"[1.05, 0.75, -0.26]", "[0, 0, 0]", "[1.05, -0.75, 0.26]"})
+        EXPECT_NE(error_of("{\"wheel_radius_m\": 0.2, \"chassis\": {\"size_m\": " + std::string(size) + "}, " + pivots +
+                           ", " + wheels + "}")
+                      .find("at /chassis/size_m: chassis size must be positive"),
+                  std::string::npos)
+            << size;
 }
 
 // A misspelt key inside the chassis, a wheel or the limits would leave MER's
