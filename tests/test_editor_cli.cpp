@@ -6,6 +6,7 @@
 #include "cli_run.hpp"
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 #include <stb_image.h>
 
 #include <chrono>
@@ -284,12 +285,21 @@ TEST_F(EditorCli, DiagnoseRanksTheHiddenEffectAndAddAndFitLowersTheError) {
                           "diagnose\n"
                           "expect candidate downslope_slide\n"
                           "fit downslope_slide\n"
+                          "save model fitted.json\n"  // straight after the fit: saves its result
                           "expect rms 0.3\n"
                           "undo\n"
                           "effect off downslope_slide\n"
                           "expect error\n");  // the undo took the fitted effect away again
     const CliRun r = editor("--headless --script " + p("inv.txt") + " " + inv + "scenario.json");
     ASSERT_EQ(r.code, 0) << r.output;
+    std::ifstream in(p("fitted.json"));
+    const nlohmann::json saved = nlohmann::json::parse(in, nullptr, false);
+    ASSERT_TRUE(saved.is_object() && saved.contains("effects") && saved["effects"].is_array());
+    ASSERT_EQ(saved["effects"].size(), 1u) << saved.dump();
+    EXPECT_EQ(saved["effects"][0].value("effect", ""), "downslope_slide");
+    // Fitted: not the catalogue's starting value (0.71, sim/effects.cpp).
+    ASSERT_TRUE(saved["effects"][0]["params"].contains("beta"));
+    EXPECT_NE(saved["effects"][0]["params"]["beta"].get<double>(), 0.71);
 }
 
 // What a new user tried: the chase view follows the rover along the

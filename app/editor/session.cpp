@@ -525,6 +525,13 @@ ActionResult Session::load(const std::string& what, const std::string& path) {
 
 ActionResult Session::save(const std::string& what, const std::string& path) {
     if (!has_world()) return fail("save " + what + ": nothing is open");
+    // A fit still running would change the model being saved: the script's
+    // order (fit, then save) says the fitted one is wanted, so wait for it.
+    if (job_ && job_->is_fit && investigation_.running) {
+        log_.push_back({LogLine::Level::Info, "save " + what + " waits for " + job_->what + " to finish"});
+        if (job_->thread.joinable()) job_->thread.join();
+        finish_investigation();
+    }
     std::string err;
     {
         std::error_code ec;  // a missing folder is made, as for screenshots
