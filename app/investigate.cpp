@@ -511,7 +511,7 @@ std::string history_beside(const std::string& output, bool output_is_folder) {
 
 void record_history(const std::string& history_path, const std::string& verb, const std::string& label,
                     const Drives& d, const std::string& model_path, const ModelSpec& spec, const ErrorStats& s,
-                    bool quiet) {
+                    bool quiet, const std::vector<ParamList>* stds, const std::string& output) {
     HistoryEntry e;
     e.verb = verb;
     e.label = label;
@@ -519,7 +519,8 @@ void record_history(const std::string& history_path, const std::string& verb, co
     e.inputs.campaign = d.campaign;
     e.inputs.telemetry = d.telemetry_paths;
     e.inputs.model = model_path;
-    e.model = spec.effects.empty() ? Json::object() : model_to_json(spec);
+    e.model = spec.effects.empty() ? Json::object() : model_to_json(spec, stds);
+    if (!output.empty()) e.extra["output"] = output;
     for (size_t i = 0; i < spec.effects.size(); ++i) e.effects.push_back(effect_label(spec, i));
     e.metrics.rms_position_m = s.position_m.rms;
     e.metrics.final_position_m = std::abs(s.position_m.final);

@@ -92,9 +92,13 @@ std::string write_history_plot(const std::string& path, const History& h);
 // for compare --out DIR, FOLDER/history.jsonl for fit --out FOLDER/M2.json.
 std::string history_beside(const std::string& output, bool output_is_folder);
 // Appends an entry; prints a warning (not an error) when it cannot.
+// model_path: the model the step started from (the --model file, or the
+// scenario's), as docs/history.md's inputs.model; a fit gives its fitted
+// parameters' std (kept in the entry's model) and the file it wrote (the
+// entry's "output").
 void record_history(const std::string& history_path, const std::string& verb, const std::string& label,
                     const Drives& d, const std::string& model_path, const ModelSpec& spec, const ErrorStats& s,
-                    bool quiet);
+                    bool quiet, const std::vector<ParamList>* stds = nullptr, const std::string& output = "");
 
 // Telemetry rows as measured poses.
 std::vector<MeasuredPose> measured_poses(const struct Telemetry& t);

@@ -99,6 +99,7 @@ int run_fit(const FitArgs& a) {
                      f.termination.c_str());
         return 1;
     }
+    const std::vector<ParamList> stds_of_fit = fitted_std(f);
     if (a.out.empty()) {
         // No model file, but a history named with --history still gets the
         // step (its entry holds the fitted model itself).
@@ -107,12 +108,12 @@ int run_fit(const FitArgs& a) {
             std::printf("(no --out: the fitted model was not written%s)\n",
                         history || a.no_history ? "" : ", nor a history entry: give --history FILE for one");
         if (history)
-            record_history(a.history, "fit", !a.label.empty() ? a.label : model_label(f.spec), *d, "", f.spec,
-                           f.after.overall, a.drive.quiet);
+            record_history(a.history, "fit", !a.label.empty() ? a.label : model_label(f.spec), *d, mc->path, f.spec,
+                           f.after.overall, a.drive.quiet, &stds_of_fit);
         return 0;
     }
     // The model file: fitted values, their std, and the fit block.
-    const std::vector<ParamList> stds = fitted_std(f);
+    const std::vector<ParamList>& stds = stds_of_fit;
     Json fit;
     fit["drives"] = d->telemetry_paths;
     Json scen = Json::array();
@@ -180,8 +181,8 @@ int run_fit(const FitArgs& a) {
     if (!a.drive.quiet) std::printf("wrote %s\n", a.out.c_str());
     if (!a.no_history) {
         const std::string hp = !a.history.empty() ? a.history : history_beside(a.out, false);
-        record_history(hp, "fit", !a.label.empty() ? a.label : model_label(f.spec), *d, a.out, f.spec,
-                       f.after.overall, a.drive.quiet);
+        record_history(hp, "fit", !a.label.empty() ? a.label : model_label(f.spec), *d, mc->path, f.spec,
+                       f.after.overall, a.drive.quiet, &stds, a.out);
     }
     return 0;
 }

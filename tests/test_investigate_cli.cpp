@@ -110,6 +110,20 @@ TEST_F(InvestigateCli, ACampaignFitPredictsADriveItNeverSaw) {
     EXPECT_NEAR(beta, 0.55, 3 * sd + 0.02 * 0.55) << "+- " << sd;
     EXPECT_EQ(m["fit"]["drives"].size(), 3u);
     EXPECT_TRUE(fs::exists(dir_ / "history.jsonl")) << "fit appends to the history beside its output";
+    {
+        // The entry: what the fit started from (no model: --no-slip), what it
+        // wrote, and the fitted model with its std (docs/history.md).
+        std::ifstream in(dir_ / "history.jsonl");
+        std::string line, last;
+        while (std::getline(in, line))
+            if (!line.empty()) last = line;
+        const Json e = Json::parse(last);
+        EXPECT_EQ(e["verb"], "fit");
+        EXPECT_FALSE(e["inputs"].contains("model")) << e["inputs"].dump();
+        EXPECT_EQ(e.value("output", ""), (dir_ / "model.json").string());
+        ASSERT_TRUE(e["model"]["effects"][0].contains("std")) << e["model"].dump();
+        EXPECT_EQ(e["model"]["effects"][0]["std"]["beta"].get<double>(), sd);
+    }
 
     // The unseen drive: the no-slip prediction is off, the campaign's model is not.
     r = run_command(kTraverse + " compare " + args(unseen) + " --no-slip --quiet --no-history --out " + (dir_ / "u0").string());
