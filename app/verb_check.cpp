@@ -45,6 +45,10 @@ int run_check_verb(CheckVerbArgs& a) {
     std::optional<CheckRun> run = run_check(a.check);
     if (!run) return 2;
     if (!a.json.empty()) {
+        if (const std::string err = overwrites_input("--json", a.json, run->inputs); !err.empty()) {
+            std::fprintf(stderr, "error: %s\n", err.c_str());
+            return 2;
+        }
         const std::string err = write_file_atomic(a.json, check_report_json(*run).dump(1) + "\n");
         if (!err.empty()) {
             std::fprintf(stderr, "%s\n", err.c_str());

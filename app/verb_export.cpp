@@ -112,6 +112,15 @@ int run_export(const ExportArgs& a) {
     }
     std::optional<CheckRun> run = run_check(a.check);
     if (!run) return 2;
+    {
+        const std::string geojson = a.out.substr(0, a.out.size() - 5) + ".geojson";
+        std::string err = overwrites_input("--out", a.out, run->inputs);
+        if (err.empty()) err = overwrites_input("--out (its plan, " + geojson + ")", geojson, run->inputs);
+        if (!err.empty()) {
+            std::fprintf(stderr, "error: %s\n", err.c_str());
+            return 2;
+        }
+    }
     print_check(*run, true);
     if (!run->passed && !a.force) {
         std::fprintf(stderr, "export refused: the sequence fails its checks (above); nothing written. Fix it, or "

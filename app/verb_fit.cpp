@@ -1,6 +1,7 @@
 // traverse fit SCENARIO --telemetry T.csv [--model M.json] [--add EFFECT]... [--fix NAME]... [--out M2.json]
 // traverse fit --campaign C.json [--model M.json] [--add EFFECT]... [--out M2.json]
 #include "app/investigate.hpp"
+#include "assets/check_io.hpp"
 #include "app/verbs.hpp"
 
 #include "assets/trajectory_io.hpp"
@@ -32,6 +33,19 @@ int run_fit(const FitArgs& a) {
     if (!d) return 2;
     std::optional<ModelChoice> mc = choose_model(a.model, a.no_slip, *d, a.add);
     if (!mc) return 2;
+    if (!a.out.empty()) {  // before the fit's minutes, not after
+        std::vector<InputFile> reads;
+        for (const auto& w : d->worlds) {
+            const std::vector<InputFile> mine = scenario_inputs(w->scenario, w->rover, mc->path, "");
+            reads.insert(reads.end(), mine.begin(), mine.end());
+        }
+        for (const std::string& t : d->telemetry_paths) reads.push_back({"telemetry", t, "", 0});
+        if (!d->campaign.empty()) reads.push_back({"campaign", d->campaign, "", 0});
+        if (const std::string err = overwrites_input("--out", a.out, reads); !err.empty()) {
+            std::fprintf(stderr, "error: %s\n", err.c_str());
+            return 2;
+        }
+    }
     if (mc->spec.effects.empty()) {
         std::fprintf(stderr, "error: there is nothing to fit: the model has no effects (name one with --add, e.g. "
                              "--add downslope_slide, or give --model M.json)\n");

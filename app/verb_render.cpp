@@ -170,6 +170,17 @@ int run_render(const RenderArgs& a) {
     wo.quiet = a.quiet;
     std::optional<World> w = load_world(a.scenario, wo);
     if (!w) return 2;
+    {
+        // A PNG16 DEM is a .png too: the picture must not replace the terrain.
+        std::vector<InputFile> reads =
+            scenario_inputs(w->scenario, w->rover, !a.model.empty() ? a.model : w->scenario.model_path, "");
+        if (!a.telemetry.empty()) reads.push_back({"telemetry", a.telemetry, "", 0});
+        if (!a.dispersion.empty()) reads.push_back({"dispersion report", a.dispersion, "", 0});
+        if (const std::string err = overwrites_input("--out", a.out, reads); !err.empty()) {
+            std::fprintf(stderr, "error: %s\n", err.c_str());
+            return 2;
+        }
+    }
 
     std::optional<Telemetry> telemetry;
     if (!a.telemetry.empty()) {

@@ -92,6 +92,22 @@ std::vector<InputFile> scenario_inputs(const Scenario& sc, const RoverModel& rov
     return out;
 }
 
+std::string overwrites_input(const std::string& flag, const std::string& out, const std::vector<InputFile>& inputs) {
+    namespace fs = std::filesystem;
+    std::error_code ec;
+    const fs::path o = fs::weakly_canonical(fs::absolute(out, ec), ec);
+    const bool out_exists = fs::exists(out, ec);
+    for (const InputFile& f : inputs) {
+        if (f.path.empty()) continue;
+        bool same = fs::weakly_canonical(fs::absolute(f.path, ec), ec) == o;
+        if (!same && out_exists && fs::exists(f.path, ec)) same = fs::equivalent(out, f.path, ec) && !ec;
+        if (same)
+            return flag + " " + out + " is the " + f.role + " file this command reads (" + f.path +
+                   "): writing it would replace it; choose another file";
+    }
+    return "";
+}
+
 std::vector<Diagnostic> hash_inputs(std::vector<InputFile>& files) {
     std::vector<Diagnostic> errors;
     for (InputFile& f : files) {

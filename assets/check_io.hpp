@@ -34,6 +34,10 @@ struct InputFile {
 // buffers, the rover's URDF and meshes included), without hashes.
 std::vector<InputFile> scenario_inputs(const Scenario& scenario, const RoverModel& rover,
                                        const std::string& model_path, const std::string& rules_path);
+// An output must never replace what the command reads: "" when `out` is
+// none of `inputs` (by path, or by file where both exist: a link or another
+// spelling of it), else the error sentence for `flag` naming the input.
+std::string overwrites_input(const std::string& flag, const std::string& out, const std::vector<InputFile>& inputs);
 // Fills sha256 and bytes; errors name each file that cannot be read.
 std::vector<Diagnostic> hash_inputs(std::vector<InputFile>& files);
 Json inputs_json(const std::vector<InputFile>& files);

@@ -316,3 +316,33 @@ TEST_F(CheckCli, DispersionTextMatchesItsFrameAndARefusedDrawIsTheOnlyComplaint)
     EXPECT_NE(bad.output.find("no_such_effect"), std::string::npos) << bad.output;
     EXPECT_EQ(bad.output.find("nothing is uncertain"), std::string::npos) << bad.output;
 }
+
+// An output that names one of the command's inputs is refused before
+// anything is written (a record written over the model it names, a picture
+// over the terrain, a report over the rules): exit 2, the input unchanged.
+TEST_F(CheckCli, AnOutputThatIsAnInputIsRefusedAndTheInputKept) {
+    const std::string sc = scenario("ARC length=3\n");
+    const std::string model_before = slurp(dir_ / "model.json");
+    CliRun r = run_traverse("export " + sc + " --model " + p("model.json") + " --out " + p("model.json"));
+    EXPECT_EQ(r.code, 2) << r.output;
+    EXPECT_NE(r.output.find("is the model file this command reads"), std::string::npos) << r.output;
+    EXPECT_EQ(slurp(dir_ / "model.json"), model_before);
+    // Another spelling of the same file.
+    r = run_traverse("check " + sc + " --json " + (dir_ / "." / "scenario.json").string());
+    EXPECT_EQ(r.code, 2) << r.output;
+    EXPECT_NE(r.output.find("is the scenario file this command reads"), std::string::npos) << r.output;
+    EXPECT_NE(slurp(dir_ / "scenario.json").find("flat.obj"), std::string::npos);
+    // The export's plan beside the record (FILE.geojson) is guarded too.
+    r = run_traverse("export " + sc + " --out " + p("zones.json"));
+    EXPECT_EQ(r.code, 2) << r.output;
+    EXPECT_NE(r.output.find("is the keepout file"), std::string::npos) << r.output;
+    EXPECT_FALSE(fs::exists(dir_ / "zones.json"));
+    // fit --out over the telemetry it reads.
+    std::ofstream(dir_ / "tm.csv") << "time_s,command,progress,x,y,z,roll_deg,pitch_deg,yaw_deg\n"
+                                      "0,0,0,-5,0,0,0,0,0\n1,0,1,-2,0,0,0,0,0\n";
+    const std::string tm_before = slurp(dir_ / "tm.csv");
+    r = run_traverse("fit " + sc + " --telemetry " + p("tm.csv") + " --add odometry_scale --out " + p("tm.csv"));
+    EXPECT_EQ(r.code, 2) << r.output;
+    EXPECT_NE(r.output.find("is the telemetry file"), std::string::npos) << r.output;
+    EXPECT_EQ(slurp(dir_ / "tm.csv"), tm_before);
+}
