@@ -1015,6 +1015,35 @@ TEST(EditorSession, RedoKeepsTheSelectionWithinTheSequence) {
     EXPECT_LE(s.selected(), int(s.commands().size()));
 }
 
+std::string text_of(const std::string& path) {
+    std::ifstream in(path);
+    std::stringstream ss;
+    ss << in.rdbuf();
+    return ss.str();
+}
+
+// save session X writes X.seq (and X.scenario.json, ...) beside it: a file
+// of that name that is not the session's own (a hand-written X.seq) is
+// refused, not replaced; the session's own files are saved over freely.
+TEST(EditorSession, SavingASessionNeverReplacesAFileThatIsNotItsOwn) {
+    Site site;
+    ASSERT_TRUE(site.ok());
+    const std::string mine = site.write("x.seq", "# my hand-written sequence\nARC length=9\n");
+    Session s;
+    open_and_wait(s, site.scenario("ARC length=1\n"));
+    const ActionResult r = s.apply(save_action("session", site.path("x.session.json")));
+    EXPECT_FALSE(r.ok);
+    EXPECT_NE(r.message.find("x.seq exists and is not this session's"), std::string::npos) << r.message;
+    EXPECT_EQ(text_of(mine), "# my hand-written sequence\nARC length=9\n");
+    EXPECT_FALSE(fs::exists(site.path("x.session.json")));
+    // Its own: saved, then saved again after an edit.
+    ASSERT_TRUE(s.apply(save_action("session", site.path("y.session.json"))).ok);
+    ASSERT_TRUE(s.apply(append_action(arc_command(2.0))).ok);
+    const ActionResult again = s.apply(save_action("session", site.path("y.session.json")));
+    EXPECT_TRUE(again.ok) << again.message;
+    EXPECT_NE(text_of(site.path("y.seq")).find("ARC length=2"), std::string::npos);
+}
+
 TEST(EditorSession, ASavedModelKeepsTheStdFitAndCovarianceItWasReadWith) {
     Site site;
     ASSERT_TRUE(site.ok());

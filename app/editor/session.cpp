@@ -560,6 +560,25 @@ ActionResult Session::save(const std::string& what, const std::string& path) {
         const fs::path folder = given.parent_path().empty() ? fs::path(".") : given.parent_path();
         const fs::path file = what == "session" ? folder / (base + ".scenario.json") : given;
         const std::string stem = base;
+        // The files named after X are the session's: one that exists and is
+        // neither what this session was opened from nor what it saved before
+        // is someone else's (a hand-written X.seq): refused, not replaced.
+        {
+            std::error_code ec;
+            auto canon = [&](const std::string& f) { return fs::weakly_canonical(fs::absolute(f, ec), ec).string(); };
+            std::vector<std::string> own = written_;
+            for (const std::string* f : {&scenario_.file, &scenario_.sequence_path, &scenario_.keepout_path,
+                                         &scenario_.model_path, &session_path_})
+                if (!f->empty()) own.push_back(canon(*f));
+            std::vector<std::pair<fs::path, const char*>> derived = {{folder / (stem + ".seq"), "sequence"}};
+            if (what == "session") derived.push_back({file, "scenario"});
+            if (!doc_.keepout.empty()) derived.push_back({folder / (stem + ".keepout.geojson"), "keep-out zones"});
+            if (!doc_.model.effects.empty()) derived.push_back({folder / (stem + ".model.json"), "model"});
+            for (const auto& [f, role] : derived)
+                if (fs::exists(f, ec) && std::find(own.begin(), own.end(), canon(f.string())) == own.end())
+                    return fail("save " + what + " " + path + ": " + f.string() + " exists and is not this session's; the " +
+                                role + " saved with it would replace it. Save under another name, or remove that file");
+        }
         Json s;
         s["terrain"] = relative_to(doc_.terrain_path, folder);
         std::error_code ec;
@@ -612,6 +631,21 @@ ActionResult Session::save(const std::string& what, const std::string& path) {
     }
     if (!err.empty()) return fail(err);
     log_.push_back({LogLine::Level::Info, "saved " + what + " " + path});
+    {
+        // What this save wrote may be replaced by the next one.
+        std::error_code ec;
+        const fs::path given = path;
+        std::string base = given.filename().string();
+        for (const char* ext : {".session.json", ".scenario.json", ".json"})
+            if (base.size() > std::strlen(ext) && base.compare(base.size() - std::strlen(ext), std::strlen(ext), ext) == 0) {
+                base.resize(base.size() - std::strlen(ext));
+                break;
+            }
+        const fs::path folder = given.parent_path().empty() ? fs::path(".") : given.parent_path();
+        for (const fs::path& f : {given, folder / (base + ".seq"), folder / (base + ".scenario.json"),
+                                  folder / (base + ".keepout.geojson"), folder / (base + ".model.json")})
+            written_.push_back(fs::weakly_canonical(fs::absolute(f, ec), ec).string());
+    }
     return {};
 }
 

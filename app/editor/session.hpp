@@ -211,6 +211,7 @@ private:
     // (its std, fit block, covariance), written back by save (write_model()).
     ModelFile model_read_;
     std::string session_path_;
+    std::vector<std::string> written_;  // files this session saved (canonical): a save may replace them
     Json layout_ = Json::object();                 // the window's layout, kept in session files
     uint64_t layout_serial_ = 0;
     std::shared_ptr<const Telemetry> measured_source_;
