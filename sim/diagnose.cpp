@@ -420,7 +420,7 @@ Diagnosis diagnose(const ModelSpec& current, const std::vector<FitDrive>& drives
         if (c.significant) {
             c.verdict = "significant: RMS " + cm(rms0) + " -> " + cm(c.rms_position_m) + ", BIC " +
                         fmt("%+.0f", c.bic_delta) +
-                        (can_hold_out ? ", held-out " + fmt("%+.0f %%", -100 * c.heldout_improvement) : std::string());
+                        (can_hold_out ? ", held-out error " + fmt("%+.0f %%", -100 * c.heldout_improvement) : std::string());
         } else {
             c.verdict = "not significant: ";
             for (size_t i = 0; i < why.size(); ++i) c.verdict += (i ? "; " : "") + why[i];
@@ -457,11 +457,13 @@ Diagnosis diagnose(const ModelSpec& current, const std::vector<FitDrive>& drives
     }
     if (out.significant) {
         const Candidate& b = out.candidates.front();
-        out.finding = (top.empty() ? std::string() : top + "; ") + b.effect + " explains " +
-                      fmt("%.0f %%", 100 * b.improvement) + " of the error (RMS position " + cm(rms0) + " -> " +
+        // `improvement` is of the fit's weighted error (position and heading
+        // together): say so, as the position alone may not improve.
+        out.finding = (top.empty() ? std::string() : top + "; ") + b.effect + " cuts the weighted error (position and heading) by " +
+                      fmt("%.0f %%", 100 * b.improvement) + " (RMS position " + cm(rms0) + " -> " +
                       cm(b.rms_position_m) + ", heading " + fmt("%.2f", rad_to_deg(out.baseline.heading_rad.rms)) +
                       " -> " + fmt("%.2f deg", rad_to_deg(b.rms_heading_rad)) + ")" +
-                      (b.heldout_checked ? "; on pieces of the drive it was not fitted to, " +
+                      (b.heldout_checked ? "; on pieces of the drive it was not fitted to, by " +
                                                fmt("%.0f %%", 100 * b.heldout_improvement)
                                          : std::string()) +
                       ". Add it with: fit --add '" + b.add + "'.";
