@@ -382,7 +382,12 @@ TEST_F(TruthGenerator, ArcEffectsAgreeWithTraverseModelsOfTheSameParameters) {
     struct Pair {
         const char* name;
         Json truth_effect, traverse_effect;
+        Json drive = nullptr;  // another case than `base`
     };
+    // An under-steer on a steep side slope: a whole radian of arc whose pitch
+    // changes with its heading, so the heading's relation to the body's turn
+    // (sin(roll) dpitch) must count the pitch change the effect makes too.
+    const Json steep = plain_case(ramp(15, 90), 0, 0, 0, {"ARC length=6 radius=6"});
     const std::vector<Pair> pairs = {
         {"downslope_slide", {{"effect", "downslope_slide"}, {"params", {{"beta", 0.6}}}}, {}},
         {"wheel_slip", {{"effect", "wheel_slip"}, {"params", {{"alpha", 0.5}}}}, {}},
@@ -392,6 +397,11 @@ TEST_F(TruthGenerator, ArcEffectsAgreeWithTraverseModelsOfTheSameParameters) {
          {{"effect", "rate"}, {"target", "yaw"}, {"variable", "curvature"}, {"k", -0.15}},
          {{"effect", "custom"}, {"name", "understeer"}, {"target", "yaw_rate"}, {"formula", "k * curvature"},
           {"params", {{"k", -0.15}}}}},
+        {"rate_yaw_curvature_steep",
+         {{"effect", "rate"}, {"target", "yaw"}, {"variable", "curvature"}, {"k", -0.2}},
+         {{"effect", "custom"}, {"name", "understeer"}, {"target", "yaw_rate"}, {"formula", "k * curvature"},
+          {"params", {{"k", -0.2}}}},
+         steep},
         {"rate_lateral_slope",
          {{"effect", "rate"}, {"target", "lateral"}, {"variable", "slope_across"}, {"k", -0.003}},
          {{"effect", "custom"}, {"name", "creep"}, {"target", "lateral_rate"}, {"formula", "k * slope_across"},
@@ -399,7 +409,8 @@ TEST_F(TruthGenerator, ArcEffectsAgreeWithTraverseModelsOfTheSameParameters) {
     };
     for (const Pair& pr : pairs) {
         SCOPED_TRACE(pr.name);
-        Json c = base;
+        const Json& drive = pr.drive.is_null() ? base : pr.drive;
+        Json c = drive;
         c["effects"] = {pr.truth_effect};
         const fs::path out = generate(pr.name, c);
         const Json model = {{"effects", {pr.traverse_effect.is_null() ? pr.truth_effect : pr.traverse_effect}}};
@@ -410,7 +421,7 @@ TEST_F(TruthGenerator, ArcEffectsAgreeWithTraverseModelsOfTheSameParameters) {
         const Json te = final_pose(out);
         const Json me = Json::parse(slurp(out / "rehearsal" / "summary.json"))["end"];
         // How far the effect moved the truth, against how far the two disagree.
-        const Json nominal = final_pose(generate(std::string(pr.name) + "_none", base));
+        const Json nominal = final_pose(generate(std::string(pr.name) + "_none", drive));
         const double moved = std::hypot(te["x"].get<double>() - nominal["x"].get<double>(),
                                         te["y"].get<double>() - nominal["y"].get<double>());
         const double dxy = std::hypot(me["x"].get<double>() - te["x"].get<double>(), me["y"].get<double>() - te["y"].get<double>());
@@ -418,8 +429,10 @@ TEST_F(TruthGenerator, ArcEffectsAgreeWithTraverseModelsOfTheSameParameters) {
         std::printf("[ effects   ] %-20s moved the end %.3f m; truth vs traverse %.2f mm, %.4f deg\n", pr.name, moved,
                     dxy * 1000, dyaw);
         EXPECT_GT(moved, 0.05);
-        EXPECT_LE(dxy, 0.005);
-        EXPECT_LE(dyaw, 0.05);
+        // docs/truth-generator.md: within 1.5 mm and 0.002 degree (wheel_slip's
+        // per-wheel slopes are the largest difference).
+        EXPECT_LE(dxy, 0.002);
+        EXPECT_LE(dyaw, 0.005);
     }
 }
 

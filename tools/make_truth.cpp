@@ -878,16 +878,6 @@ public:
             // turn is cos(roll) cos(pitch) dyaw + sin(roll) dpitch, and dpitch (the
             // wheel plane's pitch at the step's end minus here) depends on
             // dyaw: solved by fixed-point iteration from the plane's answer.
-            double dyaw = in.dir * in.wheel_m * in.curvature * std::cos(p.roll_rad) / std::cos(p.pitch_rad);
-            if (in.curvature != 0.0 && in.pitch_at) {
-                for (int it = 0; it < 3; ++it) {
-                    const double yaw_end = p.yaw_rad + dyaw, yaw_mid = p.yaw_rad + 0.5 * dyaw;
-                    const double dpitch = in.pitch_at(p.x_m + along * std::cos(yaw_mid), p.y_m + along * std::sin(yaw_mid),
-                                                      yaw_end) - p.pitch_rad;
-                    dyaw = (in.dir * in.wheel_m * in.curvature - std::sin(p.roll_rad) * dpitch) /
-                           (std::cos(p.roll_rad) * std::cos(p.pitch_rad));
-                }
-            }
             // Stage 1: scale factors on what the wheels achieve.
             double f = 1.0;
             const double travel_slope_deg = in.dir * sl.along_deg;  // uphill in the direction of travel +
@@ -900,10 +890,8 @@ public:
                     if (it != e.params.end()) f *= 1.0 - it->second;
                 }
             }
-            along *= f;
-            dyaw *= f;
             // Stage 2: additive terms per metre of commanded wheel travel.
-            double slide_x = 0, slide_y = 0;
+            double slide_x = 0, slide_y = 0, extra_yaw = 0, extra_along = 0, extra_left = 0;
             for (const Effect& e : effects_) {
                 if (e.name == "downslope_slide") {
                     const double h = e.params.at("beta") * e.table.at(sl.tilt_deg) * in.wheel_m * std::cos(deg2rad(sl.tilt_deg));
@@ -911,14 +899,33 @@ public:
                     slide_y += h * sl.down_y;
                 } else if (e.name == "yaw_drift") {
                     const double side_deg = -sl.across_deg;  // + when down-slope is on the left
-                    dyaw += deg2rad(e.params.at("k") * side_deg * in.wheel_m * in.dir);
+                    extra_yaw += deg2rad(e.params.at("k") * side_deg * in.wheel_m * in.dir);
                 } else if (e.name == "rate" && e.target != RateTarget::Turn) {
                     const double v = e.k * variable(e.variable, p, sl, in) * in.wheel_m;
-                    if (e.target == RateTarget::Along) along += in.dir * v;
-                    else if (e.target == RateTarget::Lateral) left += v;
-                    else dyaw += v;
+                    if (e.target == RateTarget::Along) extra_along += in.dir * v;
+                    else if (e.target == RateTarget::Lateral) extra_left += v;
+                    else extra_yaw += v;
                 }
             }
+            // The heading change: the commanded turn about the chassis normal,
+            // scaled by stage 1, plus stage 2's. The pitch change in the
+            // body-z relation is the one the rover really makes -- with the
+            // effects' heading change in it (an under-steer turns the rover
+            // less, so it pitches less), not the nominal motion's alone.
+            double dyaw = f * in.dir * in.wheel_m * in.curvature * std::cos(p.roll_rad) / std::cos(p.pitch_rad) + extra_yaw;
+            if (in.curvature != 0.0 && in.pitch_at) {
+                for (int it = 0; it < 4; ++it) {
+                    const double yaw_end = p.yaw_rad + dyaw, yaw_mid = p.yaw_rad + 0.5 * dyaw;
+                    const double reach = f * along;
+                    const double dpitch = in.pitch_at(p.x_m + reach * std::cos(yaw_mid), p.y_m + reach * std::sin(yaw_mid),
+                                                      yaw_end) - p.pitch_rad;
+                    dyaw = f * (in.dir * in.wheel_m * in.curvature - std::sin(p.roll_rad) * dpitch) /
+                               (std::cos(p.roll_rad) * std::cos(p.pitch_rad)) +
+                           extra_yaw;
+                }
+            }
+            along = f * along + extra_along;
+            left += extra_left;
             // A chord of the step's circle, in the mid-step heading.
             const double chord = std::abs(dyaw) > 1e-12 ? std::sin(0.5 * dyaw) / (0.5 * dyaw) : 1.0;
             const double hm = start_yaw + 0.5 * dyaw;
