@@ -92,6 +92,11 @@ public:
             if (v.code == code && v.command == command) return true;
         return false;
     }
+    RuleViolation* find(const std::string& code, int command) {
+        for (RuleViolation& v : out_)
+            if (v.code == code && v.command == command) return &v;
+        return nullptr;
+    }
     void add(const char* code, size_t sample, double value, double limit, std::string message,
              std::string zone = "") {
         RuleViolation v;
@@ -250,12 +255,24 @@ std::vector<RuleViolation> check_rehearsal(const Rehearsal& r, const CheckContex
                 col.add(rule::kKeepin, i, depth, rules.keepin_margin_m, std::move(msg), best->name);
             }
         }
+        // Tilt and clearance: reported once per command where the limit is
+        // first broken, with the worst value the command reaches (`value`).
         if (rules.tilt) {
             const double tilt_deg = rad_to_deg(tilt_rad(s.state));
-            if (tilt_deg > rules.max_tilt_deg && !col.seen(rule::kTilt, cmd))
-                col.add(rule::kTilt, i, tilt_deg, rules.max_tilt_deg,
-                        "tilt " + fmt("%.1f", tilt_deg) + " deg exceeds the " + fmt("%g", rules.max_tilt_deg) +
-                            " deg limit " + where);
+            const auto tilt_text = [&](double first, double worst, const std::string& at) {
+                return "tilt " + fmt("%.1f", first) + " deg exceeds the " + fmt("%g", rules.max_tilt_deg) +
+                       " deg limit " + at + (worst > first + 0.05 ? " (up to " + fmt("%.1f", worst) + " deg in this command)" : "");
+            };
+            if (tilt_deg > rules.max_tilt_deg) {
+                if (RuleViolation* v = col.find(rule::kTilt, cmd)) {
+                    if (tilt_deg > v->value) {
+                        v->value = tilt_deg;
+                        v->message = tilt_text(rad_to_deg(tilt_rad(v->state)), tilt_deg, v->sample == 0 ? "at the start {at}" : "at {at}");
+                    }
+                } else {
+                    col.add(rule::kTilt, i, tilt_deg, rules.max_tilt_deg, tilt_text(tilt_deg, tilt_deg, where));
+                }
+            }
         }
         if (rules.stability && (s.flags & kFlagUnstable) && !col.seen(rule::kStability, cmd))
             col.add(rule::kStability, i, nan, nan,
@@ -266,10 +283,28 @@ std::vector<RuleViolation> check_rehearsal(const Rehearsal& r, const CheckContex
                         " (rough terrain or joint limits): the predicted pose is a compromise, not a solution");
         if (rules.clearance) {
             const double c = sample_clearance_m(s);
-            if (std::isfinite(c) && c < rules.min_clearance_m && !col.seen(rule::kClearance, cmd))
-                col.add(rule::kClearance, i, c, rules.min_clearance_m,
-                        "chassis clearance " + fmt("%.3f", c) + " m is below the " + fmt("%g", rules.min_clearance_m) +
-                            " m margin " + where + (c <= 0 ? " (the body touches the ground: high-centred)" : ""));
+            const auto clearance_text = [&](double first, double worst, const std::string& at) {
+                return "chassis clearance " + fmt("%.3f", first) + " m is below the " + fmt("%g", rules.min_clearance_m) +
+                       " m margin " + at +
+                       (worst < first - 5e-4 ? " (down to " + fmt("%.3f", worst) + " m in this command)" : "") +
+                       (worst <= 0 ? (worst < 0 ? " (the body enters the ground by up to " + fmt("%.3f", -worst) +
+                                                      " m: high-centred)"
+                                                : " (the body touches the ground: high-centred)")
+                                   : "");
+            };
+            // The margin itself passes: clearance equal to it to within float
+            // rounding (a ridge exactly at it) is not below it.
+            if (std::isfinite(c) && c < rules.min_clearance_m - 1e-6) {
+                if (RuleViolation* v = col.find(rule::kClearance, cmd)) {
+                    if (c < v->value) {
+                        const double first = sample_clearance_m(r.samples[v->sample]);
+                        v->value = c;
+                        v->message = clearance_text(first, c, v->sample == 0 ? "at the start {at}" : "at {at}");
+                    }
+                } else {
+                    col.add(rule::kClearance, i, c, rules.min_clearance_m, clearance_text(c, c, where));
+                }
+            }
         }
         // Stretches, measured by the wheels' travel over the ground (so turns in place count).
         if (i > 0) {

@@ -267,6 +267,21 @@ TEST(CheckRules, ClearanceBelowItsMargin) {
     rules.min_clearance_m = 0.081;
     EXPECT_TRUE(has(check_rehearsal(r, c, rules), rule::kClearance));
     EXPECT_NEAR(command_table(r)[0].min_clearance_m, 0.08, 1e-12);
+
+    // A dip that goes on after the margin is broken: one violation, where it
+    // starts, whose value is the worst the command reaches (check.md) and
+    // whose message gives both; exactly at the margin is not below it.
+    const Rehearsal dip = made(50, [](int i, Sample& s) {
+        set_clearance(s, i < 20 ? 0.3 : i <= 30 ? 0.3 - 0.04 * (i - 20) : 0.3);  // 0.3 down to -0.1 at sample 30
+    });
+    rules.min_clearance_m = 0.1;
+    const auto v = check_rehearsal(dip, c, rules);
+    ASSERT_EQ(std::count_if(v.begin(), v.end(), [](const RuleViolation& x) { return x.code == rule::kClearance; }), 1);
+    const RuleViolation& first = *std::find_if(v.begin(), v.end(), [](const RuleViolation& x) { return x.code == rule::kClearance; });
+    EXPECT_EQ(first.sample, 26u) << "0.3 - 0.04 * 6 = 0.06 is the first below 0.1 (0.10 at 25 is not)";
+    EXPECT_NEAR(first.value, -0.1, 1e-9);
+    EXPECT_NE(first.message.find("down to -0.100 m"), std::string::npos) << first.message;
+    EXPECT_NE(first.message.find("enters the ground by up to 0.100 m"), std::string::npos) << first.message;
 }
 
 TEST(CheckRules, CommandLimitsJustInsideAndBeyond) {
