@@ -562,8 +562,20 @@ private:
         }
         if (last_.flags & kFlagOffTerrain) {  // settle found no terrain under the rover or a wheel
             if (!terrain_.height_at(state_.pose.x_m, state_.pose.y_m)) {
+                // Inside the map with its wheels on the ground: a gap in the
+                // data under the body (a void of a stereo DEM), not the edge.
+                const Vec3 lo = terrain_.min_m(), hi = terrain_.max_m();
+                bool wheels_down = true;
+                for (const WheelContact& wc : last_.wheels)
+                    wheels_down = wheels_down && wc.has_surface && terrain_.height_at(wc.centre_m.x(), wc.centre_m.y());
+                const bool inside = state_.pose.x_m > lo.x() && state_.pose.x_m < hi.x() && state_.pose.y_m > lo.y() &&
+                                    state_.pose.y_m < hi.y();
                 event(Event::Kind::Stop, who, "off_terrain",
-                      "the rover drove off the terrain " + where + "; rehearsal stopped");
+                      inside && wheels_down
+                          ? "the rover's centre is over a gap in the terrain (no surface: a hole in the mesh or missing "
+                            "DEM cells) " + where + ", its wheels beside it on the ground: the body's clearance there is "
+                            "unknown; rehearsal stopped. Fill the gap in the terrain or steer around it"
+                          : "the rover drove off the terrain " + where + "; rehearsal stopped");
                 return false;
             }
             for (int w = 0; w < kWheels; ++w) {

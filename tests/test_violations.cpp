@@ -407,6 +407,9 @@ TEST(Violations, TheRoverCentreOverAHoleIsOffTheTerrain) {
     EXPECT_EQ(count_kind(past, Event::Kind::Stop), 1);
     EXPECT_GT(past.samples.back().state.pose.x_m, x_hole);
     EXPECT_LE(past.samples.back().state.pose.x_m, x_hole + 0.01 + 1e-9);
+    // Inside the map, wheels on the ground: the message says it is a gap, not the map's edge.
+    EXPECT_NE(find_code(past, "off_terrain")->message.find("over a gap in the terrain"), std::string::npos)
+        << find_code(past, "off_terrain")->message;
     // Starting over it, it is the start's problem.
     const Rehearsal at_start = drive(m, t, {arc_command(1.0)}, {x_hole + 0.15, 0, 0});
     ASSERT_EQ(count_code(at_start, "off_terrain"), 1) << codes(at_start);
