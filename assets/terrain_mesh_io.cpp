@@ -6,6 +6,8 @@
 #include "assets/terrain_cache.hpp"
 #include "assets/terrain_detail.hpp"
 
+#include <cmath>
+#include <cstdio>
 #include <filesystem>
 
 namespace traverse::terrain_detail {
@@ -16,7 +18,7 @@ namespace {
 // changes (a new pre-check, another merge, other assimp flags). Bit 0: y-up
 // formats turned to z-up. Version 2: cached warnings hold the file's own
 // path as a placeholder.
-constexpr uint64_t kReaderVersion = 2;
+constexpr uint64_t kReaderVersion = 3;  // 3: meshes far from the origin refused (single precision)
 constexpr uint64_t kReaderOptions = (kReaderVersion << 8) | 1;
 
 // A warning names the file it was read from (assimp's "Unable to locate
@@ -61,6 +63,34 @@ Loaded<TerrainMesh> load_mesh_terrain(const std::string& path, const TerrainLimi
     out.errors = std::move(im.errors);
     out.warnings = std::move(im.warnings);
     if (!im.ok()) return out;
+    // assimp reads coordinates in single precision (7 digits): far from the
+    // origin (UTM-sized x-y) it rounds vertices by centimetres to metres,
+    // which would reshape the terrain without a word. Refuse that; warn
+    // where the rounding passes a millimetre.
+    {
+        Vec3 big = Vec3::Zero();
+        for (const Vec3& v : im.value->vertices_m) big = big.cwiseMax(v.cwiseAbs());
+        const char* axis = "xyz";
+        int worst = 0;
+        for (int k = 1; k < 3; ++k)
+            if (big[k] > big[worst]) worst = k;
+        // The spacing of floats at that magnitude.
+        const double rounding = big[worst] > 0 ? std::ldexp(1.0, std::ilogb(big[worst]) - 23) : 0.0;
+        if (rounding > 0.001) {
+            char buf[400];
+            std::snprintf(buf, sizeof buf,
+                          "the mesh's coordinates reach |%c| = %.0f m, where the mesh reader (assimp, single "
+                          "precision) rounds them to %.3g m%s. Move the mesh to a local origin (subtract a point near "
+                          "its centre from every vertex), or give the terrain as a GeoTIFF or PNG16 DEM (read in double)",
+                          axis[worst], big[worst], rounding,
+                          rounding > 0.01 ? ": the terrain would be reshaped" : "");
+            if (rounding > 0.01) {
+                out.errors.push_back(diag(path, buf));
+                return out;
+            }
+            out.warnings.push_back(diag(path, buf));
+        }
+    }
     TerrainMesh mesh;
     mesh.vertices_m = std::move(im.value->vertices_m);
     mesh.triangles = std::move(im.value->triangles);

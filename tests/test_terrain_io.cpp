@@ -157,6 +157,34 @@ TEST(TerrainIoMesh, ValidFilesKeepTheirGeometry) {
     EXPECT_EQ(mixed.value->triangles.size(), 12u);
 }
 
+// A mesh in map coordinates (UTM northings of 4,100 km) goes through
+// assimp's single precision, which rounds them by 0.25 m: refused with how
+// to fix it, not read reshaped. Coordinates of a few km (a ulp of a few mm)
+// are warned; a DTM at -3,900 m (a quarter of a millimetre) is quiet.
+TEST(TerrainIoMesh, AMeshTooFarFromTheOriginForSinglePrecisionIsRefused) {
+    const fs::path dir = scratch_dir("far_mesh");
+    auto square = [&](const char* name, double x0, double y0, double z0) {
+        const fs::path f = dir / name;
+        std::ofstream(f) << std::fixed << "v " << x0 << " " << y0 << " " << z0 << "\nv " << x0 + 4 << " " << y0 << " " << z0
+                         << "\nv " << x0 + 4 << " " << y0 + 4 << " " << z0 << "\nv " << x0 << " " << y0 + 4 << " "
+                         << z0 << "\nf 1 2 3\nf 1 3 4\n";
+        return f.string();
+    };
+    const std::string utm = square("utm.obj", 500000, 4100000, -4000);
+    const auto far = load_terrain_mesh(utm, {}, {});
+    ASSERT_FALSE(far.ok());
+    EXPECT_NE(far.errors[0].message.find("|y| = 4100004 m"), std::string::npos) << far.errors[0].message;
+    EXPECT_NE(far.errors[0].message.find("rounds them to 0.25 m"), std::string::npos) << far.errors[0].message;
+    EXPECT_NE(far.errors[0].message.find("local origin"), std::string::npos);
+    const auto km = load_terrain_mesh(square("km.obj", 20000, 0, 0), {}, {});
+    ASSERT_TRUE(km.ok()) << all_errors(km);
+    ASSERT_EQ(km.warnings.size(), 1u);
+    EXPECT_NE(km.warnings[0].message.find("rounds them to 0.00195 m"), std::string::npos) << km.warnings[0].message;
+    const auto dtm = load_terrain_mesh(square("dtm.obj", -150, -150, -3900), {}, {});
+    ASSERT_TRUE(dtm.ok()) << all_errors(dtm);
+    EXPECT_TRUE(dtm.warnings.empty());
+}
+
 TEST(TerrainIoMesh, GltfIsTurnedFromYUpToZUp) {
     // A glTF quad in the x-z plane at y = 2 (y-up: ground at height 2) must
     // come out in the x-y plane at z = 2 with glTF -z becoming site +y.
