@@ -25,6 +25,9 @@ struct ExportArgs {
     CheckArgs check;
     std::string out;
     bool force = false;
+    std::string dispersion;  // samples, as check --dispersion
+    uint64_t seed = 1;
+    bool seed_given = false;
 };
 
 // A path as the record keeps it: relative to the record's folder when it can be.
@@ -110,8 +113,23 @@ int run_export(const ExportArgs& a) {
                      a.out.c_str());
         return 2;
     }
-    std::optional<CheckRun> run = run_check(a.check);
+    CheckArgs check = a.check;
+    if (!a.dispersion.empty()) {
+        if (std::string e = parse_samples(a.dispersion, check.dispersion); !e.empty()) {
+            std::fprintf(stderr, "%s\n", e.c_str());
+            return 2;
+        }
+    }
+    if (a.seed_given) check.seed = a.seed;
+    std::optional<CheckRun> run = run_check(check);
     if (!run) return 2;
+    if (run->rules.dispersion.given && check.dispersion == 0) {
+        // Its limits are rules: a record saying every check passed must have checked them.
+        std::fprintf(stderr, "error: --rules %s sets dispersion limits (\"dispersion\"): give --dispersion N (e.g. 1000) "
+                             "so that export checks them too, as check --dispersion N does; nothing written\n",
+                     check.rules.c_str());
+        return 2;
+    }
     {
         const std::string geojson = a.out.substr(0, a.out.size() - 5) + ".geojson";
         std::string err = overwrites_input("--out", a.out, run->inputs);
@@ -178,6 +196,11 @@ int run_export(const ExportArgs& a) {
     }
     r.extra["geojson"] = relative_to(geojson, dir);
     r.extra["commands_table"] = report["commands"];
+    if (report.contains("dispersion")) {  // its summary (the samples themselves stay with check --json)
+        Json d = report["dispersion"];
+        if (d.is_object()) d.erase("per_sample");
+        r.extra["dispersion"] = d;
+    }
 
     std::string err = write_file_atomic(geojson, plan_geojson(*run).dump(1) + "\n");
     if (err.empty()) {
@@ -213,6 +236,12 @@ Verb add_export_verb(CLI::App& app) {
     sub->add_option("--rules", c.rules, "flight-rules JSON (docs/check.md)");
     sub->add_option("--out", args->out, "the record, FILE.json")->required();
     sub->add_flag("--force", args->force, "write the record even when a check fails (recorded as \"forced\": true)");
+    sub->add_option("--dispersion", args->dispersion,
+                    "Monte Carlo samples over the model's and the start's uncertainty, checked against the rules' "
+                    "dispersion limits (needed when --rules sets them)");
+    sub->add_option("--seed", args->seed, "dispersion seed (default: the rules file's, else 1)")
+        ->each([args](const std::string&) { args->seed_given = true; });
+    sub->add_option("--threads", c.threads, "threads for the dispersion (default: all cores)")->check(CLI::Range(0, 1024));
     sub->add_option("--step-m", c.step_m, "drive step along the surface, metres")->check(kFiniteNumber)->check(CLI::Range(1e-4, 1.0));
     sub->add_option("--step-deg", c.step_deg, "turn step, degrees")->check(kFiniteNumber)->check(CLI::Range(0.01, 10.0));
     sub->add_option("--frame", c.frame, "pose convention in and out: site or mer")->check(CLI::IsMember({"site", "mer"}));

@@ -190,6 +190,7 @@ Loaded<RulesFile> rules_from_json(const Json& j, const std::string& file, const 
     }
     if (const Json* k = rr.object(j, "", "dispersion")) {
         DispersionRules& d = f.dispersion;
+        d.given = true;
         rr.known_keys(*k, "/dispersion", {"seed", "max_probability", "params", "start", "use_model_std"});
         if (const Json* s = r.member(*k, "/dispersion", "seed", false)) {
             if (!s->is_number_unsigned() && !(s->is_number_integer() && s->get<int64_t>() >= 0))

@@ -36,6 +36,7 @@ struct DispersionRules {
     std::vector<ParamUncertainty> params;
     double start_x_std_m = 0.0, start_y_std_m = 0.0, start_yaw_std_deg = 0.0;
     bool use_model_std = true;        // sample the model's "std" (and "covariance") too
+    bool given = false;               // the rules file has a "dispersion" block (its limits are rules)
 };
 
 struct RulesFile {

@@ -346,3 +346,28 @@ TEST_F(CheckCli, AnOutputThatIsAnInputIsRefusedAndTheInputKept) {
     EXPECT_NE(r.output.find("is the telemetry file"), std::string::npos) << r.output;
     EXPECT_EQ(slurp(dir_ / "tm.csv"), tm_before);
 }
+
+// Rules with dispersion limits are rules export must check: without
+// --dispersion N it refuses (exit 2, nothing written) rather than record
+// "every check passed"; with it, a limit broken refuses the export (exit 1)
+// as a broken rule does, and a clean one is recorded with its summary.
+TEST_F(CheckCli, ExportChecksTheRulesDispersionLimits) {
+    const std::string sc = scenario("ARC length=3\n");  // ends at x = -2, the dune starts at x = 0
+    std::ofstream(dir_ / "wide.json") << R"({"dispersion": {"max_probability": 0.05, "start": {"x_std_m": 2.0}}})";
+    std::ofstream(dir_ / "tight.json") << R"({"dispersion": {"max_probability": 0.05, "start": {"x_std_m": 0.1}}})";
+    CliRun r = run_traverse("export " + sc + " --rules " + p("wide.json") + " --out " + p("rec.json"));
+    EXPECT_EQ(r.code, 2) << r.output;
+    EXPECT_NE(r.output.find("give --dispersion N"), std::string::npos) << r.output;
+    EXPECT_FALSE(fs::exists(dir_ / "rec.json"));
+    // 2 m of start uncertainty puts the end past x = 0 in about 16 % of samples.
+    r = run_traverse("export " + sc + " --rules " + p("wide.json") + " --dispersion 200 --out " + p("rec.json"));
+    EXPECT_EQ(r.code, 1) << r.output;
+    EXPECT_FALSE(fs::exists(dir_ / "rec.json"));
+    // 10 cm: never near it.
+    r = run_traverse("export " + sc + " --rules " + p("tight.json") + " --dispersion 50 --out " + p("rec.json"));
+    ASSERT_EQ(r.code, 0) << r.output;
+    const json rec = json::parse(slurp(dir_ / "rec.json"));
+    ASSERT_TRUE(rec.contains("dispersion")) << rec.dump();
+    EXPECT_EQ(rec["dispersion"]["samples"], 50);
+    EXPECT_FALSE(rec["dispersion"].contains("per_sample"));
+}
