@@ -1044,36 +1044,51 @@ TEST(EditorSession, SavingASessionNeverReplacesAFileThatIsNotItsOwn) {
     EXPECT_NE(text_of(site.path("y.seq")).find("ARC length=2"), std::string::npos);
 }
 
-TEST(EditorSession, ASavedModelKeepsTheStdFitAndCovarianceItWasReadWith) {
+// What a model was read with (std, fit, covariance) describes the values it
+// was read with: saved back unchanged it is all kept; a parameter set by hand
+// loses its std (its uncertainty is unknown; a fitted +-0.001 would make a
+// dispersion far too narrow) and the covariance over it; another effect
+// turned on or off leaves the others' std in place.
+TEST(EditorSession, ASavedModelKeepsTheUncertaintyOfTheValuesItWasReadWith) {
     Site site;
     ASSERT_TRUE(site.ok());
     const std::string model = site.write(
         "fitted.json",
-        R"({"effects": [{"effect": "downslope_slide", "params": {"beta": 0.5}, "std": {"beta": 0.03}}],)"
+        R"({"effects": [{"effect": "downslope_slide", "params": {"beta": 0.5}, "std": {"beta": 0.03}},)"
+        R"( {"effect": "odometry_scale", "params": {"scale": 0.98}, "std": {"scale": 0.01}}],)"
         R"( "fit": {"rms_position_m_before": 0.6, "rms_position_m_after": 0.01},)"
-        R"( "covariance": {"params": ["downslope_slide.beta"], "matrix": [[0.0009]]}})");
+        R"( "covariance": {"params": ["downslope_slide.beta", "odometry_scale.scale"],)"
+        R"( "matrix": [[0.0009, 0.0001], [0.0001, 0.0001]]}})");
     Session s;
     open_and_wait(s, site.scenario("ARC length=1\n", 0, 0, 0, R"("model": "fitted.json", )"));
     ASSERT_TRUE(s.apply(save_action("model", site.path("same.json"))).ok);
     const Json same = Json::parse(std::ifstream(site.path("same.json")));
     EXPECT_EQ(same["effects"][0]["std"]["beta"], 0.03);
     EXPECT_EQ(same["fit"]["rms_position_m_after"], 0.01);
-    EXPECT_EQ(same["covariance"]["matrix"][0][0], 0.0009);
-    // A value edited: the uncertainty still applies, the fit's figures no longer do.
-    ASSERT_TRUE(s.apply(param_action("downslope_slide.beta", 0.4)).ok);
+    EXPECT_EQ(same["covariance"]["matrix"][0][1], 0.0001);
+    // One value set by hand: it has no std, the other keeps its; no fit; no
+    // covariance (one parameter is left, whose std says it all).
+    ASSERT_TRUE(s.apply(param_action("downslope_slide.beta", 0.3)).ok);
     ASSERT_TRUE(s.apply(save_action("model", site.path("edited.json"))).ok);
     const Json edited = Json::parse(std::ifstream(site.path("edited.json")));
-    EXPECT_EQ(edited["effects"][0]["params"]["beta"], 0.4);
-    EXPECT_EQ(edited["effects"][0]["std"]["beta"], 0.03);
+    EXPECT_EQ(edited["effects"][0]["params"]["beta"], 0.3);
+    EXPECT_FALSE(edited["effects"][0].contains("std")) << edited.dump();
+    EXPECT_EQ(edited["effects"][1]["std"]["scale"], 0.01);
     EXPECT_FALSE(edited.contains("fit"));
-    EXPECT_TRUE(edited.contains("covariance"));
-    // Another effect added: they describe another model, and are left out.
+    EXPECT_FALSE(edited.contains("covariance")) << edited.dump();
+    // Back to the value read, another effect turned on: the read ones keep
+    // theirs, covariance included; the new one has none.
+    ASSERT_TRUE(s.apply(param_action("downslope_slide.beta", 0.5)).ok);
     ASSERT_TRUE(s.apply(effect_on("wheel_slip", {{"alpha", "0.2"}})).ok);
     ASSERT_TRUE(s.apply(save_action("model", site.path("other.json"))).ok);
     const Json other = Json::parse(std::ifstream(site.path("other.json")));
-    EXPECT_EQ(other["effects"].size(), 2u);
-    EXPECT_FALSE(other["effects"][0].contains("std"));
-    EXPECT_FALSE(other.contains("covariance"));
+    ASSERT_EQ(other["effects"].size(), 3u);
+    EXPECT_EQ(other["effects"][0]["std"]["beta"], 0.03);
+    EXPECT_EQ(other["effects"][1]["std"]["scale"], 0.01);
+    EXPECT_FALSE(other["effects"][2].contains("std"));
+    EXPECT_FALSE(other.contains("fit"));
+    ASSERT_TRUE(other.contains("covariance"));
+    EXPECT_EQ(other["covariance"]["params"].size(), 2u);
 }
 
 TEST(EditorSession, SavingAfterUndoingALoadSavesWhatTheSessionShows) {

@@ -242,29 +242,76 @@ bool Session::finish_investigation() {
 // covariance of the file they came from while they still describe them (the
 // same effects and parameters; the fit block only while no value changed).
 std::string Session::write_model(const std::string& path) {
+    // What was read with the model (each parameter's std, the fit block, the
+    // covariance) describes the values it was read with: a parameter still at
+    // its read value keeps its std; one set by hand since has none (its
+    // uncertainty is not known); the covariance is kept over the parameters
+    // that all still have theirs, and the fit block only when nothing changed.
+    // Effects are matched by what they are, so turning one off or adding one
+    // leaves the others' uncertainty in place.
     const ModelFile& r = model_read_;
-    bool same = r.spec.effects.size() == doc_.model.effects.size();
-    for (size_t i = 0; same && i < r.spec.effects.size(); ++i) {
-        const EffectSpec &a = r.spec.effects[i], &b = doc_.model.effects[i];
-        same = a.effect == b.effect && a.name == b.name && a.target == b.target && a.formula == b.formula &&
-               a.params.size() == b.params.size();
-        for (size_t k = 0; same && k < a.params.size(); ++k) same = a.params[k].first == b.params[k].first;
+    const ModelSpec& m = doc_.model;
+    auto same_effect = [](const EffectSpec& a, const EffectSpec& b) {
+        return a.effect == b.effect && a.name == b.name && a.target == b.target && a.formula == b.formula;
+    };
+    const std::vector<std::string> old_labels = labels_of(r.spec), new_labels = labels_of(m);
+    std::vector<ParamList> stds(m.effects.size());
+    std::map<std::string, std::string> kept;  // read name (label.param) -> name now, for those with a std kept
+    std::vector<bool> used(r.spec.effects.size(), false);
+    bool dropped = false;
+    for (size_t i = 0; i < m.effects.size(); ++i) {
+        size_t j = 0;
+        while (j < r.spec.effects.size() && (used[j] || !same_effect(r.spec.effects[j], m.effects[i]))) ++j;
+        if (j == r.spec.effects.size()) continue;
+        used[j] = true;
+        if (j >= r.std.size()) continue;
+        for (const auto& [name, value] : m.effects[i].params) {
+            const auto sd = std::find_if(r.std[j].begin(), r.std[j].end(), [&](const auto& p) { return p.first == name; });
+            if (sd == r.std[j].end()) continue;
+            const auto was = std::find_if(r.spec.effects[j].params.begin(), r.spec.effects[j].params.end(),
+                                          [&](const auto& p) { return p.first == name; });
+            if (was != r.spec.effects[j].params.end() && was->second == value) {
+                stds[i].push_back(*sd);
+                kept[old_labels[j] + "." + name] = new_labels[i] + "." + name;
+            } else {
+                dropped = true;
+            }
+        }
     }
-    const bool extras = std::any_of(r.std.begin(), r.std.end(), [](const ParamList& l) { return !l.empty(); }) ||
-                        !r.fit.is_null() || !r.covariance.is_null();
-    if (!same) {
-        if (extras)
-            log_.push_back({LogLine::Level::Warning,
-                            "save model: the standard deviations, fit and covariance read with the model are left "
-                            "out: the effects have changed since"});
-        return write_model_file(path, doc_.model);
+    const bool unchanged = model_to_json(r.spec) == model_to_json(m);
+    Json j = model_to_json(m, &stds, unchanged ? &r.fit : nullptr);
+    if (!unchanged && !r.fit.is_null())
+        log_.push_back({LogLine::Level::Info, "save model: the fit block is left out (the model changed since the fit)"});
+    if (dropped)
+        log_.push_back({LogLine::Level::Info, "save model: parameters set by hand since they were read are saved "
+                                              "without a standard deviation (their uncertainty is not known)"});
+    // The covariance over the parameters whose std is kept (renamed with their effect's label now).
+    const Json& cov = r.covariance;
+    if (cov.is_object() && cov.contains("params") && cov["params"].is_array() && cov.contains("matrix") &&
+        cov["matrix"].is_array() && cov["matrix"].size() == cov["params"].size()) {
+        std::vector<size_t> keep;
+        Json names = Json::array();
+        for (size_t k = 0; k < cov["params"].size(); ++k)
+            if (cov["params"][k].is_string())
+                if (auto it = kept.find(cov["params"][k].get<std::string>()); it != kept.end()) {
+                    keep.push_back(k);
+                    names.push_back(it->second);
+                }
+        if (keep.size() >= 2 || (keep.size() == 1 && cov["params"].size() == 1)) {
+            Json matrix = Json::array();
+            bool ok = true;
+            for (size_t a : keep) {
+                Json row = Json::array();
+                ok = ok && cov["matrix"][a].is_array() && cov["matrix"][a].size() == cov["params"].size();
+                for (size_t b : keep) row.push_back(ok ? cov["matrix"][a][b] : Json(nullptr));
+                matrix.push_back(row);
+            }
+            if (ok) j["covariance"] = {{"params", names}, {"matrix", matrix}};
+        }
+        if (keep.size() < cov["params"].size())
+            log_.push_back({LogLine::Level::Info, "save model: the covariance is kept only over the parameters that still "
+                                                  "have their standard deviation"});
     }
-    const bool values = model_to_json(r.spec) == model_to_json(doc_.model);
-    if (!values && !r.fit.is_null())
-        log_.push_back({LogLine::Level::Info, "save model: the fit block is left out (parameters edited since the "
-                                              "fit); their standard deviations are kept"});
-    Json j = model_to_json(doc_.model, &r.std, values ? &r.fit : nullptr);
-    if (!r.covariance.is_null()) j["covariance"] = r.covariance;
     return write_text_file(path, j.dump(2) + "\n");
 }
 
