@@ -503,6 +503,63 @@ std::string write_history_plot(const std::string& path, const History& h) {
     return write_plot_png(path, page);
 }
 
+Json fitted_model_json(const FitResult& f, const FitOptions& o, const std::vector<std::string>& telemetry,
+                       const std::vector<std::string>& scenarios, const std::string& campaign) {
+    const std::vector<ParamList> stds = fitted_std(f);
+    Json fit;
+    fit["drives"] = telemetry;
+    fit["scenarios"] = scenarios;
+    if (!campaign.empty()) fit["campaign"] = campaign;
+    fit["rms_position_m_before"] = f.before.overall.position_m.rms;
+    fit["rms_position_m_after"] = f.after.overall.position_m.rms;
+    fit["rms_heading_deg_before"] = rad_to_deg(f.before.overall.heading_rad.rms);
+    fit["rms_heading_deg_after"] = rad_to_deg(f.after.overall.heading_rad.rms);
+    fit["samples"] = f.after.overall.samples;
+    fit["noise"] = {{"position_m", o.noise.position_m}, {"heading_deg", rad_to_deg(o.noise.heading_rad)}};
+    fit["converged"] = f.converged;
+    fit["termination"] = f.termination;
+    fit["iterations"] = f.iterations;
+    fit["rehearsals"] = f.rehearsals;
+    fit["wall_s"] = f.seconds;
+    fit["time_utc"] = now_utc_iso8601();
+    Json ps = Json::array();
+    for (const ParamReport& p : f.params)
+        ps.push_back({{"name", p.name}, {"initial", p.initial}, {"value", p.value},
+                      {"std", std::isfinite(p.std) ? Json(p.std) : Json(nullptr)}, {"identifiable", p.identifiable},
+                      {"at_bound", p.at_bound}, {"note", p.note}});
+    fit["params"] = ps;
+    fit["warnings"] = f.warnings;
+    Json corr = Json::array();
+    for (const auto& row : f.correlation) {
+        Json r = Json::array();
+        for (double v : row) r.push_back(std::isfinite(v) ? Json(v) : Json(nullptr));
+        corr.push_back(r);
+    }
+    fit["correlation"] = corr;
+    // The fitted parameters' covariance (std_i std_k correlation_ik) over
+    // those with a std and a correlation, so that check --dispersion draws
+    // them together as the fit found them (docs/check.md).
+    Json model = model_to_json(f.spec, &stds, &fit);
+    std::vector<size_t> known;
+    for (size_t i = 0; i < f.params.size(); ++i)
+        if (std::isfinite(f.params[i].std) && f.params[i].std > 0 && f.params[i].identifiable && i < f.correlation.size())
+            known.push_back(i);
+    bool finite = known.size() >= 2;
+    for (size_t i : known)
+        for (size_t k : known) finite = finite && k < f.correlation[i].size() && std::isfinite(f.correlation[i][k]);
+    if (finite) {
+        Json names = Json::array(), matrix = Json::array();
+        for (size_t i : known) {
+            names.push_back(f.params[i].name);
+            Json row = Json::array();
+            for (size_t k : known) row.push_back(f.params[i].std * f.params[k].std * f.correlation[i][k]);
+            matrix.push_back(row);
+        }
+        model["covariance"] = {{"params", names}, {"matrix", matrix}};
+    }
+    return model;
+}
+
 std::string history_beside(const std::string& output, bool output_is_folder) {
     fs::path p = fs::absolute(output).lexically_normal();
     if (output_is_folder && p.filename().empty()) p = p.parent_path();

@@ -88,6 +88,13 @@ std::string write_growth_plot(const std::string& path, const std::vector<GrowthS
                               const std::string& title);
 std::string write_history_plot(const std::string& path, const History& h);
 
+// A fitted model file's JSON: the fitted values with their std, the "fit"
+// block (the drives, errors before and after, the noise, each parameter's
+// report, the correlation) and the "covariance" of two or more identifiable
+// parameters. One writer for traverse fit and the editor's fit.
+Json fitted_model_json(const FitResult& f, const FitOptions& o, const std::vector<std::string>& telemetry,
+                       const std::vector<std::string>& scenarios, const std::string& campaign);
+
 // The history file beside an output (the output's folder): DIR/../history.jsonl
 // for compare --out DIR, FOLDER/history.jsonl for fit --out FOLDER/M2.json.
 std::string history_beside(const std::string& output, bool output_is_folder);

@@ -126,67 +126,14 @@ int run_fit(const FitArgs& a) {
                            f.after.overall, a.drive.quiet, &stds_of_fit);
         return 0;
     }
-    // The model file: fitted values, their std, and the fit block.
+    std::vector<std::string> scenarios;
+    for (const auto& w : d->worlds) scenarios.push_back(w->scenario.file);
     const std::vector<ParamList>& stds = stds_of_fit;
-    Json fit;
-    fit["drives"] = d->telemetry_paths;
-    Json scen = Json::array();
-    for (const auto& w : d->worlds) scen.push_back(w->scenario.file);
-    fit["scenarios"] = scen;
-    if (!d->campaign.empty()) fit["campaign"] = d->campaign;
-    fit["rms_position_m_before"] = f.before.overall.position_m.rms;
-    fit["rms_position_m_after"] = f.after.overall.position_m.rms;
-    fit["rms_heading_deg_before"] = rad_to_deg(f.before.overall.heading_rad.rms);
-    fit["rms_heading_deg_after"] = rad_to_deg(f.after.overall.heading_rad.rms);
-    fit["samples"] = f.after.overall.samples;
-    fit["noise"] = {{"position_m", o.noise.position_m}, {"heading_deg", rad_to_deg(o.noise.heading_rad)}};
-    fit["converged"] = f.converged;
-    fit["termination"] = f.termination;
-    fit["iterations"] = f.iterations;
-    fit["rehearsals"] = f.rehearsals;
-    fit["wall_s"] = f.seconds;
-    fit["time_utc"] = now_utc_iso8601();
-    Json ps = Json::array();
-    for (const ParamReport& p : f.params)
-        ps.push_back({{"name", p.name}, {"initial", p.initial}, {"value", p.value},
-                      {"std", std::isfinite(p.std) ? Json(p.std) : Json(nullptr)}, {"identifiable", p.identifiable},
-                      {"at_bound", p.at_bound}, {"note", p.note}});
-    fit["params"] = ps;
-    fit["warnings"] = f.warnings;
-    Json corr = Json::array();
-    for (const auto& row : f.correlation) {
-        Json r = Json::array();
-        for (double v : row) r.push_back(std::isfinite(v) ? Json(v) : Json(nullptr));
-        corr.push_back(r);
-    }
-    fit["correlation"] = corr;
     if (std::filesystem::path(a.out).has_parent_path()) {
         std::error_code ec;
         std::filesystem::create_directories(std::filesystem::path(a.out).parent_path(), ec);
     }
-    // The fitted parameters' covariance (std_i std_k correlation_ik) over
-    // those with a std and a correlation, so that check --dispersion draws
-    // them together as the fit found them (docs/check.md).
-    Json model = model_to_json(f.spec, &stds, &fit);
-    {
-        std::vector<size_t> known;
-        for (size_t i = 0; i < f.params.size(); ++i)
-            if (std::isfinite(f.params[i].std) && f.params[i].std > 0 && f.params[i].identifiable && i < f.correlation.size())
-                known.push_back(i);
-        bool finite = known.size() >= 2;
-        for (size_t i : known)
-            for (size_t k : known) finite = finite && k < f.correlation[i].size() && std::isfinite(f.correlation[i][k]);
-        if (finite) {
-            Json names = Json::array(), matrix = Json::array();
-            for (size_t i : known) {
-                names.push_back(f.params[i].name);
-                Json row = Json::array();
-                for (size_t k : known) row.push_back(f.params[i].std * f.params[k].std * f.correlation[i][k]);
-                matrix.push_back(row);
-            }
-            model["covariance"] = {{"params", names}, {"matrix", matrix}};
-        }
-    }
+    const Json model = fitted_model_json(f, o, d->telemetry_paths, scenarios, d->campaign);
     const std::string err = write_text_file(a.out, model.dump(2) + "\n");
     if (!err.empty()) {
         std::fprintf(stderr, "%s\n", err.c_str());

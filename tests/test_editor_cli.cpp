@@ -300,6 +300,21 @@ TEST_F(EditorCli, DiagnoseRanksTheHiddenEffectAndAddAndFitLowersTheError) {
     // Fitted: not the catalogue's starting value (0.71, sim/effects.cpp).
     ASSERT_TRUE(saved["effects"][0]["params"].contains("beta"));
     EXPECT_NE(saved["effects"][0]["params"]["beta"].get<double>(), 0.71);
+    // The same fit as traverse fit's (one fitting path: the same noise
+    // weights), saved as it saves one: the value, its std, the fit block.
+    const CliRun cli = traverse::testing_cli::run_traverse("fit " + inv + "scenario.json --telemetry " + inv +
+                                                           "telemetry.csv --add downslope_slide --quiet --no-history --out " +
+                                                           p("cli.json"));
+    ASSERT_EQ(cli.code, 0) << cli.output;
+    std::ifstream cin(p("cli.json"));
+    const nlohmann::json by_cli = nlohmann::json::parse(cin, nullptr, false);
+    ASSERT_TRUE(by_cli.is_object());
+    const double beta_e = saved["effects"][0]["params"]["beta"], beta_c = by_cli["effects"][0]["params"]["beta"];
+    const double sd_e = saved["effects"][0]["std"]["beta"], sd_c = by_cli["effects"][0]["std"]["beta"];
+    EXPECT_NEAR(beta_e, beta_c, 1e-3 * sd_c) << "editor " << beta_e << ", traverse fit " << beta_c;
+    EXPECT_NEAR(sd_e, sd_c, 0.01 * sd_c);
+    ASSERT_TRUE(saved.contains("fit")) << saved.dump();
+    EXPECT_EQ(saved["fit"]["samples"], by_cli["fit"]["samples"]);
 }
 
 // What a new user tried: the chase view follows the rover along the

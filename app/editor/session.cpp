@@ -130,6 +130,7 @@ struct Session::Job {
     std::shared_ptr<const RoverModel> rover;
     std::optional<Diagnosis> diagnosis;
     std::optional<FitResult> fit;
+    FitOptions fit_options;           // as the fit ran (its noise estimate)
     std::string error;
     ~Job() {
         if (thread.joinable()) thread.join();
@@ -176,7 +177,11 @@ ActionResult Session::start_investigation(const Action& a) {
     j->thread = std::thread([j] {
         try {
             if (j->is_fit) {
-                FitOptions fo;
+                // As traverse fit: the residuals weighted by the measurement
+                // noise estimated from the rows (the defaults gave other
+                // values and a fifth smaller std than the CLI's).
+                FitOptions& fo = j->fit_options;
+                fo.noise = rehearse_baseline(j->start_model, j->drives, fo.rehearsal, fo.threads).noise;
                 j->fit = fit_model(j->start_model, default_free_parameters(j->start_model), j->drives, fo);
             } else {
                 DiagnoseOptions o;
@@ -230,7 +235,10 @@ bool Session::finish_investigation() {
                                               rad_to_deg(f.after.overall.heading_rad.rms)});
             Document d = doc_;
             d.model = f.spec;
-            model_read_ = {f.spec, fitted_std(f), Json(), Json()};
+            // The fitted model as traverse fit writes it: std, fit block, covariance.
+            const Json file = fitted_model_json(f, j.fit_options, {doc_.telemetry_path}, {scenario_.file}, "");
+            model_read_ = {f.spec, fitted_std(f), file.value("fit", Json()),
+                           file.contains("covariance") ? file["covariance"] : Json()};
             commit(std::move(d), "");
         }
     }
