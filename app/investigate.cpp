@@ -92,6 +92,24 @@ std::optional<Drives> load_drives(const DriveArgs& a) {
         pairs.push_back({sp.stem() == "scenario" ? sp.parent_path().filename().string() : sp.stem().string(),
                          a.scenario, a.telemetry, frame, tframe});
     }
+    // A drive listed twice counts its rows twice: the fit's std come out too
+    // small by sqrt(2). Said, not refused (the user may mean to weight it).
+    // The campaign reader warns of the same paths; this catches the same
+    // files under other spellings (./a/x.json, a link).
+    for (size_t i = 0; i < pairs.size(); ++i)
+        for (size_t k = 0; k < i; ++k) {
+            if (pairs[i].scenario == pairs[k].scenario && pairs[i].telemetry == pairs[k].telemetry) continue;
+            std::error_code ec;
+            auto same = [&](const std::string& x, const std::string& y) {
+                return fs::weakly_canonical(fs::absolute(x), ec) == fs::weakly_canonical(fs::absolute(y), ec);
+            };
+            if (same(pairs[i].scenario, pairs[k].scenario) && same(pairs[i].telemetry, pairs[k].telemetry)) {
+                std::fprintf(stderr, "warning: %s: drive %zu (%s) is drive %zu again (the same scenario and telemetry): "
+                                     "its rows count twice, so the fit's standard deviations come out too small\n",
+                             a.campaign.c_str(), i + 1, pairs[i].name.c_str(), k + 1);
+                break;
+            }
+        }
     bool ok = true;
     for (const Pair& p : pairs) {
         WorldOptions wo;

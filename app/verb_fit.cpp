@@ -91,9 +91,13 @@ int run_fit(const FitArgs& a) {
     if (chatty) std::fprintf(stderr, "\n");
 
     if (!a.drive.quiet) {
-        std::printf("fitted %zu parameter%s to %zu rows of %zu drive%s (%d iterations, %d rehearsals, %.1f s): %s\n",
-                    free.size(), free.size() == 1 ? "" : "s", rows, d->drives.size(), d->drives.size() == 1 ? "" : "s",
-                    f.iterations, f.rehearsals, f.seconds, f.converged ? "converged" : "NOT converged");
+        // The rows the fit used (the model file's fit.samples): those the
+        // starting model never reaches are left out (warned above).
+        const size_t used = size_t(std::max(0, f.after.overall.samples));
+        std::printf("fitted %zu parameter%s to %zu rows of %zu drive%s%s (%d iterations, %d rehearsals, %.1f s): %s\n",
+                    free.size(), free.size() == 1 ? "" : "s", used, d->drives.size(), d->drives.size() == 1 ? "" : "s",
+                    used < rows ? (" (" + std::to_string(rows - used) + " left out)").c_str() : "", f.iterations,
+                    f.rehearsals, f.seconds, f.converged ? "converged" : "NOT converged");
         std::printf("  %-32s %12s %12s %12s  %s\n", "parameter", "start", "fitted", "std", "");
         for (const ParamReport& p : f.params)
             std::printf("  %-32s %12.6g %12.6g %12.3g  %s\n", p.name.c_str(), p.initial, p.value, p.std, p.note.c_str());

@@ -510,20 +510,28 @@ FitResult fit_model(const ModelSpec& spec, const std::vector<std::string>& free,
     {
         Evaluator probe(spec, index, drives, opt);
         const ModelScore s0 = score_with(probe, probe.full(x.data()), drives, opt);
-        int left_out = 0;
         if (!s0.ok) {
+            // Said per drive, with where its left-out rows start.
+            std::string where;
+            int left_out = 0;
             opt.skip_rows.resize(drives.size());
             for (size_t d = 0; d < drives.size(); ++d) {
                 opt.skip_rows[d].resize(drives[d].measured.size(), 0);
+                int here = 0, first_line = 0;
                 for (size_t r = 0; r < drives[d].measured.size(); ++r)
                     if (!s0.reached[d][r] && !opt.skip_rows[d][r]) {
                         opt.skip_rows[d][r] = 1;
+                        if (here++ == 0) first_line = drives[d].measured[r].line;
                         ++left_out;
                     }
+                if (here == 0) continue;
+                where += (where.empty() ? "" : "; ") + std::to_string(here) + " of " +
+                         (drives[d].name.empty() ? "drive " + std::to_string(d + 1) : drives[d].name) +
+                         (first_line > 0 ? " (from line " + std::to_string(first_line) + " of its telemetry)" : "");
             }
             out.warnings.push_back(std::to_string(left_out) +
-                                   " measured rows lie beyond where the starting model stops; they are left out "
-                                   "of the fit");
+                                   " measured rows lie beyond where the starting model stops (" + where +
+                                   "); they are left out of the fit");
         }
     }
     Evaluator e(spec, index, drives, opt);

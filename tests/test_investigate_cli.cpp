@@ -313,3 +313,23 @@ TEST_F(InvestigateCli, HistoryOfABrokenFileIsAClearError) {
 }
 
 }  // namespace
+
+// A campaign that lists one drive twice counts its rows twice (the std come
+// out sqrt(2) too small): warned, naming both entries; the fit's row count is
+// the rows it used (the model file's fit.samples).
+TEST_F(InvestigateCli, ACampaignListingADriveTwiceIsWarned) {
+    const fs::path d = small_drive();
+    Json campaign = {{"drives", Json::array()}};
+    // The second time under another spelling of the same files.
+    campaign["drives"].push_back({{"scenario", "small/scenario.json"}, {"telemetry", "small/telemetry.csv"}});
+    campaign["drives"].push_back({{"scenario", "./small/../small/scenario.json"}, {"telemetry", "small/./telemetry.csv"}});
+    std::ofstream(dir_ / "twice.json") << campaign.dump(2);
+    const ToolResult r = run_command(kTraverse + " fit --campaign " + (dir_ / "twice.json").string() +
+                                     " --no-slip --add downslope_slide --no-history --out " + (dir_ / "m.json").string());
+    ASSERT_EQ(r.code, 0) << r.output;
+    EXPECT_NE(r.output.find("is drive 1 again"), std::string::npos) << r.output;
+    const Json m = read_json(dir_ / "m.json");
+    EXPECT_NE(r.output.find("to " + std::to_string(m["fit"]["samples"].get<int>()) + " rows of 2 drives"),
+              std::string::npos)
+        << r.output;
+}
