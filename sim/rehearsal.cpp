@@ -251,7 +251,12 @@ private:
         dropped_wheel_ = -1;
         rocks_.clear();
         step_fraction_ = 1.0;
-        for (int w = 0; w < kWheels; ++w) centre_before_[w] = last_.wheels[w].centre_m;
+        for (int w = 0; w < kWheels; ++w) {
+            centre_before_[w] = last_.wheels[w].centre_m;
+            contact_before_[w] = last_.wheels[w].in_contact && last_.wheels[w].has_surface
+                                     ? last_.wheels[w].point_m.z()
+                                     : std::numeric_limits<double>::quiet_NaN();
+        }
         const RoverState s0 = state_;
         const SettleResult c0 = last_;
         advance(m, 0);
@@ -296,6 +301,9 @@ private:
     // The terrain height under wheel w before the step (for messages only:
     // not paid on every step).
     double ground_before(int w) const {
+        // The ground it stood on: its contact, when it had one (under an
+        // overhang the highest surface over the wheel is the ledge above it).
+        if (std::isfinite(contact_before_[w])) return contact_before_[w];
         const Vec3& c = centre_before_[w];
         return terrain_.height_at(c.x(), c.y()).value_or(c.z() - rover_.wheel_radius_m);
     }
@@ -785,6 +793,7 @@ private:
     };
     std::vector<Rock> rocks_;
     std::array<Vec3, kWheels> centre_before_{};  // wheel centres before the step
+    std::array<double, kWheels> contact_before_{};  // and their contacts' heights (NaN: not touching)
     double jump_m_ = 0.0;
     bool jump_rocks_ = false;     // the jump was the rover rocking onto the wheel (falling further than its radius)
     double jump_above_m_ = 0.0;   // how high that wheel was above the ground before

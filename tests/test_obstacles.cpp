@@ -181,3 +181,14 @@ TEST(Obstacles, AStiffRoverRollsDownALowLedgeAndDropsOffAHighOneAtEveryStepSize)
 
 }  // namespace
 }  // namespace traverse
+
+// Under an overhang the highest surface over the wheel is the ledge above
+// it, not the ground it stands on: the stop still gives the obstacle's real
+// height (ground 0 up to a ledge top at 50 cm; it read "a 0 cm step").
+TEST(Obstacles, ABlockByAnOverhangingLedgeGivesItsRealHeight) {
+    const Terrain t = profile_terrain({{-4, 0}, {2, 0}, {2, 0.4}, {1.8, 0.4}, {1.8, 0.5}, {6, 0.5}});
+    const Verdict v = drive(t, -2.0, 0, 5.0, 0.01);
+    EXPECT_FALSE(v.completed);
+    ASSERT_EQ(v.stop, "blocked") << v.message;
+    EXPECT_NE(v.message.find("blocked by a 50 cm step"), std::string::npos) << v.message;
+}
