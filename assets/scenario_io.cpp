@@ -119,6 +119,11 @@ Loaded<Scenario> load_scenario(const std::string& path, FrameConvention frame) {
                 s.start.yaw_rad = yaw_from_convention_rad(*yaw, frame);
             }
             warn_unknown_keys(*st, "/start", {"x", "y", "yaw_deg", "z"}, path, out.warnings);
+            // Other tools write the start's height; here it comes from the terrain.
+            if (st->contains("z"))
+                out.warnings.push_back({path, 0, 0, "/start/z",
+                                        "start.z is not used: the rover's height (and attitude) come from settling it "
+                                        "on the terrain at x, y"});
         }
     }
     if (const Json* g = r.member(root, "", "goal", false)) {  // optional (traverse check)

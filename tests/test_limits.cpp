@@ -213,6 +213,19 @@ TEST_F(Limits, NonFiniteScenarioStartIsRefusedWithItsPath) {
     EXPECT_TRUE(refused_with(r, "nan.json:2:")) << all_errors(r);
 }
 
+// A start height another tool wrote is read but not used: said at its path.
+TEST_F(Limits, AStartHeightIsWarnedAsUnused) {
+    write("t.obj", "");
+    write("d.seq", "");
+    const std::string path = write("z.json", R"({"terrain": "t.obj", "rover": "mer", "sequence": "d.seq",
+ "start": {"x": 0, "y": 0, "z": 5, "yaw_deg": 0}})");
+    const auto r = load_scenario(path);
+    ASSERT_TRUE(r.ok()) << all_errors(r);
+    bool warned = false;
+    for (const auto& w : r.warnings) warned |= w.where == "/start/z" && w.message.find("not used") != std::string::npos;
+    EXPECT_TRUE(warned);
+}
+
 TEST_F(Limits, NonFiniteRoverModelIsRefusedWithItsPath) {
     Json j = rover_to_json(builtin_mer());
     const std::string text = j.dump();
