@@ -283,6 +283,23 @@ std::string preflight_collada(const std::string& path, uintmax_t size) {
 
 }  // namespace
 
+// OBJ: a face line with fewer than three vertices ("f" alone) is malformed;
+// assimp skips it with a warning, which would pass a broken file as a terrain.
+std::string preflight_obj(std::ifstream& in) {
+    std::string line;
+    for (long n = 1; std::getline(in, line); ++n) {
+        if (line.size() < 1 || line[0] != 'f' || (line.size() > 1 && line[1] != ' ' && line[1] != '\t' && line[1] != '\r'))
+            continue;
+        std::istringstream ls(line.substr(1));
+        int count = 0;
+        for (std::string tok; ls >> tok && tok[0] != '#';) ++count;
+        if (count < 3)
+            return "OBJ line " + std::to_string(n) + ": a face (\"f\") with " + std::to_string(count) +
+                   " vertices; a face needs at least 3 (the file is malformed: re-export it)";
+    }
+    return {};
+}
+
 std::string mesh_precheck(const std::string& path) {
     std::error_code ec;
     const uintmax_t size = fs::file_size(path, ec);
@@ -290,6 +307,7 @@ std::string mesh_precheck(const std::string& path) {
     std::ifstream in(path, std::ios::binary);
     if (!in) return {};
     if (ends_with(ascii_lower(path), ".dae")) return preflight_collada(path, size);
+    if (ends_with(ascii_lower(path), ".obj")) return preflight_obj(in);
     char magic[4] = {0, 0, 0, 0};
     in.read(magic, 4);
     if (in.gcount() == 4 && std::string(magic, 3) == "ply" && (magic[3] == '\n' || magic[3] == '\r'))

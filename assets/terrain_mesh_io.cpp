@@ -18,7 +18,7 @@ namespace {
 // changes (a new pre-check, another merge, other assimp flags). Bit 0: y-up
 // formats turned to z-up. Version 2: cached warnings hold the file's own
 // path as a placeholder.
-constexpr uint64_t kReaderVersion = 3;  // 3: meshes far from the origin refused (single precision)
+constexpr uint64_t kReaderVersion = 4;  // 3: meshes far from the origin refused; 4: OBJ faces of < 3 vertices refused
 constexpr uint64_t kReaderOptions = (kReaderVersion << 8) | 1;
 
 // A warning names the file it was read from (assimp's "Unable to locate

@@ -104,11 +104,15 @@ TEST(TerrainIoMesh, EveryThirdPartyFileLoadsOrIsRefusedWithAReason) {
             EXPECT_FALSE(r.errors[0].message.empty());
             EXPECT_EQ(r.errors[0].file, path);
         }
-        // Everything under invalid/ must be refused, except malformed2.obj
-        // (a missing material does not touch the geometry: loads, with a warning).
+        // Everything under invalid/ must be refused (malformed2.obj by its
+        // empty face line: its missing material alone would not matter).
         const std::string rel = fs::relative(entry.path(), root).generic_string();
-        if (rel.rfind("invalid/", 0) == 0 && rel != "invalid/malformed2.obj") {
+        if (rel.rfind("invalid/", 0) == 0) {
             EXPECT_FALSE(r.ok()) << rel;
+        }
+        if (rel == "invalid/malformed2.obj" && !r.ok()) {
+            EXPECT_NE(r.errors[0].message.find("OBJ line 23: a face (\"f\") with 0 vertices"), std::string::npos)
+                << r.errors[0].message;
         }
     }
     EXPECT_GT(loaded, 30);
