@@ -120,6 +120,13 @@ std::string check_fingerprint(const CheckRun& run) {
     return sha256_hex(f.dump());
 }
 
+std::vector<InputFile> named_inputs(const CheckArgs& a) {
+    std::vector<InputFile> out = {{"scenario", a.scenario, "", 0}};
+    if (!a.model.empty()) out.push_back({"model", a.model, "", 0});
+    if (!a.rules.empty()) out.push_back({"rules", a.rules, "", 0});
+    return out;
+}
+
 std::optional<CheckRun> run_check(const CheckArgs& a) {
     CheckRun run;
     run.frame = a.frame == "mer" ? FrameConvention::Mer : FrameConvention::Site;

@@ -33,6 +33,11 @@ struct CheckArgs {
     std::optional<uint64_t> seed;
 };
 
+// The inputs named on the command line (scenario, --model, --rules): what an
+// output may be checked against before any work (the scenario's own files
+// are known only once it is read: CheckRun::inputs).
+std::vector<InputFile> named_inputs(const CheckArgs& a);
+
 // One prediction (no slip, or with the model) and what the check found.
 struct CheckPrediction {
     std::string name;            // "no_slip" | "slip"

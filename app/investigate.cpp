@@ -98,10 +98,13 @@ std::optional<Drives> load_drives(const DriveArgs& a) {
     // files under other spellings (./a/x.json, a link).
     for (size_t i = 0; i < pairs.size(); ++i)
         for (size_t k = 0; k < i; ++k) {
-            if (pairs[i].scenario == pairs[k].scenario && pairs[i].telemetry == pairs[k].telemetry) continue;
             std::error_code ec;
+            auto lexical = [&](const std::string& x) { return fs::absolute(x, ec).lexically_normal(); };
+            if (lexical(pairs[i].scenario) == lexical(pairs[k].scenario) &&
+                lexical(pairs[i].telemetry) == lexical(pairs[k].telemetry))
+                continue;  // the campaign reader has said so
             auto same = [&](const std::string& x, const std::string& y) {
-                return fs::weakly_canonical(fs::absolute(x), ec) == fs::weakly_canonical(fs::absolute(y), ec);
+                return fs::weakly_canonical(fs::absolute(x, ec), ec) == fs::weakly_canonical(fs::absolute(y, ec), ec);
             };
             if (same(pairs[i].scenario, pairs[k].scenario) && same(pairs[i].telemetry, pairs[k].telemetry)) {
                 std::fprintf(stderr, "warning: %s: drive %zu (%s) is drive %zu again (the same scenario and telemetry): "

@@ -42,6 +42,11 @@ int run_check_verb(CheckVerbArgs& a) {
         }
     }
     if (a.seed_given) a.check.seed = a.seed;
+    if (!a.json.empty())
+        if (const std::string err = overwrites_input("--json", a.json, named_inputs(a.check)); !err.empty()) {
+            std::fprintf(stderr, "error: %s\n", err.c_str());  // before the check's (and dispersion's) work
+            return 2;
+        }
     std::optional<CheckRun> run = run_check(a.check);
     if (!run) return 2;
     if (!a.json.empty()) {

@@ -121,6 +121,11 @@ int run_export(const ExportArgs& a) {
         }
     }
     if (a.seed_given) check.seed = a.seed;
+    for (const std::string& out : {a.out, a.out.substr(0, a.out.size() - 5) + ".geojson"})
+        if (const std::string err = overwrites_input("--out", out, named_inputs(check)); !err.empty()) {
+            std::fprintf(stderr, "error: %s\n", err.c_str());  // before the check's work
+            return 2;
+        }
     std::optional<CheckRun> run = run_check(check);
     if (!run) return 2;
     if (run->rules.dispersion.given && check.dispersion == 0) {

@@ -281,8 +281,6 @@ std::string preflight_collada(const std::string& path, uintmax_t size) {
     return {};
 }
 
-}  // namespace
-
 // OBJ: a face line with fewer than three vertices ("f" alone) is malformed;
 // assimp skips it with a warning, which would pass a broken file as a terrain.
 std::string preflight_obj(std::ifstream& in) {
@@ -299,6 +297,8 @@ std::string preflight_obj(std::ifstream& in) {
     }
     return {};
 }
+
+}  // namespace
 
 std::string mesh_precheck(const std::string& path) {
     std::error_code ec;

@@ -301,11 +301,13 @@ private:
     // The terrain height under wheel w before the step (for messages only:
     // not paid on every step).
     double ground_before(int w) const {
-        // The ground it stood on: its contact, when it had one (under an
-        // overhang the highest surface over the wheel is the ledge above it).
-        if (std::isfinite(contact_before_[w])) return contact_before_[w];
+        // The ground it stood on: the lower of the surface under its centre
+        // and its contact. (Under an overhang the highest surface over the
+        // wheel is the ledge above it; on a rounded rock's flank the contact
+        // is already partway up.)
         const Vec3& c = centre_before_[w];
-        return terrain_.height_at(c.x(), c.y()).value_or(c.z() - rover_.wheel_radius_m);
+        const double under = terrain_.height_at(c.x(), c.y()).value_or(c.z() - rover_.wheel_radius_m);
+        return std::isfinite(contact_before_[w]) ? std::min(under, contact_before_[w]) : under;
     }
 
     void move_and_settle(const StepMotion& m) {

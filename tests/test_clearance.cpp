@@ -217,7 +217,7 @@ TEST(Clearance, AMeshsHighestVertexUnderAFootprintIsTheBruteForceOne) {
     }
     EXPECT_GT(found, 300) << "most footprints lie over the mesh";
 
-    // Every vertex of a triangle over a box is visited, and none from far away.
+    // The vertices over a box are visited (about 11 x 6 nodes), none from far away.
     int visited = 0, far = 0;
     t.for_each_vertex_in(2.0, 2.0, 3.0, 2.5, [&](const Vec3& v) {
         ++visited;

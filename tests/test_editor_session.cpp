@@ -1015,12 +1015,14 @@ TEST(EditorSession, RedoKeepsTheSelectionWithinTheSequence) {
     EXPECT_LE(s.selected(), int(s.commands().size()));
 }
 
+namespace {
 std::string text_of(const std::string& path) {
     std::ifstream in(path);
     std::stringstream ss;
     ss << in.rdbuf();
     return ss.str();
 }
+}  // namespace
 
 // save session X writes X.seq (and X.scenario.json, ...) beside it: a file
 // of that name that is not the session's own (a hand-written X.seq) is

@@ -320,9 +320,10 @@ TEST_F(InvestigateCli, HistoryOfABrokenFileIsAClearError) {
 TEST_F(InvestigateCli, ACampaignListingADriveTwiceIsWarned) {
     const fs::path d = small_drive();
     Json campaign = {{"drives", Json::array()}};
-    // The second time under another spelling of the same files.
+    // The second time through a link to its folder: the same files, other paths.
+    fs::create_directory_symlink(d, dir_ / "alias");
     campaign["drives"].push_back({{"scenario", "small/scenario.json"}, {"telemetry", "small/telemetry.csv"}});
-    campaign["drives"].push_back({{"scenario", "./small/../small/scenario.json"}, {"telemetry", "small/./telemetry.csv"}});
+    campaign["drives"].push_back({{"scenario", "alias/scenario.json"}, {"telemetry", "alias/telemetry.csv"}});
     std::ofstream(dir_ / "twice.json") << campaign.dump(2);
     const ToolResult r = run_command(kTraverse + " fit --campaign " + (dir_ / "twice.json").string() +
                                      " --no-slip --add downslope_slide --no-history --out " + (dir_ / "m.json").string());

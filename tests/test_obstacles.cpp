@@ -179,9 +179,6 @@ TEST(Obstacles, AStiffRoverRollsDownALowLedgeAndDropsOffAHighOneAtEveryStepSize)
     }
 }
 
-}  // namespace
-}  // namespace traverse
-
 // Under an overhang the highest surface over the wheel is the ledge above
 // it, not the ground it stands on: the stop still gives the obstacle's real
 // height (ground 0 up to a ledge top at 50 cm; it read "a 0 cm step").
@@ -192,3 +189,6 @@ TEST(Obstacles, ABlockByAnOverhangingLedgeGivesItsRealHeight) {
     ASSERT_EQ(v.stop, "blocked") << v.message;
     EXPECT_NE(v.message.find("blocked by a 50 cm step"), std::string::npos) << v.message;
 }
+
+}  // namespace
+}  // namespace traverse

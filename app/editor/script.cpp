@@ -149,6 +149,8 @@ int run_script(Session& session, const std::vector<ScriptStep>& steps, const std
         std::string failure;  // a failed action's message
         switch (st.type) {
         case ScriptStep::Type::Do: {
+            // A save saves what the steps before it made: a fit still running finishes first.
+            if (st.action.kind == Action::Kind::Save) session.wait();
             const ActionResult r = session.apply(st.action);
             if (!r.ok) failure = r.message;
             break;

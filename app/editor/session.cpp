@@ -264,7 +264,9 @@ std::string Session::write_model(const std::string& path) {
     };
     const std::vector<std::string> old_labels = labels_of(r.spec), new_labels = labels_of(m);
     std::vector<ParamList> stds(m.effects.size());
-    std::map<std::string, std::string> kept;  // read name (label.param) -> name now, for those with a std kept
+    // Read name (label.param) -> name now, of every parameter still at its
+    // read value (a covariance may name parameters that have no std).
+    std::map<std::string, std::string> kept;
     std::vector<bool> used(r.spec.effects.size(), false);
     bool dropped = false;
     for (size_t i = 0; i < m.effects.size(); ++i) {
@@ -272,18 +274,16 @@ std::string Session::write_model(const std::string& path) {
         while (j < r.spec.effects.size() && (used[j] || !same_effect(r.spec.effects[j], m.effects[i]))) ++j;
         if (j == r.spec.effects.size()) continue;
         used[j] = true;
-        if (j >= r.std.size()) continue;
         for (const auto& [name, value] : m.effects[i].params) {
-            const auto sd = std::find_if(r.std[j].begin(), r.std[j].end(), [&](const auto& p) { return p.first == name; });
-            if (sd == r.std[j].end()) continue;
             const auto was = std::find_if(r.spec.effects[j].params.begin(), r.spec.effects[j].params.end(),
                                           [&](const auto& p) { return p.first == name; });
-            if (was != r.spec.effects[j].params.end() && was->second == value) {
-                stds[i].push_back(*sd);
-                kept[old_labels[j] + "." + name] = new_labels[i] + "." + name;
-            } else {
-                dropped = true;
-            }
+            const bool same_value = was != r.spec.effects[j].params.end() && was->second == value;
+            if (same_value) kept[old_labels[j] + "." + name] = new_labels[i] + "." + name;
+            if (j >= r.std.size()) continue;
+            const auto sd = std::find_if(r.std[j].begin(), r.std[j].end(), [&](const auto& p) { return p.first == name; });
+            if (sd == r.std[j].end()) continue;
+            if (same_value) stds[i].push_back(*sd);
+            else dropped = true;
         }
     }
     const bool unchanged = model_to_json(r.spec) == model_to_json(m);
@@ -293,7 +293,7 @@ std::string Session::write_model(const std::string& path) {
     if (dropped)
         log_.push_back({LogLine::Level::Info, "save model: parameters set by hand since they were read are saved "
                                               "without a standard deviation (their uncertainty is not known)"});
-    // The covariance over the parameters whose std is kept (renamed with their effect's label now).
+    // The covariance over the parameters still at their read values (renamed with their effect's label now).
     const Json& cov = r.covariance;
     if (cov.is_object() && cov.contains("params") && cov["params"].is_array() && cov.contains("matrix") &&
         cov["matrix"].is_array() && cov["matrix"].size() == cov["params"].size()) {
@@ -318,7 +318,7 @@ std::string Session::write_model(const std::string& path) {
         }
         if (keep.size() < cov["params"].size())
             log_.push_back({LogLine::Level::Info, "save model: the covariance is kept only over the parameters that still "
-                                                  "have their standard deviation"});
+                                                  "have the values it was read with"});
     }
     return write_text_file(path, j.dump(2) + "\n");
 }
@@ -477,6 +477,7 @@ ActionResult Session::open(const std::string& path) {
     job_.reset();  // a diagnosis or fit of the old scenario finishes first (its result is dropped)
     investigation_ = Investigation{};
     history_pending_ = false;
+    written_.clear();  // another scenario: what the last one saved is not its own
     scenario_ = world.scenario;
     d.rover = std::make_shared<const RoverModel>(world.rover);
     d.rover_spec = world.scenario.rover;
@@ -580,13 +581,13 @@ ActionResult Session::load(const std::string& what, const std::string& path) {
 
 ActionResult Session::save(const std::string& what, const std::string& path) {
     if (!has_world()) return fail("save " + what + ": nothing is open");
-    // A fit still running would change the model being saved: the script's
-    // order (fit, then save) says the fitted one is wanted, so wait for it.
-    if (job_ && job_->is_fit && investigation_.running) {
-        log_.push_back({LogLine::Level::Info, "save " + what + " waits for " + job_->what + " to finish"});
-        if (job_->thread.joinable()) job_->thread.join();
-        finish_investigation();
-    }
+    // A fit still running would change the model being saved: refused (the
+    // window must not freeze for the fit's minutes); a script waits for it
+    // before a save (script.cpp), as its order says.
+    if (job_ && job_->is_fit && investigation_.running && !job_->done)
+        return fail("save " + what + ": " + job_->what + " is still running; save when it has finished (the model "
+                    "saved now would be the one from before the fit)");
+    if (job_ && job_->is_fit && investigation_.running) finish_investigation();
     std::string err;
     {
         std::error_code ec;  // a missing folder is made, as for screenshots
@@ -597,10 +598,13 @@ ActionResult Session::save(const std::string& what, const std::string& path) {
         log_.push_back({LogLine::Level::Warning,
                         "save " + what + ": slip is off in the editor, but the model is saved with the scenario: "
                         "traverse rehearse uses it unless given --no-slip"});
+    std::vector<std::string> wrote;  // the files this save writes
     if (what == "sequence") {
         err = write_text_file(path, sequence_text());
+        wrote.push_back(path);
     } else if (what == "model") {
         err = write_model(path);
+        wrote.push_back(path);
     } else if (what == "scenario" || what == "session") {
         // A scenario with its own copies of what the session edited (sequence,
         // keep-out, model) beside it, and the rest named where it is.
@@ -644,15 +648,18 @@ ActionResult Session::save(const std::string& what, const std::string& path) {
         const std::string seq = stem + ".seq";
         s["sequence"] = seq;
         err = write_text_file((folder / seq).string(), sequence_text());
+        wrote.push_back((folder / seq).string());
         if (err.empty() && !doc_.keepout.empty()) {
             const std::string ko = stem + ".keepout.geojson";
             s["keepout"] = ko;
             err = write_text_file((folder / ko).string(), zones_geojson_text(doc_.keepout, "name"));
+            wrote.push_back((folder / ko).string());
         }
         if (err.empty() && !doc_.model.effects.empty()) {
             const std::string mo = stem + ".model.json";
             s["model"] = mo;
             err = write_model((folder / mo).string());
+            wrote.push_back((folder / mo).string());
         }
         if (!doc_.materials_path.empty()) s["materials"] = relative_to(doc_.materials_path, folder);
         if (!scenario_.keepin_path.empty()) s["keepin"] = relative_to(scenario_.keepin_path, folder);
@@ -665,7 +672,9 @@ ActionResult Session::save(const std::string& what, const std::string& path) {
             }
         }
         if (err.empty()) err = write_text_file(file.string(), s.dump(2) + "\n");
+        wrote.push_back(file.string());
         if (err.empty() && what == "session") {
+            wrote.push_back(path);
             Json j;
             j["traverse_editor_session"] = 1;
             j["scenario"] = file.filename().string();
@@ -687,19 +696,9 @@ ActionResult Session::save(const std::string& what, const std::string& path) {
     if (!err.empty()) return fail(err);
     log_.push_back({LogLine::Level::Info, "saved " + what + " " + path});
     {
-        // What this save wrote may be replaced by the next one.
+        // What this save wrote (and only that) may be replaced by the next one.
         std::error_code ec;
-        const fs::path given = path;
-        std::string base = given.filename().string();
-        for (const char* ext : {".session.json", ".scenario.json", ".json"})
-            if (base.size() > std::strlen(ext) && base.compare(base.size() - std::strlen(ext), std::strlen(ext), ext) == 0) {
-                base.resize(base.size() - std::strlen(ext));
-                break;
-            }
-        const fs::path folder = given.parent_path().empty() ? fs::path(".") : given.parent_path();
-        for (const fs::path& f : {given, folder / (base + ".seq"), folder / (base + ".scenario.json"),
-                                  folder / (base + ".keepout.geojson"), folder / (base + ".model.json")})
-            written_.push_back(fs::weakly_canonical(fs::absolute(f, ec), ec).string());
+        for (const std::string& f : wrote) written_.push_back(fs::weakly_canonical(fs::absolute(f, ec), ec).string());
     }
     return {};
 }
