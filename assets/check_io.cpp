@@ -97,9 +97,11 @@ std::string overwrites_input(const std::string& flag, const std::string& out, co
     std::error_code ec;
     const fs::path o = fs::weakly_canonical(fs::absolute(out, ec), ec);
     const bool out_exists = fs::exists(out, ec);
+    if (o.empty()) return "";  // not resolvable: nothing to compare (writing it will say what is wrong)
     for (const InputFile& f : inputs) {
         if (f.path.empty()) continue;
-        bool same = fs::weakly_canonical(fs::absolute(f.path, ec), ec) == o;
+        const fs::path in = fs::weakly_canonical(fs::absolute(f.path, ec), ec);
+        bool same = !in.empty() && in == o;
         if (!same && out_exists && fs::exists(f.path, ec)) same = fs::equivalent(out, f.path, ec) && !ec;
         if (same)
             return flag + " " + out + " is the " + f.role + " file this command reads (" + f.path +

@@ -3,6 +3,8 @@
 #include "assets/urdf_io.hpp"
 
 #include <cctype>
+#include <cmath>
+#include <cstdio>
 #include <filesystem>
 
 namespace traverse {
@@ -131,7 +133,15 @@ Loaded<RoverModel> rover_from_json(const Json& j, const std::string& file) {
     if (auto s = r.string(j, "", "name", false)) m.name = *s;
     if (auto v = r.number(j, "", "wheel_radius_m", true)) m.wheel_radius_m = *v;
     if (auto v = r.number(j, "", "wheel_width_m", false)) m.wheel_width_m = *v;
-    if (auto v = r.vec3(j, "", "joint_axis", false)) m.joint_axis = v->normalized();
+    if (auto v = r.vec3(j, "", "joint_axis", false)) {
+        m.joint_axis = v->normalized();
+        // A length other than 1 is read as its direction: said, since a typo
+        // ([0, -2, 0] for [0, -1, 0]) would pass unseen otherwise.
+        if (const double n = v->norm(); std::isfinite(n) && n > 0 && std::abs(n - 1.0) > 1e-6)
+            out.warnings.push_back({file, 0, 0, "/joint_axis",
+                                    "joint_axis has length " + std::to_string(n) +
+                                        ", not 1: its direction is used (a unit vector along the joints' axis)"});
+    }
 
     auto pair = [&](const char* key, std::array<Vec3, 2>& dst) {
         const Json* p = r.member(j, "", key, true);
@@ -246,6 +256,20 @@ Loaded<RoverModel> rover_from_json(const Json& j, const std::string& file) {
         for (const auto& [prefix, field] : kFieldOf)
             if (p.rfind(prefix, 0) == 0) where = field;
         r.error(where, p);
+    }
+    // The frame's origin is midway between the middle wheel centres
+    // (docs/rover-model.md): elsewhere, poses are reported for another point
+    // of the rover than the user may think.
+    if (out.errors.empty()) {
+        const Vec3 mid = 0.5 * (m.wheels[1].centre_rover_m + m.wheels[4].centre_rover_m);
+        if (mid.allFinite() && (std::abs(mid.x()) > 0.01 || std::abs(mid.y()) > 0.01 || std::abs(mid.z()) > 0.01)) {
+            char buf[300];
+            std::snprintf(buf, sizeof buf,
+                          "the middle wheels' midpoint is at (%.3f, %.3f, %.3f) m, not the origin: the rover frame's "
+                          "origin is defined midway between them, so poses are reported for another point",
+                          mid.x(), mid.y(), mid.z());
+            out.warnings.push_back({file, 0, 0, "/wheels", buf});
+        }
     }
     if (out.errors.empty()) out.value = std::move(m);
     return out;

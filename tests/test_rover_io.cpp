@@ -157,3 +157,27 @@ TEST(RoverModel, VisualMeshesAreReadWithTheirLinkAndPlacement) {
     ASSERT_FALSE(bad.ok());
     EXPECT_EQ(bad.errors[0].where, "/visuals/0/link");
 }
+
+// Read, but not as written: a joint axis whose length is not 1 (its
+// direction is used) and middle wheels whose midpoint is not the frame's
+// origin (poses would be of another point): each warned at its field.
+TEST(RoverModel, ANonUnitJointAxisAndOffCentreMiddleWheelsAreWarned) {
+    Json j = rover_to_json(builtin_mer());
+    j["joint_axis"] = {0, -2, 0};
+    j["wheels"][1]["centre_m"][0] = 0.2;
+    j["wheels"][4]["centre_m"][0] = 0.2;
+    const Loaded<RoverModel> r = rover_from_json(j, "rover.json");
+    ASSERT_TRUE(r.ok());
+    bool axis = false, middle = false;
+    for (const Diagnostic& w : r.warnings) {
+        axis |= w.where == "/joint_axis" && w.message.find("length 2") != std::string::npos;
+        middle |= w.where == "/wheels" && w.message.find("midpoint is at (0.200, 0.000, 0.000)") != std::string::npos;
+    }
+    EXPECT_TRUE(axis);
+    EXPECT_TRUE(middle);
+    EXPECT_NEAR(r.value->joint_axis.y(), -1.0, 1e-12);
+    // MER as built in: neither.
+    const Loaded<RoverModel> mer = rover_from_json(rover_to_json(builtin_mer()), "mer.json");
+    ASSERT_TRUE(mer.ok());
+    EXPECT_TRUE(mer.warnings.empty()) << mer.warnings.front().message;
+}
