@@ -57,7 +57,8 @@ RoverFrameKinematics rover_frame_kinematics(const RoverModel& m, double rocker, 
                                             double bogie_r) {
     RoverFrameKinematics k;
     const Vec3& a = m.joint_axis;
-    std::array<Mat3, 2> R_rocker{rot(a, rocker), rot(a, -rocker)};
+    const Mat3 R_rocker_left = rot(a, rocker);
+    std::array<Mat3, 2> R_rocker{R_rocker_left, R_rocker_left.transpose()};  // the differential: -rocker
     std::array<Mat3, 2> R_rb{rot(a, rocker + bogie_l), rot(a, -rocker + bogie_r)};
     std::array<Vec3, 2> bogie_pivot;
     for (int s = 0; s < 2; ++s)
@@ -91,17 +92,18 @@ class ContactSystem {
 public:
     ContactSystem(const RoverModel& m, const Terrain& t, Pose2 pose, SettleScratch& scratch,
                   const SettleOptions& opt)
-        : m_(m), t_(t), pose_(pose), scratch_(scratch), opt_(opt) {
+        : m_(m), t_(t), pose_(pose), Rz_(rot(Vec3::UnitZ(), pose.yaw_rad)), scratch_(scratch), opt_(opt) {
         lo_ << -1e300, -kPi, -kPi, m.rocker_min_rad, m.bogie_min_rad, m.bogie_min_rad;
         hi_ << 1e300, kPi, kPi, m.rocker_max_rad, m.bogie_max_rad, m.bogie_max_rad;
     }
 
     void evaluate(const Vec6& q, Evaluation& ev) {
         const RoverFrameKinematics k = rover_frame_kinematics(m_, q[kRocker], q[kBogieL], q[kBogieR]);
-        const Mat3 Rz = rot(Vec3::UnitZ(), pose_.yaw_rad);
+        const Mat3& Rz = Rz_;
         const Mat3 Ry = rot(Vec3::UnitY(), -q[kPitch]);
         const Mat3 Rx = rot(Vec3::UnitX(), q[kRoll]);
-        const Mat3 R = Rz * Ry * Rx;
+        const Mat3 RzRy = Rz * Ry;
+        const Mat3 R = RzRy * Rx;
         const Vec3 p(pose_.x_m, pose_.y_m, q[kZ]);
         const double reach = m_.wheel_radius_m + opt_.search_m;
         for (int i = 0; i < kWheels; ++i) {
@@ -146,7 +148,7 @@ public:
             }
             // d c / d q, then project on the contact direction.
             const Vec3 rx = Rx * k.centre[i];
-            const Vec3 d_roll = Rz * Ry * Vec3::UnitX().cross(rx);
+            const Vec3 d_roll = RzRy * Vec3::UnitX().cross(rx);
             const Vec3 d_pitch = Rz * (-Vec3::UnitY()).cross(Ry * rx);
             const Vec3& n = wc.normal;
             Vec6& g = ev.gradient[i];
@@ -421,6 +423,7 @@ private:
     const RoverModel& m_;
     const Terrain& t_;
     Pose2 pose_;
+    Mat3 Rz_;  // the commanded heading's rotation, fixed for the settle
     SettleScratch& scratch_;
     const SettleOptions& opt_;
     Vec6 lo_, hi_;
