@@ -5,6 +5,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <sstream>
 
 namespace traverse {
@@ -39,10 +40,111 @@ void line_col(const std::string& text, size_t byte, int& line, int& col) {
     }
 }
 
+namespace {
+
+// The place of a duplicate key: the `nth` (0-based) occurrence of "key"
+// followed by a colon in the text. The key's escapes are not undone, so a
+// key written with escapes may not be found (then no line is given).
+size_t find_key_occurrence(const std::string& text, const std::string& key, int nth) {
+    const std::string quoted = Json(key).dump();
+    size_t at = 0;
+    for (int seen = 0;; ++at) {
+        at = text.find(quoted, at);
+        if (at == std::string::npos) return at;
+        size_t k = at + quoted.size();
+        while (k < text.size() && std::isspace(static_cast<unsigned char>(text[k]))) ++k;
+        if (k < text.size() && text[k] == ':' && seen++ == nth) return at;
+    }
+}
+
+// Tracks the keys of every open object while nlohmann parses: JSON keeps
+// only the last of two equal keys, so a duplicate would silently drop the
+// first value (a field set twice by hand, or by a tool that appends).
+struct DuplicateKeys {
+    struct Frame {
+        bool object = false;
+        std::vector<std::pair<std::string, int>> keys;  // each key with its occurrence number in the text
+        size_t index = 0;  // arrays: the next element's index
+    };
+    std::vector<Frame> frames;
+    std::vector<std::string> path;  // one entry per open frame: the key or index it sits at
+    std::optional<std::pair<std::string, std::string>> found;  // (path of the object, key)
+    std::map<std::string, int> key_count;  // how often each key was seen so far (to find the place)
+    int occurrence = 0, first_occurrence = 0;
+
+    std::string object_path() const {
+        std::string p;
+        for (size_t i = 0; i + 1 < path.size(); ++i) p += "/" + path[i];  // the enclosing frames' places
+        return p.empty() ? "/" : p;
+    }
+    void element_starts() {
+        if (frames.empty() || frames.back().object) return;
+        path.back() = std::to_string(frames.back().index++);
+    }
+    bool operator()(int, Json::parse_event_t event, Json& parsed) {
+        using E = Json::parse_event_t;
+        switch (event) {
+        case E::object_start:
+        case E::array_start:
+            element_starts();
+            frames.push_back({event == E::object_start, {}, 0});
+            path.push_back("");
+            break;
+        case E::object_end:
+        case E::array_end:
+            if (!frames.empty()) {
+                frames.pop_back();
+                path.pop_back();
+            }
+            break;
+        case E::key: {
+            const std::string key = parsed.get<std::string>();
+            const int before = key_count[key]++;
+            if (!frames.empty()) {
+                auto& keys = frames.back().keys;
+                const auto same = std::find_if(keys.begin(), keys.end(), [&](const auto& k) { return k.first == key; });
+                if (!found && same != keys.end()) {
+                    found = {object_path(), key};
+                    occurrence = before;
+                    first_occurrence = same->second;
+                }
+                keys.emplace_back(key, before);
+                path.back() = key;
+            }
+            break;
+        }
+        case E::value:
+            element_starts();
+            break;
+        }
+        return true;
+    }
+};
+
+}  // namespace
+
 Loaded<Json> parse_json_text(const std::string& text, const std::string& file) {
     Loaded<Json> out;
     try {
-        out.value = Json::parse(text);
+        DuplicateKeys dup;
+        out.value = Json::parse(text, [&dup](int depth, Json::parse_event_t event, Json& parsed) {
+            return dup(depth, event, parsed);
+        });
+        if (dup.found) {
+            Diagnostic d;
+            d.file = file;
+            const size_t at = find_key_occurrence(text, dup.found->second, dup.occurrence);
+            if (at != std::string::npos) line_col(text, at, d.line, d.column);
+            d.where = dup.found->first;
+            const size_t first = find_key_occurrence(text, dup.found->second, dup.first_occurrence);
+            int first_line = 0, first_col = 0;
+            if (first != std::string::npos) line_col(text, first, first_line, first_col);
+            d.message = "the key \"" + dup.found->second + "\" appears twice in this object" +
+                        (first_line > 0 ? " (first at line " + std::to_string(first_line) + ")" : std::string()) +
+                        "; JSON keeps only the last value, so the first would be lost: remove one of them";
+            out.errors.push_back(d);
+            out.value = Json();
+        }
     } catch (const Json::parse_error& e) {
         Diagnostic d;
         d.file = file;

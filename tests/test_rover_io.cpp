@@ -50,6 +50,28 @@ TEST(RoverModel, AnMslClassRoverFromJsonStandsOnATiltedPlane) {
     for (const WheelContact& w : res.wheels) EXPECT_NEAR(w.gap_m, 0.0, 1e-5);
 }
 
+// JSON keeps only the last of two equal keys in an object: a field written
+// twice (by hand, or by a tool that appends) silently lost its first value.
+// Every JSON input is parsed by parse_json_text, which refuses it at the
+// second key's line, with the object's path.
+TEST(JsonText, ADuplicateKeyIsRefusedAtItsSecondPlace) {
+    const Loaded<Json> j = parse_json_text("{\"a\": 1,\n \"b\": {\"x\": 1,\n  \"x\": 2}}", "in.json");
+    ASSERT_FALSE(j.ok());
+    ASSERT_EQ(j.errors.size(), 1u);
+    EXPECT_EQ(j.errors[0].line, 3);
+    EXPECT_EQ(j.errors[0].column, 3);
+    EXPECT_EQ(j.errors[0].where, "/b");
+    EXPECT_NE(j.errors[0].message.find("\"x\" appears twice in this object (first at line 2)"), std::string::npos)
+        << j.errors[0].message;
+
+    const Loaded<Json> in_array = parse_json_text(R"({"w": [{"x": 1}, {"y": "\"x\": 0", "x": 1, "x": 2}]})", "in.json");
+    ASSERT_FALSE(in_array.ok());
+    EXPECT_EQ(in_array.errors[0].where, "/w/1");
+    EXPECT_EQ(in_array.errors[0].column, 44);  // the second "x" of element 1, not the string value's
+    // Equal keys in different objects are not duplicates.
+    EXPECT_TRUE(parse_json_text(R"({"a": {"x": 1}, "b": {"x": 2}, "c": [{"x": 1}, {"x": 2}], "x": 3})", "in.json").ok());
+}
+
 TEST(RoverModel, BadFilesNameTheFieldAndTheProblem) {
     auto error_of = [](const std::string& text) {
         Loaded<Json> j = parse_json_text(text, "rover.json");
