@@ -570,6 +570,12 @@ FitResult fit_model(const ModelSpec& spec, const std::vector<std::string>& free,
         ProgressCallback cb(opt.progress);
         if (opt.progress) so.callbacks.push_back(&cb);
         ceres::Solver::Summary summary;
+        // Ceres logs some terminations through glog whatever logging_type
+        // says ("Terminating: Residual and Jacobian evaluation failed", with
+        // glog's own banner): the reason is in the summary, reported below
+        // as the fit's warning, so glog is kept quiet.
+        static std::once_flag quiet_glog;
+        std::call_once(quiet_glog, [] { FLAGS_minloglevel = google::GLOG_FATAL; });
         ceres::Solve(so, &problem, &summary);
         out.converged = summary.termination_type == ceres::CONVERGENCE;
         out.termination = summary.message;
