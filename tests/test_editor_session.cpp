@@ -343,6 +343,24 @@ TEST(EditorSession, GotoOnFlatGroundReachesThePointFacingAwayFromThePreviousEnd)
     EXPECT_EQ(s.commands().size(), 4u);
 }
 
+// A leg across the whole site, to a point whose bearing is not a round
+// number (42.18 deg): the commands keep enough digits that the drive ends on
+// the point (rounded to 0.1 deg and 1 cm, as they were, they missed it by
+// about 2 cm here and by 11 cm after 135 m).
+TEST(EditorSession, AGotoAcrossTheSiteEndsOnThePoint) {
+    Site site;
+    ASSERT_TRUE(site.ok());
+    Session s;
+    open_and_wait(s, site.scenario("TURN by=0\n", -6.5, -6.5, 0));
+    const Vec2 p(6.3, 5.1);
+    ASSERT_TRUE(s.apply(goto_action(p.x(), p.y())).ok);
+    s.wait();
+    ASSERT_TRUE(s.result_is_current());
+    const Pose2 e = end_pose(*s.current());
+    EXPECT_NEAR(std::hypot(e.x_m - p.x(), e.y_m - p.y()), 0.0, 0.003);
+    EXPECT_NEAR(wrap_deg(rad_to_deg(e.yaw_rad) - rad_to_deg(std::atan2(p.y() + 6.5, p.x() + 6.5))), 0.0, 0.002);
+}
+
 TEST(EditorSession, GotoOnASlopeDrivesTheSurfaceLengthAndStillReachesThePoint) {
     // A 10 degree ramp up +x. The ARC's length is wheel distance along the
     // surface: 4 m horizontal is 4 / cos 10 deg = 4.06 m of surface; a goto

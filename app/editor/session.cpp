@@ -731,9 +731,11 @@ std::vector<Command> Session::commands_to_reach(const Vec2& p_m, std::string* er
         z0 = z1;
     }
     const double heading_deg = rad_to_deg(std::atan2(d.y(), d.x()));
-    // Rounded as a driver would type them (0.1 degree, 1 cm).
-    Command turn = turn_command(std::round(heading_deg * 10.0) / 10.0, true);
-    Command arc = arc_command(std::round(length * 100.0) / 100.0);
+    // Rounded to 0.001 degree and 1 mm: short to read, and still on the point
+    // at the end of a long leg (0.1 degree, a typed value, missed it by 11 cm
+    // after 135 m; 0.001 degree misses a kilometre's end by 2 cm).
+    Command turn = turn_command(std::round(heading_deg * 1000.0) / 1000.0, true);
+    Command arc = arc_command(std::round(length * 1000.0) / 1000.0);
     return {turn, arc};
 }
 
