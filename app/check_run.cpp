@@ -7,6 +7,7 @@
 #include "sim/parallel.hpp"
 
 #include <chrono>
+#include <limits>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -351,6 +352,13 @@ void print_check(const CheckRun& run, bool quiet) {
     const size_t over = run.summary ? run.summary->failed.size() : 0;
     std::string tally = std::to_string(count) + " violation" + (count == 1 ? "" : "s") + (over ? " of the nominal drive" : "");
     if (over) tally += ", " + std::to_string(over) + " dispersion limit" + (over == 1 ? "" : "s") + " exceeded";
+    if (run.spec && !run.summary && run.passed) {
+        // A shard's samples are judged only when merged: its own verdict is the nominal drive's.
+        std::printf("check %s: the nominal drive PASSED (%s); the dispersion limits are judged when the shards are "
+                    "merged (traverse merge-dispersion)\n",
+                    w.scenario.file.c_str(), tally.c_str());
+        return;
+    }
     std::printf("check %s: %s (%s)\n", w.scenario.file.c_str(), run.passed ? "PASSED" : "FAILED", tally.c_str());
 }
 
@@ -472,6 +480,24 @@ int replay_record(const std::string& record_path, const std::string& out_dir, bo
                      report["violations"].size(), report["violations"].size() == 1 ? "" : "s");
         for (const Json& v : report["violations"])
             std::fprintf(stderr, "  %s: %s\n", v.value("code", "").c_str(), v.value("message", "").c_str());
+    }
+    // The dispersion check is not re-run on a replay (its samples are the
+    // export's work); a record forced past it says which rules it failed.
+    const auto disp = r.extra.find("dispersion");
+    if (disp != r.extra.end() && disp->is_object() && disp->contains("failed") && (*disp)["failed"].is_array() &&
+        !(*disp)["failed"].empty()) {
+        std::string failed;
+        for (const Json& f : (*disp)["failed"])
+            if (f.is_string()) failed += (failed.empty() ? "" : ", ") + f.get<std::string>();
+        const auto mp = disp->find("max_probability");
+        const double max_p = mp != disp->end() && mp->is_number() ? mp->get<double>() : std::numeric_limits<double>::quiet_NaN();
+        std::fprintf(stderr,
+                     "%s: %s; its dispersion check (not re-run here) failed for %s (a probability "
+                     "over the %.3g allowed; the record's \"dispersion\" block has each rule's)\n",
+                     record_path.c_str(),
+                     r.forced ? "this record was forced past a failed check (export --force)"
+                              : "the record's drive fails its dispersion check",
+                     failed.c_str(), max_p);
     }
     if (!quiet)
         std::printf("%s: %zu inputs verified (sha256); end pose%s %s bit for bit; wrote %s/trajectory.csv and "

@@ -363,6 +363,17 @@ TEST_F(CheckCli, ExportChecksTheRulesDispersionLimits) {
     r = run_traverse("export " + sc + " --rules " + p("wide.json") + " --dispersion 200 --out " + p("rec.json"));
     EXPECT_EQ(r.code, 1) << r.output;
     EXPECT_FALSE(fs::exists(dir_ / "rec.json"));
+    // Forced past it, the record's replay says which dispersion limit it broke
+    // (the nominal drive breaks none, so nothing else would).
+    r = run_traverse("export " + sc + " --rules " + p("wide.json") + " --dispersion 200 --force --out " + p("forced.json"));
+    ASSERT_EQ(r.code, 0) << r.output;
+    r = run_traverse("rehearse " + p("forced.json") + " --out " + p("forced_replay"));
+    EXPECT_EQ(r.code, 0) << r.output;
+    EXPECT_NE(r.output.find("its dispersion check (not re-run here) failed for keepout"), std::string::npos) << r.output;
+    // One shard of such a run is not "PASSED": its samples are judged when merged.
+    r = run_traverse("check " + sc + " --rules " + p("wide.json") + " --dispersion 20 --shard 1/2 --json " + p("shard.json"));
+    EXPECT_EQ(r.output.find(": PASSED ("), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("judged when the shards are merged"), std::string::npos) << r.output;
     // 10 cm: never near it.
     r = run_traverse("export " + sc + " --rules " + p("tight.json") + " --dispersion 50 --out " + p("rec.json"));
     ASSERT_EQ(r.code, 0) << r.output;
