@@ -323,8 +323,8 @@ Loaded<Telemetry> parse_telemetry(const std::string& text_in, const std::string&
     int prev_line = 0;
     double before_prev[kRequired] = {};  // and the one accepted before it
     int before_prev_line = 0;
-    size_t repeats = 0;
-    int first_repeat_line = 0;
+    size_t repeats = 0, shared_times = 0;
+    int first_repeat_line = 0, first_shared_time_line = 0;
     while (next_line(line)) {
         if (blank_or_comment(line)) continue;
         const std::vector<std::string> f = split_csv_line(line, bad_quote);
@@ -384,10 +384,20 @@ Loaded<Telemetry> parse_telemetry(const std::string& text_in, const std::string&
                     if (repeats++ == 0) first_repeat_line = line_no;
                     continue;
                 }
-                if (!same_pose) {
+                // Further along the sequence at the same time: timestamps
+                // rounded coarser than the rows come (whole seconds in a
+                // turn). Rows align by command and progress, so the row is
+                // kept; said once. At the same place in the sequence it is a
+                // second pose for one moment.
+                const bool later = v[kCommand] > prev[kCommand] ||
+                                   (v[kCommand] == prev[kCommand] && v[kProgress] > prev[kProgress]);
+                if (!same_pose && later) {
+                    if (shared_times++ == 0) first_shared_time_line = line_no;
+                } else if (!same_pose) {
                     err.add({file, line_no, col[kTime] + 1, "",
                              "a second, different pose at time " + f[size_t(col[kTime])] + " s" + where +
-                                 ": the rover is at one place at a time (duplicated timestamps?)"});
+                                 " at the same command and progress: the rover is at one place at a time "
+                                 "(duplicated rows?)"});
                     continue;
                 }
             }
@@ -452,6 +462,12 @@ Loaded<Telemetry> parse_telemetry(const std::string& text_in, const std::string&
         t.rows.push_back(r);
         t.extra_values.push_back(std::move(ev));
     }
+    if (shared_times > 0)
+        out.warnings.push_back({file, first_shared_time_line, col[kTime] + 1, "",
+                                std::to_string(shared_times) + (shared_times == 1 ? " row has" : " rows have") +
+                                    " the time of the row before it at another pose further along the sequence "
+                                    "(timestamps rounded coarser than the rows come?); kept: rows are aligned by "
+                                    "command and progress, and times that do not advance say nothing of speed"});
     if (repeats > 0)
         out.warnings.push_back({file, first_repeat_line, 0, "",
                                 std::to_string(repeats) + (repeats == 1 ? " row repeats" : " rows repeat") +

@@ -174,9 +174,21 @@ TEST(TelemetryIo, BackwardTimesNameBothLines) {
     EXPECT_TRUE(has(t.errors, "t.csv:4:1: time goes backwards: 1.5 s after 2 s (line 3)")) << all(t.errors);
 }
 
-TEST(TelemetryIo, TwoDifferentPosesAtOneTimeAreAnError) {
-    const auto t = parse_csv(kHeader + "0,0,0,1,2,0,0,0,0\n1,0,0.5,2,2,0,0,0,0\n1,0,0.6,2.1,2,0,0,0,0\n");
-    EXPECT_TRUE(has(t.errors, "t.csv:4:1: a second, different pose at time 1 s (line 3)")) << all(t.errors);
+// Two poses at one time and one place in the sequence contradict each other;
+// further along the sequence at the same time they are timestamps rounded
+// coarser than the rows come (whole seconds in a slow turn): rows align by
+// command and progress (formats.md), so they are kept, with one warning.
+TEST(TelemetryIo, TwoDifferentPosesAtOneTimeAndPlaceAreAnError) {
+    const auto t = parse_csv(kHeader + "0,0,0,1,2,0,0,0,0\n1,0,0.5,2,2,0,0,0,0\n1,0,0.5,2.1,2,0,0,0,0\n");
+    EXPECT_TRUE(has(t.errors, "t.csv:4:1: a second, different pose at time 1 s (line 3) at the same command and progress"))
+        << all(t.errors);
+    const auto coarse = parse_csv(kHeader + "0,0,0,1,2,0,0,0,0\n1,0,0.5,2,2,0,0,0,0\n1,0,0.6,2.1,2,0,0,0,0\n"
+                                            "1,1,0.1,2.2,2,0,0,0,0\n2,1,0.5,2.3,2,0,0,0,0\n");
+    ASSERT_TRUE(coarse.ok()) << all(coarse.errors);
+    EXPECT_EQ(coarse.value->size(), 5u);
+    ASSERT_EQ(coarse.warnings.size(), 1u) << all(coarse.warnings);
+    EXPECT_TRUE(has(coarse.warnings, "t.csv:4:1: 2 rows have the time of the row before it at another pose further along"))
+        << all(coarse.warnings);
 }
 
 // A repeated row (a logger echoing its last record) is harmless but would
