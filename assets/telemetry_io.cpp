@@ -147,6 +147,23 @@ int column_of(const Telemetry& t, const char* name) {
 
 }  // namespace
 
+namespace {
+
+// A first row further from the start than this plus the log's whole travel
+// is not this drive's; a first heading this far off before the rover moved
+// (progress at most kUnturnedProgress of command 0) neither.
+constexpr double kOtherDriveM = 10.0;
+constexpr double kOtherHeadingDeg = 45.0;
+constexpr double kUnturnedProgress = 0.01;
+
+double telemetry_travel_m(const Telemetry& t) {
+    double s = 0.0;
+    for (size_t i = 1; i < t.rows.size(); ++i) s += (t.rows[i].p_m - t.rows[i - 1].p_m).head<2>().norm();
+    return s;
+}
+
+}  // namespace
+
 void validate_telemetry(const Telemetry& t, const TelemetryExpectations& expect, std::vector<Diagnostic>& errors,
                         std::vector<Diagnostic>& warnings) {
     Errors err(errors);
@@ -208,6 +225,24 @@ void validate_telemetry(const Telemetry& t, const TelemetryExpectations& expect,
                                   "clockwise from north): use --telemetry-frame mer"
                          : what + " in the site convention: looks like site frame (x east, y north, z up, yaw "
                                   "counter-clockwise from east): use --telemetry-frame site"});
+        } else if (const double travel = telemetry_travel_m(t);
+                   d > kOtherDriveM + travel && d_alt > kOtherDriveM + travel) {
+            // Further from the start than the whole log travels, in either
+            // convention: not this drive's start (the comparison would be
+            // all offset, its RMS the distance between two sites).
+            err.add({t.file, first.line, column_of(t, "x"), "",
+                     "the first pose is " + fmt(d, "%.2f") + " m from the scenario start " + start + " (" +
+                         fmt(d_alt, "%.2f") + " m read in the other frame convention), further than the whole " +
+                         "telemetry travels (" + fmt(travel, "%.1f") + " m): is this the telemetry of another drive, " +
+                         "or in another site frame? Use this drive's telemetry, or set the scenario's start"});
+        } else if (d <= tol && first.progress <= kUnturnedProgress && yaw_off(first.yaw_deg) > kOtherHeadingDeg &&
+                   yaw_off(alt_yaw_deg) > kOtherHeadingDeg) {
+            // At the start of the first command the rover has not turned yet.
+            err.add({t.file, first.line, column_of(t, "yaw_deg"), "",
+                     "the first heading is " + fmt(yaw_off(first.yaw_deg), "%.0f") + " degrees from the scenario " +
+                         "start's (" + fmt(yaw_off(alt_yaw_deg), "%.0f") + " degrees read in the other frame " +
+                         "convention), before the rover has moved: is this the telemetry of another drive? Use this " +
+                         "drive's telemetry, or set the scenario's start yaw_deg"});
         } else if (d > tol) {
             warnings.push_back({t.file, first.line, column_of(t, "x"), "",
                                 "the telemetry does not start at the scenario start: the first pose is " +

@@ -290,14 +290,29 @@ TEST(TelemetryIo, OnTheDiagonalTheHeadingTellsTheFramesApart) {
         << all(t.errors);
 }
 
-TEST(TelemetryIo, FarFromTheStartInBothFramesIsAWarning) {
+// A few metres off the start in both conventions: a start typed roughly,
+// warned. Further than the log travels (3.1 m here) plus 10 m, or turned
+// 45 degrees before moving: another drive's telemetry, refused (its RMS was
+// the distance between two sites, exit 0).
+TEST(TelemetryIo, FarFromTheStartInBothFramesIsAWarningThenAnError) {
     TelemetryExpectations e = drive_expectations();
-    e.start = Pose2{20.0, -5.0, 0.0};
-    const auto t = parse_csv(kHeader + kRows, e);  // (1, 2) is hypot(19, 7) = 20.25 m away; (2, 1) is 18.97 m
+    e.start = Pose2{5.0, -1.0, 0.0};
+    auto t = parse_csv(kHeader + kRows, e);  // (1, 2) is hypot(4, 3) = 5 m away; (2, 1) is 3.61 m
     ASSERT_TRUE(t.ok()) << all(t.errors);
-    EXPECT_TRUE(has(t.warnings, "t.csv:2:4: the telemetry does not start at the scenario start: the first pose is 20.25 m "
-                                "from (20.00, -5.00)"))
+    EXPECT_TRUE(has(t.warnings, "t.csv:2:4: the telemetry does not start at the scenario start: the first pose is 5.00 m "
+                                "from (5.00, -1.00)"))
         << all(t.warnings);
+    e.start = Pose2{20.0, -5.0, 0.0};  // (1, 2) is hypot(19, 7) = 20.25 m away; (2, 1) is 18.97 m
+    t = parse_csv(kHeader + kRows, e);
+    EXPECT_TRUE(has(t.errors, "t.csv:2:4: the first pose is 20.25 m from the scenario start (20.00, -5.00) (18.97 m read "
+                              "in the other frame convention), further than the whole telemetry travels (3.1 m)"))
+        << all(t.errors);
+    e.start = Pose2{1.0, 2.0, deg_to_rad(70.0)};  // at the first row, heading 0 (site) or 90 (MER read): 70 and 20 off
+    EXPECT_TRUE(parse_csv(kHeader + kRows, e).ok());
+    e.start = Pose2{1.0, 2.0, deg_to_rad(-70.0)};  // 70 and 160 degrees off
+    t = parse_csv(kHeader + kRows, e);
+    EXPECT_TRUE(has(t.errors, "t.csv:2:9: the first heading is 70 degrees from the scenario start's (160 degrees read"))
+        << all(t.errors);
 }
 
 TEST(TelemetryIo, ALogThatBeginsInALaterCommandIsNotCheckedAgainstTheStart) {
@@ -307,6 +322,7 @@ TEST(TelemetryIo, ALogThatBeginsInALaterCommandIsNotCheckedAgainstTheStart) {
     ASSERT_TRUE(t.ok()) << all(t.errors);
     EXPECT_TRUE(t.warnings.empty()) << all(t.warnings);
     // Beginning in command 0, it is checked (a sparse log's first row may be a little way in).
+    e.start = Pose2{5.0, -1.0, 0.0};  // 4.24 m from (2, 2): warned
     const auto u = parse_csv(kHeader + "1,0,0.5,2,2,0,0,0,0\n3,2,1,4,2.5,0,0,0,20\n", e);
     ASSERT_TRUE(u.ok()) << all(u.errors);
     EXPECT_FALSE(u.warnings.empty());
