@@ -20,8 +20,11 @@ namespace traverse {
 //    says the weight factors come from the slip tables ("the baseline method to
 //    compute the weight factors in Eq. 7"). So here alpha weighs the slip
 //    table: wheel i achieves f_i = (1 + s_i)(1 - alpha * sigma(theta_i)) of its
-//    nominal motion, where theta_i is the slope along that wheel's direction
-//    of travel (uphill positive) and sigma the signed table value. alpha = 0
+//    nominal motion, where theta_i is the contact plane's slope along that
+//    wheel's direction of travel (uphill positive) and sigma the signed table
+//    value (the paper's tables are measured against the vehicle's tilt, "a
+//    flat surface underneath"; each wheel's own patch made slip steer wherever
+//    the ground twists under the rover). alpha = 0
 //    or a flat table gives rigid kinematics; the 1/6 is the average.
 // 2. Downhill. The table is over 0-30 deg of tilt. sigma(theta) =
 //    S(0) + sign(theta) (S(|theta|) - S(0)): uphill the wheels lose progress,
@@ -287,23 +290,6 @@ void fill_variables(const StepGeometry& g, const StepContext& ctx, double* v) {
 }
 
 }  // namespace
-
-Vec3 wheel_patch_normal(const Terrain& t, const Vec3& contact_m, double yaw_rad, double wheel_radius_m,
-                        double wheel_width_m) {
-    const Vec2 fwd(std::cos(yaw_rad), std::sin(yaw_rad)), left(-fwd.y(), fwd.x());
-    // Four points spread over the footprint (a quarter radius ahead and
-    // behind, a quarter width to each side), not the contact point itself:
-    // a contact on an edge sits exactly where two faces meet.
-    const double a = 0.25 * wheel_radius_m, b = 0.25 * wheel_width_m;
-    const Vec2 c(contact_m.x(), contact_m.y());
-    const Vec2 at[4] = {c + a * fwd + b * left, c + a * fwd - b * left, c - a * fwd + b * left, c - a * fwd - b * left};
-    Vec3 sum(0, 0, 0);
-    for (const Vec2& p : at) {
-        Vec3 n;
-        if (t.height_at(p.x(), p.y(), &n)) sum += n.z() < 0 ? Vec3(-n) : n;
-    }
-    return sum.squaredNorm() > 0 ? Vec3(sum.normalized()) : Vec3::UnitZ();
-}
 
 static_assert(kStepVariables == kVarCount, "step_variables() covers every formula variable");
 
@@ -720,11 +706,14 @@ void EffectsModel::apply(const StepContext& ctx, StepMotion& m) const {
                 const double len = d.norm();
                 double f = 1.0 + param(c, 1 + w);
                 if (len > 1e-15) {
-                    // Eq 6's P_i: the terrain patch under this wheel.
-                    const Vec3 pn = ctx.terrain && wc.has_surface
-                                        ? wheel_patch_normal(*ctx.terrain, wc.point_m, g.yaw, ctx.rover->wheel_radius_m,
-                                                             ctx.rover->wheel_width_m)
-                                        : wc.normal;
+                    // The contact plane's slope along this wheel's own
+                    // direction of travel (the paper's slip tables are
+                    // measured against the vehicle's tilt). Not the patch
+                    // under each wheel: where the ground twists under the
+                    // rover, left and right patches differ by degrees and
+                    // the unequal slip steered it, 55 cm RMS off a truth of
+                    // the same alpha on the Gale DEM, worse than no slip.
+                    const Vec3& pn = g.n;
                     const Vec2 t_site(cy * d.x() - sy * d.y(), sy * d.x() + cy * d.y());
                     const double up = -(pn.x() * t_site.x() + pn.y() * t_site.y()) / len;
                     const double theta = rad_to_deg(std::atan2(up, std::max(pn.z(), 1e-9)));

@@ -96,16 +96,6 @@ using StepVariables = std::array<double, kStepVariables>;
 const std::vector<std::string>& step_variable_names();
 StepVariables step_variables(const StepContext& ctx);
 
-// The normal of the terrain patch under a wheel (the seed paper's P_i in
-// eq 6), which wheel_slip reads: the mean of the surface normals at four
-// points spread over the wheel's footprint (a quarter radius ahead and behind
-// the contact, a quarter width to each side). Not the contact direction the settle
-// solves along (closest surface point to wheel centre): on a rock edge that
-// points anywhere round the wheel and would invent a slope; the footprint
-// sees the top of the rock, as the tyre does.
-Vec3 wheel_patch_normal(const Terrain& terrain, const Vec3& contact_m, double yaw_rad, double wheel_radius_m,
-                        double wheel_width_m);
-
 // The names in a custom formula that are neither variables nor material
 // indicators: its parameters, in order of appearance. Empty with `error` set
 // when the formula does not parse.

@@ -49,7 +49,7 @@ struct WheelContact {
     Vec3 point_m{0, 0, 0};    // closest surface point (valid when has_surface)
     Vec3 normal{0, 0, 1};     // contact direction, unit: from the closest surface point towards the wheel
                               // centre (what the solver moves along). Not the terrain's slope: on an edge
-                              // it points anywhere round the wheel (see wheel_patch_normal, sim/effects.hpp)
+                              // it points anywhere round the wheel (the effects read the contact plane, sim/effects.cpp)
     double gap_m = 0.0;       // distance(centre, surface) - wheel radius; > 0 above ground
     bool has_surface = false; // terrain found within the search distance
     bool in_contact = false;

@@ -247,28 +247,6 @@ TEST(Effects, AnAbsoluteTurnThatCannotGetThereStopsWithAClearEvent) {
     EXPECT_EQ(r.events.back().code, "turn_not_converged");
 }
 
-// Eq 6's P_i is the terrain patch under the wheel, not the direction the
-// settle solves along. On a rock edge the two differ: a wheel centre above
-// and behind a 20 cm ledge is closest to the ledge's corner, a direction
-// 60 degrees from vertical, while every part of the ground under the tyre is
-// level (the floor behind, the top ahead).
-TEST(Effects, TheWheelPatchOnARockEdgeIsTheGroundNotTheCornerDirection) {
-    const Terrain ledge = build_or_die(grid_mesh(-2, -2, 200, 200, 0.02, [](double x, double) { return x > 0 ? 0.2 : 0.0; }));
-    const Vec3 centre(-0.09, 0.0, 0.25);
-    const SurfacePoint sp = ledge.closest_point(centre, 0.5);
-    ASSERT_TRUE(sp.found);
-    EXPECT_GT(rad_to_deg(std::acos(sp.direction.z())), 45.0) << "the contact direction leans towards the wheel";
-    const Vec3 patch = wheel_patch_normal(ledge, sp.point_m, 0.0, 0.13, 0.16);
-    EXPECT_GT(patch.z(), std::cos(deg_to_rad(1.0))) << patch.transpose();
-    // On a plane the patch is the plane, whatever the heading.
-    const Terrain& s = slope(12.0, 30.0);
-    for (double yaw : {0.0, 1.0, 2.5}) {
-        const Vec3 n = wheel_patch_normal(s, Vec3(0.5, 0.2, *s.height_at(0.5, 0.2)), yaw, 0.13, 0.16);
-        EXPECT_NEAR(rad_to_deg(std::acos(n.z())), 12.0, 1e-3);
-        EXPECT_NEAR(rad_to_deg(std::atan2(-n.y(), -n.x())), 30.0, 1e-3) << "uphill is where the normal leans away from";
-    }
-}
-
 TEST(Effects, OdometryScaleScalesTheDistanceCovered) {
     auto fx = model(effect(R"({"effect": "odometry_scale", "params": {"scale": 0.9}})"));
     EXPECT_NEAR(drive(flat(), {arc(2.0)}, {0, 0, 0}, fx.get()).pose.x_m, 1.8, 1e-9);

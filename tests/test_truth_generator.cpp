@@ -384,6 +384,7 @@ TEST_F(TruthGenerator, ArcEffectsAgreeWithTraverseModelsOfTheSameParameters) {
         Json truth_effect, traverse_effect;
         Json drive = nullptr;  // another case than `base`
     };
+
     // An under-steer on a steep side slope: a whole radian of arc whose pitch
     // changes with its heading, so the heading's relation to the body's turn
     // (sin(roll) dpitch) must count the pitch change the effect makes too.
@@ -434,6 +435,33 @@ TEST_F(TruthGenerator, ArcEffectsAgreeWithTraverseModelsOfTheSameParameters) {
         EXPECT_LE(dxy, 0.002);
         EXPECT_LE(dyaw, 0.005);
     }
+}
+
+// Hills twist under the rover: the patches under the left and right wheels
+// differ by degrees, their contact plane is one. wheel_slip read each
+// wheel's patch, and the unequal slip steered the rover: a rehearsal with
+// the hidden alpha was 13 cm RMS off this noise-free truth, worse than no
+// slip (9 cm), so no fit could find it. Both now read the contact plane;
+// compared row by row, what is left is the terrain's triangles against the
+// truth's bilinear surface.
+TEST_F(TruthGenerator, WheelSlipOnTwistedGroundAgreesRowByRow) {
+    Json c = plain_case({{"kind", "hills"}, {"slope_deg", 12}, {"seed", 1}}, 0, 0, 70,
+                        {"ARC length=8", "ARC length=6 radius=7", "ARC length=6 radius=-9", "ARC length=5"});
+    c["effects"] = {{{"effect", "wheel_slip"}, {"params", {{"alpha", 0.35}}}}};
+    c["noise"] = {{"position_m", 0}, {"heading_deg", 0}};
+    const fs::path out = generate("hills_wheel_slip", c);
+    std::ofstream(out / "model.json") << Json{{"effects", c["effects"]}}.dump(2);
+    auto rms = [&](const std::string& model, const std::string& dir) {
+        const ToolRun r = run_command(std::string(TRAVERSE_BINARY) + " compare " + (out / "scenario.json").string() +
+                                      " --telemetry " + (out / "telemetry.csv").string() + " " + model +
+                                      " --quiet --out " + (out / dir).string());
+        EXPECT_EQ(r.code, 0) << r.output;
+        return Json::parse(slurp(out / dir / "metrics.json"))["rms_position_m"].get<double>();
+    };
+    const double none = rms("--no-slip", "none"), same = rms("--model " + (out / "model.json").string(), "same");
+    std::printf("[ hills     ] wheel_slip 0.35: RMS %.2f cm without it, %.2f cm with it\n", 100 * none, 100 * same);
+    EXPECT_GT(none, 0.05);   // the effect matters here
+    EXPECT_LT(same, 0.005);  // and the model of it reproduces it
 }
 
 // --------------------------------------------------- telemetry and noise ----
