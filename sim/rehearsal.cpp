@@ -520,7 +520,8 @@ private:
                           "deg from straight below the axle), the suspension cannot lift it onto the obstacle while "
                           "the other wheels keep the ground (a kinematic jam: this model has no wheel traction to "
                           "push it up); rehearsal stopped",
-                          kWheelNames[w], 100.0 * std::max(size, 0.0), -1000.0 * wc.gap_m, rad_to_deg(angle));
+                          kWheelNames[w], 100.0 * std::max(size, 0.0), std::max(0.0, -1000.0 * wc.gap_m) + 0.0,
+                          rad_to_deg(angle));
             return buf;
         }
         std::snprintf(buf, sizeof buf,

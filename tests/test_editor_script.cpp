@@ -136,6 +136,18 @@ TEST(EditorScript, UnknownActionIsAnErrorWithLineAndColumn) {
     EXPECT_FALSE(r.value.has_value());
 }
 
+// A CRLF line end copied into quoted .seq text ("\r\n") is dropped, not read
+// as the letter r ("length=1r"); any other unknown escape is an error at it.
+TEST(EditorScript, QuotedTextEscapes) {
+    const std::vector<ScriptStep> steps = parse_ok("text \"ARC length=1\\r\\nTURN by=3\\t# \\\"x\\\" \\\\\"\n");
+    ASSERT_EQ(steps.size(), 1u);
+    EXPECT_EQ(steps[0].action.text, "ARC length=1\nTURN by=3\t# \"x\" \\");
+    const std::string line = "text \"ARC length=1\\qTURN by=3\"";
+    const Diagnostic d = only_error(line);
+    EXPECT_EQ(at_column(line, d), "\\qTURN by=3\"");
+    EXPECT_NE(d.message.find("unknown escape"), std::string::npos) << d.message;
+}
+
 TEST(EditorScript, BadNumbersPointAtTheBadWord) {
     struct Case {
         std::string line, bad;  // the word the column must point at

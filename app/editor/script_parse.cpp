@@ -27,7 +27,9 @@ struct LineError {
     std::string message;
 };
 
-// Words separated by spaces; "double quotes" keep spaces, with \n, \" and \\ inside.
+// Words separated by spaces; "double quotes" keep spaces, with \n, \t, \" and \\
+// inside (and \r, dropped: a CRLF line end copied into .seq text). Any other
+// escape is an error, not its letter.
 std::vector<Token> tokenize(const std::string& line, LineError* error) {
     std::vector<Token> out;
     size_t i = 0;
@@ -52,6 +54,16 @@ std::vector<Token> tokenize(const std::string& line, LineError* error) {
                 }
                 if (c == '\\' && i + 1 < line.size()) {
                     const char n = line[i + 1];
+                    if (n == 'r') {  // a CR inside .seq text is part of a CRLF line end: dropped
+                        i += 2;
+                        continue;
+                    }
+                    if (n != 'n' && n != 't' && n != '"' && n != '\\') {
+                        *error = {int(i) + 1, std::string("unknown escape \"\\") + n +
+                                                  "\" in quoted text: the escapes are \\n, \\t, \\r, \\\" and \\\\ "
+                                                  "(write \\\\ for a backslash)"};
+                        return {};
+                    }
                     t.text += n == 'n' ? '\n' : n == 't' ? '\t' : n;
                     i += 2;
                     continue;
