@@ -141,23 +141,43 @@ Comparison compare(const Rehearsal& model, int commands, const std::vector<Measu
         c.rows.push_back(a);
     }
 
-    // Outliers: a row whose error departs from its neighbours' (a smooth model
-    // error does not jump from one pose to the next; a VO glitch does).
+    // Outliers: a row whose error departs from its neighbours' trend (a
+    // smooth model error does not jump from one pose to the next; a VO glitch
+    // does). The trend, not the neighbours' median: at the ends of a drive the
+    // neighbours lie on one side, and an error that grows steadily (another
+    // drive's log, a missing effect) put the first row far from their median.
     const int n = int(c.rows.size());
     if (n >= 5) {
         std::vector<double> dev_p(size_t(n), 0.0), dev_h(size_t(n), 0.0);
+        std::vector<double> ex, ey, eh, t, slopes;
+        // The neighbours' robust line (Theil-Sen) evaluated at the row (offset 0).
+        auto trend_at_row = [&](const std::vector<double>& v) {
+            slopes.clear();
+            for (size_t a = 0; a < v.size(); ++a)
+                for (size_t b = a + 1; b < v.size(); ++b) slopes.push_back((v[b] - v[a]) / (t[b] - t[a]));
+            const double k = median(slopes);
+            std::vector<double> at(v.size());
+            for (size_t a = 0; a < v.size(); ++a) at[a] = v[a] - k * t[a];
+            return median(at);
+        };
         for (int i = 0; i < n; ++i) {
-            std::vector<double> ex, ey, eh;
+            ex.clear();
+            ey.clear();
+            eh.clear();
+            t.clear();
+            const Vec3 e = c.rows[size_t(i)].measured.p_m - c.rows[size_t(i)].model.p_m;
             for (int k = std::max(0, i - o.outlier_window); k <= std::min(n - 1, i + o.outlier_window); ++k) {
                 if (k == i) continue;
-                const Vec3 e = c.rows[size_t(k)].measured.p_m - c.rows[size_t(k)].model.p_m;
-                ex.push_back(e.x());
-                ey.push_back(e.y());
-                eh.push_back(c.rows[size_t(k)].heading_rad);
+                const Vec3 ek = c.rows[size_t(k)].measured.p_m - c.rows[size_t(k)].model.p_m;
+                ex.push_back(ek.x() - e.x());  // relative to the row: far from the site's origin, no cancellation
+                ey.push_back(ek.y() - e.y());
+                eh.push_back(wrap_angle_rad(c.rows[size_t(k)].heading_rad - c.rows[size_t(i)].heading_rad));
+                t.push_back(double(k - i));
             }
-            const Vec3 e = c.rows[size_t(i)].measured.p_m - c.rows[size_t(i)].model.p_m;
-            dev_p[size_t(i)] = std::hypot(e.x() - median(ex), e.y() - median(ey));
-            dev_h[size_t(i)] = std::abs(wrap_angle_rad(c.rows[size_t(i)].heading_rad - median(eh)));
+            dev_p[size_t(i)] = std::hypot(trend_at_row(ex), trend_at_row(ey));
+            dev_h[size_t(i)] = std::abs(trend_at_row(eh));
+            c.rows[size_t(i)].departure_m = dev_p[size_t(i)];
+            c.rows[size_t(i)].departure_rad = dev_h[size_t(i)];
         }
         const double sp = 1.4826 * median(dev_p), sh = 1.4826 * median(dev_h);
         const double tp = std::max(o.outlier_sigmas * sp, o.outlier_floor_m);

@@ -54,6 +54,8 @@ struct AlignedRow {
     double along_m = 0.0, cross_m = 0.0, height_m = 0.0, heading_rad = 0.0;
     double position_m = 0.0;         // hypot(along, cross)
     bool outlier = false;            // a visual-odometry outlier: kept out of the statistics
+    double departure_m = 0.0;        // how far its error departs from its neighbours' trend (outliers' reason)
+    double departure_rad = 0.0;      // the same for the heading error
 };
 
 // RMS, final and largest absolute value of one error channel.
@@ -85,7 +87,7 @@ struct Comparison {
 
 struct CompareOptions {
     // A row is an outlier when its error departs from the median of its
-    // neighbours by more than max(outlier_sigmas * robust spread, floor).
+    // neighbours' trend by more than max(outlier_sigmas * robust spread, floor).
     double outlier_sigmas = 10.0;
     double outlier_floor_m = 0.10;
     double outlier_floor_rad = deg_to_rad(3.0);

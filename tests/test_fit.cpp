@@ -120,6 +120,30 @@ TEST(Compare, OneVisualOdometryOutlierIsFlaggedAndKeptOutOfTheStatistics) {
     EXPECT_NEAR(c.noise.position_m, 0.01 * std::sqrt(2.0), 0.005) << "two axes of 1 cm noise";
 }
 
+// An error that grows steadily (a missing effect, another drive's log) is
+// no outlier, at the ends of the drive either: the first row's neighbours all
+// lie after it, and against their median (not their trend) the start row,
+// where model and measurement agree, was flagged "0.00 m from the model".
+// One glitch on top of the ramp still is, and its reason is its departure.
+TEST(Compare, ASteadilyGrowingErrorIsNoOutlierAtTheEnds) {
+    const Terrain t = build_or_die(tilted_plane(0.0, 0.0, 20, 0.25));
+    const RoverModel rover = builtin_mer();
+    const Rehearsal r = drive_with(rover, t, {arc_command(8.0)}, {0, 0, 0}, nullptr);
+    std::vector<MeasuredPose> m = measure(r, 10, 0.0, 0.0, 3);
+    ASSERT_GT(m.size(), 60u);
+    for (size_t i = 0; i < m.size(); ++i) {  // 4 cm more cross-track error, and 0.5 degree, at every row
+        m[i].p_m.y() += 0.04 * double(i);
+        m[i].yaw_rad += deg_to_rad(0.5) * double(i);
+    }
+    Comparison c = compare(r, 1, m);
+    EXPECT_TRUE(c.outliers.empty()) << c.outliers.size() << " outliers, the first row " << c.outliers.front();
+    m[40].p_m.x() += 1.0;
+    c = compare(r, 1, m);
+    ASSERT_EQ(c.outliers.size(), 1u);
+    EXPECT_EQ(c.outliers[0], 40u);
+    EXPECT_NEAR(c.rows[40].departure_m, 1.0, 1e-6);
+}
+
 // The recovery law: a drive rehearsed with a known slide, measured with VO
 // noise, is fitted back to that slide from no slip.
 TEST(Fit, RecoversTheSlideThatMadeTheMeasurements) {
