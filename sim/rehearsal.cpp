@@ -443,8 +443,27 @@ private:
             const WheelContact& b = last_.wheels[w];
             // Touching or pressed in (a contact the solver could not meet is not in_contact).
             const bool touching = b.in_contact || (b.has_surface && b.gap_m <= opt_.settle.contact_gap_m);
-            if (!touching || b.normal.z() >= std::cos(kMaxClimbAngleRad)) continue;
             const Vec3 u = b.centre_m - c0.wheels[w].centre_m;  // this wheel's motion
+            // Going down beside a contact steeper than kSteepFaceRad: off a
+            // ledge of height h the centre comes down h - r (1 - cos) of it
+            // (circling a vertical edge, or sliding down a steep wall), so
+            // more than r cos(kSteepFaceRad) is a ledge higher than the
+            // radius: a drop, whatever the wall's angle past the limit.
+            const bool steep = touching && b.normal.z() < std::cos(kSteepFaceRad);
+            if (steep && u.z() < 0) {
+                // Where the contact turned past the angle: r cos(angle) above
+                // the edge it hangs on (the step before may be well before it).
+                if (!std::isfinite(steep_top_[w]))
+                    steep_top_[w] = std::min(c0.wheels[w].centre_m.z(),
+                                             b.point_m.z() + rover_.wheel_radius_m * std::cos(kSteepFaceRad));
+                if (steep_top_[w] - b.centre_m.z() > rover_.wheel_radius_m * std::cos(kSteepFaceRad)) {
+                    dropped_wheel_ = w;
+                    continue;
+                }
+            } else if (!(steep && std::abs(u.z()) <= 1e-9)) {
+                steep_top_[w] = std::numeric_limits<double>::quiet_NaN();  // off the face (a pause on it keeps it)
+            }
+            if (!touching || b.normal.z() >= std::cos(kMaxClimbAngleRad)) continue;
             // Where the drive pushes it: its mount carried rigidly with the
             // commanded motion (the solver may slide a frictionless wheel up
             // a wall it is pushed into; gravity would not).
@@ -786,6 +805,13 @@ private:
     int jumped_wheel_ = -1;  // wheel whose centre jumped in the last step (a discontinuity)
     int blocked_wheel_ = -1; // wheel pushed into a contact steeper than kMaxClimbAngleRad
     int dropped_wheel_ = -1; // wheel going down beside a contact steeper than that
+    // Per wheel: its centre's height where its descent beside a contact
+    // steeper than kSteepFaceRad began (NaN when it is not descending so).
+    std::array<double, kWheels> steep_top_ = [] {
+        std::array<double, kWheels> a{};
+        a.fill(std::numeric_limits<double>::quiet_NaN());
+        return a;
+    }();
     // The rover rocking onto another set of wheels, each time within the step
     // (found at the finest sub-step, so the same at any step size).
     struct Rock {

@@ -106,6 +106,14 @@ inline const std::vector<std::string>& violation_codes() {
 // (kMaxDescendAngleRad) and it would fall: a drop.
 constexpr double kMaxClimbAngleRad = 85.0 * 3.14159265358979323846 / 180.0;
 constexpr double kMaxDescendAngleRad = 89.0 * 3.14159265358979323846 / 180.0;
+// A wall that is not quite vertical -- a ditch in a DEM, whose wall spans one
+// cell (84 degrees at 2 cm cells, 76 at 5 cm) -- is slid down, and the
+// contact never reaches the axle's level. Off a ledge of height h, vertical
+// or steeper than this, the wheel's centre comes down h - r (1 - cos) of it
+// while its contact is steeper than this angle; more than r cos(angle) is a
+// ledge higher than the radius: a drop. Faces leaning back further are
+// rolled down.
+constexpr double kSteepFaceRad = 70.0 * 3.14159265358979323846 / 180.0;
 
 // A condition (tilt, lift-off, ...) counts as ended once it has been absent
 // this long (rehearsal time, so the same at every step size; 2.5 s is about

@@ -72,6 +72,7 @@ struct Obstacle {
     // By the kinematic limit; unset where the suspension, not one wheel,
     // decides (a step between the rover's jam height and the wheel's limit).
     std::optional<bool> climbable;
+    std::string stop = "";  // the stop's code where it is known ("drop": the wheel falls in)
 };
 
 double limit_height_m() { return builtin_mer().wheel_radius_m * (1.0 - std::cos(kMaxClimbAngleRad)); }
@@ -99,8 +100,21 @@ std::vector<Obstacle> obstacles() {
     // A ditch 40 cm wide and 20 cm deep with vertical walls: each wheel drops in
     // and must climb out of 20 cm -- more than it can.
     const auto ditch = [] { return profile_terrain({{-4, 0}, {1, 0}, {1, -0.2}, {1.4, -0.2}, {1.4, 0}, {6, 0}}); };
-    o.push_back({"ditch 40 cm head-on", ditch, -2.0, 0, 5.0, false});
-    o.push_back({"ditch 40 cm at 30 degrees", ditch, -2.0, 30, 5.0, false});
+    o.push_back({"ditch 40 cm head-on", ditch, -2.0, 0, 5.0, false, "drop"});
+    o.push_back({"ditch 40 cm at 30 degrees", ditch, -2.0, 30, 5.0, false, "drop"});
+    // The same ditch in a DEM: a wall spans one cell, 84 degrees at 2 cm
+    // cells, 76 at 5 cm. The wheel slides down the wall (its contact never
+    // reaches the axle's level) and meets the floor: still a drop, as off a
+    // ledge higher than its radius. A 12 cm one (lower than the radius) is
+    // rolled down as the vertical one is.
+    for (double run : {0.02, 0.05}) {
+        const std::string deg = std::to_string(int(std::lround(rad_to_deg(std::atan2(0.2, run)))));
+        o.push_back({"ditch 40 cm, " + deg + "-degree walls",
+                     [run] { return profile_terrain({{-4, 0}, {1, 0}, {1 + run, -0.2}, {1.4, -0.2}, {1.4 + run, 0}, {6, 0}}); },
+                     -2.0, 0, 5.0, false, "drop"});
+        o.push_back({"step down 12 cm, " + std::to_string(int(std::lround(rad_to_deg(std::atan2(0.12, run))))) + "-degree wall",
+                     [run] { return profile_terrain({{-4, 0.12}, {1, 0.12}, {1 + run, 0}, {6, 0}}); }, -2.0, 0, 5.0, true});
+    }
     // A ridge 45 cm tall across the path: no wheel climbs it.
     o.push_back({"ridge 45 cm", [] { return profile_terrain({{-4, 0}, {1, 0}, {1, 0.45}, {1.3, 0.45}, {1.3, 0}, {6, 0}}); },
                  -2.0, 0, 5.0, false});
@@ -157,6 +171,7 @@ TEST(Obstacles, EveryVerdictIsTheSameAtEveryStepSizeAndFollowsTheKinematicLimit)
             EXPECT_EQ(v[k].stop, v[0].stop) << ob.name << " at step " << k << ": " << v[k].message;
         }
         if (ob.climbable) { EXPECT_EQ(at_1cm.completed, *ob.climbable) << ob.name << ": " << at_1cm.message; }
+        if (!ob.stop.empty()) { EXPECT_EQ(at_1cm.stop, ob.stop) << ob.name << ": " << at_1cm.message; }
     }
 }
 
