@@ -68,6 +68,10 @@ int run_diagnose(const DiagnoseArgs& a) {
         std::printf("current model: %s; RMS position error %.1f cm over %d rows (noise about %.1f cm, %.2f deg)\n",
                     model_label(mc->spec).c_str(), 100 * g.baseline.position_m.rms, g.baseline.samples,
                     100 * g.noise.position_m, rad_to_deg(g.noise.heading_rad));
+        if (g.refit_rms_m > 0 && g.refit_rms_m < 0.99 * g.baseline.position_m.rms)
+            std::printf("its own parameters refitted to these drives: RMS %.1f cm (the reference for the candidates, "
+                        "each fitted with them)\n",
+                        100 * g.refit_rms_m);
         std::printf("\n%-4s %-44s %10s %8s %9s %10s  %s\n", "rank", "candidate", "RMS (cm)", "better", "BIC delta",
                     "held-out", "verdict");
         int rank = 0;
@@ -105,6 +109,7 @@ int run_diagnose(const DiagnoseArgs& a) {
         j["baseline"] = error_stats_json(g.baseline);
         j["baseline"]["bic"] = g.baseline_bic;
         j["baseline"]["heldout_rms_m"] = g.baseline_heldout_rms_m;
+        if (g.refit_rms_m > 0) j["baseline"]["refit_rms_position_m"] = g.refit_rms_m;
         j["noise"] = {{"position_m", g.noise.position_m}, {"heading_deg", rad_to_deg(g.noise.heading_rad)}};
         j["model"] = mc->path;
         j["effects"] = model_to_json(mc->spec)["effects"];

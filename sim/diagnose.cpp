@@ -252,10 +252,29 @@ Diagnosis diagnose(const ModelSpec& current, const std::vector<FitDrive>& drives
         skip_anchored[d] = full.skip_rows[d];
         for (size_t r : base.comparisons[d].outliers) skip_anchored[d][r] = 1;
     }
-    const ModelScore base_score = score_model(current, drives, full);
+    ModelScore base_score = score_model(current, drives, full);
     out.rehearsal_count += base_score.rehearsals;
     out.baseline = base_score.overall;
     const int N = base_score.residuals;
+    // Candidates are fitted together with the current model's own free
+    // parameters, as `fit --model M --add E` fits them: held at their values,
+    // a parameter fitted without the missing effect keeps the share of its
+    // error it absorbed (an odometry scale 0.2 % off over 100 m let a hidden
+    // slide of 0.5 be found as 0.21, "not significant"). Their gain is
+    // measured against the current model refitted alone, so that refitting
+    // is not credited to the candidate.
+    ModelSpec reference = current;
+    const std::vector<std::string> free_current = default_free_parameters(current);
+    if (!free_current.empty()) {
+        say("refitting the current model's parameters");
+        FitResult rf = fit_model(current, free_current, drives, full);
+        out.rehearsal_count += rf.rehearsals;
+        if (rf.after.sum_sq < base_score.sum_sq) {
+            reference = rf.spec;
+            base_score = rf.after;
+            out.refit_rms_m = rf.after.overall.position_m.rms;
+        }
+    }
     out.baseline_bic = bic_of(base_score.sum_sq, N, 0);
 
     // Growth and correlations.
@@ -291,7 +310,7 @@ Diagnosis diagnose(const ModelSpec& current, const std::vector<FitDrive>& drives
     std::vector<ModelScore> base_held;
     if (can_hold_out) {
         for (int f = 0; f < 2; ++f) {
-            base_held.push_back(score_model(current, drives, anchored(fold[f])));
+            base_held.push_back(score_model(reference, drives, anchored(fold[f])));
             out.rehearsal_count += base_held.back().rehearsals;
         }
         out.baseline_heldout_rms_m = pooled_rms(base_held);
@@ -360,19 +379,19 @@ Diagnosis diagnose(const ModelSpec& current, const std::vector<FitDrive>& drives
         c.effect = c.custom ? "custom " + add.target + " = " + add.formula : add.effect;
         c.add = c.custom ? "custom:" + add.target + "=" + add.formula : add.effect;
         say("trying " + c.effect);
-        ModelSpec spec = current;
+        ModelSpec spec = reference;
         spec.effects.push_back(add);
         const std::string label = label_of(spec, spec.effects.size() - 1);
-        std::vector<std::string> free;
-        for (const std::string& f : default_free_parameters(spec))
-            if (f.rfind(label + ".", 0) == 0) free.push_back(f);
+        const std::vector<std::string> free = default_free_parameters(spec);  // the current model's too
         FitResult fr = fit_model(spec, free, drives, full);
         out.rehearsal_count += fr.rehearsals;
         c.rehearsals += fr.rehearsals;
-        c.params = fr.params;
+        const auto own = [&](const ParamReport& p) { return p.name.rfind(label + ".", 0) == 0; };
+        for (const ParamReport& p : fr.params)
+            if (own(p)) c.params.push_back(p);
         c.spec = fr.spec.effects.back();
         bool identifiable = false;
-        for (const ParamReport& p : fr.params) identifiable |= p.identifiable;
+        for (const ParamReport& p : c.params) identifiable |= p.identifiable;
         if (!identifiable) {
             out.skipped.push_back({c.effect, "it does not change the predicted path on these drives"});
             continue;
@@ -383,8 +402,8 @@ Diagnosis diagnose(const ModelSpec& current, const std::vector<FitDrive>& drives
         // in noise units (a turn effect may fix the heading first).
         c.improvement = base_score.sum_sq > 0 ? 1.0 - std::sqrt(fr.after.sum_sq / base_score.sum_sq) : 0.0;
         c.sum_sq = fr.after.sum_sq;
-        int k = 0;
-        for (const ParamReport& p : fr.params) k += p.identifiable;
+        int k = 0;  // the parameters the candidate adds (the current model's are in the reference too)
+        for (const ParamReport& p : c.params) k += p.identifiable;
         c.bic = bic_of(fr.after.sum_sq, N, k);
         c.bic_delta = c.bic - out.baseline_bic;
         // Held out: fit on one fold's pieces, score the other's -- only for a
@@ -405,6 +424,8 @@ Diagnosis diagnose(const ModelSpec& current, const std::vector<FitDrive>& drives
             c.heldout_rms_m = pooled_rms(held);
             const double ss = held[0].sum_sq + held[1].sum_sq, ss0 = base_held[0].sum_sq + base_held[1].sum_sq;
             c.heldout_improvement = ss0 > 0 ? 1.0 - std::sqrt(ss / ss0) : 0.0;
+            c.heldout_drop = ss0 - ss;
+            c.heldout_drop_needed = 2.0 * std::max(k, 1) * std::log(std::max(2, held[0].residuals + held[1].residuals));
             c.heldout_checked = true;
         }
         // The verdict.
@@ -414,8 +435,15 @@ Diagnosis diagnose(const ModelSpec& current, const std::vector<FitDrive>& drives
         if (c.bic_delta > o.max_bic_delta) why.push_back("BIC change " + fmt("%+.1f", c.bic_delta) + " does not earn its parameters");
         if (c.improvement < o.min_improvement)
             why.push_back("improves the weighted error by only " + fmt("%.0f %%", 100 * c.improvement));
-        if (c.heldout_checked && c.heldout_improvement < o.min_heldout_improvement)
-            why.push_back("held-out pieces improve by only " + fmt("%.0f %%", 100 * c.heldout_improvement));
+        // Held out: a clear relative gain, or (where the pieces are short
+        // against an effect that grows over the whole drive, and noise fills
+        // them) a fall of their error the noise cannot explain: more than
+        // the BIC's 2 k ln n, in noise units.
+        if (c.heldout_checked && c.heldout_improvement < o.min_heldout_improvement &&
+            !(c.heldout_drop > c.heldout_drop_needed))
+            why.push_back("held-out pieces improve by only " + fmt("%.0f %%", 100 * c.heldout_improvement) +
+                          " (their squared error, in noise units, falls by " + fmt("%.0f", c.heldout_drop) +
+                          ", under the " + fmt("%.0f", c.heldout_drop_needed) + " the noise could explain)");
         c.significant = why.empty();
         if (c.significant) {
             c.verdict = "significant: RMS " + cm(rms0) + " -> " + cm(c.rms_position_m) + ", BIC " +

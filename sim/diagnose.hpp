@@ -32,7 +32,9 @@ struct DiagnoseOptions {
     double min_t = 4.0;              // sparse regression: |t| a term must reach
     // A candidate is significant when all hold: it lowers the BIC by at
     // least this much, lowers the full-drive RMS position error by at least
-    // min_improvement, and the held-out RMS by at least min_heldout_improvement.
+    // min_improvement, and the held-out RMS by at least min_heldout_improvement
+    // -- or the held-out sum of squares (noise units) by more than 2 k ln n,
+    // where short pieces are mostly noise.
     double max_bic_delta = -10.0;
     double min_improvement = 0.10;
     double min_heldout_improvement = 0.05;
@@ -54,6 +56,8 @@ struct Candidate {
     double bic = 0.0, bic_delta = 0.0; // BIC, and its change from the current model
     double heldout_rms_m = 0.0;        // anchored pieces, scored on the fold not fitted
     double heldout_improvement = 0.0;
+    double heldout_drop = 0.0;         // the held-out sum of squares' fall, in noise units
+    double heldout_drop_needed = 0.0;  // the fall the noise could explain (2 k ln n)
     bool heldout_checked = false;      // held-out scores exist (only for candidates passing the other tests)
     bool significant = false;
     std::string verdict;               // why (not) significant
@@ -73,6 +77,9 @@ struct Diagnosis {
     ErrorStats baseline;
     double baseline_bic = 0.0;
     double baseline_heldout_rms_m = 0.0;
+    // The current model's own parameters refitted to these drives (0 when
+    // that gained nothing): the reference the candidates are measured against.
+    double refit_rms_m = 0.0;
     NoiseEstimate noise;
     std::vector<Candidate> candidates;  // best first
     std::vector<std::pair<std::string, std::string>> skipped;  // effect, why it was not tried

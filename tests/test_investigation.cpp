@@ -98,6 +98,18 @@ std::vector<Case> cases() {
                              "ARC length=5 radius=6", "ARC length=4 radius=-5", "TURN by=-30", "ARC length=4 radius=3"},
                             {{{"effect", "rate"}, {"target", "yaw"}, {"variable", "curvature"}, {"k", -0.25}}}),
                  {"custom:yaw_rate:curvature"}});
+    // Hills, 52 m, a pair whose parameters couple: wheels that cover 5 % less
+    // and a slide down the slopes. Once the odometry scale is fitted alone
+    // (it takes a share of the slide's along-track error), the slide must be
+    // fitted with it, not against it held fixed: held, the slide came out at
+    // half its value and a custom lateral rate ranked first.
+    c.push_back({"hills_odometry_and_slide",
+                 truth_case({{"kind", "hills"}, {"slope_deg", 12}, {"seed", 2}}, 0, 0, 20,
+                            {"ARC length=12", "ARC length=10 radius=15", "ARC length=12", "ARC length=10 radius=-12",
+                             "ARC length=8"},
+                            {{{"effect", "downslope_slide"}, {"params", {{"beta", 0.5}}}},
+                             {{"effect", "odometry_scale"}, {"params", {{"scale", 0.95}}}}}),
+                 {"odometry_scale", "downslope_slide"}});
     // Real ground: the Gale crater DEM (1 m cells), a slide on its slopes.
     c.push_back({"gale_dem_slide",
                  truth_case({{"geotiff", kGale}}, 8142575, -276622, 0,
