@@ -424,8 +424,13 @@ Diagnosis diagnose(const ModelSpec& current, const std::vector<FitDrive>& drives
             c.heldout_rms_m = pooled_rms(held);
             const double ss = held[0].sum_sq + held[1].sum_sq, ss0 = base_held[0].sum_sq + base_held[1].sum_sq;
             c.heldout_improvement = ss0 > 0 ? 1.0 - std::sqrt(ss / ss0) : 0.0;
+            const int n_held = std::max(2, held[0].residuals + held[1].residuals);
             c.heldout_drop = ss0 - ss;
-            c.heldout_drop_needed = 2.0 * std::max(k, 1) * std::log(std::max(2, held[0].residuals + held[1].residuals));
+            c.heldout_drop_needed = 2.0 * std::max(k, 1) * std::log(double(n_held));
+            // Only where the reference's pieces are mostly noise (their mean
+            // square, in noise units, under 2): a model wrong over 3 m gains
+            // a large sum from a useless term, and a small share is no sign.
+            c.heldout_mostly_noise = ss0 < 2.0 * n_held;
             c.heldout_checked = true;
         }
         // The verdict.
@@ -440,10 +445,12 @@ Diagnosis diagnose(const ModelSpec& current, const std::vector<FitDrive>& drives
         // them) a fall of their error the noise cannot explain: more than
         // the BIC's 2 k ln n, in noise units.
         if (c.heldout_checked && c.heldout_improvement < o.min_heldout_improvement &&
-            !(c.heldout_drop > c.heldout_drop_needed))
+            !(c.heldout_mostly_noise && c.heldout_drop > c.heldout_drop_needed))
             why.push_back("held-out pieces improve by only " + fmt("%.0f %%", 100 * c.heldout_improvement) +
-                          " (their squared error, in noise units, falls by " + fmt("%.0f", c.heldout_drop) +
-                          ", under the " + fmt("%.0f", c.heldout_drop_needed) + " the noise could explain)");
+                          (c.heldout_mostly_noise
+                               ? " (their squared error, in noise units, falls by " + fmt("%.0f", c.heldout_drop) +
+                                     ", under the " + fmt("%.0f", c.heldout_drop_needed) + " the noise could explain)"
+                               : std::string()));
         c.significant = why.empty();
         if (c.significant) {
             c.verdict = "significant: RMS " + cm(rms0) + " -> " + cm(c.rms_position_m) + ", BIC " +

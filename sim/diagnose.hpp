@@ -33,8 +33,8 @@ struct DiagnoseOptions {
     // A candidate is significant when all hold: it lowers the BIC by at
     // least this much, lowers the full-drive RMS position error by at least
     // min_improvement, and the held-out RMS by at least min_heldout_improvement
-    // -- or the held-out sum of squares (noise units) by more than 2 k ln n,
-    // where short pieces are mostly noise.
+    // -- or, where the reference's pieces are mostly noise (mean square under
+    // 2 noise units), their sum of squares by more than 2 k ln n.
     double max_bic_delta = -10.0;
     double min_improvement = 0.10;
     double min_heldout_improvement = 0.05;
@@ -58,6 +58,7 @@ struct Candidate {
     double heldout_improvement = 0.0;
     double heldout_drop = 0.0;         // the held-out sum of squares' fall, in noise units
     double heldout_drop_needed = 0.0;  // the fall the noise could explain (2 k ln n)
+    bool heldout_mostly_noise = false; // the reference's pieces: mean square under 2 noise units
     bool heldout_checked = false;      // held-out scores exist (only for candidates passing the other tests)
     bool significant = false;
     std::string verdict;               // why (not) significant
