@@ -266,7 +266,11 @@ Contours terrain_contours(const Terrain& t, const Vec2& lo_in, const Vec2& hi_in
             for (int i = 0; i + 1 < nx; ++i) {
                 const double c0 = H(i, j), c1 = H(i + 1, j), c2 = H(i + 1, j + 1), c3 = H(i, j + 1);
                 if (std::isnan(c0) || std::isnan(c1) || std::isnan(c2) || std::isnan(c3)) continue;
-                const int code = (c0 >= level) | (c1 >= level) << 1 | (c2 >= level) << 2 | (c3 >= level) << 3;
+                // Ground at the level itself counts as above it, within a
+                // micrometre per metre of interval: a flat floor at z = 0
+                // interpolates to +-1e-17 and drew hundreds of tiny loops.
+                const double at = level - 1e-6 * interval;
+                const int code = (c0 >= at) | (c1 >= at) << 1 | (c2 >= at) << 2 | (c3 >= at) << 3;
                 if (code == 0 || code == 15) continue;
                 // Edges of the cell: 0 bottom (c0-c1), 1 right (c1-c2), 2 top (c3-c2), 3 left (c0-c3).
                 const uint32_t id[4] = {uint32_t(2 * (j * nx + i)), uint32_t(2 * (j * nx + i + 1) + 1),
@@ -289,7 +293,7 @@ Contours terrain_contours(const Terrain& t, const Vec2& lo_in, const Vec2& hi_in
                 };
                 // The edges a level crosses, by corner pattern; the saddles (5, 10) are
                 // resolved by the cell's mean height.
-                const bool centre_above = 0.25 * (c0 + c1 + c2 + c3) >= level;
+                const bool centre_above = 0.25 * (c0 + c1 + c2 + c3) >= at;
                 switch (code) {
                     case 1: case 14: add(3, 0); break;
                     case 2: case 13: add(0, 1); break;

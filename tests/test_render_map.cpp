@@ -6,16 +6,20 @@
 // measured -> model and whose visual-odometry outliers do not move the camera.
 #include "render_scenario.hpp"
 
+#include "assets/terrain_io.hpp"
 #include "render/offscreen.hpp"
 #include "sim/settle.hpp"
 
 #include <gtest/gtest.h>
 
 #include <chrono>
+#include <filesystem>
+#include <fstream>
 #include <cstdlib>
 
 using namespace traverse;
 using namespace traverse::render_test;
+namespace fs = std::filesystem;
 
 namespace {
 
@@ -143,6 +147,45 @@ TEST(RenderMap, GridAndContoursCanBeTurnedOff) {
     EXPECT_EQ(s.contour_interval_m, 0.0);
     EXPECT_TRUE(s.screen_labels.empty());
     EXPECT_EQ(count_lines(s, "contour") + count_lines(s, "index contour") + count_lines(s, "grid x"), 0);
+}
+
+// Flat ground lying exactly on a contour level (z = 0, as most synthetic and
+// many real floors do) has no crossings: every contour belongs to the rock
+// on it. Rounding of the interpolated heights (+-1e-17) drew hundreds of
+// little loops labelled 0.000 over the whole floor.
+TEST(RenderMap, FlatGroundOnAContourLevelHasNoContours) {
+    // As a user's tool writes it: an OBJ, 2 cm cells, "%.4f", a 45 cm block.
+    const fs::path dir = fs::temp_directory_path() / ("traverse_flat_contours_" + std::to_string(::getpid()));
+    fs::create_directories(dir);
+    const int n = 151;  // 3 m square
+    {
+        std::ofstream o(dir / "rockmid.obj");
+        char buf[96];
+        for (int j = 0; j < n; ++j)
+            for (int i = 0; i < n; ++i) {
+                const double x = -1.5 + 0.02 * i, y = -1.5 + 0.02 * j;
+                std::snprintf(buf, sizeof buf, "v %.4f %.4f %.4f\n", x, y, std::abs(x) < 0.2 && std::abs(y) < 0.2 ? 0.45 : 0.0);
+                o << buf;
+            }
+        for (int j = 0; j + 1 < n; ++j)
+            for (int i = 0; i + 1 < n; ++i) {
+                const int a = j * n + i + 1, b = a + 1, c = a + n + 1, d = a + n;
+                o << "f " << a << ' ' << b << ' ' << c << "\nf " << a << ' ' << c << ' ' << d << "\n";
+            }
+    }
+    TerrainCacheOptions no_cache;
+    no_cache.enabled = false;
+    const Loaded<Terrain> t = load_terrain((dir / "rockmid.obj").string(), {}, no_cache);
+    fs::remove_all(dir);
+    ASSERT_TRUE(t.ok());
+    const Contours c = terrain_contours(*t.value, Vec2(-1.5, -1.5), Vec2(1.5, 1.5), 400);
+    ASSERT_GT(c.interval_m, 0.0);
+    ASSERT_FALSE(c.lines.empty());
+    for (const ContourLine& l : c.lines)
+        for (const Vec3& p : l.points_m) {
+            EXPECT_LT(std::abs(p.x()), 0.25) << "a contour at (" << p.x() << ", " << p.y() << ") off the block";
+            EXPECT_LT(std::abs(p.y()), 0.25) << "a contour at (" << p.x() << ", " << p.y() << ") off the block";
+        }
 }
 
 TEST(RenderMap, ContoursOfATiltedPlaneAreStraightAtTheRightHeightsAndSpacing) {
