@@ -43,8 +43,10 @@ Json candidate_json(const Candidate& c) {
     j["improvement"] = c.improvement;
     j["bic"] = c.bic;
     j["bic_delta"] = c.bic_delta;
-    j["heldout_rms_m"] = c.heldout_rms_m;
-    j["heldout_improvement"] = c.heldout_improvement;
+    // Held-out scores exist only for candidates that passed the other tests:
+    // null for the rest (never computed, not zero).
+    j["heldout_rms_m"] = c.heldout_checked ? Json(c.heldout_rms_m) : Json(nullptr);
+    j["heldout_improvement"] = c.heldout_checked ? Json(c.heldout_improvement) : Json(nullptr);
     j["significant"] = c.significant;
     j["verdict"] = c.verdict;
     return j;
@@ -84,9 +86,10 @@ int run_diagnose(const DiagnoseArgs& a) {
                 params += b;
             }
             const std::string name = c.effect + " (" + params + ")";
-            std::printf("%-4d %-44s %10.2f %7.0f%% %9.1f %9.0f%%  %s\n", ++rank, name.c_str(), 100 * c.rms_position_m,
-                        100 * c.improvement, c.bic_delta, 100 * c.heldout_improvement,
-                        c.significant ? "significant" : "-");
+            char held[32] = "-";  // not run: the candidate failed the other tests
+            if (c.heldout_checked) std::snprintf(held, sizeof held, "%.0f%%", 100 * c.heldout_improvement);
+            std::printf("%-4d %-44s %10.2f %7.0f%% %9.1f %10s  %s\n", ++rank, name.c_str(), 100 * c.rms_position_m,
+                        100 * c.improvement, c.bic_delta, held, c.significant ? "significant" : "-");
         }
         for (const auto& [e, why] : g.skipped) std::printf("     %-44s not tried: %s\n", e.c_str(), why.c_str());
         std::printf("\nerror growth correlations (per metre driven; per degree turned for turn):\n");

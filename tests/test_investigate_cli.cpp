@@ -92,6 +92,15 @@ TEST_F(InvestigateCli, ACampaignFitPredictsADriveItNeverSaw) {
     ASSERT_TRUE(d["significant"].get<bool>()) << d["finding"];
     EXPECT_EQ(d["candidates"][0]["effect"], "downslope_slide") << d["finding"];
     EXPECT_EQ(d["drives"].size(), 3u);
+    // A held-out score is a number where it was computed (the significant
+    // ones have one) and null where it was not -- never a 0 that was not measured.
+    for (const Json& c : d["candidates"]) {
+        if (c["significant"].get<bool>()) EXPECT_TRUE(c["heldout_improvement"].is_number()) << c.dump();
+        EXPECT_TRUE(c["heldout_improvement"].is_number() || c["heldout_improvement"].is_null()) << c.dump();
+        EXPECT_FALSE(c["heldout_improvement"].is_number() && c["heldout_improvement"].get<double>() == 0.0 &&
+                     c["heldout_rms_m"].get<double>() == 0.0)
+            << c.dump();
+    }
     // The spec's channels in "features"; the TURNs' own channel beside them.
     ASSERT_FALSE(d["features"].empty());
     for (const Json& f : d["features"]) {
