@@ -142,6 +142,8 @@ std::optional<Drives> load_drives(const DriveArgs& a) {
         d.commands = world->sequence.commands;
         d.start = world->scenario.start;
         d.measured = measured_poses(*t.value);
+        out.extra_columns.push_back(t.value->extra_columns);
+        out.extra_text.push_back(t.value->extra_text);
         out.drives.push_back(std::move(d));
         out.worlds.push_back(std::move(world));
         out.telemetry_paths.push_back(p.telemetry);
@@ -283,19 +285,43 @@ Json metrics_json(const Comparison& c, const World& w, const Rehearsal& r, const
     return j;
 }
 
-std::string write_aligned_csv(const std::string& path, const Comparison& c, const FitDrive& d, FrameConvention f) {
+namespace {
+
+// A CSV cell as written: quoted when it holds a separator, a quote or a line end.
+std::string csv_cell(const std::string& s) {
+    if (s.find_first_of(",\"\r\n") == std::string::npos) return s;
+    std::string q = "\"";
+    for (char ch : s) q += ch == '"' ? std::string("\"\"") : std::string(1, ch);
+    return q + "\"";
+}
+
+}  // namespace
+
+std::string write_aligned_csv(const std::string& path, const Comparison& c, const FitDrive& d, FrameConvention f,
+                              const std::vector<std::string>& extra_columns,
+                              const std::vector<std::vector<std::string>>& extra_text) {
     std::ostringstream o;
     o.precision(10);
-    o << "line,time_s,command,progress,wheel_distance_m,x,y,z,yaw_deg,model_x,model_y,model_z,model_yaw_deg,"
-         "along_m,cross_m,height_m,heading_deg,position_m,outlier\n";
+    o << "line,time_s,command,progress,wheel_distance_m,x,y,z,roll_deg,pitch_deg,yaw_deg,model_x,model_y,model_z,"
+         "model_roll_deg,model_pitch_deg,model_yaw_deg,along_m,cross_m,height_m,heading_deg,position_m,outlier";
+    // The telemetry's own extra columns, as written (a name that is one of
+    // ours is prefixed, so that no column is named twice).
+    for (const std::string& e : extra_columns) o << ',' << csv_cell(e == "outlier" || e == "line" ? "telemetry_" + e : e);
+    o << '\n';
     (void)d;
     for (const AlignedRow& a : c.rows) {
         const Vec3 pm = to_convention(a.measured.p_m, f), px = to_convention(a.model.p_m, f);
+        // Roll and pitch are the body's, written as trajectory.csv writes them in either convention.
         o << a.measured.line << ',' << a.measured.time_s << ',' << a.command << ',' << a.progress << ','
           << a.model.wheel_distance_m << ',' << pm.x() << ',' << pm.y() << ',' << pm.z() << ','
+          << rad_to_deg(a.measured.roll_rad) << ',' << rad_to_deg(a.measured.pitch_rad) << ','
           << yaw_to_convention_deg(a.measured.yaw_rad, f) << ',' << px.x() << ',' << px.y() << ',' << px.z() << ','
+          << rad_to_deg(a.model.roll_rad) << ',' << rad_to_deg(a.model.pitch_rad) << ','
           << yaw_to_convention_deg(a.model.yaw_rad, f) << ',' << a.along_m << ',' << a.cross_m << ',' << a.height_m
-          << ',' << rad_to_deg(a.heading_rad) << ',' << a.position_m << ',' << (a.outlier ? 1 : 0) << '\n';
+          << ',' << rad_to_deg(a.heading_rad) << ',' << a.position_m << ',' << (a.outlier ? 1 : 0);
+        for (size_t k = 0; k < extra_columns.size(); ++k)
+            o << ',' << (a.row < extra_text.size() && k < extra_text[a.row].size() ? csv_cell(extra_text[a.row][k]) : "");
+        o << '\n';
     }
     return write_text_file(path, o.str());
 }

@@ -40,6 +40,10 @@ struct Drives {
     std::vector<std::unique_ptr<World>> worlds;
     std::vector<FitDrive> drives;
     std::vector<std::string> telemetry_paths;
+    // Per drive: the telemetry's own extra columns and their cells, per
+    // measured row (formats.md: extra columns are kept -- aligned.csv).
+    std::vector<std::vector<std::string>> extra_columns;
+    std::vector<std::vector<std::vector<std::string>>> extra_text;
     std::string campaign;  // the campaign file, when one was given
     // The model the first scenario names (its "model"), "" when none.
     std::string scenario_model;
@@ -74,9 +78,11 @@ Json error_stats_json(const ErrorStats& s);
 Json metrics_json(const Comparison& c, const World& w, const Rehearsal& r, const FitDrive& d);
 
 // Writes DIR/aligned.csv (every measured row with the model at the same
-// (command, progress) and the errors); "" or an error sentence.
+// (command, progress) and the errors, then the telemetry's own extra columns
+// as written: extra_text[measured row][column]); "" or an error sentence.
 std::string write_aligned_csv(const std::string& path, const Comparison& c, const FitDrive& d,
-                              FrameConvention frame);
+                              FrameConvention frame, const std::vector<std::string>& extra_columns = {},
+                              const std::vector<std::vector<std::string>>& extra_text = {});
 
 // Pictures. Each returns "" or an error sentence.
 std::string write_map_png(const std::string& path, const World& w, const Rehearsal& model, const Comparison& c,

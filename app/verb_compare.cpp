@@ -148,7 +148,8 @@ int run_compare(const CompareArgs& a) {
         }
     };
     std::string err = write_text_file(a.out + "/metrics.json", m.dump(2) + "\n");
-    if (err.empty()) err = write_aligned_csv(a.out + "/aligned.csv", c, drive, frame);
+    if (err.empty())
+        err = write_aligned_csv(a.out + "/aligned.csv", c, drive, frame, d->extra_columns.front(), d->extra_text.front());
     if (!err.empty()) {
         std::fprintf(stderr, "%s\n", err.c_str());
         return 2;

@@ -481,9 +481,12 @@ Loaded<Telemetry> parse_telemetry(const std::string& text_in, const std::string&
         r.yaw_deg = rad_to_deg(yaw_from_convention_rad(v[kYaw], frame));
         r.line = line_no;
         std::vector<double> ev;
+        std::vector<std::string> et;
         ev.reserve(extra.size());
+        et.reserve(extra.size());
         for (int i : extra) {
             const std::string& cell = f[size_t(i)];
+            et.push_back(cell);
             double x = NAN;
             if (!parse_double(cell, x)) {
                 x = NAN;
@@ -496,6 +499,7 @@ Loaded<Telemetry> parse_telemetry(const std::string& text_in, const std::string&
         }
         t.rows.push_back(r);
         t.extra_values.push_back(std::move(ev));
+        t.extra_text.push_back(std::move(et));
     }
     if (shared_times > 0)
         out.warnings.push_back({file, first_shared_time_line, col[kTime] + 1, "",

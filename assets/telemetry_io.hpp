@@ -34,7 +34,8 @@ struct Telemetry {
     std::vector<std::string> header;                 // every column name, in file order
     std::vector<TelemetryRow> rows;
     std::vector<std::string> extra_columns;          // names of the columns kept
-    std::vector<std::vector<double>> extra_values;   // [row][extra column]
+    std::vector<std::vector<double>> extra_values;   // [row][extra column] (NaN where not a number)
+    std::vector<std::vector<std::string>> extra_text;  // [row][extra column], the cells as written
     size_t size() const { return rows.size(); }
 };
 

@@ -148,6 +148,41 @@ TEST_F(InvestigateCli, ACampaignFitPredictsADriveItNeverSaw) {
         EXPECT_TRUE(fs::exists(dir_ / "u1" / f)) << f;
 }
 
+// formats.md: "extra columns are kept". Another tool's columns (a number,
+// a text with a comma in it) come back in aligned.csv beside the measured
+// roll and pitch, cell for cell as written.
+TEST_F(InvestigateCli, AlignedCsvKeepsTheTelemetrysExtraColumns) {
+    const fs::path d = small_drive();
+    std::ifstream in(d / "telemetry.csv");
+    std::ofstream out(d / "extra.csv");
+    std::string line;
+    std::vector<std::string> rolls;
+    for (int i = 0; std::getline(in, line); ++i) {
+        if (line.empty() || line[0] == '#') continue;
+        if (rolls.empty() && line.rfind("time_s", 0) == 0) {
+            out << line << ",vo_quality,note\n";
+            rolls.push_back("header");
+            continue;
+        }
+        out << line << "," << 0.5 + 0.001 * i << ",\"frame " << i << ", ok\"\n";
+    }
+    out.close();
+    const ToolResult r = run_command(kTraverse + " compare " + (d / "scenario.json").string() + " --telemetry " +
+                                     (d / "extra.csv").string() + " --no-slip --quiet --no-history --out " +
+                                     (dir_ / "x").string());
+    ASSERT_EQ(r.code, 0) << r.output;
+    std::ifstream a(dir_ / "x" / "aligned.csv");
+    std::string header, first;
+    ASSERT_TRUE(std::getline(a, header));
+    ASSERT_TRUE(std::getline(a, first));
+    EXPECT_NE(header.find(",roll_deg,pitch_deg,yaw_deg,"), std::string::npos) << header;
+    EXPECT_NE(header.find(",model_roll_deg,model_pitch_deg,model_yaw_deg,"), std::string::npos) << header;
+    EXPECT_EQ(header.substr(header.size() - std::string(",outlier,vo_quality,note").size()), ",outlier,vo_quality,note")
+        << header;
+    EXPECT_NE(first.find(",\"frame "), std::string::npos) << first;
+    EXPECT_EQ(first.substr(first.size() - 5), ", ok\"") << first;
+}
+
 // A fit of two parameters writes their covariance (std_i std_k correlation),
 // and check --dispersion with that model draws them together.
 TEST_F(InvestigateCli, AFitsCovarianceIsWrittenAndTheDispersionDrawsFromIt) {
