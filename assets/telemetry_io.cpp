@@ -294,6 +294,18 @@ Loaded<Telemetry> parse_telemetry(const std::string& text_in, const std::string&
     }
     const int header_line = line_no;
     if (bad_quote) err.add({file, header_line, int(header.size()), "", "a quote opened in the header is not closed"});
+    // One column holding the whole header: another separator (a spreadsheet's
+    // ';' or a tab), said once rather than as nine missing columns.
+    if (header.size() == 1)
+        for (const char* sep : {";", "\t", "|"}) {
+            if (header[0].find(sep) == std::string::npos) continue;
+            const std::string name = std::string(sep) == "\t" ? "tabs" : std::string("'") + sep + "'";
+            out.errors.push_back({file, header_line, 0, "",
+                                  "the header is one column separated by " + name +
+                                      ", not commas: telemetry is comma-separated (formats.md \"Telemetry\"); "
+                                      "write it with ',' between columns and '.' as the decimal point"});
+            return out;
+        }
     // Each required column exactly once; an extra column twice is only a warning.
     int col[kRequired];
     std::vector<bool> used(header.size(), false);

@@ -160,6 +160,16 @@ TEST(TelemetryIo, EmptyAndTextCellsAreErrors) {
     EXPECT_TRUE(has(t.errors, "t.csv:4:9: column \"yaw_deg\" is not a number: \"north\""));
 }
 
+// A spreadsheet's export with ';' between columns (and ',' as the decimal
+// point): one error naming the separator, not nine missing columns.
+TEST(TelemetryIo, AnotherSeparatorIsNamedOnce) {
+    const auto t = parse_csv("time_s;command;progress;x;y;z;roll_deg;pitch_deg;yaw_deg\n0;0;0;1,5;2;0;0;0;0\n");
+    ASSERT_EQ(t.errors.size(), 1u) << all(t.errors);
+    EXPECT_TRUE(has(t.errors, "t.csv:1: the header is one column separated by ';', not commas")) << all(t.errors);
+    const auto tabs = parse_csv("time_s\tcommand\tprogress\tx\ty\tz\troll_deg\tpitch_deg\tyaw_deg\n");
+    EXPECT_TRUE(has(tabs.errors, "t.csv:1: the header is one column separated by tabs")) << all(tabs.errors);
+}
+
 TEST(TelemetryIo, ARowWithTheWrongCellCountIsAnError) {
     const auto t = parse_csv(kHeader + "0,0,0,1,2,0,0,0,0\n1,0,0.5,2,2,0,0,0\n");
     EXPECT_TRUE(has(t.errors, "t.csv:3: expected 9 columns (as the header), found 8")) << all(t.errors);
