@@ -569,8 +569,13 @@ Camera fit_camera(const std::vector<Vec3>& pts, const Terrain& t, const SceneOpt
         hi = hi.cwiseMax(p);
     }
     if (pts.empty()) { lo = t.min_m(); hi = t.max_m(); }
-    lo.head<2>() -= Vec2::Constant(o.margin_m);
-    hi.head<2>() += Vec2::Constant(o.margin_m);
+    // The margin grows with the drive (8 % of its longer side): a fixed
+    // 1.5 m around 155 m put the start ring and its label under the frame's
+    // edge and the scale bar.
+    const double margin = pts.empty() ? o.margin_m
+                                      : std::max(o.margin_m, 0.08 * std::max(hi.x() - lo.x(), hi.y() - lo.y()));
+    lo.head<2>() -= Vec2::Constant(margin);
+    hi.head<2>() += Vec2::Constant(margin);
     const Vec3 centre = 0.5 * (lo + hi);
     const double zspan = std::max(1.0, t.max_m().z() - t.min_m().z());
     const double terrain_diag = (t.max_m() - t.min_m()).norm() + 10.0;

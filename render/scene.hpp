@@ -213,7 +213,7 @@ struct SceneOptions {
     double slope_red_deg = 30.0;             // slope colouring saturates here
     bool labels = true;
     std::string title;
-    double margin_m = 1.5;                   // around the drive when framing
+    double margin_m = 1.5;                   // around the drive when framing (at least; 8 % of a long drive)
     bool grid = true;                        // site-frame coordinate grid with numbers
     bool contours = true;                    // terrain contour lines, index lines labelled
     int contour_samples = 320;               // height samples along the longer side of the contoured area

@@ -118,6 +118,25 @@ TEST(RenderScene, CameraFramesTheWholeDriveInEveryFittedView) {
     }
 }
 
+// A long drive keeps a margin in proportion: with a fixed 1.5 m around
+// 155 m, the start ring and its label sat on the frame's edge under the
+// scale bar. Every drive point lies inside the middle 90 % of a top view.
+TEST(RenderScene, ALongDriveIsFramedWithAMarginInProportion) {
+    const Terrain t = build_or_die(tilted_plane(0.0, 0.0, 400, 2.0));
+    const std::vector<Vec3> pts = {Vec3(-20, -75, 0), Vec3(0, 0, 0), Vec3(20, 75, 0)};
+    SceneOptions o;
+    o.view = ViewKind::Top;
+    o.width_px = 800;
+    o.height_px = 600;
+    const Camera cam = fit_camera(pts, t, o, Vec3::Zero(), nullptr);
+    for (const Vec3& p : pts) {
+        const auto n = project_ndc(cam, 800.0f / 600.0f, p.cast<float>());
+        ASSERT_TRUE(n.has_value());
+        EXPECT_LE(std::abs(n->y()), 0.9f) << p.transpose();
+        EXPECT_LE(std::abs(n->x()), 0.9f) << p.transpose();
+    }
+}
+
 TEST(RenderScene, TopViewIsNorthUpOrthographic) {
     const Scene s = hills_fixture().scene({});
     EXPECT_EQ(s.camera.projection, Camera::Projection::Orthographic);
