@@ -302,11 +302,20 @@ std::string write_aligned_csv(const std::string& path, const Comparison& c, cons
                               const std::vector<std::vector<std::string>>& extra_text) {
     std::ostringstream o;
     o.precision(10);
-    o << "line,time_s,command,progress,wheel_distance_m,x,y,z,roll_deg,pitch_deg,yaw_deg,model_x,model_y,model_z,"
-         "model_roll_deg,model_pitch_deg,model_yaw_deg,along_m,cross_m,height_m,heading_deg,position_m,outlier";
-    // The telemetry's own extra columns, as written (a name that is one of
-    // ours is prefixed, so that no column is named twice).
-    for (const std::string& e : extra_columns) o << ',' << csv_cell(e == "outlier" || e == "line" ? "telemetry_" + e : e);
+    // The columns it always had, in their places; then the ones added since
+    // (fields may be added, never moved); then the telemetry's own extra
+    // columns, a name that is already taken prefixed with "telemetry_".
+    static const std::vector<std::string> ours = {
+        "line", "time_s", "command", "progress", "wheel_distance_m", "x", "y", "z", "yaw_deg", "model_x",
+        "model_y", "model_z", "model_yaw_deg", "along_m", "cross_m", "height_m", "heading_deg", "position_m",
+        "outlier", "roll_deg", "pitch_deg", "model_roll_deg", "model_pitch_deg"};
+    std::vector<std::string> names = ours;
+    for (const std::string& e : extra_columns) {
+        std::string n = e;
+        while (std::find(names.begin(), names.end(), n) != names.end()) n = "telemetry_" + n;
+        names.push_back(n);
+    }
+    for (size_t i = 0; i < names.size(); ++i) o << (i ? "," : "") << csv_cell(names[i]);
     o << '\n';
     (void)d;
     for (const AlignedRow& a : c.rows) {
@@ -314,11 +323,11 @@ std::string write_aligned_csv(const std::string& path, const Comparison& c, cons
         // Roll and pitch are the body's, written as trajectory.csv writes them in either convention.
         o << a.measured.line << ',' << a.measured.time_s << ',' << a.command << ',' << a.progress << ','
           << a.model.wheel_distance_m << ',' << pm.x() << ',' << pm.y() << ',' << pm.z() << ','
-          << rad_to_deg(a.measured.roll_rad) << ',' << rad_to_deg(a.measured.pitch_rad) << ','
           << yaw_to_convention_deg(a.measured.yaw_rad, f) << ',' << px.x() << ',' << px.y() << ',' << px.z() << ','
-          << rad_to_deg(a.model.roll_rad) << ',' << rad_to_deg(a.model.pitch_rad) << ','
           << yaw_to_convention_deg(a.model.yaw_rad, f) << ',' << a.along_m << ',' << a.cross_m << ',' << a.height_m
-          << ',' << rad_to_deg(a.heading_rad) << ',' << a.position_m << ',' << (a.outlier ? 1 : 0);
+          << ',' << rad_to_deg(a.heading_rad) << ',' << a.position_m << ',' << (a.outlier ? 1 : 0) << ','
+          << rad_to_deg(a.measured.roll_rad) << ',' << rad_to_deg(a.measured.pitch_rad) << ','
+          << rad_to_deg(a.model.roll_rad) << ',' << rad_to_deg(a.model.pitch_rad);
         for (size_t k = 0; k < extra_columns.size(); ++k)
             o << ',' << (a.row < extra_text.size() && k < extra_text[a.row].size() ? csv_cell(extra_text[a.row][k]) : "");
         o << '\n';

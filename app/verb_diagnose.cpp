@@ -113,6 +113,9 @@ int run_diagnose(const DiagnoseArgs& a) {
         j["baseline"]["bic"] = g.baseline_bic;
         j["baseline"]["heldout_rms_m"] = g.baseline_heldout_rms_m;
         if (g.refit_rms_m > 0) j["baseline"]["refit_rms_position_m"] = g.refit_rms_m;
+        // The candidates' reference (bic, heldout_rms_m above are its): the
+        // current model, or it refitted.
+        j["reference"] = error_stats_json(g.reference);
         j["noise"] = {{"position_m", g.noise.position_m}, {"heading_deg", rad_to_deg(g.noise.heading_rad)}};
         j["model"] = mc->path;
         j["effects"] = model_to_json(mc->spec)["effects"];

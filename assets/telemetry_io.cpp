@@ -149,9 +149,10 @@ int column_of(const Telemetry& t, const char* name) {
 
 namespace {
 
-// A first row further from the start than this plus the log's whole travel
-// is not this drive's; a first heading this far off before the rover moved
-// (progress at most kUnturnedProgress of command 0) neither.
+// A first row at the start of command 0 (progress at most kUnturnedProgress)
+// further from the start than this plus the log's whole travel is not this
+// drive's; a first heading this far off there neither. (A log that begins
+// partway into command 0 is only warned: the rover has moved.)
 constexpr double kOtherDriveM = 10.0;
 constexpr double kOtherHeadingDeg = 45.0;
 constexpr double kUnturnedProgress = 0.01;
@@ -226,7 +227,7 @@ void validate_telemetry(const Telemetry& t, const TelemetryExpectations& expect,
                          : what + " in the site convention: looks like site frame (x east, y north, z up, yaw "
                                   "counter-clockwise from east): use --telemetry-frame site"});
         } else if (const double travel = telemetry_travel_m(t);
-                   d > kOtherDriveM + travel && d_alt > kOtherDriveM + travel) {
+                   first.progress <= kUnturnedProgress && d > kOtherDriveM + travel && d_alt > kOtherDriveM + travel) {
             // Further from the start than the whole log travels, in either
             // convention: not this drive's start (the comparison would be
             // all offset, its RMS the distance between two sites).
@@ -438,9 +439,10 @@ Loaded<Telemetry> parse_telemetry(const std::string& text_in, const std::string&
                 // second pose for one moment.
                 const bool later = v[kCommand] > prev[kCommand] ||
                                    (v[kCommand] == prev[kCommand] && v[kProgress] > prev[kProgress]);
+                const bool same_place = v[kCommand] == prev[kCommand] && v[kProgress] == prev[kProgress];
                 if (!same_pose && later) {
                     if (shared_times++ == 0) first_shared_time_line = line_no;
-                } else if (!same_pose) {
+                } else if (!same_pose && same_place) {
                     err.add({file, line_no, col[kTime] + 1, "",
                              "a second, different pose at time " + f[size_t(col[kTime])] + " s" + where +
                                  " at the same command and progress: the rover is at one place at a time "
@@ -467,6 +469,7 @@ Loaded<Telemetry> parse_telemetry(const std::string& text_in, const std::string&
                              "): out of order (a mistyped index?); commands run in order"});
                 t.rows.pop_back();
                 t.extra_values.pop_back();
+                t.extra_text.pop_back();
                 std::copy(before_prev, before_prev + kRequired, prev);
                 prev_line = before_prev_line;
                 before_prev_line = 0;

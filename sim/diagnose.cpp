@@ -255,26 +255,34 @@ Diagnosis diagnose(const ModelSpec& current, const std::vector<FitDrive>& drives
     ModelScore base_score = score_model(current, drives, full);
     out.rehearsal_count += base_score.rehearsals;
     out.baseline = base_score.overall;
-    const int N = base_score.residuals;
     // Candidates are fitted together with the current model's own free
     // parameters, as `fit --model M --add E` fits them: held at their values,
     // a parameter fitted without the missing effect keeps the share of its
     // error it absorbed (an odometry scale 0.2 % off over 100 m let a hidden
     // slide of 0.5 be found as 0.21, "not significant"). Their gain is
     // measured against the current model refitted alone, so that refitting
-    // is not credited to the candidate.
+    // is not credited to the candidate. (Where that refit did not converge,
+    // a candidate's fit would go on with it: the candidates then fit their
+    // own parameters only.)
     ModelSpec reference = current;
     const std::vector<std::string> free_current = default_free_parameters(current);
+    bool joint = false;
     if (!free_current.empty()) {
         say("refitting the current model's parameters");
         FitResult rf = fit_model(current, free_current, drives, full);
         out.rehearsal_count += rf.rehearsals;
+        // Converged, the current parameters are at their optimum (moved or
+        // not: a model fitted just now does not move), and a candidate may
+        // move them with it fairly.
+        joint = rf.converged;
         if (rf.after.sum_sq < base_score.sum_sq) {
             reference = rf.spec;
             base_score = rf.after;
             out.refit_rms_m = rf.after.overall.position_m.rms;
         }
     }
+    out.reference = base_score.overall;
+    const int N = base_score.residuals;
     out.baseline_bic = bic_of(base_score.sum_sq, N, 0);
 
     // Growth and correlations.
@@ -310,7 +318,15 @@ Diagnosis diagnose(const ModelSpec& current, const std::vector<FitDrive>& drives
     std::vector<ModelScore> base_held;
     if (can_hold_out) {
         for (int f = 0; f < 2; ++f) {
-            base_held.push_back(score_model(reference, drives, anchored(fold[f])));
+            // Fitted on the other fold, as each candidate is (a reference
+            // fitted on every row would be scored in-sample).
+            ModelSpec fold_reference = reference;
+            if (joint) {
+                FitResult tr = fit_model(reference, free_current, drives, anchored(fold[1 - f]));
+                out.rehearsal_count += tr.rehearsals;
+                fold_reference = tr.spec;
+            }
+            base_held.push_back(score_model(fold_reference, drives, anchored(fold[f])));
             out.rehearsal_count += base_held.back().rehearsals;
         }
         out.baseline_heldout_rms_m = pooled_rms(base_held);
@@ -371,7 +387,7 @@ Diagnosis diagnose(const ModelSpec& current, const std::vector<FitDrive>& drives
     }
 
     // Fit and score each.
-    const double rms0 = out.baseline.position_m.rms;
+    const double rms0 = out.reference.position_m.rms;
     for (size_t ci = 0; ci < cands.size(); ++ci) {
         const EffectSpec& add = cands[ci];
         Candidate c;
@@ -382,7 +398,9 @@ Diagnosis diagnose(const ModelSpec& current, const std::vector<FitDrive>& drives
         ModelSpec spec = reference;
         spec.effects.push_back(add);
         const std::string label = label_of(spec, spec.effects.size() - 1);
-        const std::vector<std::string> free = default_free_parameters(spec);  // the current model's too
+        std::vector<std::string> free;  // the current model's too, when its refit converged
+        for (const std::string& f : default_free_parameters(spec))
+            if (joint || f.rfind(label + ".", 0) == 0) free.push_back(f);
         FitResult fr = fit_model(spec, free, drives, full);
         out.rehearsal_count += fr.rehearsals;
         c.rehearsals += fr.rehearsals;
@@ -424,7 +442,7 @@ Diagnosis diagnose(const ModelSpec& current, const std::vector<FitDrive>& drives
             c.heldout_rms_m = pooled_rms(held);
             const double ss = held[0].sum_sq + held[1].sum_sq, ss0 = base_held[0].sum_sq + base_held[1].sum_sq;
             c.heldout_improvement = ss0 > 0 ? 1.0 - std::sqrt(ss / ss0) : 0.0;
-            const int n_held = std::max(2, held[0].residuals + held[1].residuals);
+            const int n_held = std::max(2, base_held[0].residuals + base_held[1].residuals);
             c.heldout_drop = ss0 - ss;
             c.heldout_drop_needed = 2.0 * std::max(k, 1) * std::log(double(n_held));
             // Only where the reference's pieces are mostly noise (their mean
@@ -445,7 +463,7 @@ Diagnosis diagnose(const ModelSpec& current, const std::vector<FitDrive>& drives
         // them) a fall of their error the noise cannot explain: more than
         // the BIC's 2 k ln n, in noise units.
         if (c.heldout_checked && c.heldout_improvement < o.min_heldout_improvement &&
-            !(c.heldout_mostly_noise && c.heldout_drop > c.heldout_drop_needed))
+            !(c.heldout_mostly_noise && c.heldout_drop > c.heldout_drop_needed && c.heldout_improvement >= 0.01))
             why.push_back("held-out pieces improve by only " + fmt("%.0f %%", 100 * c.heldout_improvement) +
                           (c.heldout_mostly_noise
                                ? " (their squared error, in noise units, falls by " + fmt("%.0f", c.heldout_drop) +
@@ -496,7 +514,7 @@ Diagnosis diagnose(const ModelSpec& current, const std::vector<FitDrive>& drives
         // together): say so, as the position alone may not improve.
         out.finding = (top.empty() ? std::string() : top + "; ") + b.effect + " cuts the weighted error (position and heading) by " +
                       fmt("%.0f %%", 100 * b.improvement) + " (RMS position " + cm(rms0) + " -> " +
-                      cm(b.rms_position_m) + ", heading " + fmt("%.2f", rad_to_deg(out.baseline.heading_rad.rms)) +
+                      cm(b.rms_position_m) + ", heading " + fmt("%.2f", rad_to_deg(out.reference.heading_rad.rms)) +
                       " -> " + fmt("%.2f deg", rad_to_deg(b.rms_heading_rad)) + ")" +
                       (b.heldout_checked ? "; on pieces of the drive it was not fitted to, by " +
                                                fmt("%.0f %%", 100 * b.heldout_improvement)
@@ -515,6 +533,11 @@ Diagnosis diagnose(const ModelSpec& current, const std::vector<FitDrive>& drives
                       (top.empty() ? std::string() : " The strongest pattern: " + top +
                                                          "; a custom formula over that variable may capture it.");
     }
+    // What the candidates were measured from, when it is not the model as given.
+    if (out.refit_rms_m > 0 && out.refit_rms_m < 0.99 * out.baseline.position_m.rms)
+        out.finding += " (The RMS figures start from the current model with its own parameters refitted to these "
+                       "drives: " + cm(out.baseline.position_m.rms) + " -> " + cm(out.refit_rms_m) +
+                       "; `fit --model` with no --add does that refit.)";
     out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     return out;
 }

@@ -81,6 +81,7 @@ struct Diagnosis {
     // The current model's own parameters refitted to these drives (0 when
     // that gained nothing): the reference the candidates are measured against.
     double refit_rms_m = 0.0;
+    ErrorStats reference;  // the reference's errors (the current model's, or refitted): what "RMS a -> b" starts from
     NoiseEstimate noise;
     std::vector<Candidate> candidates;  // best first
     std::vector<std::pair<std::string, std::string>> skipped;  // effect, why it was not tried

@@ -54,7 +54,8 @@ public:
     // Continues from a recorded command start (rehearse_from).
     // The state and contacts are restored as recorded, not settled again, so
     // the continuation is the same computation as in the full run.
-    void resume(const Sample& s, const SettleResult& contacts) {
+    void resume(const Sample& s, const SettleResult& contacts, const std::array<double, kWheels>& steep_top) {
+        steep_top_ = steep_top;
         state_ = s.state;
         time_s_ = s.time_s;
         distance_m_ = s.distance_m;
@@ -69,11 +70,13 @@ public:
         out_.command_first_sample.push_back(out_.samples.size() - 1);
         out_.command_start.push_back(state_);
         out_.command_start_contacts.push_back(last_);
+        out_.command_start_steep.push_back(steep_top_);
         return c.kind == Command::Kind::Arc ? arc(i, c) : turn(i, c);
     }
 
     double wheel_distance_m = 0.0;
     const SettleResult& contacts() const { return last_; }
+    const std::array<double, kWheels>& steep_top() const { return steep_top_; }
 
 private:
     bool arc(int i, const Command& c) {
@@ -449,8 +452,12 @@ private:
             // (circling a vertical edge, or sliding down a steep wall), so
             // more than r cos(kSteepFaceRad) is a ledge higher than the
             // radius: a drop, whatever the wall's angle past the limit.
+            // Counted while it goes down faster than half its motion (down a
+            // face, not rubbing along a wall the rover passes); kept through
+            // pauses and rises of a few millimetres (another wheel rocking
+            // the chassis); forgotten off the face.
             const bool steep = touching && b.normal.z() < std::cos(kSteepFaceRad);
-            if (steep && u.z() < 0) {
+            if (steep && u.z() < -0.5 * nominal) {
                 // Where the contact turned past the angle: r cos(angle) above
                 // the edge it hangs on (the step before may be well before it).
                 if (!std::isfinite(steep_top_[w]))
@@ -460,8 +467,8 @@ private:
                     dropped_wheel_ = w;
                     continue;
                 }
-            } else if (!(steep && std::abs(u.z()) <= 1e-9)) {
-                steep_top_[w] = std::numeric_limits<double>::quiet_NaN();  // off the face (a pause on it keeps it)
+            } else if (!steep || (std::isfinite(steep_top_[w]) && b.centre_m.z() > steep_top_[w] + 0.003)) {
+                steep_top_[w] = std::numeric_limits<double>::quiet_NaN();
             }
             if (!touching || b.normal.z() >= std::cos(kMaxClimbAngleRad)) continue;
             // Where the drive pushes it: its mount carried rigidly with the
@@ -849,6 +856,7 @@ Rehearsal rehearse(const RoverModel& rover, const Terrain& terrain, const std::v
         out.completed = i == int(commands.size());
     }
     out.end_contacts = d.contacts();
+    out.end_steep = d.steep_top();
     finish(out, t0, options);
     return out;
 }
@@ -871,17 +879,26 @@ Rehearsal rehearse_from(const RoverModel& rover, const Terrain& terrain, const s
     out.command_start.assign(previous.command_start.begin(), previous.command_start.begin() + first_changed);
     out.command_start_contacts.assign(previous.command_start_contacts.begin(),
                                       previous.command_start_contacts.begin() + first_changed);
+    std::array<double, kWheels> none{};
+    none.fill(std::numeric_limits<double>::quiet_NaN());
+    std::array<double, kWheels> steep = none;  // (a rehearsal made elsewhere may not carry the memory)
+    if (append) steep = previous.end_steep;
+    else if (size_t(first_changed) < previous.command_start_steep.size()) steep = previous.command_start_steep[size_t(first_changed)];
+    out.command_start_steep.assign(previous.command_start_steep.begin(),
+                                   previous.command_start_steep.begin() +
+                                       std::min<long>(first_changed, long(previous.command_start_steep.size())));
     for (const Event& e : previous.events)
         if (e.command < first_changed && e.sample < keep) out.events.push_back(e);
     for (size_t k = 0; k < keep; ++k)
         if (out.samples[k].flags & kFlagNotConverged) ++out.not_converged;
     Driver d(rover, terrain, commands, options, out);
-    d.resume(out.samples.back(), append ? previous.end_contacts : previous.command_start_contacts[first_changed]);
+    d.resume(out.samples.back(), append ? previous.end_contacts : previous.command_start_contacts[first_changed], steep);
     int i = first_changed;
     for (; i < int(commands.size()); ++i)
         if (!d.drive(i)) break;
     out.completed = i == int(commands.size());
     out.end_contacts = d.contacts();
+    out.end_steep = d.steep_top();
     finish(out, t0, options);
     return out;
 }

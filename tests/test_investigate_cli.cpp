@@ -175,10 +175,14 @@ TEST_F(InvestigateCli, AlignedCsvKeepsTheTelemetrysExtraColumns) {
     std::string header, first;
     ASSERT_TRUE(std::getline(a, header));
     ASSERT_TRUE(std::getline(a, first));
-    EXPECT_NE(header.find(",roll_deg,pitch_deg,yaw_deg,"), std::string::npos) << header;
-    EXPECT_NE(header.find(",model_roll_deg,model_pitch_deg,model_yaw_deg,"), std::string::npos) << header;
-    EXPECT_EQ(header.substr(header.size() - std::string(",outlier,vo_quality,note").size()), ",outlier,vo_quality,note")
+    // The old columns keep their places; the new ones and the telemetry's follow.
+    EXPECT_EQ(header.rfind("line,time_s,command,progress,wheel_distance_m,x,y,z,yaw_deg,model_x,model_y,model_z,"
+                           "model_yaw_deg,along_m,cross_m,height_m,heading_deg,position_m,outlier,",
+                           0),
+              0u)
         << header;
+    const std::string tail = ",outlier,roll_deg,pitch_deg,model_roll_deg,model_pitch_deg,vo_quality,note";
+    EXPECT_EQ(header.substr(header.size() - tail.size()), tail) << header;
     EXPECT_NE(first.find(",\"frame "), std::string::npos) << first;
     EXPECT_EQ(first.substr(first.size() - 5), ", ok\"") << first;
 }
