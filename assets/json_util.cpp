@@ -133,10 +133,19 @@ Loaded<Json> parse_json_text(const std::string& text, const std::string& file) {
         if (dup.found) {
             Diagnostic d;
             d.file = file;
-            const size_t at = find_key_occurrence(text, dup.found->second, dup.occurrence);
+            // Lines only where the text spells the key as often as the parser
+            // read it (a key written with \u escapes is not found as typed).
+            const int spelled = [&] {
+                int n = 0;
+                while (find_key_occurrence(text, dup.found->second, n) != std::string::npos) ++n;
+                return n;
+            }();
+            const bool placeable = spelled == dup.key_count[dup.found->second];
+            const size_t at = placeable ? find_key_occurrence(text, dup.found->second, dup.occurrence) : std::string::npos;
             if (at != std::string::npos) line_col(text, at, d.line, d.column);
             d.where = dup.found->first;
-            const size_t first = find_key_occurrence(text, dup.found->second, dup.first_occurrence);
+            const size_t first =
+                placeable ? find_key_occurrence(text, dup.found->second, dup.first_occurrence) : std::string::npos;
             int first_line = 0, first_col = 0;
             if (first != std::string::npos) line_col(text, first, first_line, first_col);
             d.message = "the key \"" + dup.found->second + "\" appears twice in this object" +

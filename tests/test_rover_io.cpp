@@ -68,6 +68,11 @@ TEST(JsonText, ADuplicateKeyIsRefusedAtItsSecondPlace) {
     ASSERT_FALSE(in_array.ok());
     EXPECT_EQ(in_array.errors[0].where, "/w/1");
     EXPECT_EQ(in_array.errors[0].column, 44);  // the second "x" of element 1, not the string value's
+    // A key spelled with an escape the second time is still a duplicate; no
+    // line is given rather than a wrong one.
+    const Loaded<Json> escaped = parse_json_text("{\"x\": 1,\n \"\\u0078\": 2}", "in.json");
+    ASSERT_FALSE(escaped.ok());
+    EXPECT_EQ(escaped.errors[0].line, 0);
     // Equal keys in different objects are not duplicates.
     EXPECT_TRUE(parse_json_text(R"({"a": {"x": 1}, "b": {"x": 2}, "c": [{"x": 1}, {"x": 2}], "x": 3})", "in.json").ok());
 }
