@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <unordered_map>
 #include <sstream>
 
 namespace traverse {
@@ -57,19 +58,31 @@ size_t find_key_occurrence(const std::string& text, const std::string& key, int 
     }
 }
 
+// How often "key" followed by a colon occurs in the text, in one pass.
+int count_key_occurrences(const std::string& text, const std::string& key) {
+    const std::string quoted = Json(key).dump();
+    int n = 0;
+    for (size_t at = text.find(quoted); at != std::string::npos; at = text.find(quoted, at + 1)) {
+        size_t k = at + quoted.size();
+        while (k < text.size() && std::isspace(static_cast<unsigned char>(text[k]))) ++k;
+        n += k < text.size() && text[k] == ':';
+    }
+    return n;
+}
+
 // Tracks the keys of every open object while nlohmann parses: JSON keeps
 // only the last of two equal keys, so a duplicate would silently drop the
 // first value (a field set twice by hand, or by a tool that appends).
 struct DuplicateKeys {
     struct Frame {
         bool object = false;
-        std::vector<std::pair<std::string, int>> keys;  // each key with its occurrence number in the text
+        std::unordered_map<std::string, int> keys;  // each key with its occurrence number in the text
         size_t index = 0;  // arrays: the next element's index
     };
     std::vector<Frame> frames;
     std::vector<std::string> path;  // one entry per open frame: the key or index it sits at
     std::optional<std::pair<std::string, std::string>> found;  // (path of the object, key)
-    std::map<std::string, int> key_count;  // how often each key was seen so far (to find the place)
+    std::unordered_map<std::string, int> key_count;  // how often each key was seen so far (to find the place)
     int occurrence = 0, first_occurrence = 0;
 
     std::string object_path() const {
@@ -102,13 +115,13 @@ struct DuplicateKeys {
             const int before = key_count[key]++;
             if (!frames.empty()) {
                 auto& keys = frames.back().keys;
-                const auto same = std::find_if(keys.begin(), keys.end(), [&](const auto& k) { return k.first == key; });
+                const auto same = keys.find(key);
                 if (!found && same != keys.end()) {
                     found = {object_path(), key};
                     occurrence = before;
                     first_occurrence = same->second;
                 }
-                keys.emplace_back(key, before);
+                keys.emplace(key, before);
                 path.back() = key;
             }
             break;
@@ -135,11 +148,7 @@ Loaded<Json> parse_json_text(const std::string& text, const std::string& file) {
             d.file = file;
             // Lines only where the text spells the key as often as the parser
             // read it (a key written with \u escapes is not found as typed).
-            const int spelled = [&] {
-                int n = 0;
-                while (find_key_occurrence(text, dup.found->second, n) != std::string::npos) ++n;
-                return n;
-            }();
+            const int spelled = count_key_occurrences(text, dup.found->second);
             const bool placeable = spelled == dup.key_count[dup.found->second];
             const size_t at = placeable ? find_key_occurrence(text, dup.found->second, dup.occurrence) : std::string::npos;
             if (at != std::string::npos) line_col(text, at, d.line, d.column);
