@@ -321,4 +321,74 @@ std::string to_seq_text(const std::vector<Command>& commands) {
     return out;
 }
 
+namespace {
+
+bool same_command_bits(const Command& a, const Command& b) {
+    return a.kind == b.kind && a.turn_absolute == b.turn_absolute && a.turn_rad == b.turn_rad &&
+           a.length_m == b.length_m && a.radius_m == b.radius_m;
+}
+
+}  // namespace
+
+std::string to_seq_text_keeping(std::string_view source, const Sequence& was, const std::vector<Command>& now) {
+    const size_t n = was.commands.size(), m = now.size();
+    if (was.locations.size() != n) return to_seq_text(now);
+    if (n == 0) {  // only comments (a header), or nothing: kept, then the commands
+        std::string out;
+        for (size_t b = 0; b < source.size();) {
+            size_t e = source.find('\n', b);
+            if (e == std::string_view::npos) e = source.size();
+            std::string_view t = source.substr(b, e - b);
+            if (!t.empty() && t.back() == '\r') t.remove_suffix(1);
+            out += std::string(t) + "\n";
+            b = e + 1;
+        }
+        return out + to_seq_text(now);
+    }
+    // The source's lines (1-based line numbers, as the parser counts them).
+    std::vector<std::string_view> lines;
+    for (size_t b = 0; b <= source.size();) {
+        size_t e = source.find('\n', b);
+        if (e == std::string_view::npos) e = source.size();
+        lines.push_back(source.substr(b, e - b));
+        b = e + 1;
+    }
+    if (!lines.empty() && lines.back().empty()) lines.pop_back();
+    auto line_of = [&](size_t k) { return size_t(std::max(1, was.locations[k].line)); };
+    // Longest common subsequence of the old and new commands.
+    if (n * m > 4'000'000) return to_seq_text(now);  // a huge sequence: not worth the table
+    std::vector<uint32_t> L((n + 1) * (m + 1), 0);
+    auto at = [&](size_t i, size_t j) -> uint32_t& { return L[i * (m + 1) + j]; };
+    for (size_t i = n; i-- > 0;)
+        for (size_t j = m; j-- > 0;)
+            at(i, j) = same_command_bits(was.commands[i], now[j]) ? at(i + 1, j + 1) + 1
+                                                                 : std::max(at(i + 1, j), at(i, j + 1));
+    std::string out;
+    auto emit_lines = [&](size_t from, size_t to) {  // lines [from, to), 1-based
+        for (size_t l = from; l < to && l <= lines.size(); ++l) {
+            std::string_view t = lines[l - 1];
+            if (!t.empty() && t.back() == '\r') t.remove_suffix(1);
+            out += std::string(t) + "\n";
+        }
+    };
+    emit_lines(1, line_of(0));  // the header
+    size_t i = 0, j = 0;
+    while (j < m) {
+        if (i < n && same_command_bits(was.commands[i], now[j])) {
+            if (i > 0) emit_lines(line_of(i - 1) + 1, line_of(i));  // its comments
+            emit_lines(line_of(i), line_of(i) + 1);
+            ++i, ++j;
+        } else if (i < n && at(i + 1, j) >= at(i, j + 1)) {
+            ++i;  // deleted, with its comments
+        } else {
+            out += canonical_text(now[j++]) + "\n";
+        }
+    }
+    emit_lines(line_of(n - 1) + 1, lines.size() + 1);  // what follows the last command
+    const Loaded<Sequence> back = parse_sequence(out, "");
+    bool same = back.ok() && back.value->commands.size() == m;
+    for (size_t k = 0; same && k < m; ++k) same = same_command_bits(back.value->commands[k], now[k]);
+    return same ? out : to_seq_text(now);
+}
+
 }  // namespace traverse

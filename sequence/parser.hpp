@@ -41,6 +41,16 @@ Loaded<Sequence> parse_sequence(std::string_view text, const std::string& file,
 // Writes commands back as `.seq` text (round-trips through parse_sequence).
 std::string to_seq_text(const std::vector<Command>& commands);
 
+// Writes `now` as .seq text keeping what the driver wrote in `source` (the
+// text `was` was parsed from): the lines before the first command, comment
+// and blank lines before a command (they go with it), each command's line
+// as written (its own `#` comment too) while the command is still in `now`
+// (matched in order: the longest common subsequence), and the lines after
+// the last. New or changed commands get their canonical text; a deleted
+// command's lines go with it. The text parses back to `now` bit for bit
+// (checked; failing that, the canonical text of `now`).
+std::string to_seq_text_keeping(std::string_view source, const Sequence& was, const std::vector<Command>& now);
+
 // A command's canonical text: the keyword in capitals, parameters in a fixed
 // order, numbers in their shortest form that parses back to the same double
 // ("ARC length=2.5 radius=-4", "TURN by=-30"), so parsing the canonical text

@@ -1166,3 +1166,71 @@ TEST(EditorSession, SavedScenarioKeepsTheGoalWithItsHeading) {
     EXPECT_NEAR(rad_to_deg(*t.scenario().goal->yaw_rad), 90.0, 1e-9);
     EXPECT_NEAR(rad_to_deg(t.scenario().goal->yaw_tolerance_rad), 5.0, 1e-9);
 }
+
+// What a driver wrote in a .seq file is theirs: opened and saved back
+// unedited it is the same text (an absolute heading of 270.25 stays 270.25,
+// not -89.75 through a wrap, nor 68.13499999999999 through radians; the
+// comments stay); after edits the commands still there keep their lines and
+// comments, and a deleted command's line goes with it.
+TEST(EditorSession, AnOpenedSequenceIsSavedAsWrittenWithItsComments) {
+    Site site;
+    ASSERT_TRUE(site.ok());
+    const std::string source = "# tomorrow's drive\nTURN heading=270.25  # face west\n\n# second leg\nARC length=1.50\n"
+                               "TURN heading=68.135\n# end\n";
+    Session s;
+    open_and_wait(s, site.scenario(source));
+    ASSERT_TRUE(s.apply(save_action("sequence", site.path("same.seq"))).ok);
+    EXPECT_EQ(text_of(site.path("same.seq")), source);
+    ASSERT_TRUE(s.apply(append_action(arc_command(2.0))).ok);
+    ASSERT_TRUE(s.apply(delete_action(1)).ok);
+    ASSERT_TRUE(s.apply(save_action("sequence", site.path("edited.seq"))).ok);
+    EXPECT_EQ(text_of(site.path("edited.seq")),
+              "# tomorrow's drive\n\n# second leg\nARC length=1.50\nTURN heading=68.135\nARC length=2\n# end\n");
+    // And the commands are the session's, bit for bit.
+    Loaded<Sequence> back = parse_sequence(text_of(site.path("edited.seq")), "edited");
+    ASSERT_TRUE(back.ok());
+    ASSERT_EQ(back.value->commands.size(), s.commands().size());
+    for (size_t k = 0; k < s.commands().size(); ++k)
+        EXPECT_EQ(canonical_text(back.value->commands[k]), canonical_text(s.commands()[k]));
+    // A comment typed in the text view is kept too.
+    ASSERT_TRUE(s.apply(text_action("# typed\nARC length=3\n")).ok);
+    EXPECT_EQ(s.sequence_text(), "# typed\nARC length=3\n");
+}
+
+// A script run twice (a fresh session each time) saves over what its first
+// run saved; saved over the scenario it was opened from, a scenario keeps
+// its own files (no X.seq beside an unreferenced drive.seq); a file named by
+// `save sequence` that the session did not write is replaced as asked, and
+// the log says so.
+TEST(EditorSession, SavesOverAnEarlierRunAndOverTheOpenedScenarioKeepItsFiles) {
+    Site site;
+    ASSERT_TRUE(site.ok());
+    site.rock_zone();
+    site.write("drive.seq", "# legs\nARC length=1\n");
+    const std::string scenario = site.write(
+        "plan.json", R"({"terrain": "plane.dem.json", "rover": "mer", "sequence": "drive.seq", "keepout": "keepout.geojson", )"
+                     R"("start": {"x": 0, "y": 0, "yaw_deg": 0}})");
+    for (int run = 0; run < 2; ++run) {
+        SCOPED_TRACE(run);
+        Session s;
+        open_and_wait(s, scenario);
+        const ActionResult r = s.apply(save_action("session", site.path("out/day.session.json")));
+        EXPECT_TRUE(r.ok) << r.message;
+    }
+    Session s;
+    open_and_wait(s, scenario);
+    ASSERT_TRUE(s.apply(append_action(turn_command(10, false))).ok);
+    ASSERT_TRUE(s.apply(save_action("scenario", scenario)).ok);
+    const nlohmann::json j = nlohmann::json::parse(text_of(scenario));
+    EXPECT_EQ(j["sequence"], "drive.seq");
+    EXPECT_EQ(j["keepout"], "keepout.geojson");
+    EXPECT_EQ(text_of(site.path("drive.seq")), "# legs\nARC length=1\nTURN by=10\n");
+    EXPECT_FALSE(fs::exists(site.path("plan.seq")));
+    EXPECT_FALSE(fs::exists(site.path("plan.keepout.geojson")));
+
+    const std::string theirs = site.write("theirs.seq", "ARC length=9\n");
+    ASSERT_TRUE(s.apply(save_action("sequence", theirs)).ok);
+    bool said = false;
+    for (const auto& l : s.log()) said = said || l.text.find("replaced " + theirs) != std::string::npos;
+    EXPECT_TRUE(said);
+}

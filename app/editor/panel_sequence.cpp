@@ -163,7 +163,7 @@ void draw_sequence_panel(EditorGui& gui, Session& s) {
         const bool blank = ui.seq_buffer.find_first_not_of(" \t\r\n") == std::string::npos;
         if (p.ok() || blank) {
             ui.seq_error.clear();
-            if (blank ? !s.commands().empty() : to_seq_text(p.value->commands) != s.sequence_text()) {
+            if (blank ? !s.commands().empty() : ui.seq_buffer != s.sequence_text()) {  // comments typed are kept too
                 Action a;
                 a.kind = Action::Kind::Text;
                 a.text = ui.seq_buffer;

@@ -334,7 +334,9 @@ bool Session::result_is_current() const { return result_ && result_->generation 
 
 bool Session::slip_shown() const { return result_ && result_->slip != nullptr; }
 
-std::string Session::sequence_text() const { return to_seq_text(doc_.commands); }
+std::string Session::sequence_text() const {
+    return to_seq_text_keeping(doc_.seq_source, doc_.seq_parsed, doc_.commands);
+}
 
 bool Session::busy() const {
     return has_world() && (!rehearser_->idle() || !result_is_current() || investigation_.running);
@@ -486,6 +488,11 @@ ActionResult Session::open(const std::string& path) {
     d.terrain_path = world.scenario.terrain_path;
     d.terrain = std::make_shared<const Terrain>(std::move(*world.terrain));
     d.commands = world.sequence.commands;
+    if (Loaded<std::string> text = read_text_file(world.scenario.sequence_path); text.ok())
+        if (Loaded<Sequence> seq = parse_sequence(*text.value, world.scenario.sequence_path); seq.ok()) {
+            d.seq_source = *text.value;
+            d.seq_parsed = *seq.value;
+        }
     d.keepout = world.keepout;
     d.keepin = world.keepin;
     doc_ = std::move(d);
@@ -523,6 +530,8 @@ ActionResult Session::load(const std::string& what, const std::string& path) {
         Loaded<Sequence> seq = parse_sequence(*text.value, path);
         if (!seq.ok()) return fail(errors_text(seq.errors));
         d.commands = seq.value->commands;
+        d.seq_source = *text.value;
+        d.seq_parsed = *seq.value;
     } else if (what == "keepout") {
         Loaded<std::vector<Zone>> z = load_zones(path, "name");
         for (const Diagnostic& g : z.warnings) log_.push_back({LogLine::Level::Warning, format(g)});
@@ -590,19 +599,34 @@ ActionResult Session::save(const std::string& what, const std::string& path) {
     if (job_ && job_->is_fit && investigation_.running) finish_investigation();
     std::string err;
     {
-        std::error_code ec;  // a missing folder is made, as for screenshots
+        std::error_code ec;  // a missing folder is made, as for screenshots, and said (a typo'd folder shows)
         const fs::path parent = fs::path(path).parent_path();
-        if (!parent.empty()) fs::create_directories(parent, ec);
+        if (!parent.empty() && !fs::exists(parent, ec) && fs::create_directories(parent, ec))
+            log_.push_back({LogLine::Level::Info, "save " + what + ": made the folder " + parent.string()});
     }
     if ((what == "scenario" || what == "session") && !doc_.slip && !doc_.model.effects.empty())
         log_.push_back({LogLine::Level::Warning,
                         "save " + what + ": slip is off in the editor, but the model is saved with the scenario: "
                         "traverse rehearse uses it unless given --no-slip"});
     std::vector<std::string> wrote;  // the files this save writes
+    auto say_replaced = [&] {  // a file named by the save is replaced as asked; said when it was not this session's
+        std::error_code ec;
+        const std::string c = fs::weakly_canonical(fs::absolute(path, ec), ec).string();
+        bool own = std::find(written_.begin(), written_.end(), c) != written_.end();
+        for (const std::string* f : {&scenario_.sequence_path, &scenario_.model_path})
+            own = own || (!f->empty() && fs::weakly_canonical(fs::absolute(*f, ec), ec).string() == c);
+        if (fs::exists(path, ec) && !own)
+            log_.push_back({LogLine::Level::Warning, "save " + what + ": replaced " + path + ", which this session had not written"});
+    };
     if (what == "sequence") {
+        if (doc_.commands.empty())
+            log_.push_back({LogLine::Level::Warning, "save sequence: the sequence holds no command; traverse rehearse "
+                                                     "and check refuse an empty one"});
+        say_replaced();
         err = write_text_file(path, sequence_text());
         wrote.push_back(path);
     } else if (what == "model") {
+        say_replaced();
         err = write_model(path);
         wrote.push_back(path);
     } else if (what == "scenario" || what == "session") {
@@ -619,24 +643,56 @@ ActionResult Session::save(const std::string& what, const std::string& path) {
         const fs::path folder = given.parent_path().empty() ? fs::path(".") : given.parent_path();
         const fs::path file = what == "session" ? folder / (base + ".scenario.json") : given;
         const std::string stem = base;
-        // The files named after X are the session's: one that exists and is
-        // neither what this session was opened from nor what it saved before
-        // is someone else's (a hand-written X.seq): refused, not replaced.
+        std::error_code cec;
+        auto canon = [&](const std::string& f) { return fs::weakly_canonical(fs::absolute(f, cec), cec).string(); };
+        // Where the sequence, keep-out zones and model go: X.seq, ... beside
+        // the scenario; but saved over the scenario it was opened from, to
+        // that scenario's own files (its references stay as they were, and
+        // nothing is left behind unreferenced).
+        const bool in_place = !scenario_.file.empty() && canon(file.string()) == canon(scenario_.file);
+        auto companion = [&](const std::string& own_path, const char* ext) {
+            return in_place && !own_path.empty() ? fs::path(own_path) : folder / (stem + ext);
+        };
+        const fs::path seq_file = companion(scenario_.sequence_path, ".seq");
+        const fs::path ko_file = companion(scenario_.keepout_path, ".keepout.geojson");
+        const fs::path mo_file = companion(scenario_.model_path, ".model.json");
+        // The files saved beside X are the session's: one that exists and is
+        // neither what this session was opened from, nor what it saved before,
+        // nor what the scenario file being replaced names (an earlier save of
+        // X, by this editor or a script run before) is someone else's (a
+        // hand-written X.seq): refused, not replaced.
         {
-            std::error_code ec;
-            auto canon = [&](const std::string& f) { return fs::weakly_canonical(fs::absolute(f, ec), ec).string(); };
             std::vector<std::string> own = written_;
             for (const std::string* f : {&scenario_.file, &scenario_.sequence_path, &scenario_.keepout_path,
                                          &scenario_.model_path, &session_path_})
                 if (!f->empty()) own.push_back(canon(*f));
-            std::vector<std::pair<fs::path, const char*>> derived = {{folder / (stem + ".seq"), "sequence"}};
+            auto own_refs = [&](const fs::path& json_file, std::initializer_list<const char*> keys) {
+                if (!fs::is_regular_file(json_file, cec)) return;
+                const Loaded<std::string> text = read_text_file(json_file.string(), 4u << 20);
+                if (!text.ok()) return;
+                const Json j = Json::parse(*text.value, nullptr, false);
+                if (!j.is_object()) return;
+                for (const char* k : keys)
+                    if (j.contains(k) && j[k].is_string()) own.push_back(canon((json_file.parent_path() / j[k].get<std::string>()).string()));
+            };
+            own_refs(file, {"sequence", "keepout", "model"});
+            if (what == "session") {
+                own_refs(given, {"scenario"});
+                if (fs::exists(given, cec) && std::find(own.begin(), own.end(), canon(file.string())) != own.end())
+                    own.push_back(canon(given.string()));
+            }
+            std::vector<std::pair<fs::path, const char*>> derived = {{seq_file, "sequence"}};
             if (what == "session") derived.push_back({file, "scenario"});
-            if (!doc_.keepout.empty()) derived.push_back({folder / (stem + ".keepout.geojson"), "keep-out zones"});
-            if (!doc_.model.effects.empty()) derived.push_back({folder / (stem + ".model.json"), "model"});
+            if (!doc_.keepout.empty()) derived.push_back({ko_file, "keep-out zones"});
+            if (!doc_.model.effects.empty()) derived.push_back({mo_file, "model"});
             for (const auto& [f, role] : derived)
-                if (fs::exists(f, ec) && std::find(own.begin(), own.end(), canon(f.string())) == own.end())
+                if (fs::exists(f, cec) && std::find(own.begin(), own.end(), canon(f.string())) == own.end())
                     return fail("save " + what + " " + path + ": " + f.string() + " exists and is not this session's; the " +
                                 role + " saved with it would replace it. Save under another name, or remove that file");
+            // The file named is replaced as asked; say so when it was not this session's.
+            if (fs::exists(given, cec) && std::find(own.begin(), own.end(), canon(given.string())) == own.end())
+                log_.push_back({LogLine::Level::Warning, "save " + what + ": replaced " + given.string() +
+                                                             ", which this session had not written"});
         }
         Json s;
         s["terrain"] = relative_to(doc_.terrain_path, folder);
@@ -645,21 +701,18 @@ ActionResult Session::save(const std::string& what, const std::string& path) {
         // The heading as it was typed: 60 degrees read and written back is
         // 59.99999999999999 through radians; nine decimals are a nanodegree.
         s["start"] = {{"x", start_.x_m}, {"y", start_.y_m}, {"yaw_deg", std::round(rad_to_deg(start_.yaw_rad) * 1e9) / 1e9}};
-        const std::string seq = stem + ".seq";
-        s["sequence"] = seq;
-        err = write_text_file((folder / seq).string(), sequence_text());
-        wrote.push_back((folder / seq).string());
+        s["sequence"] = relative_to(seq_file.string(), folder);
+        err = write_text_file(seq_file.string(), sequence_text());
+        wrote.push_back(seq_file.string());
         if (err.empty() && !doc_.keepout.empty()) {
-            const std::string ko = stem + ".keepout.geojson";
-            s["keepout"] = ko;
-            err = write_text_file((folder / ko).string(), zones_geojson_text(doc_.keepout, "name"));
-            wrote.push_back((folder / ko).string());
+            s["keepout"] = relative_to(ko_file.string(), folder);
+            err = write_text_file(ko_file.string(), zones_geojson_text(doc_.keepout, "name"));
+            wrote.push_back(ko_file.string());
         }
         if (err.empty() && !doc_.model.effects.empty()) {
-            const std::string mo = stem + ".model.json";
-            s["model"] = mo;
-            err = write_model((folder / mo).string());
-            wrote.push_back((folder / mo).string());
+            s["model"] = relative_to(mo_file.string(), folder);
+            err = write_model(mo_file.string());
+            wrote.push_back(mo_file.string());
         }
         if (!doc_.materials_path.empty()) s["materials"] = relative_to(doc_.materials_path, folder);
         if (!scenario_.keepin_path.empty()) s["keepin"] = relative_to(scenario_.keepin_path, folder);
@@ -859,6 +912,8 @@ ActionResult Session::edit_document(const Action& a, Document& d) {
         }
         if (blank) {
             d.commands.clear();
+            d.seq_source = a.text;
+            d.seq_parsed = {};
             return {};
         }
         Loaded<Sequence> s = parse_sequence(a.text, "sequence text");
@@ -868,6 +923,8 @@ ActionResult Session::edit_document(const Action& a, Document& d) {
             return {false, msg};
         }
         d.commands = s.value->commands;
+        d.seq_source = a.text;
+        d.seq_parsed = *s.value;
         return {};
     }
     case Action::Kind::Goto: {
@@ -1150,6 +1207,15 @@ ActionResult Session::apply(const Action& a) {
     Document d = doc_;
     ActionResult r = edit_document(a, d);
     if (!r.ok) return fail(r.message);
+    // What the sequence's reader warns of, said here too (a typed sequence gets it from the parser).
+    if (a.kind == K::Append || a.kind == K::Insert || a.kind == K::Edit || a.kind == K::Text) {
+        int zero = 0;
+        for (const Command& c : d.commands) zero += c.kind == Command::Kind::Arc && c.length_m == 0.0;
+        int before = 0;
+        for (const Command& c : doc_.commands) before += c.kind == Command::Kind::Arc && c.length_m == 0.0;
+        if (zero > before)
+            log_.push_back({LogLine::Level::Warning, "ARC length=0 drives nowhere; remove the command or give its length"});
+    }
     commit(std::move(d), a.merge_key);
     return r;
 }

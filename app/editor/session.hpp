@@ -23,6 +23,7 @@
 #include "assets/scenario_io.hpp"
 #include "assets/telemetry_io.hpp"
 #include "render/scene.hpp"
+#include "sequence/parser.hpp"
 #include "sim/diagnose.hpp"
 #include "sim/effects.hpp"
 #include "sim/fit.hpp"
@@ -44,6 +45,11 @@ struct Document {
     std::shared_ptr<const Terrain> terrain;     // materials included
     std::shared_ptr<const RoverModel> rover;
     std::vector<Command> commands;
+    // The .seq text the commands were last read or typed from, and what it
+    // parsed to: its comments and spellings are written back with the
+    // commands that are still there (to_seq_text_keeping).
+    std::string seq_source;
+    Sequence seq_parsed;
     std::vector<Zone> keepout;
     std::vector<Zone> keepin;  // the scenario's keep-in corridors: drawn, not edited
     ModelSpec model;                            // the effects switched on
