@@ -547,6 +547,51 @@ FitResult fit_model(const ModelSpec& spec, const std::vector<std::string>& free,
         x[j] = std::clamp(x[j], b.lower, b.upper);
     }
 
+    // Parameters the drives cannot tell apart (their columns of the Jacobian
+    // at the start are parallel: three wheels of one side, k0 and k1 * x with
+    // x constant): only their combination is learnt. All of them free, the
+    // fit's covariance is singular and nothing would be kept; so each that
+    // adds nothing to those before it (a pivoted QR of the columns, each
+    // scaled to unit length) is held at its value, and the others carry the
+    // combination.
+    std::vector<char> held(n, 0);
+    if (n >= 2 && e.rows() > 0) {
+        bool ok0 = false;
+        const Eigen::MatrixXd J0 = e.jacobian_at(x.data(), &ok0);
+        if (ok0) {
+            std::vector<int> live;
+            for (size_t j = 0; j < n; ++j)
+                if (J0.col(Eigen::Index(j)).norm() * e.steps()[j] * 1e3 > 1e-3) live.push_back(int(j));
+            if (live.size() >= 2) {
+                Eigen::MatrixXd U(J0.rows(), Eigen::Index(live.size()));
+                for (size_t k = 0; k < live.size(); ++k) U.col(Eigen::Index(k)) = J0.col(live[k]).normalized();
+                Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qr(U);
+                qr.setThreshold(1e-5);
+                const Eigen::Index rank = qr.rank();
+                if (rank < Eigen::Index(live.size())) {
+                    std::vector<int> kept;
+                    for (Eigen::Index k = 0; k < rank; ++k) kept.push_back(live[size_t(qr.colsPermutation().indices()(k))]);
+                    std::sort(kept.begin(), kept.end());
+                    Eigen::MatrixXd K(J0.rows(), Eigen::Index(kept.size()));
+                    for (size_t k = 0; k < kept.size(); ++k) K.col(Eigen::Index(k)) = J0.col(kept[k]).normalized();
+                    for (Eigen::Index k = rank; k < Eigen::Index(live.size()); ++k) {
+                        const int j = live[size_t(qr.colsPermutation().indices()(k))];
+                        held[size_t(j)] = 1;
+                        // Which of the kept ones it moves with.
+                        const Eigen::VectorXd c = K.colPivHouseholderQr().solve(J0.col(j).normalized());
+                        std::string with;
+                        for (size_t k2 = 0; k2 < kept.size(); ++k2)
+                            if (std::abs(c(Eigen::Index(k2))) > 1e-3)
+                                with += (with.empty() ? "" : ", ") + reports[size_t(kept[k2])].name;
+                        reports[size_t(j)].identifiable = false;
+                        reports[size_t(j)].note = "the drives cannot separate it from " + (with.empty() ? "the others" : with) +
+                                                  ": it is held and they carry the combination";
+                    }
+                }
+            }
+        }
+    }
+
     if (n > 0 && e.rows() > 0) {
         ceres::Problem::Options po;
         po.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
@@ -558,6 +603,11 @@ FitResult fit_model(const ModelSpec& spec, const std::vector<std::string>& free,
             if (std::isfinite(reports[j].upper)) problem.SetParameterUpperBound(x.data(), int(j), reports[j].upper);
         }
         for (size_t i = 0; i < e.rows(); ++i) problem.AddResidualBlock(new RowCost(e, i), &loss, x.data());
+        std::vector<int> constant;
+        for (size_t j = 0; j < n; ++j)
+            if (held[j]) constant.push_back(int(j));
+        if (!constant.empty())
+            problem.SetManifold(x.data(), new ceres::SubsetManifold(int(n), constant));
         ceres::Solver::Options so;
         so.linear_solver_type = ceres::DENSE_QR;
         so.max_num_iterations = opt.max_iterations;
@@ -618,6 +668,7 @@ FitResult fit_model(const ModelSpec& spec, const std::vector<std::string>& free,
             std::vector<int> ident;
             for (size_t j = 0; j < n; ++j) {
                 const double col = J.col(Eigen::Index(j)).norm() * e.steps()[j] * 1e3;  // response to one "scale"
+                if (held[j]) continue;  // said above
                 if (!(col > 1e-3)) {
                     reports[j].identifiable = false;
                     reports[j].note = "changing it does not change the predicted path on these drives";

@@ -189,6 +189,37 @@ TEST(Fit, SaysWhatTheDriveCannotTell) {
     EXPECT_NE(f.warnings.back().find("not identifiable"), std::string::npos);
 }
 
+// Two wheels of one side slipping move a straight drive alike: the drive
+// learns their combination, not each. The fit holds one of each pair at its
+// value and fits the other (all free, the covariance is singular; the old fit
+// then kept nothing and reported the error unchanged as converged).
+TEST(Fit, ParametersTheDrivesCannotTellApartAreHeldAndTheirCombinationFitted) {
+    const Terrain t = build_or_die(tilted_plane(0.0, 0.0, 24, 0.25));
+    const RoverModel rover = builtin_mer();
+    const std::vector<Command> cmds = {arc_command(9.0)};
+    const ModelSpec truth = one_effect("wheel_slip", {{"alpha", 0.0}, {"s_lf", 0.1}, {"s_lm", 0.1}, {"s_lr", 0.1},
+                                                      {"s_rf", 0.1}, {"s_rm", 0.1}, {"s_rr", 0.1}});
+    const Rehearsal r = drive_with(rover, t, cmds, {-5, 0, 0}, &truth);
+    FitDrive d{"straight", &rover, &t, cmds, {-5, 0, 0}, measure(r, 10, 0.005, 0.1, 4)};
+    const ModelSpec start = one_effect("wheel_slip", {{"alpha", 0.0}});
+    const FitResult f = fit_model(start, {"wheel_slip.s_lf", "wheel_slip.s_lm", "wheel_slip.s_rf", "wheel_slip.s_rm"},
+                                  {d}, FitOptions{});
+    ASSERT_EQ(f.params.size(), 4u);
+    EXPECT_GT(f.before.overall.position_m.rms, 0.3) << "10 % slip over 9 m";
+    EXPECT_LT(f.after.overall.position_m.rms, 0.02) << "the combination is fitted";
+    int held = 0;
+    for (const ParamReport& p : f.params)
+        if (!p.identifiable) {
+            ++held;
+            EXPECT_EQ(p.value, 0.0) << p.name << " is held at its value";
+            EXPECT_NE(p.note.find("cannot separate"), std::string::npos) << p.note;
+        } else {
+            EXPECT_GT(p.value, 0.0) << p.name;
+        }
+    EXPECT_GE(held, 1);
+    EXPECT_LE(held, 3);
+}
+
 TEST(Fit, AnOutlierAKilometreAwayDoesNotMoveTheFit) {
     const Terrain t = build_or_die(tilted_plane(0.0, 0.0, 20, 0.25));
     const RoverModel rover = builtin_mer();
