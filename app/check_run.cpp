@@ -134,6 +134,7 @@ std::optional<CheckRun> run_check(const CheckArgs& a) {
     WorldOptions wo;
     wo.frame = run.frame;
     wo.quiet = a.quiet;
+    wo.draws = false;
     std::optional<World> w = load_world(a.scenario, wo);
     if (!w) return std::nullopt;
     run.world = std::move(*w);

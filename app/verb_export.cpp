@@ -220,7 +220,8 @@ int run_export(const ExportArgs& a) {
         return 2;
     }
     if (!a.check.quiet)
-        std::printf("wrote %s (%zu commands, %zu inputs hashed, %s%s) and %s\n", a.out.c_str(), r.commands.size(),
+        std::printf("wrote %s (%zu command%s, %zu inputs hashed, %s%s) and %s\n", a.out.c_str(), r.commands.size(),
+                    r.commands.size() == 1 ? "" : "s",
                     r.inputs.size(), run->passed ? "every check passed" : "FORCED past failed checks",
                     run->model ? ", with and without slip" : "", geojson.c_str());
     return 0;

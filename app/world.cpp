@@ -190,14 +190,22 @@ Loaded<World> load_world_diagnosed(const std::string& scenario_path, const World
 
 std::optional<World> load_world(const std::string& scenario_path, const WorldOptions& opt) {
     Loaded<World> w = load_world_diagnosed(scenario_path, opt);
+    if (!opt.draws)  // the URDF importer's words for a visual mesh it could not find
+        std::erase_if(w.warnings, [](const Diagnostic& d) {
+            return d.message.find("mesh not found (link ") == 0 || d.message.find("visual meshes was found") != std::string::npos;
+        });
     print_diagnostics(w.warnings, "warning");
     if (!w.ok()) {
         print_diagnostics(w.errors);
         return std::nullopt;
     }
-    if (!opt.quiet)  // what an importer assumed (a URDF's limits, rates, ...)
-        for (const std::string& n : w.value->rover.notes)
+    const std::vector<std::string>& notes = w.value->rover.notes;
+    if (!opt.quiet && opt.draws)  // what an importer assumed (a URDF's limits, rates, ...)
+        for (const std::string& n : notes)
             std::fprintf(stderr, "note: %s: assumed: %s\n", w.value->scenario.rover.c_str(), n.c_str());
+    else if (!opt.quiet && !notes.empty())
+        std::fprintf(stderr, "note: %s: %zu value%s assumed where the file gives none (traverse rehearse lists them)\n",
+                     w.value->scenario.rover.c_str(), notes.size(), notes.size() == 1 ? "" : "s");
     return std::move(*w.value);
 }
 

@@ -26,6 +26,10 @@ struct World {
 struct WorldOptions {
     FrameConvention frame = FrameConvention::Site;
     bool quiet = false;
+    // The verb draws the rover (render, rehearse's picture). When it does
+    // not (check, export), a visual mesh that is missing is not said, and
+    // what the importer assumed is one line.
+    bool draws = true;
 };
 
 // Loads the world, returning every problem as a value (the editor shows them).

@@ -244,12 +244,26 @@ Loaded<EffectSpec> effect_from_argument(const std::string& arg, const std::vecto
             return fail("the formula has no parameter to fit: write one, e.g. custom:" + e.target + "=k*curvature");
         // A misspelt variable would silently become a parameter: refuse a
         // parameter name a typing slip away from a variable.
+        // Nor a part of one: 'slope' for slope_along or slope_across.
         for (const std::string& p : params) {
-            if (p.size() < 4) continue;
-            for (const std::string& v : step_variable_names())
-                if (edit_distance(p, v) <= 2)
-                    return fail("'" + p + "' is not a variable; did you mean '" + v +
-                                "'? (a parameter of a custom formula needs a name unlike the variables, e.g. k)");
+            std::vector<std::string> like;
+            for (const std::string& v : step_variable_names()) {
+                bool near = p.size() >= 4 && edit_distance(p, v) <= 2;
+                near = near || (p.size() >= 3 && v.rfind(p, 0) == 0);
+                for (size_t b = 0; !near && b < v.size();) {  // a word of v ('_' between words)
+                    size_t e2 = v.find('_', b);
+                    if (e2 == std::string::npos) e2 = v.size();
+                    near = p.size() >= 3 && v.compare(b, e2 - b, p) == 0;
+                    b = e2 + 1;
+                }
+                if (near && std::find(like.begin(), like.end(), v) == like.end()) like.push_back(v);
+            }
+            if (like.empty()) continue;
+            std::string names;
+            for (size_t k = 0; k < like.size() && k < 4; ++k)
+                names += (k == 0 ? "'" : k + 1 == std::min<size_t>(like.size(), 4) ? "' or '" : "', '") + like[k];
+            return fail("'" + p + "' is not a variable; did you mean " + names +
+                        "'? (a parameter of a custom formula needs a name unlike the variables, e.g. k)");
         }
         for (const std::string& p : params) e.params.push_back({p, 0.0});
         e.effect = "custom";

@@ -156,6 +156,7 @@ namespace {
 constexpr double kOtherDriveM = 10.0;
 constexpr double kOtherHeadingDeg = 45.0;
 constexpr double kUnturnedProgress = 0.01;
+constexpr double kStartOffsetM = 0.1;  // a first pose this far from the start, unmoved, is said
 
 double telemetry_travel_m(const Telemetry& t) {
     double s = 0.0;
@@ -244,12 +245,35 @@ void validate_telemetry(const Telemetry& t, const TelemetryExpectations& expect,
                          "start's (" + fmt(yaw_off(alt_yaw_deg), "%.0f") + " degrees read in the other frame " +
                          "convention), before the rover has moved: is this the telemetry of another drive? Use this " +
                          "drive's telemetry, or set the scenario's start yaw_deg"});
-        } else if (d > tol) {
+        } else if (d <= tol && first.progress <= kUnturnedProgress && yaw_off(first.yaw_deg) > 30.0 &&
+                   yaw_off(alt_yaw_deg) < 10.0) {
+            // The positions are this convention's, the heading the other's (a
+            // compass heading in a site-frame log, or the other way round).
+            err.add({t.file, first.line, column_of(t, "yaw_deg"), "",
+                     "the first heading is " + fmt(yaw_off(first.yaw_deg), "%.0f") + " degrees from the scenario " +
+                         "start's before the rover has moved, but " + fmt(yaw_off(alt_yaw_deg), "%.0f") +
+                         " degrees read " +
+                         (other == FrameConvention::Mer
+                              ? "as a compass heading (clockwise from north), while x and y read as the site frame's: "
+                                "the yaw column looks like a compass heading; the site frame's yaw_deg is "
+                                "counter-clockwise from east (yaw_deg = 90 - heading)"
+                              : "counter-clockwise from east, while x and y read as MER's frame: the yaw column looks "
+                                "like the site frame's yaw; MER's heading is clockwise from north (heading = 90 - "
+                                "yaw_deg)") +
+                         ". Convert the column, so that the positions and the heading are in one convention"});
+        } else if (d > tol ||
+                   (first.progress <= kUnturnedProgress && (d > kStartOffsetM || yaw_off(first.yaw_deg) > 5.0))) {
+            // Visual odometry starts from the start pose: an offset there is
+            // carried through every row's error.
+            std::string heading;
+            if (yaw_off(first.yaw_deg) > 5.0)
+                heading = ", and its heading " + fmt(yaw_off(first.yaw_deg), "%.0f") + " degrees from the start's";
             warnings.push_back({t.file, first.line, column_of(t, "x"), "",
                                 "the telemetry does not start at the scenario start: the first pose is " +
                                     fmt(d, "%.2f") + " m from " + start + " (and " + fmt(d_alt, "%.2f") +
-                                    " m read in the other frame convention); the comparison will carry that "
-                                    "offset"});
+                                    " m read in the other frame convention)" + heading +
+                                    "; the comparison will carry that offset (is the log relative to another "
+                                    "origin, or the scenario's start not where the drive began?)"});
         }
     }
     err.finish(t.file);

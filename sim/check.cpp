@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <cstdio>
 
 namespace traverse {
@@ -260,7 +261,11 @@ std::vector<RuleViolation> check_rehearsal(const Rehearsal& r, const CheckContex
         if (rules.tilt) {
             const double tilt_deg = rad_to_deg(tilt_rad(s.state));
             const auto tilt_text = [&](double first, double worst, const std::string& at) {
-                return "tilt " + fmt("%.1f", first) + " deg exceeds the " + fmt("%g", rules.max_tilt_deg) +
+                // Enough decimals to show it is beyond: 12.04 is not "12.0 exceeds 12".
+                std::string shown = fmt("%.1f", first);
+                for (int d = 2; d <= 4 && std::strtod(shown.c_str(), nullptr) <= rules.max_tilt_deg; ++d)
+                    shown = fmt(("%." + std::to_string(d) + "f").c_str(), first);
+                return "tilt " + shown + " deg exceeds the " + fmt("%g", rules.max_tilt_deg) +
                        " deg limit " + at + (worst > first + 0.05 ? " (up to " + fmt("%.1f", worst) + " deg in this command)" : "");
             };
             if (tilt_deg > rules.max_tilt_deg) {

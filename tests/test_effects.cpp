@@ -429,3 +429,30 @@ TEST(Effects, TheOrderInTheFileDoesNotChangeTheResult) {
     EXPECT_EQ(x.pose.y_m, y.pose.y_m);
     EXPECT_EQ(x.pose.yaw_rad, y.pose.yaw_rad);
 }
+
+namespace traverse {
+namespace {
+
+// `fit --add custom:TARGET=FORMULA` makes every name that is not a variable a
+// parameter to fit: a misspelt variable, or a part of one ('slope' for
+// slope_along), would be fitted as a constant that changes nothing. Refused
+// with the variables it looks like; a name unlike them is a parameter.
+TEST(Effects, ACustomFormulasParameterMayNotLookLikeAVariable) {
+    for (const char* bad : {"custom:yaw_rate=k*slope", "custom:yaw_rate=k*curvatur", "custom:along_rate=k*downslope"}) {
+        SCOPED_TRACE(bad);
+        const Loaded<EffectSpec> e = effect_from_argument(bad, {});
+        ASSERT_FALSE(e.ok());
+        EXPECT_NE(e.errors.front().message.find("is not a variable; did you mean"), std::string::npos)
+            << e.errors.front().message;
+    }
+    const Loaded<EffectSpec> s = effect_from_argument("custom:yaw_rate=k*slope", {});
+    EXPECT_NE(s.errors.front().message.find("'slope_along'"), std::string::npos) << s.errors.front().message;
+    const Loaded<EffectSpec> ok = effect_from_argument("custom:yaw_rate=k1 + gain*slope_across", {});
+    ASSERT_TRUE(ok.ok());
+    ASSERT_EQ(ok.value->params.size(), 2u);
+    EXPECT_EQ(ok.value->params[0].first, "k1");
+    EXPECT_EQ(ok.value->params[1].first, "gain");
+}
+
+}  // namespace
+}  // namespace traverse

@@ -325,6 +325,40 @@ TEST(TelemetryIo, FarFromTheStartInBothFramesIsAWarningThenAnError) {
         << all(t.errors);
 }
 
+// Positions in one convention, the heading in the other (a compass heading,
+// 90 - yaw, written in a site-frame log): at the start, before the rover has
+// moved, the heading is 30 or more degrees off but matches read the other
+// way. Every row's heading error would be wrong (and diagnose would fit
+// physics to it): refused, naming the column and the conversion.
+TEST(TelemetryIo, ACompassHeadingInASiteFrameLogIsRefusedAtTheStart) {
+    TelemetryExpectations e = drive_expectations();
+    e.start = Pose2{1.0, 2.0, deg_to_rad(20.0)};
+    // Heading 70 = 90 - 20 written at the start.
+    const auto t = parse_csv(kHeader + "0,0,0,1,2,0,0,0,70\n1,0,0.5,2,2.4,0,0,0,70\n", e);
+    EXPECT_TRUE(has(t.errors, "t.csv:2:9: the first heading is 50 degrees from the scenario start's before the rover has "
+                              "moved, but 0 degrees read as a compass heading"))
+        << all(t.errors);
+    EXPECT_TRUE(has(t.errors, "yaw_deg = 90 - heading")) << all(t.errors);
+    // Written as the site frame's yaw, it is read.
+    EXPECT_TRUE(parse_csv(kHeader + "0,0,0,1,2,0,0,0,20\n1,0,0.5,2,2.4,0,0,0,20\n", e).ok());
+}
+
+// Visual odometry starts from the start pose: a first row 0.4 m away (or
+// turned) before the rover has moved is an offset carried through every
+// row, warned; a centimetre is noise.
+TEST(TelemetryIo, AnOffsetAtTheStartIsWarned) {
+    TelemetryExpectations e = drive_expectations();
+    e.start = Pose2{1.4, 2.0, 0.0};
+    auto t = parse_csv(kHeader + kRows, e);
+    ASSERT_TRUE(t.ok()) << all(t.errors);
+    EXPECT_TRUE(has(t.warnings, "t.csv:2:4: the telemetry does not start at the scenario start: the first pose is 0.40 m"))
+        << all(t.warnings);
+    e.start = Pose2{1.01, 2.0, 0.0};
+    t = parse_csv(kHeader + kRows, e);
+    ASSERT_TRUE(t.ok()) << all(t.errors);
+    EXPECT_TRUE(t.warnings.empty()) << all(t.warnings);
+}
+
 TEST(TelemetryIo, ALogThatBeginsInALaterCommandIsNotCheckedAgainstTheStart) {
     TelemetryExpectations e = drive_expectations();
     e.start = Pose2{20.0, -5.0, 0.0};  // far from every row, in both conventions

@@ -134,3 +134,15 @@ TEST(Tidy, MaterialSlipWarningReachesRehearseAndRender) {
 }
 
 }  // namespace
+
+// check and export draw nothing: a URDF's missing visual meshes are not
+// theirs to report, and what the importer assumed is one line, so the
+// violations are not buried under twenty lines of notes.
+TEST(Tidy, CheckDoesNotReportTheRoversMeshesAndSumsUpItsAssumptions) {
+    const std::string m2020 = (kSource / "assets/data/scenarios/curiosity-path-m2020/scenario.json").string();
+    if (!fs::exists(kSource / "../shared/data/m2020-rsvp/m2020.urdf")) GTEST_SKIP() << "no M2020 URDF";
+    const CliRun r = run_cli("check " + m2020);
+    EXPECT_EQ(r.output.find("mesh not found"), std::string::npos) << r.output;
+    EXPECT_EQ(r.output.find("assumed:"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("values assumed where the file gives none"), std::string::npos) << r.output;
+}

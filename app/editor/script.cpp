@@ -36,7 +36,7 @@ const char* kind_name(Event::Kind k) {
 
 std::string session_summary(const Session& s) {
     if (!s.has_world()) return "no scenario open";
-    std::string out = std::to_string(s.commands().size()) + " commands";
+    std::string out = std::to_string(s.commands().size()) + (s.commands().size() == 1 ? " command" : " commands");
     const Rehearsal* r = s.current();
     if (!r || r->samples.empty()) return out + ", no rehearsal";
     const Sample& e = r->samples.back();

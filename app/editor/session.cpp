@@ -506,7 +506,8 @@ ActionResult Session::open(const std::string& path) {
     selected_ = 0;
     session_path_.clear();
     log_.push_back({LogLine::Level::Info, "opened " + fs::path(path).lexically_normal().string() + " (" + std::to_string(doc_.terrain->triangle_count()) +
-                                              " triangles, " + std::to_string(doc_.commands.size()) + " commands)"});
+                                              " triangles, " + std::to_string(doc_.commands.size()) + " command" +
+                                              (doc_.commands.size() == 1 ? "" : "s") + ")"});
     restart_rehearsal();
     if (!model_message.empty()) return fail(model_message + " (the scenario is open without its model)");
     return {};
