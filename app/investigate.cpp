@@ -278,6 +278,12 @@ Json metrics_json(const Comparison& c, const World& w, const Rehearsal& r, const
             outliers.push_back({{"row", a.row}, {"line", a.measured.line}, {"command", a.command},
                                 {"progress", a.progress}, {"error_m", a.position_m}});
     j["outliers"] = outliers;
+    Json jumps = Json::array();
+    for (const TelemetryJump& t : c.jumps)
+        jumps.push_back({{"row", c.rows[t.row].row}, {"line", c.rows[t.row].measured.line},
+                         {"command", c.rows[t.row].command}, {"jump_m", {t.jump_m.x(), t.jump_m.y()}},
+                         {"error_before_m", t.before_m}, {"error_after_m", t.after_m}});
+    j["jumps"] = jumps;
     Json unmatched = Json::array();
     for (size_t i : c.unmatched) unmatched.push_back(d.measured[i].line);
     j["unmatched_lines"] = unmatched;
@@ -646,6 +652,15 @@ void record_history(const std::string& history_path, const std::string& verb, co
     const std::string err = append_history(history_path, e);
     if (!err.empty()) std::fprintf(stderr, "warning: the history was not updated: %s\n", err.c_str());
     else if (!quiet) std::printf("history: %s\n", history_path.c_str());
+}
+
+void print_jumps(const Comparison& c, const std::string& telemetry) {
+    for (const TelemetryJump& j : c.jumps)
+        std::fprintf(stderr,
+                     "warning: %s:%d: the measured poses jump %.2f m here and stay (the error is %.2f m just before "
+                     "and %.2f m after): a visual-odometry re-localisation, or two logs joined? Every row after it "
+                     "carries the jump, and a fit bends the model towards it: cut the log here, or correct it\n",
+                     telemetry.c_str(), c.rows[j.row].measured.line, j.jump_m.norm(), j.before_m, j.after_m);
 }
 
 }  // namespace traverse

@@ -116,4 +116,8 @@ void record_history(const std::string& history_path, const std::string& verb, co
 // Telemetry rows as measured poses.
 std::vector<MeasuredPose> measured_poses(const struct Telemetry& t);
 
+// Warns of each step in the error that stays (Comparison::jumps), at its
+// line of `telemetry`.
+void print_jumps(const Comparison& c, const std::string& telemetry);
+
 }  // namespace traverse

@@ -127,6 +127,7 @@ int run_compare(const CompareArgs& a) {
                          "the map's framing and, by the robust loss, the fit\n",
                          a.drive.telemetry.c_str(), row.measured.line, row.departure_m, rad_to_deg(row.departure_rad),
                          row.position_m);
+    print_jumps(c, a.drive.telemetry);
     if (!c.unmatched.empty()) {
         std::fprintf(stderr, "warning: the model stopped before the measurements end: %zu rows (from %s:%d) are not "
                              "compared\n",

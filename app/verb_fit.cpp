@@ -83,6 +83,8 @@ int run_fit(const FitArgs& a) {
     // The residual weights: the measurement noise, estimated from the rows.
     Baseline b = rehearse_baseline(mc->spec, d->drives, o.rehearsal, o.threads);
     o.noise = b.noise;
+    for (size_t k = 0; k < b.comparisons.size() && k < d->telemetry_paths.size(); ++k)
+        print_jumps(b.comparisons[k], d->telemetry_paths[k]);
     const bool chatty = !a.drive.quiet && isatty(fileno(stderr));
     o.progress = [&](int it, double cost) {
         if (chatty) std::fprintf(stderr, "\rfitting: iteration %d, cost %.6g   ", it, cost);

@@ -212,6 +212,46 @@ Comparison compare(const Rehearsal& model, int commands, const std::vector<Measu
     const double sx = second_difference_sigma(ex), sy = second_difference_sigma(ey);
     c.noise.position_m = std::max(std::hypot(sx, sy), 1e-3);
     c.noise.heading_rad = std::max(second_difference_sigma(eh), deg_to_rad(0.01));
+
+    // Jumps: the error steps at one row and stays. A growing error moves a
+    // little every row (most of the step is not in one row); an outlier does
+    // not stay (and is left out here).
+    {
+        std::vector<size_t> in;
+        for (size_t i = 0; i < c.rows.size(); ++i)
+            if (!c.rows[i].outlier) in.push_back(i);
+        auto err = [&](size_t k) {
+            const AlignedRow& r = c.rows[in[k]];
+            return Vec2(r.measured.p_m.x() - r.model.p_m.x(), r.measured.p_m.y() - r.model.p_m.y());
+        };
+        const size_t w = size_t(std::max(2, o.jump_window));
+        const double floor_m = std::max(o.jump_sigmas * c.noise.position_m, o.jump_floor_m);
+        std::vector<double> gx, gy;
+        auto median_of = [&](size_t a, size_t b) {  // component-wise median of err over [a, b)
+            gx.clear();
+            gy.clear();
+            for (size_t k = a; k < b; ++k) {
+                gx.push_back(err(k).x());
+                gy.push_back(err(k).y());
+            }
+            return Vec2(median(gx), median(gy));
+        };
+        auto spread = [&](size_t a, size_t b, const Vec2& mid) {
+            double s2 = 0.0;
+            for (size_t k = a; k < b; ++k) s2 = std::max(s2, (err(k) - mid).norm());
+            return s2;
+        };
+        for (size_t i = w; i + w <= in.size(); ++i) {
+            const Vec2 before = median_of(i - w, i), after = median_of(i, i + w);
+            const Vec2 jump = after - before;
+            const double size = jump.norm();
+            if (!(size > floor_m)) continue;
+            if ((err(i) - err(i - 1)).dot(jump) < 0.7 * size * size) continue;  // spread over rows: growth
+            if (spread(i - w, i, before) > 0.3 * size || spread(i, i + w, after) > 0.3 * size) continue;
+            c.jumps.push_back({in[i], jump, before.norm(), after.norm()});
+            i += w - 1;
+        }
+    }
     return c;
 }
 

@@ -76,8 +76,19 @@ struct NoiseEstimate {
     double heading_rad = deg_to_rad(0.15);
 };
 
+// A step in the error that stays: at `row` (an index into Comparison::rows)
+// the measured poses jump by `jump_m` from the model's and stay there (a
+// visual-odometry re-localisation, or two logs joined). A model's error
+// neither jumps nor, after an outlier, stays.
+struct TelemetryJump {
+    size_t row = 0;
+    Vec2 jump_m{0, 0};  // site frame, the error after minus before
+    double before_m = 0.0, after_m = 0.0;  // the error's size just before and after
+};
+
 struct Comparison {
     std::vector<AlignedRow> rows;        // every row the model reached, outliers included
+    std::vector<TelemetryJump> jumps;    // steps of the error that stay (inlier rows only)
     std::vector<size_t> unmatched;       // measured rows after the rehearsal stopped
     std::vector<size_t> outliers;        // measured rows flagged as outliers
     ErrorStats overall;
@@ -92,6 +103,12 @@ struct CompareOptions {
     double outlier_floor_m = 0.10;
     double outlier_floor_rad = deg_to_rad(3.0);
     int outlier_window = 5;  // neighbours on each side
+    // A jump: the median error of the jump_window rows after a row minus that
+    // of the rows before is over max(jump_sigmas * noise, jump_floor_m), most
+    // of it (70 %) in that one row, each side within 30 % of it of its median.
+    int jump_window = 5;
+    double jump_sigmas = 10.0;
+    double jump_floor_m = 0.05;
 };
 
 Comparison compare(const Rehearsal& model, int commands, const std::vector<MeasuredPose>& measured,

@@ -144,6 +144,34 @@ TEST(Compare, ASteadilyGrowingErrorIsNoOutlierAtTheEnds) {
     EXPECT_NEAR(c.rows[40].departure_m, 1.0, 1e-6);
 }
 
+// A visual-odometry re-localisation: from one row on every measured pose is
+// 25 cm off and stays. It is one jump, at that row, of that size; a growing
+// error (4 cm a row) and a lone glitch are none.
+TEST(Compare, AStepInTheMeasurementsThatStaysIsOneJumpAtItsRow) {
+    const Terrain t = build_or_die(tilted_plane(0.0, 0.0, 20, 0.25));
+    const RoverModel rover = builtin_mer();
+    const Rehearsal r = drive_with(rover, t, {arc_command(8.0)}, {0, 0, 0}, nullptr);
+    std::vector<MeasuredPose> m = measure(r, 10, 0.007, 0.1, 5);
+    ASSERT_GT(m.size(), 60u);
+    Comparison c = compare(r, 1, m);
+    EXPECT_TRUE(c.jumps.empty());
+    std::vector<MeasuredPose> stepped = m;
+    for (size_t i = 37; i < stepped.size(); ++i) stepped[i].p_m += Vec3(0.15, -0.2, 0.0);
+    c = compare(r, 1, stepped);
+    ASSERT_EQ(c.jumps.size(), 1u);
+    EXPECT_EQ(c.rows[c.jumps[0].row].row, 37u);
+    EXPECT_NEAR(c.jumps[0].jump_m.norm(), 0.25, 0.02);
+    EXPECT_LT(c.jumps[0].before_m, 0.03);
+    EXPECT_NEAR(c.jumps[0].after_m, 0.25, 0.03);
+    EXPECT_TRUE(c.outliers.empty()) << "the rows after the step are not outliers: they agree with each other";
+    std::vector<MeasuredPose> growing = m;
+    for (size_t i = 0; i < growing.size(); ++i) growing[i].p_m.y() += 0.04 * double(i);
+    EXPECT_TRUE(compare(r, 1, growing).jumps.empty());
+    std::vector<MeasuredPose> glitch = m;
+    glitch[40].p_m.x() += 0.5;
+    EXPECT_TRUE(compare(r, 1, glitch).jumps.empty());
+}
+
 // The recovery law: a drive rehearsed with a known slide, measured with VO
 // noise, is fitted back to that slide from no slip.
 TEST(Fit, RecoversTheSlideThatMadeTheMeasurements) {
