@@ -368,3 +368,21 @@ TEST_F(EditorCli, LoadingARoverReRehearsesWithItAndUndoRestoresTheFirst) {
     EXPECT_EQ(z_back, z_mer);
     EXPECT_NE(slurp(p("m2020.json")).find("m2020.rover.json"), std::string::npos) << slurp(p("m2020.json"));
 }
+
+// A record made by traverse export opens in the editor as the scenario it
+// checked (the CLI's rehearse takes it too); once an input has changed since,
+// the editor still opens it and says which.
+TEST_F(EditorCli, AnExportedRecordOpensItsScenarioAndSaysWhatChangedSince) {
+    dir_.write("drive.seq", "ARC length=2\nTURN by=30\n");
+    const CliRun ex = traverse::testing_cli::run_traverse("export " + p("scenario.json") + " --out " + p("rec.json"));
+    ASSERT_EQ(ex.code, 0) << ex.output;
+    dir_.write("s.txt", "open rec.json\nexpect commands 2\nexpect end 2 0 0.02\n");
+    CliRun r = editor("--headless --script " + p("s.txt"));
+    EXPECT_EQ(r.code, 0) << r.output;
+    EXPECT_EQ(r.output.find("missing required field"), std::string::npos) << r.output;
+    dir_.write("drive.seq", "ARC length=2\nTURN by=35\n");
+    r = editor("--headless --script " + p("s.txt"));
+    EXPECT_EQ(r.code, 0) << r.output;
+    EXPECT_NE(r.output.find("sequence"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("the record no longer describes them"), std::string::npos) << r.output;
+}

@@ -147,6 +147,7 @@ int run_script(Session& session, const std::vector<ScriptStep>& steps, const std
         const bool next_expects_error = i + 1 < steps.size() && steps[i + 1].type == ScriptStep::Type::Expect &&
                                         steps[i + 1].expect.kind == Expectation::Kind::Error;
         std::string failure;  // a failed action's message
+        const size_t logged = session.log().size();
         switch (st.type) {
         case ScriptStep::Type::Do: {
             // A save saves what the steps before it made: a fit still running finishes first.
@@ -182,6 +183,12 @@ int run_script(Session& session, const std::vector<ScriptStep>& steps, const std
         }
         }
         if (host) host->after_step();
+        // What the step warned of (a file replaced, a command that drives
+        // nowhere, inputs changed since a record): the window shows it in its
+        // log, a script on stderr.
+        for (size_t k = logged; k < session.log().size(); ++k)
+            if (session.log()[k].level == LogLine::Level::Warning)
+                std::fprintf(err, "%swarning: %s\n", where.c_str(), session.log()[k].text.c_str());
         if (!failure.empty()) {
             std::fprintf(err, "%s%s\n", where.c_str(), failure.c_str());
             if (!next_expects_error) return 1;

@@ -5,12 +5,14 @@
 #include "app/investigate.hpp"  // measured_poses
 #include "app/world.hpp"
 #include "assets/json_util.hpp"
+#include "assets/sha256.hpp"
 #include "assets/model_io.hpp"
 #include "assets/rover_io.hpp"
 #include "assets/scenario_io.hpp"  // ring_self_crossing
 #include "assets/terrain_io.hpp"
 #include "assets/trajectory_io.hpp"
 #include "sequence/parser.hpp"
+#include "sequence/record.hpp"
 
 #include <algorithm>
 #include <atomic>
@@ -419,6 +421,43 @@ void Session::commit(Document d, const std::string& merge_key) {
 ActionResult Session::open(const std::string& path) {
     std::error_code ec;
     if (fs::is_directory(path, ec)) return fail(path + ": is a folder; open a scenario.json (or an editor session file)");
+    // A validated record (traverse export) names the scenario it checked:
+    // that is opened, with the model it was checked with, and what has
+    // changed since the record was made is said.
+    if (Loaded<Json> j = read_json_file(path); j.ok() && is_record(*j.value)) {
+        Loaded<std::string> text = read_text_file(path, 256u << 20);
+        Loaded<SequenceRecord> rec = text.ok() ? parse_record(*text.value, path) : Loaded<SequenceRecord>{};
+        if (!rec.ok()) {
+            std::string msg;
+            for (const Diagnostic& d : rec.errors) msg += (msg.empty() ? "" : "\n") + format(d);
+            return fail(msg.empty() ? path + ": cannot read the record" : msg);
+        }
+        const SequenceRecord& r = *rec.value;
+        if (r.frame != "site")
+            return fail(path + ": the record's inputs are in the " + r.frame + " frame convention; the editor works in "
+                        "the site frame (open a site-frame scenario)");
+        const std::string dir = directory_of(path);
+        ActionResult o = open(resolve_path(dir, r.scenario));
+        if (!o.ok) return fail(path + ": the record's scenario: " + o.message);
+        if (!r.model.empty() && !r.no_slip) {
+            ActionResult m = load("model", resolve_path(dir, r.model));
+            if (!m.ok) return fail(path + ": the record's model: " + m.message);
+            undo_.clear();
+        }
+        std::vector<std::string> changed;
+        for (const RecordInput& in : r.inputs) {
+            const std::optional<std::string> h = sha256_file(resolve_path(dir, in.path));
+            if (!h || *h != in.sha256) changed.push_back(in.role + " " + in.path + (h ? " (changed)" : " (missing)"));
+        }
+        std::string list;
+        for (const std::string& c : changed) list += (list.empty() ? "" : ", ") + c;
+        log_.push_back({changed.empty() ? LogLine::Level::Info : LogLine::Level::Warning,
+                        "opened the scenario of record " + path + " (exported " + r.created_utc + ", " +
+                            (r.passed ? "its checks passed" : "FORCED past failed checks") + ")" +
+                            (changed.empty() ? std::string("; its inputs are as recorded")
+                                             : "; since it was made: " + list + ": the record no longer describes them")});
+        return {};
+    }
     // An editor session file names its scenario and what else was open.
     if (Loaded<Json> j = read_json_file(path); j.ok() && j.value->is_object() && j.value->contains("traverse_editor_session")) {
         const Json& s = *j.value;
