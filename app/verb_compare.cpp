@@ -192,8 +192,9 @@ int run_compare(const CompareArgs& a) {
                 (worst < 0 || c.per_command[k].position_m.rms > c.per_command[size_t(worst)].position_m.rms))
                 worst = int(k);
         if (worst >= 0)
-            std::printf("largest error in command %d (%s): RMS %s\n", worst + 1,
-                        w.sequence.text[size_t(worst)].c_str(), cm(c.per_command[size_t(worst)].position_m.rms).c_str());
+            std::printf("largest error in command %d (%s; command %d in the telemetry, which counts from 0): RMS %s\n",
+                        worst + 1, w.sequence.text[size_t(worst)].c_str(), worst,
+                        cm(c.per_command[size_t(worst)].position_m.rms).c_str());
         std::printf("wrote %s/{metrics.json,aligned.csv,map.png,errors.png,growth.png,report.md}\n", a.out.c_str());
     }
     return c.unmatched.empty() ? 0 : 1;

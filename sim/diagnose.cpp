@@ -411,7 +411,13 @@ Diagnosis diagnose(const ModelSpec& current, const std::vector<FitDrive>& drives
         bool identifiable = false;
         for (const ParamReport& p : c.params) identifiable |= p.identifiable;
         if (!identifiable) {
-            out.skipped.push_back({c.effect, "it does not change the predicted path on these drives"});
+            // Named: an effect's other parameters may well change it (wheel_slip's per-wheel slips on flat ground).
+            std::string names;
+            for (const ParamReport& p : c.params)
+                names += (names.empty() ? "" : ", ") + p.name.substr(label.size() + 1);
+            out.skipped.push_back({c.effect, c.params.size() == 1
+                                                 ? "its parameter " + names + " does not change the predicted path on these drives"
+                                                 : "its parameters " + names + " do not change the predicted path on these drives"});
             continue;
         }
         c.rms_position_m = fr.after.overall.position_m.rms;

@@ -527,11 +527,10 @@ FitResult fit_model(const ModelSpec& spec, const std::vector<std::string>& free,
                 if (here == 0) continue;
                 where += (where.empty() ? "" : "; ") + std::to_string(here) + " of " +
                          (drives[d].name.empty() ? "drive " + std::to_string(d + 1) : drives[d].name) +
-                         (first_line > 0 ? " (from line " + std::to_string(first_line) + " of its telemetry)" : "");
+                         (first_line > 0 ? ", from line " + std::to_string(first_line) + " of its telemetry" : "");
             }
-            out.warnings.push_back(std::to_string(left_out) +
-                                   " measured rows lie beyond where the starting model stops (" + where +
-                                   "); they are left out of the fit");
+            out.warnings.push_back(std::to_string(left_out) + " measured rows lie beyond where the starting model stops: " +
+                                   where + "; they are left out of the fit");
         }
     }
     Evaluator e(spec, index, drives, opt);
