@@ -378,6 +378,28 @@ TEST(EditorSession, GotoOnASlopeDrivesTheSurfaceLengthAndStillReachesThePoint) {
     EXPECT_NEAR(e.y_m, 0.0, 0.02);
 }
 
+// With the model shown, the goto is what the shown drive needs: odometry that
+// reads 10 % long drives 0.9 of every ARC, so reaching a point 4.06 m of
+// surface away takes an ARC of 4.06 / 0.9 = 4.51 m. The legs are rehearsed
+// and corrected, so the drive ends on the point (within a millimetre or two).
+TEST(EditorSession, GotoWithTheModelShownEndsOnThePoint) {
+    Site site(std::tan(deg_to_rad(10.0)));
+    ASSERT_TRUE(site.ok());
+    Session s;
+    open_and_wait(s, site.scenario("TURN by=0\n", -2, 0, 0));
+    ASSERT_TRUE(s.apply(effect_on("odometry_scale", {{"scale", "0.9"}})).ok);
+    s.wait();
+    ASSERT_TRUE(s.slip_shown());
+    const Vec2 p(2.0, 0.7);
+    ASSERT_TRUE(s.apply(goto_action(p.x(), p.y())).ok);
+    ASSERT_EQ(s.commands().size(), 3u);
+    const double surface = std::hypot(4.0 / std::cos(deg_to_rad(10.0)), 0.7);  // about: the ramp rises along x only
+    EXPECT_NEAR(s.commands()[2].length_m, surface / 0.9, 0.03);
+    s.wait();
+    const Pose2 e = end_pose(*s.current());
+    EXPECT_NEAR(std::hypot(e.x_m - p.x(), e.y_m - p.y()), 0.0, 0.002);
+}
+
 // ---- undo / redo ---------------------------------------------------------------
 
 TEST(EditorSession, UndoAllTheWayRestoresTheOriginalAndRedoTheEdited) {

@@ -19,6 +19,7 @@
 #include <thread>
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <filesystem>
 #include <sstream>
 
@@ -829,6 +830,48 @@ std::vector<Command> Session::commands_to_reach(const Vec2& p_m, std::string* er
     // after 135 m; 0.001 degree misses a kilometre's end by 2 cm).
     Command turn = turn_command(std::round(heading_deg * 1000.0) / 1000.0, true);
     Command arc = arc_command(std::round(length * 1000.0) / 1000.0);
+    // Then corrected by rehearsing them as the session would (the chassis on
+    // the ground, the model when it is shown): the profile under the centre
+    // line is not what the wheels roll, and slip falls short. The TURN's
+    // heading is aimed from where the turn leaves the rover, the ARC's length
+    // moved by the miss along it; a few rounds bring it within a millimetre.
+    if (r && r->completed && r->command_start.size() == doc_.commands.size()) {
+        std::unique_ptr<EffectsModel> model;
+        RehearsalOptions opt;
+        if (slip_shown()) {
+            std::vector<EffectsError> errors;
+            model = EffectsModel::build(doc_.model, &errors);
+            if (model) {
+                model->bind(t.materials);
+                opt.effects = model.get();
+            }
+        }
+        std::vector<Command> cmds = doc_.commands;
+        cmds.push_back(turn);
+        cmds.push_back(arc);
+        double best_miss = std::numeric_limits<double>::infinity();
+        for (int round = 0; round < 5; ++round) {
+            const Rehearsal g = rehearse_from(*doc_.rover, t, cmds, *r, int(doc_.commands.size()), start_, opt);
+            if (!g.completed || g.samples.empty() || g.command_start.size() != cmds.size()) break;
+            const Pose2 turned = g.command_start.back().pose, end = g.samples.back().state.pose;
+            const Vec2 miss = p_m - Vec2(end.x_m, end.y_m);
+            if (miss.norm() < best_miss) {  // the best tried is kept
+                best_miss = miss.norm();
+                turn = cmds[cmds.size() - 2];
+                arc = cmds.back();
+            }
+            if (miss.norm() < 0.001) break;
+            const Vec2 aim = p_m - Vec2(turned.x_m, turned.y_m);
+            const Vec2 dir = Vec2(end.x_m - turned.x_m, end.y_m - turned.y_m).normalized();
+            if (!dir.allFinite() || aim.norm() < 0.01) break;
+            const double h = rad_to_deg(std::atan2(aim.y(), aim.x()));
+            const double len = cmds.back().length_m + miss.dot(dir) * cmds.back().length_m /
+                                                          std::max(0.01, Vec2(end.x_m - turned.x_m, end.y_m - turned.y_m).norm());
+            if (!(len > 0.0)) break;
+            cmds[cmds.size() - 2] = turn_command(std::round(h * 1000.0) / 1000.0, true);
+            cmds.back() = arc_command(std::round(len * 1000.0) / 1000.0);
+        }
+    }
     return {turn, arc};
 }
 
