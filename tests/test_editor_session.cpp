@@ -1250,6 +1250,18 @@ TEST(EditorSession, SavesOverAnEarlierRunAndOverTheOpenedScenarioKeepItsFiles) {
     EXPECT_FALSE(fs::exists(site.path("plan.seq")));
     EXPECT_FALSE(fs::exists(site.path("plan.keepout.geojson")));
 
+    // A terrain the scenario named by an absolute path keeps it.
+    const std::string abs = site.write(
+        "abs.json", R"({"terrain": ")" + site.path("plane.dem.json") +
+                        R"(", "rover": "mer", "sequence": "drive.seq", "start": {"x": 0, "y": 0, "yaw_deg": 0}})");
+    {
+        Session a;
+        open_and_wait(a, abs);
+        ASSERT_TRUE(a.apply(save_action("scenario", site.path("out/abs2.json"))).ok);
+        EXPECT_EQ(nlohmann::json::parse(text_of(site.path("out/abs2.json")))["terrain"], site.path("plane.dem.json"));
+        EXPECT_EQ(nlohmann::json::parse(text_of(site.path("out/abs2.json")))["sequence"], "abs2.seq");
+    }
+
     const std::string theirs = site.write("theirs.seq", "ARC length=9\n");
     ASSERT_TRUE(s.apply(save_action("sequence", theirs)).ok);
     bool said = false;

@@ -735,10 +735,23 @@ ActionResult Session::save(const std::string& what, const std::string& path) {
                 log_.push_back({LogLine::Level::Warning, "save " + what + ": replaced " + given.string() +
                                                              ", which this session had not written"});
         }
+        // A path the opened scenario wrote absolute stays absolute (a shared
+        // terrain named from anywhere); the others are relative to the new file.
+        Json opened = Json::object();
+        if (!scenario_.file.empty())
+            if (Loaded<std::string> text = read_text_file(scenario_.file, 4u << 20); text.ok())
+                if (Json j = Json::parse(*text.value, nullptr, false); j.is_object()) opened = j;
+        auto named = [&](const char* key, const std::string& resolved) {
+            if (opened.contains(key) && opened[key].is_string()) {
+                const fs::path was = opened[key].get<std::string>();
+                if (was.is_absolute() && canon(was.string()) == canon(resolved)) return was.string();
+            }
+            return relative_to(resolved, folder);
+        };
         Json s;
-        s["terrain"] = relative_to(doc_.terrain_path, folder);
+        s["terrain"] = named("terrain", doc_.terrain_path);
         std::error_code ec;
-        s["rover"] = fs::exists(doc_.rover_spec, ec) ? relative_to(doc_.rover_spec, folder) : doc_.rover_spec;
+        s["rover"] = fs::exists(doc_.rover_spec, ec) ? named("rover", doc_.rover_spec) : doc_.rover_spec;
         // The heading as it was typed: 60 degrees read and written back is
         // 59.99999999999999 through radians; nine decimals are a nanodegree.
         s["start"] = {{"x", start_.x_m}, {"y", start_.y_m}, {"yaw_deg", std::round(rad_to_deg(start_.yaw_rad) * 1e9) / 1e9}};
@@ -755,8 +768,8 @@ ActionResult Session::save(const std::string& what, const std::string& path) {
             err = write_model(mo_file.string());
             wrote.push_back(mo_file.string());
         }
-        if (!doc_.materials_path.empty()) s["materials"] = relative_to(doc_.materials_path, folder);
-        if (!scenario_.keepin_path.empty()) s["keepin"] = relative_to(scenario_.keepin_path, folder);
+        if (!doc_.materials_path.empty()) s["materials"] = named("materials", doc_.materials_path);
+        if (!scenario_.keepin_path.empty()) s["keepin"] = named("keepin", scenario_.keepin_path);
         if (scenario_.goal) {
             const Goal& g = *scenario_.goal;
             s["goal"] = {{"x", g.p_m.x()}, {"y", g.p_m.y()}, {"tolerance_m", g.tolerance_m}};
