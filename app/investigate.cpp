@@ -655,6 +655,22 @@ void record_history(const std::string& history_path, const std::string& verb, co
 }
 
 void print_jumps(const Comparison& c, const std::string& telemetry) {
+    if (!c.clustered.empty()) {
+        // Runs of lines, "401-403, 405-407".
+        std::string lines;
+        for (size_t k = 0; k < c.clustered.size();) {
+            size_t e = k;
+            while (e + 1 < c.clustered.size() && c.clustered[e + 1] == c.clustered[e] + 1) ++e;
+            const int a = c.rows[c.clustered[k]].measured.line, b = c.rows[c.clustered[e]].measured.line;
+            lines += (lines.empty() ? "" : ", ") + std::to_string(a) + (e > k ? "-" + std::to_string(b) : "");
+            k = e + 1;
+        }
+        std::fprintf(stderr,
+                     "warning: %s: %zu rows depart from their neighbours' errors as outliers would, but together "
+                     "(lines %s): the error changes fast there (a time lag between the log and the drive, in a "
+                     "turn? an effect at a command's start?); they are kept in the statistics and the fit\n",
+                     telemetry.c_str(), c.clustered.size(), lines.c_str());
+    }
     for (const TelemetryJump& j : c.jumps)
         std::fprintf(stderr,
                      "warning: %s:%d: the measured poses jump %.2f m here and stay (the error is %.2f m just before "

@@ -182,12 +182,30 @@ Comparison compare(const Rehearsal& model, int commands, const std::vector<Measu
         const double sp = 1.4826 * median(dev_p), sh = 1.4826 * median(dev_h);
         const double tp = std::max(o.outlier_sigmas * sp, o.outlier_floor_m);
         const double th = std::max(o.outlier_sigmas * sh, o.outlier_floor_rad);
+        std::vector<char> flag(size_t(n), 0);
+        for (int i = 0; i < n; ++i)
+            flag[size_t(i)] = !std::isfinite(dev_p[size_t(i)]) || dev_p[size_t(i)] > tp || dev_h[size_t(i)] > th;
+        // Many together are not glitches: three or more within eleven rows
+        // depart from their neighbours because the error itself changes
+        // fast there (a time lag in a turn, an effect at a command's start).
+        // They are kept, and listed as such.
+        std::vector<char> cluster(size_t(n), 0);
+        const int w = o.outlier_window;
+        for (int i = 0; i < n; ++i) {
+            if (!flag[size_t(i)]) continue;
+            int near = 0;
+            for (int k = std::max(0, i - w); k <= std::min(n - 1, i + w); ++k) near += flag[size_t(k)];
+            if (near >= o.outlier_cluster) cluster[size_t(i)] = 1;
+        }
         for (int i = 0; i < n; ++i) {
             AlignedRow& r = c.rows[size_t(i)];
-            if (!std::isfinite(dev_p[size_t(i)]) || dev_p[size_t(i)] > tp || dev_h[size_t(i)] > th) {
-                r.outlier = true;
-                c.outliers.push_back(r.row);
+            if (!flag[size_t(i)]) continue;
+            if (cluster[size_t(i)] && std::isfinite(dev_p[size_t(i)])) {
+                c.clustered.push_back(size_t(i));
+                continue;
             }
+            r.outlier = true;
+            c.outliers.push_back(r.row);
         }
     }
 

@@ -89,6 +89,9 @@ struct TelemetryJump {
 struct Comparison {
     std::vector<AlignedRow> rows;        // every row the model reached, outliers included
     std::vector<TelemetryJump> jumps;    // steps of the error that stay (inlier rows only)
+    // Rows (indices into `rows`) that depart from their neighbours' trend as
+    // outliers do, but with many others close by: a fast-changing error, kept.
+    std::vector<size_t> clustered;
     std::vector<size_t> unmatched;       // measured rows after the rehearsal stopped
     std::vector<size_t> outliers;        // measured rows flagged as outliers
     ErrorStats overall;
@@ -103,6 +106,7 @@ struct CompareOptions {
     double outlier_floor_m = 0.10;
     double outlier_floor_rad = deg_to_rad(3.0);
     int outlier_window = 5;  // neighbours on each side
+    int outlier_cluster = 3;  // this many flagged within the window either side: kept (not glitches)
     // A jump: the median error of the jump_window rows after a row minus that
     // of the rows before is over max(jump_sigmas * noise, jump_floor_m), most
     // of it (70 %) in that one row, each side within 30 % of it of its median.

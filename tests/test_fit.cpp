@@ -144,6 +144,26 @@ TEST(Compare, ASteadilyGrowingErrorIsNoOutlierAtTheEnds) {
     EXPECT_NEAR(c.rows[40].departure_m, 1.0, 1e-6);
 }
 
+// Rows that depart from their neighbours' trend together (three within the
+// window: a time lag in a turn, an effect at a command's start) are a
+// fast-changing error, not glitches: kept in the statistics and listed; a lone
+// row stays an outlier.
+TEST(Compare, RowsThatDepartTogetherAreKeptAndListedNotOutliers) {
+    const Terrain t = build_or_die(tilted_plane(0.0, 0.0, 20, 0.25));
+    const RoverModel rover = builtin_mer();
+    const Rehearsal r = drive_with(rover, t, {arc_command(8.0)}, {0, 0, 0}, nullptr);
+    std::vector<MeasuredPose> m = measure(r, 10, 0.005, 0.1, 7);
+    ASSERT_GT(m.size(), 60u);
+    for (size_t i : {30u, 31u, 33u}) m[i].p_m.y() += 0.4;
+    m[50].p_m.y() += 0.4;
+    const Comparison c = compare(r, 1, m);
+    ASSERT_EQ(c.outliers.size(), 1u);
+    EXPECT_EQ(c.outliers[0], 50u);
+    ASSERT_EQ(c.clustered.size(), 3u);
+    for (size_t k : c.clustered) EXPECT_FALSE(c.rows[k].outlier);
+    EXPECT_GT(c.overall.position_m.max, 0.35) << "the kept rows count";
+}
+
 // A visual-odometry re-localisation: from one row on every measured pose is
 // 25 cm off and stays. It is one jump, at that row, of that size; a growing
 // error (4 cm a row) and a lone glitch are none.
