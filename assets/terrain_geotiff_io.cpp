@@ -8,6 +8,8 @@
 #include <ogr_srs_api.h>
 
 #include <algorithm>
+#include <cctype>
+#include <cstdio>
 #include <cmath>
 #include <memory>
 #include <mutex>
@@ -121,6 +123,40 @@ Loaded<HeightGrid> load_geotiff(const std::string& path, const TerrainLimits& li
         valid += g.valid[i];
     }
     if (valid == 0) return failure<HeightGrid>(path, "every cell of the GeoTIFF is nodata");
+    // Heights as the band declares them: value * scale + offset (an Int16
+    // DEM in centimetres has scale 0.01), in the band's unit.
+    int has_scale = 0, has_offset = 0;
+    const double scale = GDALGetRasterScale(band, &has_scale), offset = GDALGetRasterOffset(band, &has_offset);
+    std::string unit = GDALGetRasterUnitType(band) ? GDALGetRasterUnitType(band) : "";
+    std::transform(unit.begin(), unit.end(), unit.begin(), [](unsigned char ch) { return char(std::tolower(ch)); });
+    double to_m = 1.0;
+    if (unit.empty() || unit == "m" || unit == "metre" || unit == "metres" || unit == "meter" || unit == "meters")
+        to_m = 1.0;
+    else if (unit == "ft" || unit == "foot" || unit == "feet" || unit == "international foot")
+        to_m = 0.3048;
+    else if (unit == "us survey foot" || unit == "us-ft" || unit == "ftus" || unit == "us_survey_foot" || unit == "us ft")
+        to_m = 1200.0 / 3937.0;
+    else if (unit == "cm" || unit == "centimetre" || unit == "centimeter" || unit == "centimetres" || unit == "centimeters")
+        to_m = 0.01;
+    else if (unit == "mm" || unit == "millimetre" || unit == "millimeter" || unit == "millimetres" || unit == "millimeters")
+        to_m = 0.001;
+    else if (unit == "km" || unit == "kilometre" || unit == "kilometer" || unit == "kilometres" || unit == "kilometers")
+        to_m = 1000.0;
+    else
+        return failure<HeightGrid>(path, "band 1's heights are in '" + unit +
+                                              "', a unit this reader does not know; convert them to metres (gdal_calc.py)");
+    const double a = (has_scale && std::isfinite(scale) ? scale : 1.0) * to_m;
+    const double b = (has_offset && std::isfinite(offset) ? offset : 0.0) * to_m;
+    if (a == 0.0) return failure<HeightGrid>(path, "band 1's scale is 0: every height would be the same");
+    if (a != 1.0 || b != 0.0) {
+        for (size_t i = 0; i < n; ++i)
+            if (g.valid[i]) g.z_m[i] = g.z_m[i] * a + b;
+        char msg[240];
+        std::snprintf(msg, sizeof msg, "band 1's values are read as heights in metres = value x %.9g + %.9g (its %s%s%s)",
+                      a, b, has_scale || has_offset ? "scale and offset" : "",
+                      (has_scale || has_offset) && to_m != 1.0 ? ", and " : "", to_m != 1.0 ? ("unit " + unit).c_str() : "");
+        out.warnings.push_back(diag(path, msg));
+    }
     if (const std::string problem = check_grid_has_triangles(g); !problem.empty())
         return failure<HeightGrid>(path, problem);
     out.value = std::move(g);

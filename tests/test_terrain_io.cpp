@@ -484,6 +484,50 @@ TEST(TerrainIoGeoTiff, ProjectedDemHeightsAndHoles) {
     EXPECT_NEAR(*r.value->height_at(px, py), p.z(px, py), 1e-3);
 }
 
+// Other tools write heights as integers with a scale (an Int16 band in
+// centimetres: scale 0.01) or in feet: the band's scale, offset and unit make
+// them metres (they were read as the raw numbers: 100x too high, or 3.28x),
+// and a unit this reader does not know is refused.
+TEST(TerrainIoGeoTiff, TheBandsScaleOffsetAndUnitMakeMetres) {
+    const fs::path dir = scratch_dir("geotiff_scale");
+    const int w = 12, h = 10;
+    const double cell = 1.0, x0 = 500000.0, y_top = 4200000.0;
+    const Plane p{120.0, 0.05, -0.02};  // metres
+    auto write = [&](const std::string& name, double scale, double offset, const char* unit) {
+        std::vector<double> raw(size_t(w * h));
+        for (int r = 0; r < h; ++r)
+            for (int c = 0; c < w; ++c)
+                raw[size_t(r * w + c)] = (p.z(x0 + (c + 0.5) * cell, y_top - (r + 0.5) * cell) - offset) / scale;
+        write_geotiff(dir / name, 32610, w, h, x0, y_top, cell, raw, -9999.0);
+        GDALDatasetH ds = GDALOpen((dir / name).string().c_str(), GA_Update);
+        ASSERT_NE(ds, nullptr);
+        GDALRasterBandH band = GDALGetRasterBand(ds, 1);
+        GDALSetRasterScale(band, scale);
+        GDALSetRasterOffset(band, offset);
+        GDALSetRasterUnitType(band, unit);
+        GDALClose(ds);
+    };
+    const double qx = x0 + 4.3 * cell, qy = y_top - 6.6 * cell;
+    write("cm.tif", 0.01, 0.0, "m");  // raw values in cm, declared by the scale
+    write("ft.tif", 1.0, 0.0, "ft");  // written in feet: raw = metres / 1 -> read them as feet
+    write("off.tif", 0.5, 100.0, "");
+    for (const char* name : {"cm.tif", "off.tif"}) {
+        SCOPED_TRACE(name);
+        const auto r = load_terrain((dir / name).string());
+        ASSERT_TRUE(r.ok()) << all_errors(r);
+        ASSERT_TRUE(r.value->height_at(qx, qy).has_value());
+        EXPECT_NEAR(*r.value->height_at(qx, qy), p.z(qx, qy), 1e-6);
+        EXPECT_FALSE(r.warnings.empty()) << "the conversion is said";
+    }
+    const auto ft = load_terrain((dir / "ft.tif").string());
+    ASSERT_TRUE(ft.ok()) << all_errors(ft);
+    EXPECT_NEAR(*ft.value->height_at(qx, qy), p.z(qx, qy) * 0.3048, 1e-6) << "the numbers are feet";
+    write("furlong.tif", 1.0, 0.0, "furlong");
+    const auto bad = load_terrain((dir / "furlong.tif").string());
+    ASSERT_FALSE(bad.ok());
+    EXPECT_NE(all_errors(bad).find("'furlong'"), std::string::npos) << all_errors(bad);
+}
+
 TEST(TerrainIoGeoTiff, GeographicCrsIsRefused) {
     const fs::path dir = scratch_dir("geotiff_geo");
     write_geotiff(dir / "ll.tif", 4326, 4, 4, -122.0, 38.0, 0.001, std::vector<double>(16, 5.0), -9999.0);
