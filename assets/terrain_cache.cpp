@@ -10,9 +10,12 @@
 //   triangles as 3 uint32 each.
 #include "assets/terrain_cache.hpp"
 
+#include <nlohmann/json.hpp>
+
 #include <unistd.h>
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <cstddef>
 #include <cstdio>
@@ -134,21 +137,66 @@ uint64_t hash_bytes(const void* data, size_t size, uint64_t seed) {
     return avalanche(h + kLane[0]);
 }
 
-std::optional<TerrainCacheKey> terrain_cache_key(const std::string& source_path, uint64_t options) {
-    std::ifstream in(source_path, std::ios::binary);
-    if (!in) return std::nullopt;
+namespace {
+
+// Chains the bytes of the file into h (and counts them); false when it cannot be read.
+bool hash_file_into(const std::string& path, uint64_t& h, uint64_t& bytes, std::string* text = nullptr) {
+    std::ifstream in(path, std::ios::binary);
+    if (!in) return false;
     std::vector<char> buf(size_t(1) << 20);
-    TerrainCacheKey key;
-    key.options = options;
-    uint64_t h = 0x5EED;
     while (in) {
         in.read(buf.data(), std::streamsize(buf.size()));
         const std::streamsize got = in.gcount();
         if (got <= 0) break;
         h = hash_bytes(buf.data(), size_t(got), h);
-        key.content_bytes += uint64_t(got);
+        bytes += uint64_t(got);
+        if (text && text->size() < (size_t(64) << 20)) text->append(buf.data(), size_t(got));
     }
-    if (in.bad()) return std::nullopt;
+    return !in.bad();
+}
+
+// A URI of a glTF file as a path: %XX decoded.
+std::string uri_path(const std::string& uri) {
+    std::string out;
+    for (size_t i = 0; i < uri.size(); ++i) {
+        if (uri[i] == '%' && i + 2 < uri.size() && std::isxdigit((unsigned char)uri[i + 1]) && std::isxdigit((unsigned char)uri[i + 2])) {
+            out += char(std::stoi(uri.substr(i + 1, 2), nullptr, 16));
+            i += 2;
+        } else {
+            out += uri[i];
+        }
+    }
+    return out;
+}
+
+}  // namespace
+
+std::optional<TerrainCacheKey> terrain_cache_key(const std::string& source_path, uint64_t options) {
+    TerrainCacheKey key;
+    key.options = options;
+    uint64_t h = 0x5EED;
+    std::string ext = fs::path(source_path).extension().string();
+    std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return char(std::tolower(c)); });
+    std::string text;
+    if (!hash_file_into(source_path, h, key.content_bytes, ext == ".gltf" ? &text : nullptr)) return std::nullopt;
+    // A glTF's geometry is in the buffers it names (file.bin beside it): an
+    // edited buffer must miss as an edited file does.
+    if (ext == ".gltf") {
+        const nlohmann::json j = nlohmann::json::parse(text, nullptr, false);
+        if (j.is_object() && j.contains("buffers") && j["buffers"].is_array())
+            for (const nlohmann::json& b : j["buffers"]) {
+                if (!b.is_object() || !b.contains("uri") || !b["uri"].is_string()) continue;
+                const std::string uri = b["uri"].get<std::string>();
+                if (uri.rfind("data:", 0) == 0) continue;  // embedded: hashed with the file
+                // As written (assimp opens it so), else %-decoded (as the glTF spec means it).
+                fs::path dep = fs::path(source_path).parent_path() / uri;
+                std::error_code ec;
+                if (!fs::exists(dep, ec)) dep = fs::path(source_path).parent_path() / uri_path(uri);
+                uint64_t dep_bytes = 0;
+                if (!hash_file_into(dep.string(), h, dep_bytes)) return std::nullopt;  // no cache; the import says why
+                h = hash_bytes(&dep_bytes, sizeof dep_bytes, h);
+            }
+    }
     key.content_hash = h;
     return key;
 }

@@ -262,6 +262,39 @@ TEST_F(TerrainCache, AnEditedFileMissesAndWritesANewEntry) {
     EXPECT_EQ(entries().size(), 2u);
 }
 
+// A glTF's vertices are in the buffer file it names (site.bin beside it):
+// editing only that file must miss the cache as editing the .gltf does (the
+// key was the .gltf's bytes alone, so the old terrain came back, exit 0).
+TEST_F(TerrainCache, AGltfsExternalBufferIsPartOfTheKey) {
+    auto write_gltf = [&] {
+        write_file(dir_ / "site.gltf", R"({"asset": {"version": "2.0"}, "scene": 0, "scenes": [{"nodes": [0]}],
+            "nodes": [{"mesh": 0}], "meshes": [{"primitives": [{"attributes": {"POSITION": 0}, "indices": 1}]}],
+            "buffers": [{"uri": "site-data.bin", "byteLength": 60}],
+            "bufferViews": [{"buffer": 0, "byteOffset": 0, "byteLength": 48}, {"buffer": 0, "byteOffset": 48, "byteLength": 12}],
+            "accessors": [{"bufferView": 0, "componentType": 5126, "count": 4, "type": "VEC3", "min": [-5, -100, -5], "max": [5, 100, 5]},
+                          {"bufferView": 1, "componentType": 5123, "count": 6, "type": "SCALAR"}]})");
+    };
+    auto write_yup = [&](float height) {  // the file's y is the terrain's z
+        std::string bin;
+        const float v[12] = {-5, height, 5, 5, height, 5, 5, height, -5, -5, height, -5};
+        const uint16_t idx[6] = {0, 1, 2, 0, 2, 3};
+        bin.append(reinterpret_cast<const char*>(v), sizeof v);
+        bin.append(reinterpret_cast<const char*>(idx), sizeof idx);
+        write_file(dir_ / "site-data.bin", bin);
+    };
+    write_gltf();
+    write_yup(2.0f);
+    const Loaded<TerrainMesh> first = load_terrain_mesh((dir_ / "site.gltf").string(), {}, cache_);
+    ASSERT_TRUE(first.ok()) << all(first.errors);
+    ASSERT_FALSE(first.value->vertices_m.empty());
+    EXPECT_NEAR(first.value->vertices_m[0].z(), 2.0, 1e-6);
+    write_yup(12.0f);  // only the buffer changes
+    const Loaded<TerrainMesh> second = load_terrain_mesh((dir_ / "site.gltf").string(), {}, cache_);
+    ASSERT_TRUE(second.ok()) << all(second.errors);
+    EXPECT_NEAR(second.value->vertices_m[0].z(), 12.0, 1e-6) << "the edited buffer is read, not the cached terrain";
+    EXPECT_EQ(entries().size(), 2u);
+}
+
 TEST_F(TerrainCache, CorruptTruncatedOrForeignCacheIsIgnoredAndRewritten) {
     const Loaded<TerrainMesh> reference = load_terrain_mesh(obj_.string(), {}, {false, ""});
     ASSERT_TRUE(load_terrain_mesh(obj_.string(), {}, cache_).ok());
