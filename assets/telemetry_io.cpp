@@ -237,14 +237,18 @@ void validate_telemetry(const Telemetry& t, const TelemetryExpectations& expect,
                          fmt(d_alt, "%.2f") + " m read in the other frame convention), further than the whole " +
                          "telemetry travels (" + fmt(travel, "%.1f") + " m): is this the telemetry of another drive, " +
                          "or in another site frame? Use this drive's telemetry, or set the scenario's start"});
-        } else if (d <= tol && first.progress <= kUnturnedProgress && yaw_off(first.yaw_deg) > kOtherHeadingDeg &&
-                   yaw_off(alt_yaw_deg) > kOtherHeadingDeg) {
+        } else if (first.progress <= kUnturnedProgress && yaw_off(first.yaw_deg) > kOtherHeadingDeg &&
+                   (yaw_off(alt_yaw_deg) > kOtherHeadingDeg || (d > tol && d_alt > tol))) {
+            // Turned before moving, in both conventions (or in the file's,
+            // with the start in neither's place): not this drive's start.
             // At the start of the first command the rover has not turned yet.
             err.add({t.file, first.line, column_of(t, "yaw_deg"), "",
                      "the first heading is " + fmt(yaw_off(first.yaw_deg), "%.0f") + " degrees from the scenario " +
                          "start's (" + fmt(yaw_off(alt_yaw_deg), "%.0f") + " degrees read in the other frame " +
-                         "convention), before the rover has moved: is this the telemetry of another drive? Use this " +
-                         "drive's telemetry, or set the scenario's start yaw_deg"});
+                         "convention), before the rover has moved" +
+                         (d > tol ? ", and the first pose is " + fmt(d, "%.2f") + " m from the start " + start : "") +
+                         ": is this the telemetry of another drive? Use this drive's telemetry, or set the scenario's "
+                         "start (x, y, yaw_deg)"});
         } else if (d <= tol && first.progress <= kUnturnedProgress && yaw_off(first.yaw_deg) > 30.0 &&
                    yaw_off(alt_yaw_deg) < 10.0) {
             // The positions are this convention's, the heading the other's (a

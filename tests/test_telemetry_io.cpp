@@ -323,6 +323,14 @@ TEST(TelemetryIo, FarFromTheStartInBothFramesIsAWarningThenAnError) {
     t = parse_csv(kHeader + kRows, e);
     EXPECT_TRUE(has(t.errors, "t.csv:2:9: the first heading is 70 degrees from the scenario start's (160 degrees read"))
         << all(t.errors);
+    // A few metres off in both conventions and turned 90 degrees in the
+    // file's own (another drive's log paired with this scenario; only read
+    // as MER's heading would it agree, but MER's positions are off too).
+    e.start = Pose2{5.0, -1.0, deg_to_rad(90.0)};
+    t = parse_csv(kHeader + kRows, e);
+    EXPECT_TRUE(has(t.errors, "t.csv:2:9: the first heading is 90 degrees from the scenario start's (0 degrees read in "
+                              "the other frame convention), before the rover has moved, and the first pose is 5.00 m"))
+        << all(t.errors);
 }
 
 // Positions in one convention, the heading in the other (a compass heading,
