@@ -566,8 +566,34 @@ std::string write_history_plot(const std::string& path, const History& h) {
 }
 
 Json fitted_model_json(const FitResult& f, const FitOptions& o, const std::vector<std::string>& telemetry,
-                       const std::vector<std::string>& scenarios, const std::string& campaign) {
-    const std::vector<ParamList> stds = fitted_std(f);
+                       const std::vector<std::string>& scenarios, const std::string& campaign, const ModelFile* start) {
+    std::vector<ParamList> stds = fitted_std(f);
+    // What was not fitted keeps the uncertainty it was read with.
+    struct Kept {
+        std::string name;  // label.key
+        double std;
+    };
+    std::vector<Kept> kept;
+    if (start)
+        for (size_t i = 0; i < f.spec.effects.size(); ++i) {
+            const std::string label = effect_label(f.spec, i);
+            for (size_t k = 0; k < start->spec.effects.size() && k < start->std.size(); ++k) {
+                if (effect_label(start->spec, k) != label || start->spec.effects[k].effect != f.spec.effects[i].effect) continue;
+                for (const auto& [key, sd] : start->std[k]) {
+                    const std::string name = label + "." + key;
+                    bool fitted = false;
+                    for (const ParamReport& p : f.params) fitted = fitted || p.name == name;
+                    double was = NAN, now = NAN;
+                    for (const auto& [kk, v] : start->spec.effects[k].params)
+                        if (kk == key) was = v;
+                    for (const auto& [kk, v] : f.spec.effects[i].params)
+                        if (kk == key) now = v;
+                    if (fitted || !(was == now) || !std::isfinite(sd)) continue;
+                    stds[i].push_back({key, sd});
+                    kept.push_back({name, sd});
+                }
+            }
+        }
     Json fit;
     fit["drives"] = telemetry;
     fit["scenarios"] = scenarios;
@@ -606,15 +632,40 @@ Json fitted_model_json(const FitResult& f, const FitOptions& o, const std::vecto
     for (size_t i = 0; i < f.params.size(); ++i)
         if (std::isfinite(f.params[i].std) && f.params[i].std > 0 && f.params[i].identifiable && i < f.correlation.size())
             known.push_back(i);
-    bool finite = known.size() >= 2;
+    bool finite = !known.empty();
     for (size_t i : known)
         for (size_t k : known) finite = finite && k < f.correlation[i].size() && std::isfinite(f.correlation[i][k]);
-    if (finite) {
+    if (!finite) known.clear();
+    // The kept parameters' covariance among themselves, as read (else their variance alone).
+    auto read_cov = [&](const std::string& a, const std::string& b, double fallback) {
+        if (!start || !start->covariance.is_object() || !start->covariance.contains("params")) return fallback;
+        const Json& names = start->covariance["params"];
+        const Json& m = start->covariance["matrix"];
+        int ia = -1, ib = -1;
+        for (size_t q = 0; names.is_array() && q < names.size(); ++q) {
+            if (names[q] == a) ia = int(q);
+            if (names[q] == b) ib = int(q);
+        }
+        if (ia < 0 || ib < 0 || !m.is_array() || size_t(ia) >= m.size() || !m[size_t(ia)].is_array() ||
+            size_t(ib) >= m[size_t(ia)].size() || !m[size_t(ia)][size_t(ib)].is_number())
+            return fallback;
+        return m[size_t(ia)][size_t(ib)].get<double>();
+    };
+    if (known.size() + kept.size() >= 2) {
         Json names = Json::array(), matrix = Json::array();
+        for (size_t i : known) names.push_back(f.params[i].name);
+        for (const Kept& k : kept) names.push_back(k.name);
         for (size_t i : known) {
-            names.push_back(f.params[i].name);
             Json row = Json::array();
             for (size_t k : known) row.push_back(f.params[i].std * f.params[k].std * f.correlation[i][k]);
+            for (size_t k = 0; k < kept.size(); ++k) row.push_back(0.0);
+            matrix.push_back(row);
+        }
+        for (size_t a = 0; a < kept.size(); ++a) {
+            Json row = Json::array();
+            for (size_t k = 0; k < known.size(); ++k) row.push_back(0.0);
+            for (size_t b = 0; b < kept.size(); ++b)
+                row.push_back(read_cov(kept[a].name, kept[b].name, a == b ? kept[a].std * kept[a].std : 0.0));
             matrix.push_back(row);
         }
         model["covariance"] = {{"params", names}, {"matrix", matrix}};

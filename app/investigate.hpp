@@ -97,9 +97,13 @@ std::string write_history_plot(const std::string& path, const History& h);
 // A fitted model file's JSON: the fitted values with their std, the "fit"
 // block (the drives, errors before and after, the noise, each parameter's
 // report, the correlation) and the "covariance" of two or more identifiable
-// parameters. One writer for traverse fit and the editor's fit.
+// parameters. One writer for traverse fit and the editor's fit. With
+// `start` (the model file the fit began from), a parameter that was not
+// fitted and still has the value it was read with keeps the std it was read
+// with, and its covariance with the others so kept; with the refitted ones
+// its correlation is unknown and taken as 0.
 Json fitted_model_json(const FitResult& f, const FitOptions& o, const std::vector<std::string>& telemetry,
-                       const std::vector<std::string>& scenarios, const std::string& campaign);
+                       const std::vector<std::string>& scenarios, const std::string& campaign, const ModelFile* start = nullptr);
 
 // The history file beside an output (the output's folder): DIR/../history.jsonl
 // for compare --out DIR, FOLDER/history.jsonl for fit --out FOLDER/M2.json.

@@ -139,7 +139,7 @@ int run_fit(const FitArgs& a) {
         std::error_code ec;
         std::filesystem::create_directories(std::filesystem::path(a.out).parent_path(), ec);
     }
-    const Json model = fitted_model_json(f, o, d->telemetry_paths, scenarios, d->campaign);
+    const Json model = fitted_model_json(f, o, d->telemetry_paths, scenarios, d->campaign, &mc->file);
     const std::string err = write_text_file(a.out, model.dump(2) + "\n");
     if (!err.empty()) {
         std::fprintf(stderr, "%s\n", err.c_str());

@@ -214,6 +214,31 @@ TEST_F(InvestigateCli, AFitsCovarianceIsWrittenAndTheDispersionDrawsFromIt) {
     EXPECT_EQ(c["dispersion"]["config"]["correlated"].size(), 2u) << c["dispersion"]["config"].dump();
 }
 
+// A parameter held with --fix keeps the uncertainty the model file gave it
+// (check --dispersion samples it), with its covariance among the kept ones;
+// with the refitted one it is unknown and 0. It was dropped, so a later
+// dispersion no longer varied it.
+TEST_F(InvestigateCli, AFixedParameterKeepsTheStdItWasReadWith) {
+    const fs::path d = small_drive();
+    ToolResult r = run_command(kTraverse + " fit " + args(d) + " --no-slip --add downslope_slide --add odometry_scale"
+                               " --quiet --no-history --out " + (dir_ / "m.json").string());
+    ASSERT_EQ(r.code, 0) << r.output;
+    const Json m = read_json(dir_ / "m.json");
+    const double sd_scale = m["effects"][1]["std"]["scale"];
+    r = run_command(kTraverse + " fit " + args(d) + " --model " + (dir_ / "m.json").string() +
+                    " --fix odometry_scale.scale --quiet --no-history --out " + (dir_ / "m2.json").string());
+    ASSERT_EQ(r.code, 0) << r.output;
+    const Json m2 = read_json(dir_ / "m2.json");
+    ASSERT_TRUE(m2["effects"][1]["std"].contains("scale")) << m2.dump(1);
+    EXPECT_EQ(m2["effects"][1]["std"]["scale"].get<double>(), sd_scale);
+    ASSERT_TRUE(m2.contains("covariance")) << m2.dump(1);
+    const Json& cov = m2["covariance"];
+    ASSERT_EQ(cov["params"].size(), 2u);
+    EXPECT_EQ(cov["params"][1], "odometry_scale.scale");
+    EXPECT_NEAR(cov["matrix"][1][1].get<double>(), m["covariance"]["matrix"][1][1].get<double>(), 1e-18);
+    EXPECT_EQ(cov["matrix"][0][1].get<double>(), 0.0);
+}
+
 TEST_F(InvestigateCli, AddingAnEffectTheModelHasRefitsItWithANote) {
     const fs::path d = small_drive();
     std::ofstream(dir_ / "start.json") << R"({"effects": [{"effect": "downslope_slide", "params": {"beta": 0.1}}]})";
