@@ -929,9 +929,16 @@ Scene build_scene(const SceneInputs& in, const SceneOptions& o) {
         if (d == first_drive) sc.legend.push_back({"start", kStartColour, true});
 
         if (L.ghosts) {
-            for (size_t c = 0; c < r.command_first_sample.size(); ++c) {
+            // At most kMaxGhosts ghosts and tags (every stride-th command, and
+            // the last): a 10,000-command sequence drew 10,000 rovers (48 s, 2.8
+            // GB) and an unreadable strip of numbers.
+            constexpr size_t kMaxGhosts = 60;
+            const size_t commands = r.command_first_sample.size();
+            const size_t stride = std::max<size_t>(1, (commands + kMaxGhosts - 1) / kMaxGhosts);
+            for (size_t c = 0; c < commands; ++c) {
+                const bool is_last = c + 1 == commands;
+                if (c % stride != 0 && !is_last) continue;
                 const Sample& e = command_end_sample(r, c);
-                const bool is_last = c + 1 == r.command_first_sample.size();
                 if (!(is_last && L.rover)) {
                     SceneMesh g = rover_mesh(*in.rover, e.state, O, in.visual_meshes, 0.35f);
                     g.name = L.label + ": ghost " + std::to_string(c + 1);
@@ -943,9 +950,15 @@ Scene build_scene(const SceneInputs& in, const SceneOptions& o) {
                     SceneLabel* prev = nullptr;
                     for (auto it = sc.labels.rbegin(); it != sc.labels.rend() && !prev; ++it)
                         if (it->kind == "command") prev = &*it;
-                    if (prev && (prev->anchor - anchor).head<2>().norm() < 0.3f)
-                        prev->text += "," + std::to_string(c + 1);
-                    else
+                    if (prev && (prev->anchor - anchor).head<2>().norm() < 0.3f) {
+                        // "1,2,3", then a range "1-7" (a run of turns in place).
+                        const std::string first = prev->text.substr(0, prev->text.find_first_of(",-"));
+                        if (std::count(prev->text.begin(), prev->text.end(), ',') < 2 &&
+                            prev->text.find('-') == std::string::npos)
+                            prev->text += "," + std::to_string(c + 1);
+                        else
+                            prev->text = first + "-" + std::to_string(c + 1);
+                    } else
                         sc.labels.push_back({std::to_string(c + 1), anchor, {0, 0, 0, 1}, SceneLabel::Style::Tag,
                                              1.0f, "command"});
                 }

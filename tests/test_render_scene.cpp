@@ -197,6 +197,32 @@ TEST(RenderScene, GhostsLabelsLegendAndScaleBar) {
     EXPECT_EQ(nice_scale_bar_m(0.7), 0.1);
 }
 
+// A sequence of hundreds of turns in place (or of many short legs): at most
+// 60 ghosts and tags, and the tags of commands ending at one place read as a
+// range. Every command's ghost drew 10,000 rovers (48 s, 2.8 GB) and a strip
+// of numbers no one could read.
+TEST(RenderScene, AThousandCommandsDrawAtMostSixtyGhostsAndShortTags) {
+    const Fixture& f = hills_fixture();
+    std::vector<Command> cmds;
+    for (int k = 0; k < 1000; ++k) cmds.push_back(turn_command(k % 2 ? 3.0 : -3.0, false));
+    const Rehearsal r = rehearse(f.rover, f.terrain, cmds, start());
+    ASSERT_EQ(r.command_first_sample.size(), 1000u);
+    SceneInputs in;
+    in.terrain = &f.terrain;
+    in.rover = &f.rover;
+    in.drives.push_back({&r, "no slip"});
+    const Scene s = build_scene(in, {});
+    int ghosts = 0;
+    for (const SceneMesh& m : s.meshes) ghosts += m.name.find("ghost") != std::string::npos;
+    EXPECT_LE(ghosts, 60);
+    EXPECT_GE(ghosts, 30);
+    std::vector<std::string> tags;
+    for (const SceneLabel& l : s.labels)
+        if (l.kind == "command") tags.push_back(l.text);
+    ASSERT_EQ(tags.size(), 1u) << "every command ends where the rover turns";
+    EXPECT_EQ(tags[0], "1-1000");
+}
+
 TEST(RenderScene, AMaterialPatchSmallerThanTheMeshCellsIsOutlinedAndNamed) {
     // 5 m triangles, a 1 m patch of sand inside one: no vertex is in it, so only the outline shows it.
     Terrain t = build_or_die(tilted_plane(0.0, 0.0, 5.0, 5.0));
