@@ -1028,6 +1028,7 @@ std::optional<Vec3> Terrain::max_vertex_along(const Vec3& dir, double x0, double
         int ca, cb, ra, rb;
     };
     std::vector<Block> blocks;
+    blocks.reserve(size_t(r1 / B - r0 / B + 1) * size_t(c1 / B - c0 / B + 1));
     for (int bj = r0 / B; bj <= r1 / B; ++bj)
         for (int bi = c0 / B; bi <= c1 / B; ++bi) {
             const size_t k = size_t(bj) * size_t(g.bcols) + size_t(bi);
@@ -1056,13 +1057,28 @@ std::optional<Vec3> Terrain::max_vertex_along(const Vec3& dir, double x0, double
             blocks.push_back(b);
         }
     std::sort(blocks.begin(), blocks.end(), [](const Block& a, const Block& b) { return a.bound > b.bound; });
+    // A node's dir . v in local coordinates (the row's part hoisted) is a
+    // cheap filter: only a node whose local value is above best_v - dir .
+    // origin, less a rounding slack, can beat the best, and only such a node
+    // is made and considered as before (dir . v in the site frame), so the
+    // answer is the same node.
+    const double dir_origin = dir.dot(origin_);
+    const double slack = 1e-6 + 1e-13 * (origin_.cwiseAbs().sum() + (max_local_ - min_local_).cast<double>().cwiseAbs().sum() +
+                                         std::abs(g.x0) + std::abs(g.y0));
+    const double ddx = dir.x() * g.dx, kx0 = dir.x() * g.x0, dz = dir.z();
+    double threshold = best_v - dir_origin - slack;
     for (const Block& b : blocks) {
         if (b.bound <= best_v) break;  // no node of this or any later block beats the best
         for (int r = b.ra; r <= b.rb; ++r) {
             const float* row = g.z.data() + size_t(r) * size_t(g.cols);
-            const double y = origin_.y() + g.y0 + r * g.dy;
-            for (int c = b.ca; c <= b.cb; ++c)
-                if (!std::isnan(row[c])) consider(Vec3(origin_.x() + g.x0 + c * g.dx, y, origin_.z() + double(row[c])));
+            const double row_part = kx0 + dir.y() * (g.y0 + r * g.dy);
+            for (int c = b.ca; c <= b.cb; ++c) {
+                const double local = row_part + c * ddx + dz * double(row[c]);
+                if (!(local > threshold)) continue;  // (a missing node: NaN, never above)
+                const double y = origin_.y() + g.y0 + r * g.dy;
+                consider(Vec3(origin_.x() + g.x0 + c * g.dx, y, origin_.z() + double(row[c])));
+                threshold = best_v - dir_origin - slack;
+            }
         }
     }
     return best;
