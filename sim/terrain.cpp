@@ -1,6 +1,7 @@
 #include "sim/terrain.hpp"
 
 #include <algorithm>
+#include <bit>
 #include <cstdio>
 #include <cmath>
 #include <limits>
@@ -755,17 +756,34 @@ std::optional<double> Terrain::grid_height_at(double x, double y, Vec3* normal) 
 // best + margin - shift from this one. The answer is the full scan's.
 namespace {
 constexpr double kGridGatherMarginM = 0.015;
+
+// How far x lies outside [lo, hi] (0 inside): std::max({0.0, lo - x, x - hi}),
+// without the initializer list's loop.
+inline double outside(double x, double lo, double hi) { return std::max(0.0, std::max(lo - x, x - hi)); }
+
+// int(std::floor(x)) for x in int's range, without the libm call.
+inline int floor_int(double x) {
+    const int i = int(x);
+    return double(i) > x ? i - 1 : i;
+}
+
+// std::max(0.0f, std::nextafter(f, 0.0f)), without the libm call: a
+// positive f one step down, anything else (0, negative, NaN) 0.
+inline float below_nonnegative(float f) {
+    return f > 0.0f ? std::bit_cast<float>(std::bit_cast<uint32_t>(f) - 1u) : 0.0f;
+}
 }
 
 double Terrain::grid_cell_lower_bound(int c, int r, const Vec3& p, double reach) const {
     const Grid& g = *grid_;
     const double xa = g.x0 + c * g.dx, xb = xa + g.dx;
     const double ya = g.y0 + r * g.dy, yb = ya + g.dy;
-    const double ex = std::max({0.0, std::min(xa, xb) - p.x(), p.x() - std::max(xa, xb)});
-    const double ey = std::max({0.0, std::min(ya, yb) - p.y(), p.y() - std::max(ya, yb)});
+    const double xlo = std::min(xa, xb), xhi = std::max(xa, xb), ylo = std::min(ya, yb), yhi = std::max(ya, yb);
+    const double ex = outside(p.x(), xlo, xhi);
+    const double ey = outside(p.y(), ylo, yhi);
     // The cell's box: its rectangle and the height range of its corners.
     const std::array<float, 2>& zr = g.zrange[size_t(r) * size_t(g.cols - 1) + size_t(c)];
-    const double ez = std::max({0.0, double(zr[0]) - p.z(), p.z() - double(zr[1])});
+    const double ez = outside(p.z(), double(zr[0]), double(zr[1]));
     const double box2 = ex * ex + ey * ey + ez * ez;
     if (box2 > reach * reach) return std::sqrt(box2);
     double bound = std::sqrt(box2);
@@ -796,8 +814,8 @@ double Terrain::grid_cell_lower_bound(int c, int r, const Vec3& p, double reach)
     // and the bound above keep every cell of a plane the wheel rests on
     // within its radius).
     const double fx = p.x() + gx * h / n2, fy = p.y() + gy * h / n2;
-    const double hx = std::max({0.0, std::min(xa, xb) - fx, fx - std::max(xa, xb)});
-    const double hy = std::max({0.0, std::min(ya, yb) - fy, fy - std::max(ya, yb)});
+    const double hx = outside(fx, xlo, xhi);
+    const double hy = outside(fy, ylo, yhi);
     return std::max(bound, std::sqrt(h * h / n2 + hx * hx + hy * hy) - e);
 }
 
@@ -862,12 +880,12 @@ SurfacePoint Terrain::grid_closest_point(const Vec3& p, double max_distance_m, C
             const int r0 = std::clamp(int(std::floor(vmin)), 0, g.rows - 2), r1 = std::clamp(int(std::floor(vmax)), 0, g.rows - 2);
             // The cells of a row within a horizontal distance `radius` of (x, y).
             auto row_span = [&](double ya, double yb, double x, double y, double radius, int* ca, int* cb) {
-                const double ey = std::max({0.0, std::min(ya, yb) - y, y - std::max(ya, yb)});
+                const double ey = outside(y, std::min(ya, yb), std::max(ya, yb));
                 if (ey > radius) return false;
                 const double half = std::sqrt(std::max(0.0, radius * radius - ey * ey));
                 const double ra = (x - half - g.x0) / g.dx, rb = (x + half - g.x0) / g.dx;
-                *ca = std::max(*ca, int(std::floor(std::min(ra, rb))));
-                *cb = std::min(*cb, int(std::floor(std::max(ra, rb))));
+                *ca = std::max(*ca, floor_int(std::min(ra, rb)));
+                *cb = std::min(*cb, floor_int(std::max(ra, rb)));
                 return *ca <= *cb;
             };
             constexpr int B = Grid::kBlock;
@@ -910,7 +928,7 @@ SurfacePoint Terrain::grid_closest_point(const Vec3& p, double max_distance_m, C
                             if (lb > best + kGridGatherMarginM + slack) continue;
                             cache.triangles.push_back(uint32_t(r) * row_cells + uint32_t(c));
                             // Rounded down, so the stored bound stays a bound.
-                            cache.lower_bound_m.push_back(std::max(0.0f, std::nextafter(float(lb), 0.0f)));
+                            cache.lower_bound_m.push_back(below_nonnegative(float(lb)));
                             if (lb <= best + slack) test_cell(c, r);
                         }
                     }
