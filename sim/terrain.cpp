@@ -267,9 +267,10 @@ std::optional<Terrain> Terrain::build(const HeightGrid& g, std::string* error) {
             if (!std::isfinite(band.zc) || !std::isfinite(band.half)) continue;
             grid->cell_band[size_t(bj) * size_t(grid->bcols) + size_t(bi)] = band;
         }
+    t.cell_ = std::max(std::abs(g.dx_m), std::abs(g.dy_m));
+    grid->gather_margin = std::clamp(0.4 * t.cell_ * t.cell_, 0.003, 0.03);
     t.grid_ = std::move(grid);
     t.lazy_ = std::make_shared<LazyMesh>();
-    t.cell_ = std::max(std::abs(g.dx_m), std::abs(g.dy_m));
     return t;
 }
 
@@ -749,13 +750,12 @@ std::optional<double> Terrain::grid_height_at(double x, double y, Vec3* normal) 
 //
 // A wheel is queried many times within a few centimetres (every solver
 // iteration, every step), so a scan also gathers, into the cache, every cell
-// whose bound comes within kGridGatherMarginM of the best: a later query
-// within shift of the scan's point is answered from those cells alone when
-// its best is within (best + margin - shift), because every other cell was
-// further than best + margin from the scan's point, so further than
+// whose bound comes within a margin (Grid::gather_margin) of the best: a
+// later query within shift of the scan's point is answered from those cells
+// alone when its best is within (best + margin - shift), because every other
+// cell was further than best + margin from the scan's point, so further than
 // best + margin - shift from this one. The answer is the full scan's.
 namespace {
-constexpr double kGridGatherMarginM = 0.015;
 
 // How far x lies outside [lo, hi] (0 inside): std::max({0.0, lo - x, x - hi}),
 // without the initializer list's loop.
@@ -871,7 +871,7 @@ SurfacePoint Terrain::grid_closest_point(const Vec3& p, double max_distance_m, C
     } else {
         cache.triangles.clear();
         cache.lower_bound_m.clear();
-        const double r0m = best + kGridGatherMarginM + slack;
+        const double r0m = best + g.gather_margin + slack;
         const double ua = (p.x() - r0m - g.x0) / g.dx, ub = (p.x() + r0m - g.x0) / g.dx;
         const double va = (p.y() - r0m - g.y0) / g.dy, vb = (p.y() + r0m - g.y0) / g.dy;
         const double umin = std::min(ua, ub), umax = std::max(ua, ub), vmin = std::min(va, vb), vmax = std::max(va, vb);
@@ -893,7 +893,7 @@ SurfacePoint Terrain::grid_closest_point(const Vec3& p, double max_distance_m, C
                 for (int bi = c0 / B; bi <= c1 / B; ++bi) {
                     // Cells within best + margin are gathered (best shrinking as
                     // the scan goes, so the gathered set covers the final one's).
-                    const double reach = best + kGridGatherMarginM + slack;
+                    const double reach = best + g.gather_margin + slack;
                     // The block's band: a point q of it is within half
                     // vertically of the plane point q0 over it, and
                     // |p - q0| >= sqrt(d0^2 + hd^2) (d0 p's distance from the
@@ -924,8 +924,8 @@ SurfacePoint Terrain::grid_closest_point(const Vec3& p, double max_distance_m, C
                         if (!row_span(ya, yb, p.x(), p.y(), reach, &rc0, &rc1)) continue;
                         if (foot_radius >= 0 && !row_span(ya, yb, fx, fy, foot_radius, &rc0, &rc1)) continue;
                         for (int c = rc0; c <= rc1; ++c) {
-                            const double lb = grid_cell_lower_bound(c, r, p, best + kGridGatherMarginM + slack);
-                            if (lb > best + kGridGatherMarginM + slack) continue;
+                            const double lb = grid_cell_lower_bound(c, r, p, best + g.gather_margin + slack);
+                            if (lb > best + g.gather_margin + slack) continue;
                             cache.triangles.push_back(uint32_t(r) * row_cells + uint32_t(c));
                             // Rounded down, so the stored bound stays a bound.
                             cache.lower_bound_m.push_back(below_nonnegative(float(lb)));
@@ -935,7 +935,7 @@ SurfacePoint Terrain::grid_closest_point(const Vec3& p, double max_distance_m, C
                 }
         }
         cache.gather_centre_local = p;
-        cache.gather_radius_m = best + kGridGatherMarginM;
+        cache.gather_radius_m = best + g.gather_margin;
     }
     SurfacePoint out;
     if (best_t == UINT32_MAX) return out;

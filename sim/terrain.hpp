@@ -208,6 +208,15 @@ private:
             float zc = 0, gx = 0, gy = 0, half = std::numeric_limits<float>::infinity();
         };
         std::vector<CellBand> cell_band;
+        // The wheel query's gather margin (grid_closest_point), in metres.
+        // The cells a gather takes lie in a band about sqrt(2 wheel radius
+        // margin) wide round the contact, so a margin that grows with the
+        // cell's area keeps about as many cells in it at any resolution. (A
+        // wider margin spares gathers, but each later query bounds all the
+        // gathered cells: fine cells make a wide band dear.) At least 3 mm,
+        // so the millimetre moves of a wheel through the solver's iterations
+        // stay within one gather; at most 3 cm.
+        double gather_margin = 0.015;
     };
     struct GridTriangles;  // the triangles of one cell (terrain.cpp)
     struct LazyMesh;       // a grid's vertices and triangles, made for rendering
