@@ -54,7 +54,10 @@ BodyClearance body_clearance(const RoverModel& m, const Terrain& t, const RoverS
             return std::abs(q.x()) <= h.x() && std::abs(q.y()) <= h.y();
         };
         if (ez.z() > 0) {
-            if (const auto v = t.max_vertex_along(ez, x0, y0, x1, y1, under)) consider(-h.z() - ez.dot(*v - c), *v);
+            // The prism as slabs along the box's x and y axes, a cheap first test.
+            const std::array<Terrain::Slab, 2> slabs = {Terrain::Slab{R.col(0), R.col(0).dot(c), h.x()},
+                                                        Terrain::Slab{R.col(1), R.col(1).dot(c), h.y()}};
+            if (const auto v = t.max_vertex_along(ez, x0, y0, x1, y1, under, slabs)) consider(-h.z() - ez.dot(*v - c), *v);
         } else {  // upside down: every vertex
             t.for_each_vertex_in(x0, y0, x1, y1, [&](const Vec3& v) {
                 if (under(v)) consider(-h.z() - ez.dot(v - c), v);

@@ -987,7 +987,8 @@ void Terrain::for_each_vertex_in(double x0, double y0, double x1, double y1,
 }
 
 std::optional<Vec3> Terrain::max_vertex_along(const Vec3& dir, double x0, double y0, double x1, double y1,
-                                              const std::function<bool(const Vec3&)>& inside) const {
+                                              const std::function<bool(const Vec3&)>& inside,
+                                              std::span<const Slab> slabs) const {
     std::optional<Vec3> best;
     double best_v = -std::numeric_limits<double>::infinity();
     auto consider = [&](const Vec3& v) {
@@ -1085,6 +1086,19 @@ std::optional<Vec3> Terrain::max_vertex_along(const Vec3& dir, double x0, double
                                          std::abs(g.x0) + std::abs(g.y0));
     const double ddx = dir.x() * g.dx, kx0 = dir.x() * g.x0, dz = dir.z();
     double threshold = best_v - dir_origin - slack;
+    // The slabs in local coordinates, |a . v_local + offset| <= limit, their
+    // limits grown by the same slack (a node outside one is not inside).
+    struct LocalSlab {
+        Vec3 a;
+        double offset, limit;
+    };
+    std::array<LocalSlab, 4> local_slabs;
+    const size_t n_slabs = std::min(slabs.size(), local_slabs.size());
+    for (size_t k = 0; k < n_slabs; ++k) {
+        const Slab& sl = slabs[k];
+        const double scale = 1.0 + sl.a.cwiseAbs().maxCoeff();
+        local_slabs[k] = {sl.a, sl.a.dot(origin_) - sl.b, sl.half + scale * slack + 1e-13 * std::abs(sl.b)};
+    }
     for (const Block& b : blocks) {
         if (b.bound <= best_v) break;  // no node of this or any later block beats the best
         for (int r = b.ra; r <= b.rb; ++r) {
@@ -1093,6 +1107,13 @@ std::optional<Vec3> Terrain::max_vertex_along(const Vec3& dir, double x0, double
             for (int c = b.ca; c <= b.cb; ++c) {
                 const double local = row_part + c * ddx + dz * double(row[c]);
                 if (!(local > threshold)) continue;  // (a missing node: NaN, never above)
+                const double xl = g.x0 + c * g.dx, yl = g.y0 + r * g.dy, zl = double(row[c]);
+                bool out = false;
+                for (size_t k = 0; k < n_slabs && !out; ++k) {
+                    const LocalSlab& sl = local_slabs[k];
+                    out = std::abs(sl.a.x() * xl + sl.a.y() * yl + sl.a.z() * zl + sl.offset) > sl.limit;
+                }
+                if (out) continue;
                 const double y = origin_.y() + g.y0 + r * g.dy;
                 consider(Vec3(origin_.x() + g.x0 + c * g.dx, y, origin_.z() + double(row[c])));
                 threshold = best_v - dir_origin - slack;

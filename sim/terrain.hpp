@@ -33,6 +33,7 @@
 #include <functional>
 #include <memory>
 #include <optional>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -107,8 +108,16 @@ public:
     // corner, their plane), a mesh over its index cells (their highest
     // vertex), so a body's footprint costs a few blocks or cells, each vertex
     // once, not every triangle corner.
+    // Optionally, slabs |a . v - b| <= half (site frame) that every v with
+    // inside(v) lies in: a height grid tests them first, cheaply, and asks
+    // inside only of the vertices within them (the answer is the same).
+    struct Slab {
+        Vec3 a{0, 0, 0};
+        double b = 0.0, half = 0.0;
+    };
     std::optional<Vec3> max_vertex_along(const Vec3& dir, double x0, double y0, double x1, double y1,
-                                         const std::function<bool(const Vec3&)>& inside) const;
+                                         const std::function<bool(const Vec3&)>& inside,
+                                         std::span<const Slab> slabs = {}) const;
 
     // The closest surface point to p within max_distance_m; found = false if none.
     SurfacePoint closest_point(const Vec3& p_m, double max_distance_m) const;
