@@ -1,6 +1,7 @@
 #include "sim/terrain.hpp"
 
 #include <algorithm>
+#include <bit>
 #include <cstdio>
 #include <cmath>
 #include <limits>
@@ -266,9 +267,10 @@ std::optional<Terrain> Terrain::build(const HeightGrid& g, std::string* error) {
             if (!std::isfinite(band.zc) || !std::isfinite(band.half)) continue;
             grid->cell_band[size_t(bj) * size_t(grid->bcols) + size_t(bi)] = band;
         }
+    t.cell_ = std::max(std::abs(g.dx_m), std::abs(g.dy_m));
+    grid->gather_margin = std::clamp(0.4 * t.cell_ * t.cell_, 0.003, 0.03);
     t.grid_ = std::move(grid);
     t.lazy_ = std::make_shared<LazyMesh>();
-    t.cell_ = std::max(std::abs(g.dx_m), std::abs(g.dy_m));
     return t;
 }
 
@@ -748,24 +750,40 @@ std::optional<double> Terrain::grid_height_at(double x, double y, Vec3* normal) 
 //
 // A wheel is queried many times within a few centimetres (every solver
 // iteration, every step), so a scan also gathers, into the cache, every cell
-// whose bound comes within kGridGatherMarginM of the best: a later query
-// within shift of the scan's point is answered from those cells alone when
-// its best is within (best + margin - shift), because every other cell was
-// further than best + margin from the scan's point, so further than
+// whose bound comes within a margin (Grid::gather_margin) of the best: a
+// later query within shift of the scan's point is answered from those cells
+// alone when its best is within (best + margin - shift), because every other
+// cell was further than best + margin from the scan's point, so further than
 // best + margin - shift from this one. The answer is the full scan's.
 namespace {
-constexpr double kGridGatherMarginM = 0.015;
+
+// How far x lies outside [lo, hi] (0 inside): std::max({0.0, lo - x, x - hi}),
+// without the initializer list's loop.
+inline double outside(double x, double lo, double hi) { return std::max(0.0, std::max(lo - x, x - hi)); }
+
+// int(std::floor(x)) for x in int's range, without the libm call.
+inline int floor_int(double x) {
+    const int i = int(x);
+    return double(i) > x ? i - 1 : i;
+}
+
+// std::max(0.0f, std::nextafter(f, 0.0f)), without the libm call: a
+// positive f one step down, anything else (0, negative, NaN) 0.
+inline float below_nonnegative(float f) {
+    return f > 0.0f ? std::bit_cast<float>(std::bit_cast<uint32_t>(f) - 1u) : 0.0f;
+}
 }
 
 double Terrain::grid_cell_lower_bound(int c, int r, const Vec3& p, double reach) const {
     const Grid& g = *grid_;
     const double xa = g.x0 + c * g.dx, xb = xa + g.dx;
     const double ya = g.y0 + r * g.dy, yb = ya + g.dy;
-    const double ex = std::max({0.0, std::min(xa, xb) - p.x(), p.x() - std::max(xa, xb)});
-    const double ey = std::max({0.0, std::min(ya, yb) - p.y(), p.y() - std::max(ya, yb)});
+    const double xlo = std::min(xa, xb), xhi = std::max(xa, xb), ylo = std::min(ya, yb), yhi = std::max(ya, yb);
+    const double ex = outside(p.x(), xlo, xhi);
+    const double ey = outside(p.y(), ylo, yhi);
     // The cell's box: its rectangle and the height range of its corners.
     const std::array<float, 2>& zr = g.zrange[size_t(r) * size_t(g.cols - 1) + size_t(c)];
-    const double ez = std::max({0.0, double(zr[0]) - p.z(), p.z() - double(zr[1])});
+    const double ez = outside(p.z(), double(zr[0]), double(zr[1]));
     const double box2 = ex * ex + ey * ey + ez * ez;
     if (box2 > reach * reach) return std::sqrt(box2);
     double bound = std::sqrt(box2);
@@ -796,8 +814,8 @@ double Terrain::grid_cell_lower_bound(int c, int r, const Vec3& p, double reach)
     // and the bound above keep every cell of a plane the wheel rests on
     // within its radius).
     const double fx = p.x() + gx * h / n2, fy = p.y() + gy * h / n2;
-    const double hx = std::max({0.0, std::min(xa, xb) - fx, fx - std::max(xa, xb)});
-    const double hy = std::max({0.0, std::min(ya, yb) - fy, fy - std::max(ya, yb)});
+    const double hx = outside(fx, xlo, xhi);
+    const double hy = outside(fy, ylo, yhi);
     return std::max(bound, std::sqrt(h * h / n2 + hx * hx + hy * hy) - e);
 }
 
@@ -853,7 +871,7 @@ SurfacePoint Terrain::grid_closest_point(const Vec3& p, double max_distance_m, C
     } else {
         cache.triangles.clear();
         cache.lower_bound_m.clear();
-        const double r0m = best + kGridGatherMarginM + slack;
+        const double r0m = best + g.gather_margin + slack;
         const double ua = (p.x() - r0m - g.x0) / g.dx, ub = (p.x() + r0m - g.x0) / g.dx;
         const double va = (p.y() - r0m - g.y0) / g.dy, vb = (p.y() + r0m - g.y0) / g.dy;
         const double umin = std::min(ua, ub), umax = std::max(ua, ub), vmin = std::min(va, vb), vmax = std::max(va, vb);
@@ -862,12 +880,12 @@ SurfacePoint Terrain::grid_closest_point(const Vec3& p, double max_distance_m, C
             const int r0 = std::clamp(int(std::floor(vmin)), 0, g.rows - 2), r1 = std::clamp(int(std::floor(vmax)), 0, g.rows - 2);
             // The cells of a row within a horizontal distance `radius` of (x, y).
             auto row_span = [&](double ya, double yb, double x, double y, double radius, int* ca, int* cb) {
-                const double ey = std::max({0.0, std::min(ya, yb) - y, y - std::max(ya, yb)});
+                const double ey = outside(y, std::min(ya, yb), std::max(ya, yb));
                 if (ey > radius) return false;
                 const double half = std::sqrt(std::max(0.0, radius * radius - ey * ey));
                 const double ra = (x - half - g.x0) / g.dx, rb = (x + half - g.x0) / g.dx;
-                *ca = std::max(*ca, int(std::floor(std::min(ra, rb))));
-                *cb = std::min(*cb, int(std::floor(std::max(ra, rb))));
+                *ca = std::max(*ca, floor_int(std::min(ra, rb)));
+                *cb = std::min(*cb, floor_int(std::max(ra, rb)));
                 return *ca <= *cb;
             };
             constexpr int B = Grid::kBlock;
@@ -875,7 +893,7 @@ SurfacePoint Terrain::grid_closest_point(const Vec3& p, double max_distance_m, C
                 for (int bi = c0 / B; bi <= c1 / B; ++bi) {
                     // Cells within best + margin are gathered (best shrinking as
                     // the scan goes, so the gathered set covers the final one's).
-                    const double reach = best + kGridGatherMarginM + slack;
+                    const double reach = best + g.gather_margin + slack;
                     // The block's band: a point q of it is within half
                     // vertically of the plane point q0 over it, and
                     // |p - q0| >= sqrt(d0^2 + hd^2) (d0 p's distance from the
@@ -906,18 +924,18 @@ SurfacePoint Terrain::grid_closest_point(const Vec3& p, double max_distance_m, C
                         if (!row_span(ya, yb, p.x(), p.y(), reach, &rc0, &rc1)) continue;
                         if (foot_radius >= 0 && !row_span(ya, yb, fx, fy, foot_radius, &rc0, &rc1)) continue;
                         for (int c = rc0; c <= rc1; ++c) {
-                            const double lb = grid_cell_lower_bound(c, r, p, best + kGridGatherMarginM + slack);
-                            if (lb > best + kGridGatherMarginM + slack) continue;
+                            const double lb = grid_cell_lower_bound(c, r, p, best + g.gather_margin + slack);
+                            if (lb > best + g.gather_margin + slack) continue;
                             cache.triangles.push_back(uint32_t(r) * row_cells + uint32_t(c));
                             // Rounded down, so the stored bound stays a bound.
-                            cache.lower_bound_m.push_back(std::max(0.0f, std::nextafter(float(lb), 0.0f)));
+                            cache.lower_bound_m.push_back(below_nonnegative(float(lb)));
                             if (lb <= best + slack) test_cell(c, r);
                         }
                     }
                 }
         }
         cache.gather_centre_local = p;
-        cache.gather_radius_m = best + kGridGatherMarginM;
+        cache.gather_radius_m = best + g.gather_margin;
     }
     SurfacePoint out;
     if (best_t == UINT32_MAX) return out;
@@ -969,7 +987,8 @@ void Terrain::for_each_vertex_in(double x0, double y0, double x1, double y1,
 }
 
 std::optional<Vec3> Terrain::max_vertex_along(const Vec3& dir, double x0, double y0, double x1, double y1,
-                                              const std::function<bool(const Vec3&)>& inside) const {
+                                              const std::function<bool(const Vec3&)>& inside,
+                                              std::span<const Slab> slabs) const {
     std::optional<Vec3> best;
     double best_v = -std::numeric_limits<double>::infinity();
     auto consider = [&](const Vec3& v) {
@@ -1028,6 +1047,7 @@ std::optional<Vec3> Terrain::max_vertex_along(const Vec3& dir, double x0, double
         int ca, cb, ra, rb;
     };
     std::vector<Block> blocks;
+    blocks.reserve(size_t(r1 / B - r0 / B + 1) * size_t(c1 / B - c0 / B + 1));
     for (int bj = r0 / B; bj <= r1 / B; ++bj)
         for (int bi = c0 / B; bi <= c1 / B; ++bi) {
             const size_t k = size_t(bj) * size_t(g.bcols) + size_t(bi);
@@ -1056,13 +1076,48 @@ std::optional<Vec3> Terrain::max_vertex_along(const Vec3& dir, double x0, double
             blocks.push_back(b);
         }
     std::sort(blocks.begin(), blocks.end(), [](const Block& a, const Block& b) { return a.bound > b.bound; });
+    // A node's dir . v in local coordinates (the row's part hoisted) is a
+    // cheap filter: only a node whose local value is above best_v - dir .
+    // origin, less a rounding slack, can beat the best, and only such a node
+    // is made and considered as before (dir . v in the site frame), so the
+    // answer is the same node.
+    const double dir_origin = dir.dot(origin_);
+    const double slack = 1e-6 + 1e-13 * (origin_.cwiseAbs().sum() + (max_local_ - min_local_).cast<double>().cwiseAbs().sum() +
+                                         std::abs(g.x0) + std::abs(g.y0));
+    const double ddx = dir.x() * g.dx, kx0 = dir.x() * g.x0, dz = dir.z();
+    double threshold = best_v - dir_origin - slack;
+    // The slabs in local coordinates, |a . v_local + offset| <= limit, their
+    // limits grown by the same slack (a node outside one is not inside).
+    struct LocalSlab {
+        Vec3 a;
+        double offset, limit;
+    };
+    std::array<LocalSlab, 4> local_slabs;
+    const size_t n_slabs = std::min(slabs.size(), local_slabs.size());
+    for (size_t k = 0; k < n_slabs; ++k) {
+        const Slab& sl = slabs[k];
+        const double scale = 1.0 + sl.a.cwiseAbs().maxCoeff();
+        local_slabs[k] = {sl.a, sl.a.dot(origin_) - sl.b, sl.half + scale * slack + 1e-13 * std::abs(sl.b)};
+    }
     for (const Block& b : blocks) {
         if (b.bound <= best_v) break;  // no node of this or any later block beats the best
         for (int r = b.ra; r <= b.rb; ++r) {
             const float* row = g.z.data() + size_t(r) * size_t(g.cols);
-            const double y = origin_.y() + g.y0 + r * g.dy;
-            for (int c = b.ca; c <= b.cb; ++c)
-                if (!std::isnan(row[c])) consider(Vec3(origin_.x() + g.x0 + c * g.dx, y, origin_.z() + double(row[c])));
+            const double row_part = kx0 + dir.y() * (g.y0 + r * g.dy);
+            for (int c = b.ca; c <= b.cb; ++c) {
+                const double local = row_part + c * ddx + dz * double(row[c]);
+                if (!(local > threshold)) continue;  // (a missing node: NaN, never above)
+                const double xl = g.x0 + c * g.dx, yl = g.y0 + r * g.dy, zl = double(row[c]);
+                bool out = false;
+                for (size_t k = 0; k < n_slabs && !out; ++k) {
+                    const LocalSlab& sl = local_slabs[k];
+                    out = std::abs(sl.a.x() * xl + sl.a.y() * yl + sl.a.z() * zl + sl.offset) > sl.limit;
+                }
+                if (out) continue;
+                const double y = origin_.y() + g.y0 + r * g.dy;
+                consider(Vec3(origin_.x() + g.x0 + c * g.dx, y, origin_.z() + double(row[c])));
+                threshold = best_v - dir_origin - slack;
+            }
         }
     }
     return best;

@@ -33,6 +33,7 @@
 #include <functional>
 #include <memory>
 #include <optional>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -107,8 +108,16 @@ public:
     // corner, their plane), a mesh over its index cells (their highest
     // vertex), so a body's footprint costs a few blocks or cells, each vertex
     // once, not every triangle corner.
+    // Optionally, slabs |a . v - b| <= half (site frame) that every v with
+    // inside(v) lies in: a height grid tests them first, cheaply, and asks
+    // inside only of the vertices within them (the answer is the same).
+    struct Slab {
+        Vec3 a{0, 0, 0};
+        double b = 0.0, half = 0.0;
+    };
     std::optional<Vec3> max_vertex_along(const Vec3& dir, double x0, double y0, double x1, double y1,
-                                         const std::function<bool(const Vec3&)>& inside) const;
+                                         const std::function<bool(const Vec3&)>& inside,
+                                         std::span<const Slab> slabs = {}) const;
 
     // The closest surface point to p within max_distance_m; found = false if none.
     SurfacePoint closest_point(const Vec3& p_m, double max_distance_m) const;
@@ -208,6 +217,15 @@ private:
             float zc = 0, gx = 0, gy = 0, half = std::numeric_limits<float>::infinity();
         };
         std::vector<CellBand> cell_band;
+        // The wheel query's gather margin (grid_closest_point), in metres.
+        // The cells a gather takes lie in a band about sqrt(2 wheel radius
+        // margin) wide round the contact, so a margin that grows with the
+        // cell's area keeps about as many cells in it at any resolution. (A
+        // wider margin spares gathers, but each later query bounds all the
+        // gathered cells: fine cells make a wide band dear.) At least 3 mm,
+        // so the millimetre moves of a wheel through the solver's iterations
+        // stay within one gather; at most 3 cm.
+        double gather_margin = 0.015;
     };
     struct GridTriangles;  // the triangles of one cell (terrain.cpp)
     struct LazyMesh;       // a grid's vertices and triangles, made for rendering
