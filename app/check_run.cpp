@@ -441,11 +441,41 @@ int replay_record(const std::string& record_path, const std::string& out_dir, bo
                          p.name.c_str());
             ok = false;
         } else if (!same(end.state, want.end) || p.rehearsal.completed != want.completed) {
-            std::fprintf(stderr,
-                         "%s: the %s end pose does not reproduce: (%.17g, %.17g, yaw %.17g rad) recorded, (%.17g, "
-                         "%.17g, yaw %.17g rad) now\n",
-                         record_path.c_str(), p.name.c_str(), want.end.pose.x_m, want.end.pose.y_m, want.end.pose.yaw_rad,
-                         end.state.pose.x_m, end.state.pose.y_m, end.state.pose.yaw_rad);
+            // Every coordinate that differs, largest first: a terrain read
+            // 10 m higher differs most in z, not in x by a nanometre.
+            struct Diff {
+                const char* name;
+                double was, now, unit;  // unit: metres per unit (radians counted as metres at 1 m)
+            };
+            const RoverState& a = want.end;
+            const RoverState& b = end.state;
+            std::vector<Diff> d = {{"x", a.pose.x_m, b.pose.x_m, 1},
+                                   {"y", a.pose.y_m, b.pose.y_m, 1},
+                                   {"z", a.z_m, b.z_m, 1},
+                                   {"yaw", a.pose.yaw_rad, b.pose.yaw_rad, 1},
+                                   {"roll", a.roll_rad, b.roll_rad, 1},
+                                   {"pitch", a.pitch_rad, b.pitch_rad, 1},
+                                   {"rocker", a.rocker_rad, b.rocker_rad, 1},
+                                   {"left bogie", a.bogie_left_rad, b.bogie_left_rad, 1},
+                                   {"right bogie", a.bogie_right_rad, b.bogie_right_rad, 1}};
+            std::erase_if(d, [](const Diff& q) { return q.was == q.now; });
+            std::sort(d.begin(), d.end(), [](const Diff& l, const Diff& r) {
+                return std::abs(l.now - l.was) * l.unit > std::abs(r.now - r.was) * r.unit;
+            });
+            std::string what;
+            for (size_t k = 0; k < d.size() && k < 4; ++k) {
+                const bool angle = k < d.size() && std::string(d[k].name) != "x" && std::string(d[k].name) != "y" &&
+                                   std::string(d[k].name) != "z";
+                char b2[200];
+                std::snprintf(b2, sizeof b2, "%s%s %.17g recorded, %.17g now (%s%.3g %s)", what.empty() ? "" : "; ",
+                              d[k].name, d[k].was, d[k].now, d[k].now > d[k].was ? "+" : "",
+                              angle ? (d[k].now - d[k].was) * 180.0 / M_PI : d[k].now - d[k].was, angle ? "deg" : "m");
+                what += b2;
+            }
+            if (p.rehearsal.completed != want.completed)
+                what += std::string(what.empty() ? "" : "; ") + (want.completed ? "it completed, now it stops" : "it stopped, now it completes");
+            std::fprintf(stderr, "%s: the %s end pose does not reproduce: %s\n", record_path.c_str(), p.name.c_str(),
+                         what.c_str());
             ok = false;
         }
     }

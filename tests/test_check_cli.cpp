@@ -151,6 +151,18 @@ TEST_F(CheckCli, RecordRoundTripReproducesAndRefusesAChangedTerrain) {
     EXPECT_NE(r.output.find("reproduced bit for bit"), std::string::npos) << r.output;
     const json s = json::parse(slurp(dir_ / "replay/summary.json"));
     EXPECT_TRUE(s["record"]["reproduced"].get<bool>());
+    // A record whose end differs from the replay's (here, its z edited by
+    // 10 m): the message names what differs, largest first, not x, y and yaw
+    // alone (a stale terrain 10 m off showed as a nanometre of x).
+    {
+        json t = j;
+        t["predictions"]["no_slip"]["end_exact"]["z_m"] = t["predictions"]["no_slip"]["end_exact"]["z_m"].get<double>() + 10.0;
+        std::ofstream(dir_ / "rec/tampered.json") << t.dump(1);
+        const CliRun v = run_traverse("rehearse " + p("rec/tampered.json") + " --out " + p("replay_t"));
+        EXPECT_EQ(v.code, 1) << v.output;
+        EXPECT_NE(v.output.find("the no_slip end pose does not reproduce: z "), std::string::npos) << v.output;
+        EXPECT_NE(v.output.find("(-10 m)"), std::string::npos) << v.output;
+    }
     // Options the record fixes are refused, not silently ignored.
     for (const char* o : {"--no-slip", "--step-m 0.02", "--frame mer", "--model " "x.json"}) {
         r = run_traverse("rehearse " + p("rec/rec.json") + " " + o + " --out " + p("replay_opt"));
