@@ -110,8 +110,15 @@ bool parse_camera(const std::string& s, Vec3& eye, Vec3& target, double& fov) {
 std::vector<VisualMesh> load_visuals(const RoverModel& rover, const std::string& base_dir) {
     std::vector<VisualMesh> out;
     for (const RoverVisual& v : rover.visuals) {
+        // The readers resolve a mesh against the rover file's folder already
+        // (a path usable from here); joined again, a relative scenario path
+        // named r/x/../r/x/../mesh.glb. Only a path that is not there is
+        // tried against base_dir.
         std::filesystem::path p(v.mesh_path);
-        if (p.is_relative() && !base_dir.empty()) p = std::filesystem::path(base_dir) / p;
+        std::error_code ec;
+        if (p.is_relative() && !base_dir.empty() && !std::filesystem::exists(p, ec) &&
+            std::filesystem::exists(std::filesystem::path(base_dir) / p, ec))
+            p = std::filesystem::path(base_dir) / p;
         Loaded<MeshData> m = load_mesh(p.string());
         if (!m.ok()) {
             print_diagnostics(m.errors, "warning");

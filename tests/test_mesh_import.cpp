@@ -68,8 +68,9 @@ struct CliRun {
     std::string output;
 };
 
-CliRun run_cli(const std::string& args) {
-    const std::string cmd = std::string(TRAVERSE_BINARY) + " " + args + " 2>&1";
+// `traverse args`, run after `before` (e.g. "cd DIR &&") when given.
+CliRun run_cli(const std::string& args, const std::string& before = "") {
+    const std::string cmd = before + std::string(TRAVERSE_BINARY) + " " + args + " 2>&1";
     CliRun r;
     FILE* p = popen(cmd.c_str(), "r");
     char buf[4096];
@@ -187,6 +188,33 @@ TEST(MeshImport, BrokenRoverVisualIsAWarningAndThePictureIsDrawn) {
     EXPECT_NE(r.output.find("built-in rover geometry"), std::string::npos) << r.output;
     ASSERT_TRUE(fs::exists(dir / "o.png"));
     EXPECT_GT(fs::file_size(dir / "o.png"), 1000u);
+}
+
+// A rover file in another folder than the scenario, both named by relative
+// paths from the working directory, its visual mesh beside it: found (it was
+// looked for at scenario/../rover/../scenario/../mesh, so the box was drawn).
+TEST(MeshImport, ARoverVisualBesideTheRoverFileIsFoundFromARelativeScenario) {
+    const fs::path dir = scratch("visual_rel");
+    fs::create_directories(dir / "site");
+    fs::create_directories(dir / "rovers" / "parts");
+    for (const auto& e : fs::directory_iterator(kSource / "assets/data/scenarios/default"))
+        fs::copy_file(e.path(), dir / "site" / e.path().filename());
+    write_file(dir / "rovers" / "parts" / "box.obj",
+               "v -0.4 -0.3 0\nv 0.4 -0.3 0\nv 0.4 0.3 0\nv -0.4 0.3 0\nv 0 0 0.3\nf 1 2 5\nf 2 3 5\nf 3 4 5\nf 4 1 5\nf 1 3 2\nf 1 4 3\n");
+    std::string rover = read_file(kSource / "assets/data/rovers/mer.json");
+    const size_t brace = rover.rfind('}');
+    ASSERT_NE(brace, std::string::npos);
+    rover = rover.substr(0, brace) + R"(, "visuals": [{"link": "chassis", "mesh": "parts/box.obj"}]})";
+    write_file(dir / "rovers" / "mine.json", rover);
+    std::string sc = read_file(dir / "site" / "scenario.json");
+    const size_t at = sc.find("\"mer\"");
+    ASSERT_NE(at, std::string::npos);
+    sc.replace(at, 5, "\"../rovers/mine.json\"");
+    write_file(dir / "site" / "scenario.json", sc);
+    const CliRun r = run_cli("render site/scenario.json --size 320x240 --samples 1 --out o.png", "cd " + dir.string() + " && ");
+    EXPECT_EQ(r.code, 0) << r.output;
+    EXPECT_EQ(r.output.find("not found"), std::string::npos) << r.output;
+    EXPECT_EQ(r.output.find("built-in rover geometry"), std::string::npos) << r.output;
 }
 
 // ----------------------------------------------------------------- cache ----
