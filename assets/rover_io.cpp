@@ -132,7 +132,10 @@ Loaded<RoverModel> rover_from_json(const Json& j, const std::string& file) {
     m.visuals.clear();
     if (auto s = r.string(j, "", "name", false)) m.name = *s;
     if (auto v = r.number(j, "", "wheel_radius_m", true)) m.wheel_radius_m = *v;
-    if (auto v = r.number(j, "", "wheel_width_m", false)) m.wheel_width_m = *v;
+    if (auto v = r.number(j, "", "wheel_width_m", false)) {
+        if (*v > 0.0) m.wheel_width_m = *v;
+        else r.error("/wheel_width_m", "the wheel width must be positive (metres), found " + Json(*v).dump());
+    }
     if (auto v = r.vec3(j, "", "joint_axis", false)) {
         m.joint_axis = v->normalized();
         // A length other than 1 is read as its direction: said, since a typo

@@ -73,6 +73,8 @@ Loaded<Scenario> load_scenario(const std::string& path, FrameConvention frame) {
     Scenario s;
     s.file = path;
     auto file_field = [&](const char* key, bool required, std::string& dst) {
+        // An optional file given as null (other tools write None so) is absent.
+        if (!required && root.is_object() && root.contains(key) && root[key].is_null()) return;
         if (auto v = r.string(root, "", key, required)) {
             if (v->empty()) {
                 r.error(std::string("/") + key, "must not be empty");

@@ -124,6 +124,20 @@ TEST_F(Cli, AWindowsPathIsMissingWithAHintAtTheSeparator) {
     EXPECT_NE(r.output.find("write folders with '/'"), std::string::npos) << r.output;
 }
 
+// Python tools write an absent optional file as None, so null: it is absent
+// (it was refused as "expected a string"); the required ones stay required.
+TEST_F(Cli, AnOptionalFileWrittenAsNullIsAbsent) {
+    std::ofstream(dir_ / "drive.seq") << "ARC length=1\n";
+    std::ofstream(dir_ / "n.json") << R"({"terrain": "flat.obj", "rover": "mer", "sequence": "drive.seq", "keepout": null,)"
+                                   << R"( "materials": null, "model": null, "keepin": null, "start": {"x": 0, "y": 0, "yaw_deg": 0}})";
+    CliRun r = run_traverse("rehearse " + (dir_ / "n.json").string() + " --out " + (dir_ / "o").string());
+    EXPECT_EQ(r.code, 0) << r.output;
+    std::ofstream(dir_ / "m.json") << R"({"terrain": "flat.obj", "rover": "mer", "sequence": null, "start": {"x": 0, "y": 0, "yaw_deg": 0}})";
+    r = run_traverse("rehearse " + (dir_ / "m.json").string() + " --out " + (dir_ / "o2").string());
+    EXPECT_EQ(r.code, 2) << r.output;
+    EXPECT_NE(r.output.find("/sequence"), std::string::npos) << r.output;
+}
+
 TEST_F(Cli, KeepOutViolationIsExit1AndKeepsThePath) {
     std::ofstream(dir_ / "zones.geojson")
         << R"({"type": "FeatureCollection", "features": [{"type": "Feature", "properties": {"name": "dune"},)"

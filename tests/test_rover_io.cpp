@@ -102,6 +102,10 @@ TEST(RoverModel, BadFilesNameTheFieldAndTheProblem) {
               std::string::npos);
     EXPECT_NE(error_of("{\"wheel_radius_m\": \"big\", " + pivots + ", " + wheels + "}").find("expected a number"),
               std::string::npos);
+    // A wheel of no width (its footprint, slip and the drawing divide by it).
+    EXPECT_NE(error_of("{\"wheel_radius_m\": 0.2, \"wheel_width_m\": 0, " + pivots + ", " + wheels + "}")
+                  .find("at /wheel_width_m: the wheel width must be positive"),
+              std::string::npos);
     EXPECT_NE(error_of("{\"wheel_radius_m\": 0.2,\n  " + pivots + ", }").find("rover.json:2:"), std::string::npos);
     EXPECT_NE(error_of("[1, 2]").find("JSON object"), std::string::npos);
     // All wheels on the rocker: not a rocker-bogie.
