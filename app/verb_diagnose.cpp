@@ -7,6 +7,7 @@
 
 #include <cstdio>
 #include <filesystem>
+#include <tuple>
 #include <unistd.h>
 
 namespace traverse {
@@ -53,6 +54,13 @@ Json candidate_json(const Candidate& c) {
 }
 
 int run_diagnose(const DiagnoseArgs& a) {
+    // Before the candidates' minutes, not after.
+    for (const auto& [flag, path, folder] : {std::tuple{"--out", a.out, true}, std::tuple{"--json", a.json, false}})
+        if (!path.empty())
+            if (const std::string err = output_path_problem(path, folder); !err.empty()) {
+                std::fprintf(stderr, "error: %s %s\n", flag, err.c_str());
+                return 2;
+            }
     std::optional<Drives> d = load_drives(a.drive);
     if (!d) return 2;
     std::optional<ModelChoice> mc = choose_model(a.model, a.no_slip, *d, {});

@@ -45,6 +45,10 @@ int run_fit(const FitArgs& a) {
             std::fprintf(stderr, "error: %s\n", err.c_str());
             return 2;
         }
+        if (const std::string err = output_path_problem(a.out); !err.empty()) {
+            std::fprintf(stderr, "error: --out %s\n", err.c_str());
+            return 2;
+        }
     }
     if (mc->spec.effects.empty()) {
         std::fprintf(stderr, "error: there is nothing to fit: the model has no effects (name one with --add, e.g. "

@@ -51,6 +51,14 @@ int run_history(const HistoryArgs& a) {
     }
     const std::string out =
         !a.out.empty() ? a.out : (std::filesystem::path(a.file).parent_path() / "history.png").string();
+    {
+        std::string ext = std::filesystem::path(out).extension().string();
+        for (char& ch : ext) ch = char(std::tolower(static_cast<unsigned char>(ch)));
+        if (ext != ".png") {
+            std::fprintf(stderr, "error: --out %s: the chart is a PNG image; name it FILE.png\n", out.c_str());
+            return 2;
+        }
+    }
     const std::string err = write_history_plot(out, *h.value);
     if (!err.empty()) {
         std::fprintf(stderr, "error: %s\n", err.c_str());

@@ -52,7 +52,9 @@ int run_rehearse(const RehearseArgs& a) {
     std::error_code ec;
     std::filesystem::create_directories(a.out, ec);
     if (ec) {
-        std::fprintf(stderr, "%s: cannot create the output folder: %s\n", a.out.c_str(), ec.message().c_str());
+        const std::string why = output_path_problem(a.out, true);
+        std::fprintf(stderr, "%s\n", !why.empty() ? why.c_str()
+                                                  : (a.out + ": cannot create the output folder: " + ec.message()).c_str());
         return 2;
     }
     // The effects model: --model, else the scenario's "model", unless --no-slip.

@@ -4,6 +4,7 @@
 #include "app/verbs.hpp"
 #include "app/world.hpp"
 
+#include "assets/trajectory_io.hpp"
 #include "assets/check_io.hpp"  // render --dispersion (issue 11)
 #include "assets/mesh_io.hpp"
 #if __has_include("assets/model_io.hpp")
@@ -146,6 +147,10 @@ int run_render(const RenderArgs& a) {
         if (ext != ".png") {
             std::fprintf(stderr, "--out %s: render writes PNG images only; name the output FILE.png\n",
                          a.out.c_str());
+            return 2;
+        }
+        if (const std::string err = output_path_problem(a.out); !err.empty()) {
+            std::fprintf(stderr, "--out %s\n", err.c_str());
             return 2;
         }
     }

@@ -1,5 +1,9 @@
 #include "assets/trajectory_io.hpp"
 
+#include <unistd.h>
+
+#include <filesystem>
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -84,9 +88,27 @@ std::string trajectory_csv(const Rehearsal& r, FrameConvention frame) {
     return out;
 }
 
+std::string output_path_problem(const std::string& path, bool folder) {
+    namespace fs = std::filesystem;
+    std::error_code ec;
+    const fs::path p = fs::absolute(path, ec);
+    if (fs::is_directory(p, ec) && !folder) return path + ": is a folder; give a file name";
+    if (fs::exists(p, ec) && !fs::is_directory(p, ec) && folder) return path + ": is a file; give a folder";
+    // The nearest part of the path that exists must be a writable folder.
+    fs::path q = fs::exists(p, ec) && folder ? p : p.parent_path();
+    while (!q.empty() && !fs::exists(q, ec) && q != q.parent_path()) q = q.parent_path();
+    if (q.empty()) return "";
+    if (!fs::is_directory(q, ec)) return path + ": " + q.string() + " is a file, not a folder";
+    if (::access(q.c_str(), W_OK) != 0) return path + ": the folder " + q.string() + " is not writable";
+    return "";
+}
+
 std::string write_text_file(const std::string& path, const std::string& text) {
     std::ofstream f(path, std::ios::binary);
-    if (!f) return path + ": cannot open for writing (does the folder exist and is it writable?)";
+    if (!f) {
+        const std::string why = output_path_problem(path);
+        return !why.empty() ? why + " (cannot write it)" : path + ": cannot open for writing";
+    }
     f << text;
     f.close();
     if (!f) return path + ": write failed (disk full?)";

@@ -277,6 +277,16 @@ TEST_F(InvestigateCli, BadArgumentsAreClearErrorsAndWriteNothing) {
         EXPECT_NE(r.output.find(b.says), std::string::npos) << b.args << "\n" << r.output;
         EXPECT_FALSE(fs::exists(out)) << b.args;
     }
+    // An output under a file (a typo'd folder that is a file) is refused
+    // before the work, naming the file.
+    std::ofstream(dir_ / "afile") << "x";
+    for (const std::string& cmd : {"fit " + args(d) + " --no-slip --add downslope_slide --no-history --out " + (dir_ / "afile/m.json").string(),
+                                   "diagnose " + args(d) + " --out " + (dir_ / "afile/diag").string() + " --json " + (dir_ / "j.json").string(),
+                                   "compare " + args(d) + " --no-history --out " + (dir_ / "afile/c").string()}) {
+        const ToolResult r = run_command(kTraverse + " " + cmd);
+        EXPECT_EQ(r.code, 2) << cmd << "\n" << r.output;
+        EXPECT_NE(r.output.find("afile is a file, not a folder"), std::string::npos) << cmd << "\n" << r.output;
+    }
 }
 
 TEST_F(InvestigateCli, TelemetryThatDoesNotBelongToTheScenarioIsRefused) {
