@@ -124,6 +124,27 @@ int run_fit(const FitArgs& a) {
         return 1;
     }
     const std::vector<ParamList> stds_of_fit = fitted_std(f);
+    // The history's step: over several drives "final" is the worst drive's
+    // final error (the overall statistics' final is the last drive's alone).
+    auto step_stats = [](const ModelScore& m) {
+        ErrorStats s = m.overall;
+        if (m.per_drive.size() > 1) {
+            s.position_m.final = 0.0;
+            for (const ErrorStats& p : m.per_drive)
+                if (p.samples > 0) s.position_m.final = std::max(s.position_m.final, std::abs(p.position_m.final));
+        }
+        return s;
+    };
+    // A history's first step is where it started: a history begun by a fit
+    // gets the starting model's comparison first (its "before").
+    auto record = [&](const std::string& hp, const std::vector<ParamList>* stds, const std::string& output) {
+        std::error_code ec;
+        if (!std::filesystem::exists(hp, ec) || std::filesystem::file_size(hp, ec) == 0)
+            record_history(hp, "compare", model_label(mc->file.spec), *d, mc->path, mc->file.spec, step_stats(f.before),
+                           true, nullptr);
+        record_history(hp, "fit", !a.label.empty() ? a.label : model_label(f.spec), *d, mc->path, f.spec,
+                       step_stats(f.after), a.drive.quiet, stds, output);
+    };
     if (a.out.empty()) {
         // No model file, but a history named with --history still gets the
         // step (its entry holds the fitted model itself).
@@ -131,9 +152,7 @@ int run_fit(const FitArgs& a) {
         if (!a.drive.quiet)
             std::printf("(no --out: the fitted model was not written%s)\n",
                         history || a.no_history ? "" : ", nor a history entry: give --history FILE for one");
-        if (history)
-            record_history(a.history, "fit", !a.label.empty() ? a.label : model_label(f.spec), *d, mc->path, f.spec,
-                           f.after.overall, a.drive.quiet, &stds_of_fit);
+        if (history) record(a.history, &stds_of_fit, "");
         return 0;
     }
     std::vector<std::string> scenarios;
@@ -152,8 +171,7 @@ int run_fit(const FitArgs& a) {
     if (!a.drive.quiet) std::printf("wrote %s\n", a.out.c_str());
     if (!a.no_history) {
         const std::string hp = !a.history.empty() ? a.history : history_beside(a.out, false);
-        record_history(hp, "fit", !a.label.empty() ? a.label : model_label(f.spec), *d, mc->path, f.spec,
-                       f.after.overall, a.drive.quiet, &stds, a.out);
+        record(hp, &stds, a.out);
     }
     return 0;
 }

@@ -349,11 +349,22 @@ TEST_F(InvestigateCli, AVisualOdometryOutlierIsReportedAndKeptOutOfTheFit) {
     ASSERT_EQ(r.code, 0) << r.output;
     const Loaded<History> h = load_history((dir_ / "h2.jsonl").string());
     ASSERT_TRUE(h.ok());
-    ASSERT_EQ(h.value->entries.size(), 1u);
-    EXPECT_EQ(h.value->entries[0].verb, "fit");
-    EXPECT_NEAR(h.value->entries[0].model["effects"][0]["params"]["beta"].get<double>(), 0.55, 0.03);
+    // A history begun by a fit starts where the fit started: the starting
+    // model's comparison (no slip, its "before"), then the fit.
+    ASSERT_EQ(h.value->entries.size(), 2u);
+    EXPECT_EQ(h.value->entries[0].verb, "compare");
+    EXPECT_EQ(h.value->entries[0].label, "no slip");
     ASSERT_TRUE(h.value->entries[0].metrics.rms_position_m);
-    EXPECT_LT(*h.value->entries[0].metrics.rms_position_m, 0.02);
+    EXPECT_GT(*h.value->entries[0].metrics.rms_position_m, 0.05);
+    EXPECT_EQ(h.value->entries[1].verb, "fit");
+    EXPECT_NEAR(h.value->entries[1].model["effects"][0]["params"]["beta"].get<double>(), 0.55, 0.03);
+    ASSERT_TRUE(h.value->entries[1].metrics.rms_position_m);
+    EXPECT_LT(*h.value->entries[1].metrics.rms_position_m, 0.02);
+    // The next fit adds one step (the history has its start already).
+    r = run_command(kTraverse + " fit " + args(dir_ / "o") + " --no-slip --add downslope_slide --quiet --history " +
+                    (dir_ / "h2.jsonl").string());
+    ASSERT_EQ(r.code, 0) << r.output;
+    EXPECT_EQ(load_history((dir_ / "h2.jsonl").string()).value->entries.size(), 3u);
 }
 
 // The table shows every entry's time in UTC (one written with an offset
