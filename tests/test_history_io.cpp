@@ -167,6 +167,16 @@ TEST_F(HistoryIo, ALineThatIsNotAnObjectIsAnError) {
     EXPECT_TRUE(has(load_history(path_).errors, "history.jsonl:1:1: at /: expected a history entry")) << all(load_history(path_).errors);
 }
 
+// A model file (one JSON document over many lines) given as the history is
+// named as such, not reported as entries cut short line after line.
+TEST_F(HistoryIo, AModelFileIsNotAHistoryAndIsNamedSo) {
+    write("{\n  \"effects\": [\n    {\"effect\": \"downslope_slide\", \"params\": {\"beta\": 0.5}}\n  ]\n}\n");
+    const Loaded<History> h = load_history(path_);
+    EXPECT_FALSE(h.ok());
+    EXPECT_TRUE(has(h.errors, "not a history (it looks like a model file)")) << all(h.errors);
+    EXPECT_TRUE(h.warnings.empty());
+}
+
 TEST_F(HistoryIo, FormatVersionsAreChecked) {
     write("\n" + line_with("format", "\"traverse-history/2\"") + "\n");
     const auto v2 = load_history(path_);
