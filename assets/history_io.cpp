@@ -346,9 +346,11 @@ Loaded<History> parse_history_text(const std::string& text, const std::string& f
     const size_t start = text.compare(0, 3, "\xEF\xBB\xBF") == 0 ? 3 : 0;
     // A whole JSON document over several lines is another kind of file (a
     // model, a scenario), not a history cut short at every line.
-    if (const size_t nl = text.find('\n', start); nl != std::string::npos && text.find_first_not_of(" \t\r\n", nl) != std::string::npos) {
+    const size_t b0 = text.find_first_not_of(" \t\r\n", start);
+    if (const size_t nl = b0 == std::string::npos ? b0 : text.find('\n', b0);
+        nl != std::string::npos && text.find_first_not_of(" \t\r\n", nl) != std::string::npos) {
         const Json whole = Json::parse(text.substr(start), nullptr, false);
-        const Json first = Json::parse(text.substr(start, nl - start), nullptr, false);
+        const Json first = Json::parse(text.substr(b0, nl - b0), nullptr, false);
         if (whole.is_object() && first.is_discarded() && !(whole.contains("format") && whole["format"] == kHistoryFormat)) {
             const char* kind = whole.contains("effects")    ? " (it looks like a model file)"
                                : whole.contains("terrain")  ? " (it looks like a scenario)"
