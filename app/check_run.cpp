@@ -459,9 +459,11 @@ int replay_record(const std::string& record_path, const std::string& out_dir, bo
                                    {"left bogie", a.bogie_left_rad, b.bogie_left_rad, 1},
                                    {"right bogie", a.bogie_right_rad, b.bogie_right_rad, 1}};
             std::erase_if(d, [](const Diff& q) { return q.was == q.now; });
-            std::sort(d.begin(), d.end(), [](const Diff& l, const Diff& r) {
-                return std::abs(l.now - l.was) * l.unit > std::abs(r.now - r.was) * r.unit;
-            });
+            auto size_of = [](const Diff& q) {  // NaN first (a strict order for the sort)
+                const double v = std::abs(q.now - q.was) * q.unit;
+                return std::isnan(v) ? std::numeric_limits<double>::infinity() : v;
+            };
+            std::stable_sort(d.begin(), d.end(), [&](const Diff& l, const Diff& r) { return size_of(l) > size_of(r); });
             std::string what;
             for (size_t k = 0; k < d.size() && k < 4; ++k) {
                 const bool angle = k < d.size() && std::string(d[k].name) != "x" && std::string(d[k].name) != "y" &&

@@ -284,6 +284,9 @@ Json metrics_json(const Comparison& c, const World& w, const Rehearsal& r, const
                          {"command", c.rows[t.row].command}, {"jump_m", {t.jump_m.x(), t.jump_m.y()}},
                          {"error_before_m", t.before_m}, {"error_after_m", t.after_m}});
     j["jumps"] = jumps;
+    Json clustered = Json::array();
+    for (size_t k : c.clustered) clustered.push_back(c.rows[k].measured.line);
+    j["clustered_lines"] = clustered;
     Json unmatched = Json::array();
     for (size_t i : c.unmatched) unmatched.push_back(d.measured[i].line);
     j["unmatched_lines"] = unmatched;

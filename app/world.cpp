@@ -86,11 +86,11 @@ Loaded<World> load_world_diagnosed(const std::string& scenario_path, const World
         if (seq.ok()) w.sequence = *seq.value;
         // An absolute TURN heading is a pose: in MER's frame it is clockwise
         // from north. Relative turns and arc radii keep the spec's meaning
-        // (positive = counter-clockwise seen from above) in either frame. In
-        // our own frame the heading is kept as written (not wrapped): the
-        // editor writes the commands back, and 270.25 must stay 270.25.
+        // (positive = counter-clockwise seen from above) in either frame.
+        // (Records made before replay only with this arithmetic, so it stays
+        // in the site frame too; the editor keeps the commands as typed.)
         for (Command& c : w.sequence.commands)
-            if (c.kind == Command::Kind::Turn && c.turn_absolute && opt.frame == FrameConvention::Mer)
+            if (c.kind == Command::Kind::Turn && c.turn_absolute)
                 c.turn_rad = yaw_from_convention_rad(rad_to_deg(c.turn_rad), opt.frame);
         errors.insert(errors.end(), seq.errors.begin(), seq.errors.end());
     } else {

@@ -249,7 +249,7 @@ void validate_telemetry(const Telemetry& t, const TelemetryExpectations& expect,
                          (d > tol ? ", and the first pose is " + fmt(d, "%.2f") + " m from the start " + start : "") +
                          ": is this the telemetry of another drive? Use this drive's telemetry, or set the scenario's "
                          "start (x, y, yaw_deg)"});
-        } else if (d <= tol && first.progress <= kUnturnedProgress && yaw_off(first.yaw_deg) > 30.0 &&
+        } else if (d <= tol && first.progress <= kUnturnedProgress && yaw_off(first.yaw_deg) > kOtherHeadingDeg &&
                    yaw_off(alt_yaw_deg) < 10.0) {
             // The positions are this convention's, the heading the other's (a
             // compass heading in a site-frame log, or the other way round).

@@ -150,7 +150,7 @@ bool hash_file_into(const std::string& path, uint64_t& h, uint64_t& bytes, std::
         if (got <= 0) break;
         h = hash_bytes(buf.data(), size_t(got), h);
         bytes += uint64_t(got);
-        if (text && text->size() < (size_t(64) << 20)) text->append(buf.data(), size_t(got));
+        if (text) text->append(buf.data(), size_t(got));  // (only a .gltf's JSON, bounded by the reader's file limit)
     }
     return !in.bad();
 }
@@ -183,7 +183,8 @@ std::optional<TerrainCacheKey> terrain_cache_key(const std::string& source_path,
     // edited buffer must miss as an edited file does.
     if (ext == ".gltf") {
         const nlohmann::json j = nlohmann::json::parse(text, nullptr, false);
-        if (j.is_object() && j.contains("buffers") && j["buffers"].is_array())
+        if (!j.is_object()) return std::nullopt;  // not read here: no cache (the import says what is wrong)
+        if (j.contains("buffers") && j["buffers"].is_array())
             for (const nlohmann::json& b : j["buffers"]) {
                 if (!b.is_object() || !b.contains("uri") || !b["uri"].is_string()) continue;
                 const std::string uri = b["uri"].get<std::string>();

@@ -130,21 +130,24 @@ Loaded<HeightGrid> load_geotiff(const std::string& path, const TerrainLimits& li
     std::string unit = GDALGetRasterUnitType(band) ? GDALGetRasterUnitType(band) : "";
     std::transform(unit.begin(), unit.end(), unit.begin(), [](unsigned char ch) { return char(std::tolower(ch)); });
     double to_m = 1.0;
-    if (unit.empty() || unit == "m" || unit == "metre" || unit == "metres" || unit == "meter" || unit == "meters")
+    auto has = [&](const char* w) { return unit.find(w) != std::string::npos; };
+    if (unit.empty() || unit == "m")
         to_m = 1.0;
-    else if (unit == "ft" || unit == "foot" || unit == "feet" || unit == "international foot")
-        to_m = 0.3048;
-    else if (unit == "us survey foot" || unit == "us-ft" || unit == "ftus" || unit == "us_survey_foot" || unit == "us ft")
+    else if (has("us survey") || unit == "us-ft" || unit == "ftus" || unit == "us ft" || has("us_survey"))
         to_m = 1200.0 / 3937.0;
-    else if (unit == "cm" || unit == "centimetre" || unit == "centimeter" || unit == "centimetres" || unit == "centimeters")
+    else if (unit == "ft" || has("feet") || has("foot"))
+        to_m = 0.3048;
+    else if (unit == "cm" || has("centimet"))
         to_m = 0.01;
-    else if (unit == "mm" || unit == "millimetre" || unit == "millimeter" || unit == "millimetres" || unit == "millimeters")
+    else if (unit == "mm" || has("millimet"))
         to_m = 0.001;
-    else if (unit == "km" || unit == "kilometre" || unit == "kilometer" || unit == "kilometres" || unit == "kilometers")
+    else if (unit == "km" || has("kilomet"))
         to_m = 1000.0;
+    else if (has("metre") || has("meter") || unit.rfind("m ", 0) == 0)
+        to_m = 1.0;  // "metre (m)", "meters above sea level"
     else
-        return failure<HeightGrid>(path, "band 1's heights are in '" + unit +
-                                              "', a unit this reader does not know; convert them to metres (gdal_calc.py)");
+        out.warnings.push_back(diag(path, "band 1's unit '" + unit + "' is not one this reader knows; its heights are read "
+                                          "as metres (convert them with gdal_calc.py if they are not)"));
     const double a = (has_scale && std::isfinite(scale) ? scale : 1.0) * to_m;
     const double b = (has_offset && std::isfinite(offset) ? offset : 0.0) * to_m;
     if (a == 0.0) return failure<HeightGrid>(path, "band 1's scale is 0: every height would be the same");

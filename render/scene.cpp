@@ -952,10 +952,14 @@ Scene build_scene(const SceneInputs& in, const SceneOptions& o) {
                         if (it->kind == "command") prev = &*it;
                     if (prev && (prev->anchor - anchor).head<2>().norm() < 0.3f) {
                         // "1,2,3", then a range "1-7" (a run of turns in place).
+                        // (A range only when every command between is shown: stride 1.)
                         const std::string first = prev->text.substr(0, prev->text.find_first_of(",-"));
-                        if (std::count(prev->text.begin(), prev->text.end(), ',') < 2 &&
-                            prev->text.find('-') == std::string::npos)
+                        const bool few = std::count(prev->text.begin(), prev->text.end(), ',') < 2 &&
+                                         prev->text.find('-') == std::string::npos;
+                        if (few)
                             prev->text += "," + std::to_string(c + 1);
+                        else if (stride > 1)
+                            prev->text = first + ",...," + std::to_string(c + 1);
                         else
                             prev->text = first + "-" + std::to_string(c + 1);
                     } else

@@ -373,15 +373,35 @@ std::string to_seq_text_keeping(std::string_view source, const Sequence& was, co
     };
     emit_lines(1, line_of(0));  // the header
     size_t i = 0, j = 0;
+    // A command deleted just before one is inserted is one edited in place:
+    // its comments (the lines above it, its own '#') go to the new text.
+    std::string pending_above, pending_own;
     while (j < m) {
         if (i < n && same_command_bits(was.commands[i], now[j])) {
             if (i > 0) emit_lines(line_of(i - 1) + 1, line_of(i));  // its comments
             emit_lines(line_of(i), line_of(i) + 1);
+            pending_above.clear();
+            pending_own.clear();
             ++i, ++j;
         } else if (i < n && at(i + 1, j) >= at(i, j + 1)) {
-            ++i;  // deleted, with its comments
+            // Deleted (its comments with it, unless a command takes its place).
+            const size_t before = out.size();
+            if (i > 0) emit_lines(line_of(i - 1) + 1, line_of(i));
+            pending_above = out.substr(before);
+            out.resize(before);
+            const size_t l = line_of(i);
+            pending_own.clear();
+            if (l <= lines.size())
+                if (const size_t hash = lines[l - 1].find('#'); hash != std::string_view::npos) {
+                    std::string_view c = lines[l - 1].substr(hash);
+                    if (!c.empty() && c.back() == '\r') c.remove_suffix(1);
+                    pending_own = std::string(c);
+                }
+            ++i;
         } else {
-            out += canonical_text(now[j++]) + "\n";
+            out += pending_above + canonical_text(now[j++]) + (pending_own.empty() ? "" : "  " + pending_own) + "\n";
+            pending_above.clear();
+            pending_own.clear();
         }
     }
     emit_lines(line_of(n - 1) + 1, lines.size() + 1);  // what follows the last command

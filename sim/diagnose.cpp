@@ -412,9 +412,15 @@ Diagnosis diagnose(const ModelSpec& current, const std::vector<FitDrive>& drives
         for (const ParamReport& p : c.params) identifiable |= p.identifiable;
         if (!identifiable) {
             // Named: an effect's other parameters may well change it (wheel_slip's per-wheel slips on flat ground).
-            std::string names;
-            for (const ParamReport& p : c.params)
+            std::string names, held;
+            for (const ParamReport& p : c.params) {
                 names += (names.empty() ? "" : ", ") + p.name.substr(label.size() + 1);
+                if (p.note.find("cannot separate") != std::string::npos) held = p.name + ": " + p.note;
+            }
+            if (!held.empty()) {  // parallel to a parameter already free, not without effect
+                out.skipped.push_back({c.effect, "the drives cannot tell it from the current model (" + held + ")"});
+                continue;
+            }
             out.skipped.push_back({c.effect, c.params.size() == 1
                                                  ? "its parameter " + names + " does not change the predicted path on these drives"
                                                  : "its parameters " + names + " do not change the predicted path on these drives"});

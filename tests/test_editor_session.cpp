@@ -1241,8 +1241,10 @@ TEST(EditorSession, SavesOverAnEarlierRunAndOverTheOpenedScenarioKeepItsFiles) {
     }
     Session s;
     open_and_wait(s, scenario);
+    const std::string zones_as_written = text_of(site.path("keepout.geojson"));
     ASSERT_TRUE(s.apply(append_action(turn_command(10, false))).ok);
     ASSERT_TRUE(s.apply(save_action("scenario", scenario)).ok);
+    EXPECT_EQ(text_of(site.path("keepout.geojson")), zones_as_written) << "unchanged zones are not rewritten";
     const nlohmann::json j = nlohmann::json::parse(text_of(scenario));
     EXPECT_EQ(j["sequence"], "drive.seq");
     EXPECT_EQ(j["keepout"], "keepout.geojson");

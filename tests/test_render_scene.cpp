@@ -220,7 +220,7 @@ TEST(RenderScene, AThousandCommandsDrawAtMostSixtyGhostsAndShortTags) {
     for (const SceneLabel& l : s.labels)
         if (l.kind == "command") tags.push_back(l.text);
     ASSERT_EQ(tags.size(), 1u) << "every command ends where the rover turns";
-    EXPECT_EQ(tags[0], "1-1000");
+    EXPECT_EQ(tags[0], "1,...,1000") << "every 17th command is shown: not a range";
 }
 
 TEST(RenderScene, AMaterialPatchSmallerThanTheMeshCellsIsOutlinedAndNamed) {

@@ -157,3 +157,40 @@ TEST(Sequence, AMillionCommandsAreRefusedBeforeWork) {
     ASSERT_FALSE(r.ok());
     EXPECT_NE(r.errors.back().message.find("more than 100000 commands"), std::string::npos);
 }
+
+namespace {
+
+std::vector<traverse::Command> commands_of(const std::string& text) {
+    const traverse::Loaded<traverse::Sequence> s = traverse::parse_sequence(text, "t.seq");
+    EXPECT_TRUE(s.ok());
+    return s.ok() ? s.value->commands : std::vector<traverse::Command>{};
+}
+
+}  // namespace
+
+// What the driver wrote is kept beside the commands still there: a command
+// edited in place keeps the comment above it and its own; a deleted one's go
+// with it; an inserted one is canonical. The text reads back to the commands.
+TEST(SequenceText, KeepingTheDriversCommentsThroughEdits) {
+    using namespace traverse;
+    const std::string source = "# sol 12\nARC length=1\n# second leg\nARC length=1.5  # to the rock\nTURN by=10\n# end\n";
+    const Loaded<Sequence> was = parse_sequence(source, "t.seq");
+    ASSERT_TRUE(was.ok());
+    // Unedited: the same text.
+    EXPECT_EQ(to_seq_text_keeping(source, *was.value, was.value->commands), source);
+    // The second ARC's length edited.
+    std::vector<Command> now = was.value->commands;
+    now[1].length_m = 2.0;
+    const std::string edited = to_seq_text_keeping(source, *was.value, now);
+    EXPECT_EQ(edited, "# sol 12\nARC length=1\n# second leg\nARC length=2  # to the rock\nTURN by=10\n# end\n");
+    // Deleted: its comments go; a command inserted at the front is canonical.
+    now = was.value->commands;
+    now.erase(now.begin() + 1);
+    now.insert(now.begin(), turn_command(-5, false));
+    const std::string changed = to_seq_text_keeping(source, *was.value, now);
+    EXPECT_EQ(changed, "# sol 12\nTURN by=-5\nARC length=1\nTURN by=10\n# end\n");
+    for (const std::string& t : {edited, changed}) {
+        const std::vector<Command> back = commands_of(t);
+        ASSERT_EQ(back.size(), 3u) << t;
+    }
+}

@@ -522,10 +522,18 @@ TEST(TerrainIoGeoTiff, TheBandsScaleOffsetAndUnitMakeMetres) {
     const auto ft = load_terrain((dir / "ft.tif").string());
     ASSERT_TRUE(ft.ok()) << all_errors(ft);
     EXPECT_NEAR(*ft.value->height_at(qx, qy), p.z(qx, qy) * 0.3048, 1e-6) << "the numbers are feet";
+    // A unit written out ("metres above sea level") is metres; one not known
+    // is read as metres, and said.
+    write("asl.tif", 1.0, 0.0, "metres above sea level");
+    const auto asl = load_terrain((dir / "asl.tif").string());
+    ASSERT_TRUE(asl.ok()) << all_errors(asl);
+    EXPECT_NEAR(*asl.value->height_at(qx, qy), p.z(qx, qy), 1e-6);
+    EXPECT_TRUE(asl.warnings.empty());
     write("furlong.tif", 1.0, 0.0, "furlong");
-    const auto bad = load_terrain((dir / "furlong.tif").string());
-    ASSERT_FALSE(bad.ok());
-    EXPECT_NE(all_errors(bad).find("'furlong'"), std::string::npos) << all_errors(bad);
+    const auto odd = load_terrain((dir / "furlong.tif").string());
+    ASSERT_TRUE(odd.ok()) << all_errors(odd);
+    ASSERT_FALSE(odd.warnings.empty());
+    EXPECT_NE(odd.warnings.front().message.find("'furlong' is not one this reader knows"), std::string::npos);
 }
 
 TEST(TerrainIoGeoTiff, GeographicCrsIsRefused) {

@@ -438,6 +438,9 @@ ActionResult Session::open(const std::string& path) {
             return fail(path + ": the record's inputs are in the " + r.frame + " frame convention; the editor works in "
                         "the site frame (open a site-frame scenario)");
         const std::string dir = directory_of(path);
+        if (Loaded<Json> inner = read_json_file(resolve_path(dir, r.scenario)); inner.ok() && is_record(*inner.value))
+            return fail(path + ": the record's scenario " + r.scenario + " is itself a record; a record names the scenario "
+                        "it checked");
         ActionResult o = open(resolve_path(dir, r.scenario));
         if (!o.ok) return fail(path + ": the record's scenario: " + o.message);
         if (!r.model.empty() && !r.no_slip) {
@@ -521,6 +524,8 @@ ActionResult Session::open(const std::string& path) {
     history_pending_ = false;
     written_.clear();  // another scenario: what the last one saved is not its own
     scenario_ = world.scenario;
+    opened_keepout_text_ = zones_geojson_text(world.keepout, "name");
+    opened_model_text_ = model_to_json(d.model).dump();
     d.rover = std::make_shared<const RoverModel>(world.rover);
     d.rover_spec = world.scenario.rover;
     start_ = world.scenario.start;
@@ -530,8 +535,12 @@ ActionResult Session::open(const std::string& path) {
     d.commands = world.sequence.commands;
     if (Loaded<std::string> text = read_text_file(world.scenario.sequence_path); text.ok())
         if (Loaded<Sequence> seq = parse_sequence(*text.value, world.scenario.sequence_path); seq.ok()) {
+            // The commands as typed: the world's absolute headings are
+            // wrapped through degrees (270.25 is -89.75 there), which the
+            // editor would write back.
             d.seq_source = *text.value;
             d.seq_parsed = *seq.value;
+            d.commands = seq.value->commands;
         }
     d.keepout = world.keepout;
     d.keepin = world.keepin;
@@ -758,14 +767,30 @@ ActionResult Session::save(const std::string& what, const std::string& path) {
         s["sequence"] = relative_to(seq_file.string(), folder);
         err = write_text_file(seq_file.string(), sequence_text());
         wrote.push_back(seq_file.string());
+        // In place, the scenario's own keep-out and model files are written
+        // only when they changed (a hand-made GeoJSON keeps its properties);
+        // one outside the scenario's folder (shared?) is said when written.
+        auto shared_note = [&](const fs::path& f) {
+            const fs::path rel = fs::path(relative_to(f.string(), folder));
+            if (in_place && !rel.empty() && *rel.begin() == "..")
+                log_.push_back({LogLine::Level::Warning, "save " + what + ": wrote " + f.string() +
+                                                             ", outside the scenario's folder: other scenarios naming it see the change"});
+        };
         if (err.empty() && !doc_.keepout.empty()) {
             s["keepout"] = relative_to(ko_file.string(), folder);
-            err = write_text_file(ko_file.string(), zones_geojson_text(doc_.keepout, "name"));
+            const std::string text = zones_geojson_text(doc_.keepout, "name");
+            if (!(in_place && !scenario_.keepout_path.empty() && text == opened_keepout_text_)) {
+                err = write_text_file(ko_file.string(), text);
+                shared_note(ko_file);
+            }
             wrote.push_back(ko_file.string());
         }
         if (err.empty() && !doc_.model.effects.empty()) {
             s["model"] = relative_to(mo_file.string(), folder);
-            err = write_model(mo_file.string());
+            if (!(in_place && !scenario_.model_path.empty() && model_to_json(doc_.model).dump() == opened_model_text_)) {
+                err = write_model(mo_file.string());
+                shared_note(mo_file);
+            }
             wrote.push_back(mo_file.string());
         }
         if (!doc_.materials_path.empty()) s["materials"] = named("materials", doc_.materials_path);
@@ -1304,7 +1329,7 @@ ActionResult Session::apply(const Action& a) {
     ActionResult r = edit_document(a, d);
     if (!r.ok) return fail(r.message);
     // What the sequence's reader warns of, said here too (a typed sequence gets it from the parser).
-    if (a.kind == K::Append || a.kind == K::Insert || a.kind == K::Edit || a.kind == K::Text) {
+    if (a.kind == K::Append || a.kind == K::Insert || a.kind == K::Edit || (a.kind == K::Text && a.merge_key != "typing")) {
         int zero = 0;
         for (const Command& c : d.commands) zero += c.kind == Command::Kind::Arc && c.length_m == 0.0;
         int before = 0;

@@ -217,6 +217,10 @@ private:
     // (its std, fit block, covariance), written back by save (write_model()).
     ModelFile model_read_;
     std::string session_path_;
+    // The keep-out zones and model as the opened scenario's files gave them:
+    // saved over that scenario, a file whose content did not change is left
+    // as it was written (its own properties and layout kept).
+    std::string opened_keepout_text_, opened_model_text_;
     std::vector<std::string> written_;  // files this session saved (canonical): a save may replace them
     Json layout_ = Json::object();                 // the window's layout, kept in session files
     uint64_t layout_serial_ = 0;
