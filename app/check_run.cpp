@@ -445,29 +445,29 @@ int replay_record(const std::string& record_path, const std::string& out_dir, bo
             // 10 m higher differs most in z, not in x by a nanometre.
             struct Diff {
                 const char* name;
-                double was, now, unit;  // unit: metres per unit (radians counted as metres at 1 m)
+                double was, now;
+                bool angle;  // radians (compared as metres at 1 m, shown in degrees)
             };
             const RoverState& a = want.end;
             const RoverState& b = end.state;
-            std::vector<Diff> d = {{"x", a.pose.x_m, b.pose.x_m, 1},
-                                   {"y", a.pose.y_m, b.pose.y_m, 1},
-                                   {"z", a.z_m, b.z_m, 1},
-                                   {"yaw", a.pose.yaw_rad, b.pose.yaw_rad, 1},
-                                   {"roll", a.roll_rad, b.roll_rad, 1},
-                                   {"pitch", a.pitch_rad, b.pitch_rad, 1},
-                                   {"rocker", a.rocker_rad, b.rocker_rad, 1},
-                                   {"left bogie", a.bogie_left_rad, b.bogie_left_rad, 1},
-                                   {"right bogie", a.bogie_right_rad, b.bogie_right_rad, 1}};
+            std::vector<Diff> d = {{"x", a.pose.x_m, b.pose.x_m, false},
+                                   {"y", a.pose.y_m, b.pose.y_m, false},
+                                   {"z", a.z_m, b.z_m, false},
+                                   {"yaw", a.pose.yaw_rad, b.pose.yaw_rad, true},
+                                   {"roll", a.roll_rad, b.roll_rad, true},
+                                   {"pitch", a.pitch_rad, b.pitch_rad, true},
+                                   {"rocker", a.rocker_rad, b.rocker_rad, true},
+                                   {"left bogie", a.bogie_left_rad, b.bogie_left_rad, true},
+                                   {"right bogie", a.bogie_right_rad, b.bogie_right_rad, true}};
             std::erase_if(d, [](const Diff& q) { return q.was == q.now; });
             auto size_of = [](const Diff& q) {  // NaN first (a strict order for the sort)
-                const double v = std::abs(q.now - q.was) * q.unit;
+                const double v = std::abs(q.now - q.was);
                 return std::isnan(v) ? std::numeric_limits<double>::infinity() : v;
             };
             std::stable_sort(d.begin(), d.end(), [&](const Diff& l, const Diff& r) { return size_of(l) > size_of(r); });
             std::string what;
             for (size_t k = 0; k < d.size() && k < 4; ++k) {
-                const bool angle = k < d.size() && std::string(d[k].name) != "x" && std::string(d[k].name) != "y" &&
-                                   std::string(d[k].name) != "z";
+                const bool angle = d[k].angle;
                 char b2[200];
                 std::snprintf(b2, sizeof b2, "%s%s %.17g recorded, %.17g now (%s%.3g %s)", what.empty() ? "" : "; ",
                               d[k].name, d[k].was, d[k].now, d[k].now > d[k].was ? "+" : "",

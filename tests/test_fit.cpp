@@ -60,6 +60,15 @@ Rehearsal drive_with(const RoverModel& rover, const Terrain& t, const std::vecto
     return rehearse(rover, t, cmds, start, o);
 }
 
+// An 8 m straight ARC on flat ground, rehearsed once for the comparison tests
+// that measure it with their own noise and glitches.
+const Rehearsal& flat_straight_drive() {
+    static const Terrain t = build_or_die(tilted_plane(0.0, 0.0, 20, 0.25));
+    static const RoverModel rover = builtin_mer();
+    static const Rehearsal r = drive_with(rover, t, {arc_command(8.0)}, {0, 0, 0}, nullptr);
+    return r;
+}
+
 TEST(Compare, ModelAgainstItselfHasNoError) {
     const Terrain t = build_or_die(tilted_plane(deg_to_rad(10), deg_to_rad(90), 20, 0.25));
     const RoverModel rover = builtin_mer();
@@ -108,9 +117,7 @@ TEST(Compare, InterpolatesBetweenSamplesAndRefusesBeyondAStop) {
 }
 
 TEST(Compare, OneVisualOdometryOutlierIsFlaggedAndKeptOutOfTheStatistics) {
-    const Terrain t = build_or_die(tilted_plane(0.0, 0.0, 20, 0.25));
-    const RoverModel rover = builtin_mer();
-    const Rehearsal r = drive_with(rover, t, {arc_command(8.0)}, {0, 0, 0}, nullptr);
+    const Rehearsal& r = flat_straight_drive();
     std::vector<MeasuredPose> m = measure(r, 10, 0.01, 0.15, 3);
     m[40].p_m.x() += 1000.0;
     const Comparison c = compare(r, 1, m);
@@ -126,9 +133,7 @@ TEST(Compare, OneVisualOdometryOutlierIsFlaggedAndKeptOutOfTheStatistics) {
 // where model and measurement agree, was flagged "0.00 m from the model".
 // One glitch on top of the ramp still is, and its reason is its departure.
 TEST(Compare, ASteadilyGrowingErrorIsNoOutlierAtTheEnds) {
-    const Terrain t = build_or_die(tilted_plane(0.0, 0.0, 20, 0.25));
-    const RoverModel rover = builtin_mer();
-    const Rehearsal r = drive_with(rover, t, {arc_command(8.0)}, {0, 0, 0}, nullptr);
+    const Rehearsal& r = flat_straight_drive();
     std::vector<MeasuredPose> m = measure(r, 10, 0.0, 0.0, 3);
     ASSERT_GT(m.size(), 60u);
     for (size_t i = 0; i < m.size(); ++i) {  // 4 cm more cross-track error, and 0.5 degree, at every row
@@ -149,9 +154,7 @@ TEST(Compare, ASteadilyGrowingErrorIsNoOutlierAtTheEnds) {
 // fast-changing error, not glitches: kept in the statistics and listed; a lone
 // row stays an outlier.
 TEST(Compare, RowsThatDepartTogetherAreKeptAndListedNotOutliers) {
-    const Terrain t = build_or_die(tilted_plane(0.0, 0.0, 20, 0.25));
-    const RoverModel rover = builtin_mer();
-    const Rehearsal r = drive_with(rover, t, {arc_command(8.0)}, {0, 0, 0}, nullptr);
+    const Rehearsal& r = flat_straight_drive();
     std::vector<MeasuredPose> m = measure(r, 10, 0.005, 0.1, 7);
     ASSERT_GT(m.size(), 60u);
     for (size_t i : {30u, 31u, 33u}) m[i].p_m.y() += 0.4;
@@ -168,9 +171,7 @@ TEST(Compare, RowsThatDepartTogetherAreKeptAndListedNotOutliers) {
 // 25 cm off and stays. It is one jump, at that row, of that size; a growing
 // error (4 cm a row) and a lone glitch are none.
 TEST(Compare, AStepInTheMeasurementsThatStaysIsOneJumpAtItsRow) {
-    const Terrain t = build_or_die(tilted_plane(0.0, 0.0, 20, 0.25));
-    const RoverModel rover = builtin_mer();
-    const Rehearsal r = drive_with(rover, t, {arc_command(8.0)}, {0, 0, 0}, nullptr);
+    const Rehearsal& r = flat_straight_drive();
     std::vector<MeasuredPose> m = measure(r, 10, 0.007, 0.1, 5);
     ASSERT_GT(m.size(), 60u);
     Comparison c = compare(r, 1, m);
