@@ -35,6 +35,10 @@ Vec3 closest_point_triangle(const Vec3& p, const Vec3& a, const Vec3& b, const V
 
 constexpr size_t kMaxCellEntries = 200'000'000;
 
+// Margin of a closest-point certificate (ContactCache): more than the float
+// rounding of the stored bounds, far less than any distance that matters.
+constexpr double kCertificateSlackM = 1e-6;
+
 // The triangles of grid cell (c, r), whose corners are the nodes nw = (c, r),
 // ne = (c + 1, r), sw = (c, r + 1), se = (c + 1, r + 1): calls
 // emit(k, n0, n1, n2) for its k-th triangle, nodes as {col, row}. Every grid
@@ -643,8 +647,28 @@ SurfacePoint Terrain::closest_point(const Vec3& p_m, double max_distance_m, Cont
         cache.owner = this;
         cache.gather_radius_m = -1.0;
         cache.last_triangle = UINT32_MAX;
+        cache.certified_triangle = UINT32_MAX;
     }
     if (grid_) return grid_closest_point(p, max_distance_m, cache);
+    Vec3 q;
+    uint32_t best_t = UINT32_MAX;
+    double best = 0.0;
+    Vec3 best_q(0, 0, 0);
+    // The certificate of the last full query: every other triangle is
+    // farther than certified_bound_m - delta from p, so a certified triangle
+    // nearer than that is the answer the search below would give (bit for
+    // bit: the same triangle, the same arithmetic). It holds over the small
+    // moves of the solver's line search, not over a whole step.
+    if (cache.certified_triangle < tri_.size()) {
+        const double delta = (p - cache.certified_at_local).norm();
+        const double d = closest_on_triangle(cache.certified_triangle, p, &q);
+        if (d <= max_distance_m && d + delta + kCertificateSlackM < cache.certified_bound_m) {
+            best_t = cache.certified_triangle;
+            best = d;
+            best_q = q;
+        }
+    }
+    if (best_t == UINT32_MAX) {
     const double shift =
         cache.gather_radius_m < 0 ? 1e300 : (p - cache.gather_centre_local).norm();
     // The cache holds every triangle within gather_radius of the gather centre,
@@ -653,16 +677,19 @@ SurfacePoint Terrain::closest_point(const Vec3& p_m, double max_distance_m, Cont
         gather(p, max_distance_m + std::max(0.05, 0.5 * max_distance_m), cache);
     }
     const double reach = cache.gather_radius_m - (p - cache.gather_centre_local).norm();
-    double best = std::min(max_distance_m, reach);
-    Vec3 best_q(0, 0, 0);
-    uint32_t best_t = UINT32_MAX;
-    Vec3 q;
+    best = std::min(max_distance_m, reach);
+    // A lower bound of the distance from p to every triangle but best_t:
+    // those outside the cache lie beyond reach; each candidate passed over
+    // gives the bound that ruled it out, each one tested its distance.
+    double others = reach;
     if (cache.last_triangle != UINT32_MAX && cache.last_triangle < tri_.size()) {
         const double d = closest_on_triangle(cache.last_triangle, p, &q);
         if (d <= best) {
             best = d;
             best_q = q;
             best_t = cache.last_triangle;
+        } else {
+            others = std::min(others, d);
         }
     }
     const double shift_now = (p - cache.gather_centre_local).norm();
@@ -673,21 +700,40 @@ SurfacePoint Terrain::closest_point(const Vec3& p_m, double max_distance_m, Cont
     const size_t m = cache.triangles.size();
     for (size_t i = 0; i < m; ++i) {
         // distance(p, tri) >= distance(g, tri) - |p - g| >= lower_bound - shift
-        if (double(cache.lower_bound_m[i]) - shift_now > best) continue;
+        const double lb_cache = double(cache.lower_bound_m[i]) - shift_now;
+        if (lb_cache > best) {
+            others = std::min(others, lb_cache);
+            continue;
+        }
         const uint32_t t = cache.triangles[i];
         if (t == best_t) continue;
         const Eigen::Vector4f& s = sphere_[t];
-        if (double((ph.head<3>() - s.head<3>()).norm() - s.w()) - slack > best) continue;
-        if (lower_bound(t, ph) - slack > best) continue;
+        const double lb_sphere = double((ph.head<3>() - s.head<3>()).norm() - s.w()) - slack;
+        if (lb_sphere > best) {
+            others = std::min(others, lb_sphere);
+            continue;
+        }
+        const double lb_planes = lower_bound(t, ph) - slack;
+        if (lb_planes > best) {
+            others = std::min(others, lb_planes);
+            continue;
+        }
         const double d = closest_on_triangle(t, p, &q);
         if (d < best || (d == best && t < best_t)) {
+            if (best_t != UINT32_MAX) others = std::min(others, best);
             best = d;
             best_q = q;
             best_t = t;
+        } else {
+            others = std::min(others, d);
         }
     }
+    if (best_t == UINT32_MAX) return SurfacePoint{};
+    cache.certified_at_local = p;
+    cache.certified_triangle = best_t;
+    cache.certified_bound_m = others;
+    }
     SurfacePoint r;
-    if (best_t == UINT32_MAX) return r;
     cache.last_triangle = best_t;
     r.found = true;
     r.distance_m = best;

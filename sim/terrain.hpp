@@ -72,6 +72,14 @@ struct ContactCache {
     std::vector<float> lower_bound_m;  // distance lower bound from gather_centre
     uint32_t last_triangle = UINT32_MAX;
     const void* owner = nullptr;  // the Terrain it was gathered on (ids are per terrain)
+    // The last full query's answer as a certificate (meshes): from
+    // certified_at_local every triangle but certified_triangle lies at least
+    // certified_bound_m away. A query within delta of that point whose
+    // distance to certified_triangle is below certified_bound_m - delta has
+    // it as its closest triangle: the full search would find the same.
+    Vec3 certified_at_local{0, 0, 0};
+    uint32_t certified_triangle = UINT32_MAX;
+    double certified_bound_m = -1.0;
 };
 
 struct SurfacePoint {

@@ -209,15 +209,16 @@ TEST(HeightGrid, IsTheSameSurfaceOnSmoothGroundAtFineCells) {
 // the contact-set search tries a far pose), on rough ground with holes and
 // on smooth ground at fine cells.
 namespace {
-void expect_warm_answers_are_cold(const HeightGrid& hg, unsigned seed) {
-    const Pair t = both(hg);
-    const Vec3 lo = t.grid.min_m(), hi = t.grid.max_m();
+void expect_warm_answers_are_cold(const HeightGrid& hg, unsigned seed, bool as_mesh = false) {
+    const Pair both_forms = both(hg);
+    const Terrain& t = as_mesh ? both_forms.mesh : both_forms.grid;
+    const Vec3 lo = t.min_m(), hi = t.max_m();
     std::mt19937 rng(seed);
     std::uniform_real_distribution<double> step(-0.004, 0.004), u01(0.0, 1.0);
     ContactCache warm;
     Vec3 p(0.5 * (lo.x() + hi.x()), 0.5 * (lo.y() + hi.y()), 0.0);
     double above = 0.13;
-    int reused = 0, found = 0;
+    int reused = 0, found = 0, certified = 0;
     for (int i = 0; i < 6000; ++i) {
         if (u01(rng) < 0.02) {  // a jump, now and then off the grid's edge
             p.x() = lo.x() - 0.4 + u01(rng) * (hi.x() - lo.x() + 0.8);
@@ -227,12 +228,17 @@ void expect_warm_answers_are_cold(const HeightGrid& hg, unsigned seed) {
             p.y() = std::clamp(p.y() + step(rng), lo.y() - 0.4, hi.y() + 0.4);
         }
         above = std::clamp(above + step(rng), 0.05, 0.3);
-        p.z() = t.grid.height_at(p.x(), p.y()).value_or(lo.z()) + above;
+        p.z() = t.height_at(p.x(), p.y()).value_or(lo.z()) + above;
         const double reach = 0.2 + 0.1 * u01(rng);  // the search distance changes too
         const Vec3 gathered_at = warm.gather_centre_local;
-        const SurfacePoint w = t.grid.closest_point(p, reach, warm);
+        const Vec3 certified_at = warm.certified_at_local;
+        const uint32_t certified_triangle = warm.certified_triangle;
+        const SurfacePoint w = t.closest_point(p, reach, warm);
         reused += warm.gather_centre_local == gathered_at;
-        const SurfacePoint c = t.grid.closest_point(p, reach);
+        // A mesh answers from its last full query's certificate where that
+        // holds (the certificate is then left as it was).
+        certified += certified_triangle != UINT32_MAX && warm.certified_at_local == certified_at;
+        const SurfacePoint c = t.closest_point(p, reach);
         ASSERT_EQ(w.found, c.found) << "query " << i << " at " << p.transpose();
         if (!c.found) continue;
         ++found;
@@ -245,12 +251,21 @@ void expect_warm_answers_are_cold(const HeightGrid& hg, unsigned seed) {
     // (after every jump, and as the wheel walks on).
     EXPECT_GT(reused, 3000);
     EXPECT_LT(reused, 5900);
+    if (as_mesh) {  // some millimetre steps keep their triangle certified, not all
+        EXPECT_GT(certified, 300);
+        EXPECT_LT(certified, 5000);
+    }
 }
 }  // namespace
 
 TEST(HeightGrid, AWarmWheelQueryAnswersExactlyAsAColdOne) {
     expect_warm_answers_are_cold(rough_grid(50, 40, 0.1, -0.1, 2, true), 11);
     expect_warm_answers_are_cold(smooth_grid(150, 120, 0.03), 12);
+}
+
+TEST(TerrainMesh, AWarmWheelQueryAnswersExactlyAsAColdOne) {
+    expect_warm_answers_are_cold(rough_grid(50, 40, 0.1, -0.1, 2, true), 13, true);
+    expect_warm_answers_are_cold(smooth_grid(150, 120, 0.03), 14, true);
 }
 
 TEST(HeightGrid, RefusesAGridWithoutATriangle) {
