@@ -251,6 +251,7 @@ private:
         prev_origin_ = p_site_rover(state_);
         jumped_wheel_ = -1;
         blocked_wheel_ = -1;
+        touch_.set = false;
         dropped_wheel_ = -1;
         rocks_.clear();
         step_fraction_ = 1.0;
@@ -390,6 +391,32 @@ private:
             advance(half, depth + 1);
             return;
         }
+        // What a wheel meets within the finest sub-step decides, not where the
+        // solver puts it at its end: a face taller than the axle is met at
+        // the axle's height, square on, yet the solver may lift the wheel
+        // straight onto its top edge (2.8 cm within 1.25 mm of driving, a
+        // contact 82 degrees from below that looks climbable). Each wheel
+        // that met something new (its contact turned or it moved fast) is
+        // swept from where it was along its mount's motion; pushed into a
+        // first contact steeper than kMaxClimbAngleRad it is blocked there,
+        // and the rover stays where the sub-step began (docs/kinematics.md).
+        for (int w = 0; w < kWheels && blocked_wheel_ < 0; ++w) {
+            const WheelContact& a = c0.wheels[w];
+            const WheelContact& b = last_.wheels[w];
+            const bool turned = a.in_contact != b.in_contact ||
+                                (a.in_contact && b.in_contact && a.normal.dot(b.normal) < kContactTurnCos);
+            if (!turned && (b.centre_m - a.centre_m).norm() <= 2.0 * nominal + 0.002) continue;
+            const std::optional<SurfacePoint> touch = first_touch(w, s0, c0, m);
+            if (!touch || touch->direction.z() >= std::cos(kMaxClimbAngleRad)) continue;
+            const Vec2 nh(touch->direction.x(), touch->direction.y());
+            const Vec2 push = commanded_motion(s0, m, a.centre_m);
+            if (push.dot(nh) >= -0.1 * push.norm() * nh.norm()) continue;
+            state_ = s0;
+            last_ = c0;
+            blocked_wheel_ = w;
+            touch_ = {true, touch->point_m, touch->direction};
+            return;
+        }
         // At the finest resolution a wheel may still move fast: rolling up or
         // down a face just inside the climbing limit raises it up to
         // 1 / cos(kMaxClimbAngleRad) times the motion. Further than that is a
@@ -483,6 +510,39 @@ private:
         }
     }
 
+    // The first surface wheel w sinks into when swept from its centre at the
+    // sub-step's start along its mount's commanded motion m (along its
+    // contact's tangent plane when it touched, so the ground it rolls on is
+    // not met), to 0.1 mm of the motion; nullopt when it meets nothing.
+    std::optional<SurfacePoint> first_touch(int w, const RoverState& s0, const SettleResult& c0,
+                                            const StepMotion& m) const {
+        const WheelContact& a = c0.wheels[w];
+        const Vec2 push = commanded_motion(s0, m, a.centre_m);
+        Vec3 d(push.x(), push.y(), 0.0);
+        if (a.in_contact) d -= a.normal * a.normal.dot(d);
+        const double length = d.norm();
+        if (length < 1e-7) return std::nullopt;
+        const double r = rover_.wheel_radius_m;
+        constexpr double kSinkM = 2e-5;  // deeper than the solver's tolerance, far less than an obstacle
+        auto sunk = [&](double t, SurfacePoint* sp) {
+            *sp = terrain_.closest_point(a.centre_m + t * d, r);
+            return sp->found && sp->distance_m < r - kSinkM;
+        };
+        SurfacePoint sp, at;
+        if (sunk(0.0, &sp) || !sunk(1.0, &at)) return std::nullopt;
+        double lo = 0.0, hi = 1.0;
+        while ((hi - lo) * length > 1e-4) {
+            const double mid = 0.5 * (lo + hi);
+            if (sunk(mid, &sp)) {
+                hi = mid;
+                at = sp;
+            } else {
+                lo = mid;
+            }
+        }
+        return at;
+    }
+
     void record(int command, double progress, double dt, double /*turned*/) {
         Sample s;
         time_s_ += dt;
@@ -534,7 +594,12 @@ private:
     // "wheel lf is blocked by a 20 cm step or rock ...": the obstacle's real
     // height, from the terrain ahead of the wheel, not from how far it moved.
     std::string blocked_message(int w) const {
-        const WheelContact& wc = last_.wheels[w];
+        WheelContact wc = last_.wheels[w];
+        if (touch_.set) {  // met within a sub-step (advance()): what it ran into
+            wc.point_m = touch_.point_m;
+            wc.normal = touch_.direction;
+            wc.gap_m = 0.0;
+        }
         Vec2 ahead(wc.point_m.x() - wc.centre_m.x(), wc.point_m.y() - wc.centre_m.y());
         if (ahead.norm() < 1e-6) ahead = heading_dir();
         const double size = height_range_ahead(wc.point_m, ahead.normalized()).first - ground_before(w);
@@ -640,7 +705,8 @@ private:
         }
         if (blocked_wheel_ >= 0 || (jumped_wheel_ >= 0 && jump_m_ >= 0)) {
             const int w = blocked_wheel_ >= 0 ? blocked_wheel_ : jumped_wheel_;
-            event_at(Event::Kind::Stop, who, "blocked", blocked_message(w), last_.wheels[w].point_m);
+            event_at(Event::Kind::Stop, who, "blocked", blocked_message(w),
+                     touch_.set && w == blocked_wheel_ ? touch_.point_m : last_.wheels[w].point_m);
             return false;
         }
         if (dropped_wheel_ >= 0 || jumped_wheel_ >= 0) {
@@ -811,6 +877,11 @@ private:
     Vec3 clearance_at_{0, 0, 0};  // where the last pose's body clearance is smallest
     int jumped_wheel_ = -1;  // wheel whose centre jumped in the last step (a discontinuity)
     int blocked_wheel_ = -1; // wheel pushed into a contact steeper than kMaxClimbAngleRad
+    struct Touch {
+        bool set = false;     // the blocked wheel was stopped by what it first met (advance())
+        Vec3 point_m{0, 0, 0};
+        Vec3 direction{0, 0, 1};  // from the point towards the wheel's centre
+    } touch_;
     int dropped_wheel_ = -1; // wheel going down beside a contact steeper than that
     // Per wheel: its centre's height where its descent beside a contact
     // steeper than kSteepFaceRad began (NaN when it is not descending so).

@@ -194,6 +194,41 @@ TEST(Obstacles, AStiffRoverRollsDownALowLedgeAndDropsOffAHighOneAtEveryStepSize)
     }
 }
 
+// A vertical face taller than the axle is met square on, at the axle's
+// height, wherever it falls between two rows: the front wheel stops at the
+// face, not on top of it. (With the face a few millimetres past a row the
+// solver had lifted the wheel onto the face's top edge within one 1.25 mm
+// sub-step -- a contact 82 degrees from below, climbable -- and the drive
+// went on with the front wheels up a 14 cm step until a middle wheel jammed.)
+TEST(Obstacles, AFaceTallerThanTheAxleStopsTheFrontWheelsWhereverItFallsBetweenRows) {
+    const RoverModel mer = builtin_mer();
+    const double front = mer.wheels[0].centre_rover_m.x(), r = mer.wheel_radius_m;
+    for (const double h : {0.13, 0.14}) {
+        for (const double offset : {0.0013, 0.0033, 0.0071}) {
+            const double face = 1.0 + offset;
+            const Terrain t = profile_terrain({{-4, 0}, {face, 0}, {face, h}, {6, h}});
+            for (const double step : {0.01, 0.02, 0.05}) {
+                RehearsalOptions o;
+                o.step_m = step;
+                const Rehearsal d = rehearse(mer, t, {arc_command(5.0)}, {-2.0, 0.0, 0.0}, o);
+                const std::string what = std::to_string(h) + " m face at x = " + std::to_string(face) + ", step " +
+                                         std::to_string(step);
+                ASSERT_FALSE(d.events.empty()) << what;
+                const Event& stop = d.events.back();
+                EXPECT_EQ(stop.code, "blocked") << what << ": " << stop.message;
+                EXPECT_NE(stop.message.find("wheel lf"), std::string::npos) << what << ": " << stop.message;
+                // Stopped before the face (within a sub-step), still level on the floor.
+                const Sample& last = d.samples.back();
+                const double front_of_wheel = last.state.pose.x_m + front + r;
+                EXPECT_LT(front_of_wheel, face + 1e-6) << what;
+                EXPECT_GT(front_of_wheel, face - 0.003) << what;
+                EXPECT_NEAR(last.state.z_m, r - mer.wheels[0].centre_rover_m.z() + 0.0, 1e-3) << what;
+                EXPECT_NEAR(rad_to_deg(last.state.pitch_rad), 0.0, 0.05) << what;
+            }
+        }
+    }
+}
+
 // Under an overhang the highest surface over the wheel is the ledge above
 // it, not the ground it stands on: the stop still gives the obstacle's real
 // height (ground 0 up to a ledge top at 50 cm; it read "a 0 cm step").
