@@ -18,7 +18,9 @@ void print_diagnostics(const std::vector<Diagnostic>& diags, const char* prefix)
 bool report_events(const Rehearsal& r, const World& w, FrameConvention frame) {
     bool problem = false;
     for (const Event& e : r.events) {
-        if (e.kind == Event::Kind::Info) continue;
+        // Of the notes, the summaries of violations that lasted: how bad, how long.
+        const bool summary = e.code == "tilt_end" || e.code == "unstable_end" || e.code == "high_centre_end";
+        if (e.kind == Event::Kind::Info && !summary) continue;
         const bool bad = e.kind == Event::Kind::Violation || e.kind == Event::Kind::Stop;
         problem = problem || bad;
         std::string where = "start";
@@ -27,7 +29,8 @@ bool report_events(const Rehearsal& r, const World& w, FrameConvention frame) {
                     " (" + w.scenario.sequence_path + ":" + std::to_string(w.sequence.locations[e.command].line) +
                     ": " + w.sequence.text[e.command] + ")";
         }
-        std::fprintf(stderr, "%s: %s: %s\n", bad ? "violation" : "warning", where.c_str(), event_text(e, frame).c_str());
+        std::fprintf(stderr, "%s: %s: %s\n", bad ? "violation" : summary ? "note" : "warning", where.c_str(),
+                     event_text(e, frame).c_str());
     }
     return problem;
 }

@@ -12,6 +12,9 @@ namespace {
 
 // How far a wheel may sink into an obstacle before the drive counts as blocked.
 constexpr double kBlockedDepthM = 0.005;
+// A ledge counts as higher than a wheel's radius by more than this (a
+// millimetre: a ledge of exactly the radius is rolled down).
+constexpr double kLedgeSlackM = 0.001;
 // Sub-steps: the finest motion a step is halved to, the wheel reach that
 // converts a heading change to motion, and how far a contact direction may
 // turn within a sub-step before it is halved again.
@@ -23,6 +26,21 @@ constexpr double kRockToleranceM = 0.005;
 const double kJamFaceAngleRad = deg_to_rad(30.0);
 constexpr double kTurnReachM = 1.0;
 const double kContactTurnCos = std::cos(deg_to_rad(10.0));
+
+// Conditions that persist over many poses (Driver::conditions()).
+struct Condition {
+    uint32_t flag;
+    Event::Kind kind;
+    const char* code;
+};
+const Condition kConditions[] = {
+    {kFlagTiltLimit, Event::Kind::Violation, "tilt"},
+    {kFlagUnstable, Event::Kind::Violation, "unstable"},
+    {kFlagHighCentre, Event::Kind::Violation, "high_centre"},
+    {kFlagNotConverged, Event::Kind::Warning, "not_converged"},
+    {kFlagJointLimit, Event::Kind::Warning, "joint_limit"},
+    {kFlagLiftOff, Event::Kind::Info, "lift_off"},
+};
 
 bool state_finite(const RoverState& s) {
     return std::isfinite(s.pose.x_m) && std::isfinite(s.pose.y_m) && std::isfinite(s.pose.yaw_rad) &&
@@ -252,9 +270,12 @@ private:
         jumped_wheel_ = -1;
         blocked_wheel_ = -1;
         touch_.set = false;
+        hole_wheel_ = -1;
         dropped_wheel_ = -1;
+        ledge_.set = false;
         rocks_.clear();
         step_fraction_ = 1.0;
+        driven_ = 0.0;
         for (int w = 0; w < kWheels; ++w) {
             centre_before_[w] = last_.wheels[w].centre_m;
             contact_before_[w] = last_.wheels[w].in_contact && last_.wheels[w].has_surface
@@ -264,7 +285,7 @@ private:
         const RoverState s0 = state_;
         const SettleResult c0 = last_;
         advance(m, 0);
-        if (jumped_wheel_ < 0 && blocked_wheel_ < 0 && dropped_wheel_ < 0) find_keepout_entry(m, s0, c0);
+        if (jumped_wheel_ < 0 && blocked_wheel_ < 0 && dropped_wheel_ < 0 && hole_wheel_ < 0) find_keepout_entry(m, s0, c0);
         return true;
     }
 
@@ -387,7 +408,7 @@ private:
             last_ = c0;
             const StepMotion half{0.5 * m.along_m, 0.5 * m.left_m, 0.5 * m.dyaw_rad};
             advance(half, depth + 1);
-            if (jumped_wheel_ >= 0 || blocked_wheel_ >= 0 || dropped_wheel_ >= 0) return;
+            if (jumped_wheel_ >= 0 || blocked_wheel_ >= 0 || dropped_wheel_ >= 0 || hole_wheel_ >= 0) return;
             advance(half, depth + 1);
             return;
         }
@@ -413,9 +434,46 @@ private:
             if (push.dot(nh) >= -0.1 * push.norm() * nh.norm()) continue;
             state_ = s0;
             last_ = c0;
+            step_fraction_ = driven_;
             blocked_wheel_ = w;
             touch_ = {true, touch->point_m, touch->direction};
             return;
+        }
+        // A wheel whose centre passes over a gap in a height grid's data
+        // between two sub-step ends is over a hole there, however short the
+        // gap (a single missing 2 cm cell was driven over at 5 cm steps).
+        // The rover stops where the wheel's centre reaches the gap (the
+        // sub-step cut there), so the stop is the same at every step size.
+        const double leaf = std::ldexp(1.0, -depth);  // of the whole step
+        for (int w = 0; w < kWheels; ++w) {
+            const Vec2 from = c0.wheels[w].centre_m.head<2>(), to = last_.wheels[w].centre_m.head<2>();
+            const std::optional<Terrain::Gap> gap = terrain_.gap_along(from, to);
+            if (!gap) continue;
+            const double f = (to - from).norm() > 0 ? (gap->before_m - from).norm() / (to - from).norm() : 0.0;
+            state_ = s0;
+            last_ = c0;
+            if (f > 0) move_and_settle({f * m.along_m, f * m.left_m, f * m.dyaw_rad});
+            step_fraction_ = driven_ + f * leaf;
+            hole_wheel_ = w;
+            hole_at_ = Vec3(gap->at_m.x(), gap->at_m.y(), c0.wheels[w].centre_m.z() - rover_.wheel_radius_m);
+            return;
+        }
+        // Off a ledge higher than its radius a wheel leaves the edge for
+        // ground more than a radius below it: its contact falls that far
+        // within the finest sub-step, however briefly the contact was at
+        // the axle's level (a vertical 14 cm ledge puts it there for 20 um
+        // of driving, which a sub-step end rarely meets). Rolling down a
+        // lower ledge, the contact steps from the edge to the floor, less
+        // than a radius down.
+        for (int w = 0; w < kWheels && blocked_wheel_ < 0 && dropped_wheel_ < 0; ++w) {
+            const WheelContact& a = c0.wheels[w];
+            const WheelContact& b = last_.wheels[w];
+            const bool b_touches = b.in_contact || (b.has_surface && b.gap_m <= opt_.settle.contact_gap_m);
+            if (a.in_contact && a.has_surface && b_touches &&
+                a.point_m.z() - b.point_m.z() > rover_.wheel_radius_m + kLedgeSlackM && b.centre_m.z() < a.centre_m.z()) {
+                dropped_wheel_ = w;
+                ledge_ = {true, a.point_m};
+            }
         }
         // At the finest resolution a wheel may still move fast: rolling up or
         // down a face just inside the climbing limit raises it up to
@@ -503,11 +561,9 @@ private:
             // a wall it is pushed into; gravity would not).
             const Vec2 nh(b.normal.x(), b.normal.y());
             const Vec2 push = commanded_motion(s0, m, c0.wheels[w].centre_m);
-            if (push.dot(nh) < -0.1 * push.norm() * nh.norm())
-                blocked_wheel_ = w;
-            else if (u.z() < -0.5 * nominal && b.normal.z() < std::cos(kMaxDescendAngleRad))
-                dropped_wheel_ = w;
+            if (push.dot(nh) < -0.1 * push.norm() * nh.norm()) blocked_wheel_ = w;
         }
+        driven_ += leaf;
     }
 
     // The first surface wheel w sinks into when swept from its centre at the
@@ -627,8 +683,12 @@ private:
     // "wheel lf drops off a 20 cm ledge ...": from the edge the wheel hangs
     // on down to the ground beyond it.
     std::string drop_message(int w) const {
-        const WheelContact& wc = last_.wheels[w];
+        WheelContact wc = last_.wheels[w];
         Vec2 beyond(wc.centre_m.x() - wc.point_m.x(), wc.centre_m.y() - wc.point_m.y());
+        if (ledge_.set) {  // left the edge within a sub-step (advance()): from the edge to where it landed
+            beyond = Vec2(wc.point_m.x() - ledge_.edge_m.x(), wc.point_m.y() - ledge_.edge_m.y());
+            wc.point_m = ledge_.edge_m;
+        }
         if (beyond.norm() < 1e-6) beyond = heading_dir();
         beyond.normalize();
         // The ledge's top: the highest ground within a wheel radius behind the edge.
@@ -690,6 +750,10 @@ private:
                 }
             }
         }
+        if (hole_wheel_ >= 0) {
+            event_at(Event::Kind::Stop, who, "hole", hole_message(hole_wheel_), hole_at_);
+            return false;
+        }
         // A wheel past the edge of the map (or of a hole) that meets the
         // edge from outside -- below it, or beside it -- is off the terrain,
         // not blocked by or dropping off an obstacle.
@@ -721,7 +785,8 @@ private:
                               kWheelNames[w], -100.0 * jump_m_, 100.0 * jump_above_m_, 100.0 * rover_.wheel_radius_m);
                 message = b;
             }
-            event_at(Event::Kind::Stop, who, "drop", message, last_.wheels[w].point_m);
+            event_at(Event::Kind::Stop, who, "drop", message,
+                     ledge_.set && w == dropped_wheel_ ? ledge_.edge_m : last_.wheels[w].point_m);
             return false;
         }
         if (!last_.converged) {
@@ -753,11 +818,18 @@ private:
         }
         for (const Rock& k : rocks_) {
             char b[400];
-            std::snprintf(b, sizeof b,
-                          "the rover rocks onto another set of wheels at {at}: wheel %s %s and the chassis tips %.1f "
-                          "deg within 2 mm of driving (a suspension joint at its limit; the model is quasi-static, so "
-                          "how hard the real rover rocks is not rehearsed)",
-                          kWheelNames[k.wheel], k.lands ? "comes down" : "lifts off", rad_to_deg(k.tip_rad));
+            if (rad_to_deg(k.tip_rad) < 0.05)  // the chassis stays: a bogie swinging, not the rover rocking
+                std::snprintf(b, sizeof b,
+                              "wheel %s %s suddenly at {at} as its suspension swings within 2 mm of driving (a joint "
+                              "at its limit; the chassis does not tip; the model is quasi-static, so how hard it "
+                              "swings is not rehearsed)",
+                              kWheelNames[k.wheel], k.lands ? "comes down" : "lifts off");
+            else
+                std::snprintf(b, sizeof b,
+                              "the rover rocks onto another set of wheels at {at}: wheel %s %s and the chassis tips %.1f "
+                              "deg within 2 mm of driving (a suspension joint at its limit; the model is quasi-static, so "
+                              "how hard the real rover rocks is not rehearsed)",
+                              kWheelNames[k.wheel], k.lands ? "comes down" : "lifts off", rad_to_deg(k.tip_rad));
             event_at(Event::Kind::Warning, who, "rock", b, k.at_m);
         }
         if (!last_.converged) ++out_.not_converged;
@@ -775,19 +847,6 @@ private:
         // j: the earliest sample before n less than the gap before it.
         size_t j = n;
         while (j > 0 && S[n].time_s - S[j - 1].time_s < kConditionGapS) --j;
-        struct Condition {
-            uint32_t flag;
-            Event::Kind kind;
-            const char* code;
-        };
-        static const Condition kConditions[] = {
-            {kFlagTiltLimit, Event::Kind::Violation, "tilt"},
-            {kFlagUnstable, Event::Kind::Violation, "unstable"},
-            {kFlagHighCentre, Event::Kind::Violation, "high_centre"},
-            {kFlagNotConverged, Event::Kind::Warning, "not_converged"},
-            {kFlagJointLimit, Event::Kind::Warning, "joint_limit"},
-            {kFlagLiftOff, Event::Kind::Info, "lift_off"},
-        };
         for (const Condition& c : kConditions) {
             auto has = [&](size_t i) { return (S[i].flags & c.flag) != 0; };
             bool recent = false;  // seen within the gap before n
@@ -801,6 +860,38 @@ private:
         }
     }
 
+public:
+    // At the drive's end (completed or stopped), a violation (tilt,
+    // unstable, high_centre) seen within kConditionGapS of the last sample
+    // has had no end event yet (that needs samples the drive does not
+    // have): it gets its summary now, how bad and how far,
+    // marked at_drive_end so that a drive continued from here
+    // (rehearse_from) drops it and reports the episode as the full run does.
+    void close_conditions() {
+        const std::vector<Sample>& S = out_.samples;
+        if (S.empty()) return;
+        const size_t n = S.size() - 1;
+        // Before the stop, if the drive stopped: the stop stays the last event.
+        size_t stops = 0;
+        while (stops < out_.events.size() && out_.events[out_.events.size() - 1 - stops].kind == Event::Kind::Stop) ++stops;
+        std::vector<Event> tail(out_.events.end() - long(stops), out_.events.end());
+        out_.events.resize(out_.events.size() - stops);
+        for (const Condition& c : kConditions) {
+            if (c.kind != Event::Kind::Violation) continue;  // how bad and how far matters for violations
+            size_t last = n + 1;
+            for (size_t i = n + 1; i-- > 0 && S[n].time_s - S[i].time_s < kConditionGapS;)
+                if (S[i].flags & c.flag) {
+                    last = i;
+                    break;
+                }
+            if (last > n) continue;
+            end_event(c.flag, c.code, last + 1);
+            out_.events.back().at_drive_end = true;
+        }
+        out_.events.insert(out_.events.end(), tail.begin(), tail.end());
+    }
+
+private:
     void start_event(uint32_t flag, Event::Kind kind, const char* code, int who, const std::string& where) {
         char b[320];
         switch (flag) {
@@ -825,15 +916,42 @@ private:
                               "the pose is the best compromise",
                               where.c_str());
                 break;
-            case kFlagJointLimit: std::snprintf(b, sizeof b, "a suspension joint reached its limit %s", where.c_str()); break;
-            default: std::snprintf(b, sizeof b, "a wheel lifted off the ground %s", where.c_str()); break;
+            case kFlagJointLimit: {
+                // Which joints, at which end of their range.
+                std::string joints;
+                auto at_limit = [&](const char* name, double q, double lo, double hi) {
+                    const char* end = q <= lo + 1e-9 ? "lower" : q >= hi - 1e-9 ? "upper" : nullptr;
+                    if (!end) return;
+                    char j[96];
+                    std::snprintf(j, sizeof j, "%s%s at its %s limit (%.1f deg)", joints.empty() ? "" : ", ", name, end,
+                                  rad_to_deg(q));
+                    joints += j;
+                };
+                at_limit("the rocker", state_.rocker_rad, rover_.rocker_min_rad, rover_.rocker_max_rad);
+                at_limit("the left bogie", state_.bogie_left_rad, rover_.bogie_min_rad, rover_.bogie_max_rad);
+                at_limit("the right bogie", state_.bogie_right_rad, rover_.bogie_min_rad, rover_.bogie_max_rad);
+                std::snprintf(b, sizeof b, "a suspension joint reached its limit %s%s%s", where.c_str(),
+                              joints.empty() ? "" : ": ", joints.c_str());
+                break;
+            }
+            default: {
+                std::string wheels;
+                for (int w = 0; w < kWheels; ++w)
+                    if (!last_.wheels[w].in_contact) wheels += std::string(wheels.empty() ? "" : ", ") + kWheelNames[w];
+                std::snprintf(b, sizeof b, "a wheel lifted off the ground %s%s%s", where.c_str(),
+                              wheels.empty() ? "" : ": ", wheels.c_str());
+                break;
+            }
         }
         event(kind, who, code, b);
     }
 
-    // The end of a condition that was last seen before sample `first_clear`.
+    // The end of a condition that was last seen before sample `first_clear`
+    // (one past the last sample: still on at the drive's end).
     void end_event(uint32_t flag, const char* code, size_t first_clear) {
         const std::vector<Sample>& S = out_.samples;
+        const bool open = first_clear >= S.size();
+        const size_t at = open ? S.size() - 1 : first_clear;
         size_t from = first_clear;
         while (from > 0 && (S[from - 1].flags & flag)) --from;
         double worst_tilt = 0.0, worst_clearance = std::numeric_limits<double>::infinity();
@@ -841,25 +959,27 @@ private:
             worst_tilt = std::max(worst_tilt, tilt_rad(S[i].state));
             worst_clearance = std::min(worst_clearance, S[i].clearance_m);
         }
-        const double metres = S[first_clear].wheel_distance_m - S[from].wheel_distance_m;
+        const double metres = S[at].wheel_distance_m - S[from].wheel_distance_m;
         char b[320];
         switch (flag) {
             case kFlagTiltLimit:
-                std::snprintf(b, sizeof b, "tilt back within the limit at {at} (at most %.1f deg, over %.2f m)",
+                std::snprintf(b, sizeof b, "%s (at most %.1f deg, over %.2f m)",
+                              open ? "tilt still beyond the limit at the drive's end {at}" : "tilt back within the limit at {at}",
                               rad_to_deg(worst_tilt), metres);
                 break;
             case kFlagHighCentre:
-                std::snprintf(b, sizeof b, "the body clears the terrain again at {at} (up to %.1f cm inside, over %.2f m)",
+                std::snprintf(b, sizeof b, "%s (up to %.1f cm inside, over %.2f m)",
+                              open ? "the body is still in the terrain at the drive's end {at}"
+                                   : "the body clears the terrain again at {at}",
                               -100.0 * worst_clearance, metres);
                 break;
             default:
-                std::snprintf(b, sizeof b, "ended at {at} (after %.2f m)", metres);
+                std::snprintf(b, sizeof b, "%s {at} (after %.2f m)", open ? "still so at the drive's end" : "ended at", metres);
                 break;
         }
         // The command of the sample where it ended, not of the one that confirmed it.
-        const int command = first_clear == 0 ? -1 : S[first_clear].command;
-        out_.events.push_back({Event::Kind::Info, command, first_clear, std::string(code) + "_end", b,
-                               p_site_rover(S[first_clear].state)});
+        const int command = at == 0 ? -1 : S[at].command;
+        out_.events.push_back({Event::Kind::Info, command, at, std::string(code) + "_end", b, p_site_rover(S[at].state)});
     }
 
     const RoverModel& rover_;
@@ -882,6 +1002,12 @@ private:
         Vec3 point_m{0, 0, 0};
         Vec3 direction{0, 0, 1};  // from the point towards the wheel's centre
     } touch_;
+    int hole_wheel_ = -1;  // wheel whose centre passed over a gap in a height grid (advance())
+    Vec3 hole_at_{0, 0, 0};
+    struct Ledge {
+        bool set = false;  // the dropped wheel left this edge within a sub-step (advance())
+        Vec3 edge_m{0, 0, 0};
+    } ledge_;
     int dropped_wheel_ = -1; // wheel going down beside a contact steeper than that
     // Per wheel: its centre's height where its descent beside a contact
     // steeper than kSteepFaceRad began (NaN when it is not descending so).
@@ -905,6 +1031,7 @@ private:
     bool jump_rocks_ = false;     // the jump was the rover rocking onto the wheel (falling further than its radius)
     double jump_above_m_ = 0.0;   // how high that wheel was above the ground before
     double step_fraction_ = 1.0;  // of the last step, driven (< 1: it stopped entering a keep-out zone)
+    double driven_ = 0.0;         // of the current step, by the finest sub-steps done (advance())
 };
 
 void finish(Rehearsal& out, std::chrono::steady_clock::time_point t0, const RehearsalOptions& opt) {
@@ -926,6 +1053,7 @@ Rehearsal rehearse(const RoverModel& rover, const Terrain& terrain, const std::v
             if (!d.drive(i)) break;
         out.completed = i == int(commands.size());
     }
+    d.close_conditions();
     out.end_contacts = d.contacts();
     out.end_steep = d.steep_top();
     finish(out, t0, options);
@@ -959,7 +1087,7 @@ Rehearsal rehearse_from(const RoverModel& rover, const Terrain& terrain, const s
                                    previous.command_start_steep.begin() +
                                        std::min<long>(first_changed, long(previous.command_start_steep.size())));
     for (const Event& e : previous.events)
-        if (e.command < first_changed && e.sample < keep) out.events.push_back(e);
+        if (e.command < first_changed && e.sample < keep && !e.at_drive_end) out.events.push_back(e);
     for (size_t k = 0; k < keep; ++k)
         if (out.samples[k].flags & kFlagNotConverged) ++out.not_converged;
     Driver d(rover, terrain, commands, options, out);
@@ -968,6 +1096,7 @@ Rehearsal rehearse_from(const RoverModel& rover, const Terrain& terrain, const s
     for (; i < int(commands.size()); ++i)
         if (!d.drive(i)) break;
     out.completed = i == int(commands.size());
+    d.close_conditions();
     out.end_contacts = d.contacts();
     out.end_steep = d.steep_top();
     finish(out, t0, options);

@@ -83,6 +83,7 @@ struct Event {
     std::string code;
     std::string message;  // for a rover driver; "{at}" stands for at_m in the user's frame
     Vec3 at_m{0, 0, 0};   // where it happened, site frame
+    bool at_drive_end = false;  // a condition's "_end" summary made because the drive ended while it was on
 };
 
 // The codes of the events that stop a drive or are violations (Event::Kind
@@ -101,11 +102,10 @@ inline const std::vector<std::string>& violation_codes() {
 // rover may stop lower, where its suspension jams (docs/kinematics.md). MER
 // climbs rocks of about a wheel diameter, but by wheel traction pushing the
 // wheel up the face; configuration kinematics has no forces, so it is
-// conservative. Down, a wheel rolls off any ledge lower than its radius; off
-// a higher one its contact reaches the level of the axle
-// (kMaxDescendAngleRad) and it would fall: a drop.
+// conservative. Down, a wheel rolls off any ledge up to its radius; off a
+// higher one it leaves the edge for ground more than a radius below (its
+// contact falls that far within a sub-step): a drop.
 constexpr double kMaxClimbAngleRad = 85.0 * 3.14159265358979323846 / 180.0;
-constexpr double kMaxDescendAngleRad = 89.0 * 3.14159265358979323846 / 180.0;
 // A wall that is not quite vertical -- a ditch in a DEM, whose wall spans one
 // cell (84 degrees at 2 cm cells, 76 at 5 cm) -- is slid down, and the
 // contact never reaches the axle's level. Off a ledge of height h, vertical

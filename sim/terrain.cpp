@@ -173,8 +173,10 @@ std::optional<Terrain> Terrain::build(const HeightGrid& g, std::string* error) {
     grid->dx = g.dx_m;
     grid->dy = g.dy_m;
     grid->z.resize(n);
-    for (size_t i = 0; i < n; ++i)
+    for (size_t i = 0; i < n; ++i) {
         grid->z[i] = g.valid[i] ? float(g.z_m[i] - t.origin_.z()) : std::numeric_limits<float>::quiet_NaN();
+        grid->has_gaps |= !g.valid[i];
+    }
     constexpr float kInf = std::numeric_limits<float>::infinity();
     grid->zrange.assign(size_t(g.cols - 1) * size_t(g.rows - 1), {kInf, -kInf});
     for (int r = 0; r + 1 < g.rows; ++r)
@@ -634,6 +636,19 @@ void Terrain::gather(const Vec3& p, double radius, ContactCache& cache) const {
             }
         }
     });
+}
+
+std::optional<Terrain::Gap> Terrain::gap_along(const Vec2& a, const Vec2& b) const {
+    if (!grid_ || !grid_->has_gaps) return std::nullopt;
+    const double spacing = 0.5 * std::min(std::abs(grid_->dx), std::abs(grid_->dy));
+    const int n = std::clamp(int(std::ceil((b - a).norm() / spacing)), 1, 100000);
+    Vec2 before = a;
+    for (int k = 0; k <= n; ++k) {
+        const Vec2 p = a + (b - a) * (double(k) / n);
+        if (!height_at(p.x(), p.y())) return Gap{before, p};
+        before = p;
+    }
+    return std::nullopt;
 }
 
 SurfacePoint Terrain::closest_point(const Vec3& p_m, double max_distance_m) const {

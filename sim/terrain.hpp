@@ -105,6 +105,15 @@ public:
     std::optional<double> height_at(double x_m, double y_m) const;
     // As height_at, with the upward normal of the triangle found.
     std::optional<double> height_at(double x_m, double y_m, Vec3* normal) const;
+    // A height grid with missing cells: where the x-y segment from a to b
+    // first has no surface under it (checked at every half cell), with the
+    // last point checked before it that has one (a itself when a has none),
+    // or nullopt. Meshes and grids without holes: nullopt at no cost.
+    struct Gap {
+        Vec2 before_m;
+        Vec2 at_m;
+    };
+    std::optional<Gap> gap_along(const Vec2& a_m, const Vec2& b_m) const;
 
     // Calls f(v) with the site-frame vertices of the surface over
     // [x0, x1] x [y0, y1] (a superset; a mesh vertex may come more than once).
@@ -200,6 +209,7 @@ private:
         int cols = 0, rows = 0;
         double x0 = 0, y0 = 0, dx = 1, dy = -1;
         std::vector<float> z;
+        bool has_gaps = false;  // a node is missing: some cell has fewer than two triangles
         // Per cell (c, r) at r * (cols - 1) + c: the lowest and highest corner
         // height, {+inf, -inf} for a cell without a triangle.
         std::vector<std::array<float, 2>> zrange;

@@ -139,6 +139,44 @@ TEST(Clearance, ARidgeBetweenTheWheelsHighCentresTheRoverAndSaysHowDeep) {
         }
 }
 
+// A drive that ends with the body still on the ridge closes the episode with
+// how deep and how far: its start gave only the first touch (0.3 cm where
+// the body was 15 cm in). Continued from there, the drive reports the
+// episode once, as the full drive does.
+TEST(Clearance, AnEpisodeStillOnAtTheDrivesEndIsSummedUpThere) {
+    const RoverModel m = builtin_mer();
+    const double limit = level_clearance(m);
+    const Terrain t = ridge(0.45);
+    std::vector<Command> cmds = {arc_command(2.0), arc_command(1.0)};  // ends on the ridge (x 0.5 to 2.5)
+    const Rehearsal r = rehearse(m, t, cmds, {-1.0, 0, 0});
+    ASSERT_TRUE(r.completed);
+    ASSERT_EQ(count_code(r, "high_centre"), 1);
+    ASSERT_EQ(count_code(r, "high_centre_end"), 1);
+    const Event& end = r.events.back();
+    ASSERT_EQ(end.code, "high_centre_end");
+    EXPECT_TRUE(end.at_drive_end);
+    EXPECT_EQ(end.sample, r.samples.size() - 1);
+    EXPECT_NE(end.message.find("still in the terrain at the drive's end"), std::string::npos) << end.message;
+    char depth[32];
+    std::snprintf(depth, sizeof depth, "up to %.1f cm inside", 100.0 * (0.45 - limit));
+    EXPECT_NE(end.message.find(depth), std::string::npos) << end.message << " (expected " << depth << ")";
+    // Continued past the ridge: one start, one end where the body clears it.
+    cmds.push_back(arc_command(3.0));
+    const Rehearsal full = rehearse(m, t, cmds, {-1.0, 0, 0});
+    const Rehearsal part = rehearse_from(m, t, cmds, r, 2, {-1.0, 0, 0});
+    for (const Rehearsal* d : {&full, &part}) {
+        EXPECT_EQ(count_code(*d, "high_centre"), 1);
+        ASSERT_EQ(count_code(*d, "high_centre_end"), 1);
+        for (const Event& e : d->events)
+            if (e.code == "high_centre_end") {
+                EXPECT_FALSE(e.at_drive_end);
+                EXPECT_NE(e.message.find("clears the terrain again"), std::string::npos) << e.message;
+            }
+    }
+    ASSERT_EQ(full.events.size(), part.events.size());
+    for (size_t i = 0; i < full.events.size(); ++i) EXPECT_EQ(full.events[i].message, part.events[i].message);
+}
+
 TEST(Clearance, JustBelowTheClearanceIsFineJustAboveIsAViolation) {
     const RoverModel m = builtin_mer();
     const double limit = level_clearance(m);

@@ -137,6 +137,10 @@ TEST(Events, EveryConditionsEventsFollowFromItsFlagsByTheDebounceRule) {
                 last_on = i;
             }
         }
+        // A violation still on at the drive's end is summed up there (at the
+        // first clear sample, or the last one).
+        const bool violation = code == "tilt" || code == "unstable" || code == "high_centre";
+        if (on && violation) ends.push_back(std::min(last_on + 1, S.size() - 1));
         episodes += int(starts.size());
         std::vector<size_t> got_starts, got_ends;
         for (const Event& e : r.events) {

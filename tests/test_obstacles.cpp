@@ -229,6 +229,69 @@ TEST(Obstacles, AFaceTallerThanTheAxleStopsTheFrontWheelsWhereverItFallsBetweenR
     }
 }
 
+// A vertical ledge just higher than the wheel's radius is a drop at every
+// step size, and one of the radius or lower is rolled down: off the higher
+// one the wheel leaves the edge for ground more than a radius below. (At 3 cm
+// steps the front wheel had rolled off a 14 cm ledge unnoticed and a middle
+// wheel dropped in the next command: the contact is at the axle's level for
+// 20 um of driving, which the old rule needed a sub-step to end in.)
+TEST(Obstacles, ALedgeJustHigherThanTheRadiusIsADropAtEveryStepSize) {
+    const RoverModel mer = builtin_mer();
+    for (const double h : {0.125, 0.13, 0.135, 0.14}) {
+        const Terrain t = profile_terrain({{-4, h}, {1.0021, h}, {1.0021, 0}, {6, 0}});
+        for (const double step : {0.01, 0.02, 0.03, 0.05}) {
+            const Verdict v = drive(t, -2.0, 0, 5.0, step, mer);
+            const std::string what = std::to_string(h) + " m ledge, step " + std::to_string(step);
+            if (h <= mer.wheel_radius_m + 1e-9) {
+                EXPECT_TRUE(v.completed) << what << ": " << v.stop << " " << v.message;
+            } else {
+                EXPECT_EQ(v.stop, "drop") << what << ": " << v.message;
+                EXPECT_NE(v.message.find("wheel lf drops off a " + std::to_string(int(std::lround(100 * h))) + " cm ledge"),
+                          std::string::npos)
+                    << what << ": " << v.message;
+            }
+        }
+    }
+}
+
+// A DEM with one missing node (2 cm cells: a gap of about 4 cm) under the
+// left wheels' track: the front wheel stops at it at every step size. (At
+// 5 cm steps it was driven over -- no sub-step ended with a centre over the
+// gap -- and the middle wheel stopped there instead.)
+TEST(Obstacles, ASmallGapInADemStopsTheFirstWheelOverItAtEveryStepSize) {
+    const RoverModel mer = builtin_mer();
+    const double track_y = mer.wheels[0].centre_rover_m.y();
+    HeightGrid g;
+    g.cols = 400;
+    g.rows = 200;
+    g.x0_m = -4.0;
+    g.y0_m = 2.0;
+    g.dx_m = 0.02;
+    g.dy_m = -0.02;
+    g.z_m.assign(size_t(g.cols) * g.rows, 0.0);
+    g.valid.assign(g.z_m.size(), 1);
+    const int gap_c = int(std::lround((1.0 - g.x0_m) / g.dx_m)), gap_r = int(std::lround((track_y - g.y0_m) / g.dy_m));
+    g.valid[size_t(gap_r) * g.cols + gap_c] = 0;
+    std::string err;
+    const auto t = Terrain::build(g, &err);
+    ASSERT_TRUE(t) << err;
+    ASSERT_FALSE(t->height_at(1.0, track_y));
+    for (const double step : {0.01, 0.02, 0.05}) {
+        RehearsalOptions o;
+        o.step_m = step;
+        const Rehearsal d = rehearse(mer, *t, {arc_command(5.0)}, {-2.0, 0.0, 0.0}, o);
+        ASSERT_FALSE(d.events.empty()) << step;
+        const Event& stop = d.events.back();
+        EXPECT_EQ(stop.code, "hole") << step << ": " << stop.message;
+        EXPECT_NE(stop.message.find("wheel lf"), std::string::npos) << step << ": " << stop.message;
+        // At the gap (its cells reach 2 cm either side of the node), the wheel's centre not past it.
+        EXPECT_NEAR(stop.at_m.x(), 1.0, 0.021) << step;
+        const double front_x = d.samples.back().state.pose.x_m + mer.wheels[0].centre_rover_m.x();
+        EXPECT_LT(front_x, 1.0) << step;
+        EXPECT_GT(front_x, 1.0 - 0.021 - 0.002) << step;
+    }
+}
+
 // Under an overhang the highest surface over the wheel is the ledge above
 // it, not the ground it stands on: the stop still gives the obstacle's real
 // height (ground 0 up to a ledge top at 50 cm; it read "a 0 cm step").

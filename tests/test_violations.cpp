@@ -354,7 +354,8 @@ TEST(Violations, AJointLimitAndALiftedWheelComeExactlyWhenTheGroundAsksMoreThanT
                 EXPECT_NEAR(s.state.*c.angle, c.limit_rad, 1e-9) << "held at its limit";
                 EXPECT_GE(__builtin_popcount(s.contact_mask), 4) << "one or two wheels hang, the rest stand";
             }
-            for (const Event& e : d.events) EXPECT_EQ(e.command, -1) << e.code << " is the start pose's";
+            for (const Event& e : d.events)  // (a violation still on at the end is summed up at the drive's end)
+                if (!e.at_drive_end) EXPECT_EQ(e.command, -1) << e.code << " is the start pose's";
         }
 }
 
