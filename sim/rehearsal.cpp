@@ -651,6 +651,19 @@ private:
     // height, from the terrain ahead of the wheel, not from how far it moved.
     std::string blocked_message(int w) const {
         WheelContact wc = last_.wheels[w];
+        if (blocked_wheel_ < 0 && jumped_wheel_ == w) {  // it would have jumped up onto it
+            Vec2 ahead(wc.point_m.x() - wc.centre_m.x(), wc.point_m.y() - wc.centre_m.y());
+            if (ahead.norm() < 1e-6) ahead = heading_dir();
+            const double size = height_range_ahead(centre_before_[w] - Vec3(0, 0, rover_.wheel_radius_m),
+                                                   ahead.normalized()).first - ground_before(w);
+            char buf[400];
+            std::snprintf(buf, sizeof buf,
+                          "wheel %s is blocked by a %.0f cm step or rock at {at}: the suspension would have to lift it "
+                          "%.0f cm onto it within a few millimetres of driving, which it cannot do (a discontinuity, "
+                          "not a climb); rehearsal stopped",
+                          kWheelNames[w], 100.0 * std::max(size, 0.0), 100.0 * jump_m_);
+            return buf;
+        }
         if (touch_.set) {  // met within a sub-step (advance()): what it ran into
             wc.point_m = touch_.point_m;
             wc.normal = touch_.direction;
@@ -705,9 +718,15 @@ private:
         return buf;
     }
 
-    static std::string hole_message(int w) {
+    // "wheel lf is off the edge of the terrain" or "over a hole in it": the
+    // map's x-y bounds tell which (a wheel over missing data inside them).
+    std::string hole_message(int w, const Vec3& at) const {
+        const Vec3 lo = terrain_.min_m(), hi = terrain_.max_m();
+        const bool inside = at.x() > lo.x() && at.x() < hi.x() && at.y() > lo.y() && at.y() < hi.y();
         return std::string("wheel ") + kWheelNames[w] +
-               " is over a hole or off the terrain (no surface under it) at {at}; rehearsal stopped";
+               (inside ? " is over a hole in the terrain (no surface under it: missing data or a gap in the mesh) at "
+                         "{at}; rehearsal stopped"
+                       : " is off the edge of the terrain at {at}; rehearsal stopped");
     }
 
     // Checks the last sample; records events. False when the drive must stop.
@@ -743,15 +762,13 @@ private:
             for (int w = 0; w < kWheels; ++w) {
                 const WheelContact& wc = last_.wheels[w];
                 if (!wc.has_surface && !terrain_.height_at(wc.centre_m.x(), wc.centre_m.y())) {
-                    event_at(Event::Kind::Stop, who, "hole",
-                             hole_message(w),
-                             wc.centre_m);
+                    event_at(Event::Kind::Stop, who, "hole", hole_message(w, wc.centre_m), wc.centre_m);
                     return false;
                 }
             }
         }
         if (hole_wheel_ >= 0) {
-            event_at(Event::Kind::Stop, who, "hole", hole_message(hole_wheel_), hole_at_);
+            event_at(Event::Kind::Stop, who, "hole", hole_message(hole_wheel_, hole_at_), hole_at_);
             return false;
         }
         // A wheel past the edge of the map (or of a hole) that meets the
@@ -761,9 +778,7 @@ private:
             if (w < 0) continue;
             const WheelContact& wc = last_.wheels[w];
             if (!terrain_.height_at(wc.centre_m.x(), wc.centre_m.y())) {
-                event_at(Event::Kind::Stop, who, "hole",
-                         hole_message(w),
-                         wc.centre_m);
+                event_at(Event::Kind::Stop, who, "hole", hole_message(w, wc.centre_m), wc.centre_m);
                 return false;
             }
         }
