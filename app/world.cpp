@@ -167,7 +167,20 @@ Loaded<World> load_world_diagnosed(const std::string& scenario_path, const World
                           "the start (%.2f, %.2f) is not on the terrain (it spans %s, site frame); "
                           "move the start or check --frame",
                           p.x(), p.y(), extent);
-        return fail({{w.scenario.file, 0, 0, "/start", msg}});
+        std::string text = msg;
+        // A mesh standing on its side: taller in z than it is deep in x or
+        // y, by far (a Y-up OBJ: its heights went to y, its depth to z).
+        const double dz = hi.z() - lo.z(), thin = std::min(hi.x() - lo.x(), hi.y() - lo.y());
+        if (!w.terrain->is_height_grid() && dz > 1.0 && dz > 2.0 * thin) {
+            char hint[300];
+            std::snprintf(hint, sizeof hint,
+                          ". The terrain stands on its side: %.1f m tall (z) but %.1f m across in %s. Meshes are read "
+                          "z-up; if it was exported Y-up, export it again with Z up (or as glTF, whose y-up is "
+                          "converted)",
+                          dz, thin, hi.x() - lo.x() < hi.y() - lo.y() ? "x" : "y");
+            text += hint;
+        }
+        return fail({{w.scenario.file, 0, 0, "/start", text}});
     }
     auto check_zones = [&](const std::vector<Zone>& zones, const std::string& file, const char* what) {
         for (const Zone& z : zones)

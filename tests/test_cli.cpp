@@ -6,6 +6,7 @@
 #include <nlohmann/json.hpp>
 
 #include <cstdio>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -187,6 +188,25 @@ TEST_F(Cli, AStartOffTheTerrainIsBadInputNamingTheExtent) {
     EXPECT_EQ(hole.code, 2) << hole.output;
     EXPECT_NE(hole.output.find("at /start: there is no surface under the start (0.00, 0.00): it is within the terrain's extent but over a hole or gap"), std::string::npos)
         << hole.output;
+    EXPECT_EQ(hole.output.find("stands on its side"), std::string::npos) << hole.output;
+    // A Y-up OBJ read z-up stands on its side: a 20 x 20 m field with 2 m of
+    // relief becomes 20 m tall in z and 2 m deep in y; that is said.
+    {
+        std::ofstream yup(dir_ / "yup.obj");
+        for (int j = 0; j <= 10; ++j)
+            for (int i = 0; i <= 10; ++i) yup << "v " << 2 * i - 10 << " " << std::sin(0.7 * i) * std::cos(0.5 * j) << " " << 2 * j - 10 << "\n";
+        for (int j = 0; j < 10; ++j)
+            for (int i = 0; i < 10; ++i) {
+                const int a = j * 11 + i + 1;
+                yup << "f " << a << " " << a + 1 << " " << a + 12 << "\nf " << a << " " << a + 12 << " " << a + 11 << "\n";
+            }
+    }
+    std::ofstream(dir_ / "yup.json") << R"({"terrain": "yup.obj", "rover": "mer", "sequence": "drive.seq",)"
+                                     << R"( "start": {"x": 0, "y": 0.5, "yaw_deg": 0}})";
+    const CliRun side = run_traverse("rehearse " + (dir_ / "yup.json").string() + " --out " + (dir_ / "out").string());
+    EXPECT_EQ(side.code, 2) << side.output;
+    EXPECT_NE(side.output.find("The terrain stands on its side: 20.0 m tall (z)"), std::string::npos) << side.output;
+    EXPECT_NE(side.output.find("exported Y-up"), std::string::npos) << side.output;
     // A heading past 100 turns is refused where it is written.
     std::ofstream(dir_ / "y.json") << R"({"terrain": "flat.obj", "rover": "mer", "sequence": "drive.seq",)"
                                    << R"( "start": {"x": 0, "y": 0, "yaw_deg": 1e17}})";
