@@ -72,8 +72,9 @@ public:
     // Continues from a recorded command start (rehearse_from).
     // The state and contacts are restored as recorded, not settled again, so
     // the continuation is the same computation as in the full run.
-    void resume(const Sample& s, const SettleResult& contacts, const std::array<double, kWheels>& steep_top) {
+    void resume(const Sample& s, const SettleResult& contacts, const std::array<double, 2 * kWheels>& steep_top) {
         steep_top_ = steep_top;
+        conditions_through_ = out_.samples.size() - 1;  // the samples kept were judged in the run they come from
         state_ = s.state;
         time_s_ = s.time_s;
         distance_m_ = s.distance_m;
@@ -94,7 +95,7 @@ public:
 
     double wheel_distance_m = 0.0;
     const SettleResult& contacts() const { return last_; }
-    const std::array<double, kWheels>& steep_top() const { return steep_top_; }
+    const std::array<double, 2 * kWheels>& steep_top() const { return steep_top_; }
 
 private:
     bool arc(int i, const Command& c) {
@@ -271,6 +272,7 @@ private:
         blocked_wheel_ = -1;
         touch_.set = false;
         hole_wheel_ = -1;
+        climbed_wall_ = false;
         dropped_wheel_ = -1;
         ledge_.set = false;
         rocks_.clear();
@@ -555,6 +557,57 @@ private:
             } else if (!steep || (std::isfinite(steep_top_[w]) && b.centre_m.z() > steep_top_[w] + 0.003)) {
                 steep_top_[w] = std::numeric_limits<double>::quiet_NaN();
             }
+            // Going up beside a contact steeper than kSteepFaceRad, the same
+            // rule upwards: onto an obstacle of height h, vertical or steeper
+            // than that, the centre rises h - r (1 - cos) while its contact
+            // is steeper (over the edge of a vertical face, or sliding up a
+            // DEM's 84- or 76-degree "wall"); more than r (cos(kSteepFaceRad) -
+            // cos(kMaxClimbAngleRad)) is an obstacle higher than one wheel can
+            // climb (0.91 r): blocked, whatever the wall's angle past 70
+            // degrees and whatever the DEM's cell size.
+            double& climb_from = steep_top_[kWheels + w];
+            if (steep && u.z() > 0.5 * nominal) {
+                if (!std::isfinite(climb_from)) climb_from = c0.wheels[w].centre_m.z();
+                const Vec2 nh(b.normal.x(), b.normal.y());
+                const Vec2 push = commanded_motion(s0, m, c0.wheels[w].centre_m);
+                if (b.centre_m.z() - climb_from >
+                        rover_.wheel_radius_m * (std::cos(kSteepFaceRad) - std::cos(kMaxClimbAngleRad)) + kLedgeSlackM &&
+                    push.dot(nh) < 0.0) {
+                    blocked_wheel_ = w;
+                    climbed_wall_ = true;
+                    continue;
+                }
+            } else if (!steep || (std::isfinite(climb_from) && b.centre_m.z() < climb_from - 0.003)) {
+                climb_from = std::numeric_limits<double>::quiet_NaN();
+            }
+            // Pushed into such a face the suspension may take the push
+            // instead of the wheel rising (the bogie swings back, the chassis
+            // tips): the face's own height decides then -- where it stops
+            // being steeper than 70 degrees, walked in 5 mm steps from the
+            // contact for up to a wheel radius (a rock's steep foot, as a
+            // gridded dome has, is climbed when it is low enough).
+            if (steep) {
+                const Vec2 nh(b.normal.x(), b.normal.y());
+                const Vec2 push = commanded_motion(s0, m, c0.wheels[w].centre_m);
+                if (nh.norm() > 1e-9 && push.dot(nh) < -0.1 * push.norm() * nh.norm()) {
+                    const Vec2 into = -nh.normalized();
+                    constexpr double kWalkM = 0.005;
+                    const double rise = kWalkM * std::tan(kSteepFaceRad);
+                    double top = b.point_m.z(), prev = top;
+                    for (double d = kWalkM; d <= rover_.wheel_radius_m + 1e-9; d += kWalkM) {
+                        const auto h = terrain_.height_at(b.point_m.x() + d * into.x(), b.point_m.y() + d * into.y());
+                        if (!h) break;
+                        if (*h - prev < rise && d > kWalkM) break;  // the face ends
+                        prev = *h;
+                        top = std::max(top, *h);
+                    }
+                    if (top - ground_before(w) > climb_limit_m() + kLedgeSlackM) {
+                        blocked_wheel_ = w;
+                        climbed_wall_ = true;
+                        continue;
+                    }
+                }
+            }
             if (!touching || b.normal.z() >= std::cos(kMaxClimbAngleRad)) continue;
             // Where the drive pushes it: its mount carried rigidly with the
             // commanded motion (the solver may slide a frictionless wheel up
@@ -674,6 +727,15 @@ private:
         const double size = height_range_ahead(wc.point_m, ahead.normalized()).first - ground_before(w);
         const double angle = std::acos(std::clamp(wc.normal.z(), -1.0, 1.0));
         char buf[400];
+        if (climbed_wall_ && w == blocked_wheel_) {
+            std::snprintf(buf, sizeof buf,
+                          "wheel %s is blocked by a %.0f cm step or rock at {at}: its face is steeper than %.0f deg "
+                          "(contact %.0f deg from straight below the axle) and higher than the %.1f cm this model can "
+                          "climb; rehearsal stopped",
+                          kWheelNames[w], 100.0 * std::max(size, 0.0), rad_to_deg(kSteepFaceRad), rad_to_deg(angle),
+                          100.0 * climb_limit_m());
+            return buf;
+        }
         if (angle < kMaxClimbAngleRad) {
             std::snprintf(buf, sizeof buf,
                           "wheel %s is blocked by a %.0f cm step or rock at {at}: pressed %.0f mm into it (contact %.0f "
@@ -859,6 +921,7 @@ private:
     void conditions(int who, const std::string& where) {
         const std::vector<Sample>& S = out_.samples;
         const size_t n = S.size() - 1;
+        conditions_through_ = n;
         // j: the earliest sample before n less than the gap before it.
         size_t j = n;
         while (j > 0 && S[n].time_s - S[j - 1].time_s < kConditionGapS) --j;
@@ -884,8 +947,10 @@ public:
     // (rehearse_from) drops it and reports the episode as the full run does.
     void close_conditions() {
         const std::vector<Sample>& S = out_.samples;
-        if (S.empty()) return;
-        const size_t n = S.size() - 1;
+        // Up to the last sample the conditions were judged at (a stop's is not:
+        // an episode must have had its start to be summed up).
+        if (S.empty() || conditions_through_ >= S.size()) return;
+        const size_t n = conditions_through_;
         // Before the stop, if the drive stopped: the stop stays the last event.
         size_t stops = 0;
         while (stops < out_.events.size() && out_.events[out_.events.size() - 1 - stops].kind == Event::Kind::Stop) ++stops;
@@ -900,7 +965,7 @@ public:
                     break;
                 }
             if (last > n) continue;
-            end_event(c.flag, c.code, last + 1);
+            end_event(c.flag, c.code, last == n ? S.size() : last + 1);
             out_.events.back().at_drive_end = true;
         }
         out_.events.insert(out_.events.end(), tail.begin(), tail.end());
@@ -988,6 +1053,12 @@ private:
                                    : "the body clears the terrain again at {at}",
                               -100.0 * worst_clearance, metres);
                 break;
+            case kFlagUnstable:
+                std::snprintf(b, sizeof b, "%s (over %.2f m)",
+                              open ? "the centre of mass is still outside the support polygon at the drive's end {at}"
+                                   : "the centre of mass is back over the support polygon at {at}",
+                              metres);
+                break;
             default:
                 std::snprintf(b, sizeof b, "%s {at} (after %.2f m)", open ? "still so at the drive's end" : "ended at", metres);
                 break;
@@ -1017,6 +1088,8 @@ private:
         Vec3 point_m{0, 0, 0};
         Vec3 direction{0, 0, 1};  // from the point towards the wheel's centre
     } touch_;
+    size_t conditions_through_ = SIZE_MAX;  // the last sample conditions() judged
+    bool climbed_wall_ = false;  // the blocked wheel rose too far beside a steep contact (advance())
     int hole_wheel_ = -1;  // wheel whose centre passed over a gap in a height grid (advance())
     Vec3 hole_at_{0, 0, 0};
     struct Ledge {
@@ -1025,9 +1098,10 @@ private:
     } ledge_;
     int dropped_wheel_ = -1; // wheel going down beside a contact steeper than that
     // Per wheel: its centre's height where its descent beside a contact
-    // steeper than kSteepFaceRad began (NaN when it is not descending so).
-    std::array<double, kWheels> steep_top_ = [] {
-        std::array<double, kWheels> a{};
+    // steeper than kSteepFaceRad began (NaN when it is not descending so);
+    // at kWheels + w, where its climb beside one began.
+    std::array<double, 2 * kWheels> steep_top_ = [] {
+        std::array<double, 2 * kWheels> a{};
         a.fill(std::numeric_limits<double>::quiet_NaN());
         return a;
     }();
@@ -1093,9 +1167,9 @@ Rehearsal rehearse_from(const RoverModel& rover, const Terrain& terrain, const s
     out.command_start.assign(previous.command_start.begin(), previous.command_start.begin() + first_changed);
     out.command_start_contacts.assign(previous.command_start_contacts.begin(),
                                       previous.command_start_contacts.begin() + first_changed);
-    std::array<double, kWheels> none{};
+    std::array<double, 2 * kWheels> none{};
     none.fill(std::numeric_limits<double>::quiet_NaN());
-    std::array<double, kWheels> steep = none;  // (a rehearsal made elsewhere may not carry the memory)
+    std::array<double, 2 * kWheels> steep = none;  // (a rehearsal made elsewhere may not carry the memory)
     if (append) steep = previous.end_steep;
     else if (size_t(first_changed) < previous.command_start_steep.size()) steep = previous.command_start_steep[size_t(first_changed)];
     out.command_start_steep.assign(previous.command_start_steep.begin(),

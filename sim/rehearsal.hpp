@@ -128,11 +128,12 @@ struct Rehearsal {
     std::vector<RoverState> command_start;     // state at each command's start
     std::vector<SettleResult> command_start_contacts;  // and its contacts (what rehearse_from resumes from)
     SettleResult end_contacts;                 // the last pose's contacts (rehearse_from appends from them)
-    // Per wheel, where a descent beside a steep face began (NaN: none), at each
-    // command's start and at the end: the drop rule's memory, resumed with them.
-    std::vector<std::array<double, kWheels>> command_start_steep;
-    std::array<double, kWheels> end_steep = [] {
-        std::array<double, kWheels> a{};
+    // Per wheel, where a descent beside a steep face began, then where a
+    // climb beside one began (NaN: none), at each command's start and at the
+    // end: the drop and climb rules' memory, resumed with them.
+    std::vector<std::array<double, 2 * kWheels>> command_start_steep;
+    std::array<double, 2 * kWheels> end_steep = [] {
+        std::array<double, 2 * kWheels> a{};
         a.fill(std::numeric_limits<double>::quiet_NaN());
         return a;
     }();

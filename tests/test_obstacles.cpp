@@ -130,6 +130,22 @@ std::vector<Obstacle> obstacles() {
     };
     o.push_back({"rock 5 cm under the left wheels", rock(0.05), -2.0, 0, 5.0, true});
     o.push_back({"rock 25 cm under the left wheels", rock(0.25), -2.0, 0, 5.0, false});
+    // A 20 cm block whose faces span one DEM cell: 84 degrees at 2 cm, 76 at
+    // 5 cm. Steeper than 70 degrees and higher than a wheel climbs, it blocks
+    // as the vertical one does whatever the cell size. (At 2 cm the wheel had
+    // been pressed into the face while the bogie swung back and the chassis
+    // tipped, and the drive stopped with a 45 cm fall elsewhere; at 5 cm the
+    // wheel slid up the face and then "dropped off a 20 cm ledge".)
+    const auto block = [](double cell) {
+        return [cell] {
+            const int nx = int(std::lround(7.0 / cell)), ny = int(std::lround(4.0 / cell));
+            return build_or_die(grid_mesh(-4, -2, nx, ny, cell, [](double x, double y) {
+                return (x > 1.0 && x < 1.3 && std::abs(y - 0.53) < 0.15) ? 0.2 : 0.0;
+            }));
+        };
+    };
+    o.push_back({"block 20 cm, 84-degree faces", block(0.02), -2.0, 0, 5.0, false, "blocked"});
+    o.push_back({"block 20 cm, 76-degree faces", block(0.05), -2.0, 0, 5.0, false, "blocked"});
     return o;
 }
 
@@ -226,6 +242,23 @@ TEST(Obstacles, AFaceTallerThanTheAxleStopsTheFrontWheelsWhereverItFallsBetweenR
                 EXPECT_NEAR(rad_to_deg(last.state.pitch_rad), 0.0, 0.05) << what;
             }
         }
+    }
+}
+
+// Turning in place beside a 20 cm block with 84-degree faces sweeps a wheel
+// into it: blocked, at every angular step. (It had climbed the face and then
+// dropped off it.)
+TEST(Obstacles, ATurnIntoASteepBlockIsBlockedAtEveryStep) {
+    const Terrain t = build_or_die(grid_mesh(-3, -3, 300, 300, 0.02, [](double x, double y) {
+        return (std::abs(x) < 0.1 && std::abs(y + 0.85) < 0.1) ? 0.2 : 0.0;
+    }));
+    for (const double step_deg : {0.25, 0.5, 2.0}) {
+        RehearsalOptions o;
+        o.step_rad = deg_to_rad(step_deg);
+        const Rehearsal d = rehearse(builtin_mer(), t, {turn_command(-90.0, false)}, {0, 0, 0}, o);
+        ASSERT_FALSE(d.events.empty()) << step_deg;
+        EXPECT_EQ(d.events.back().code, "blocked") << step_deg << ": " << d.events.back().message;
+        EXPECT_NE(d.events.back().message.find("blocked by a 20 cm"), std::string::npos) << d.events.back().message;
     }
 }
 
