@@ -693,7 +693,8 @@ FitResult fit_model(const ModelSpec& spec, const std::vector<std::string>& free,
                 const double inflate = (1.0 + rho) / (1.0 - rho);
                 const double s2 = rk.squaredNorm() / dof;
                 if (smin > smax * 1e-12) {
-                    const Eigen::MatrixXd cov = H.inverse() * s2 * inflate;
+                    const Eigen::MatrixXd raw = H.inverse() * s2 * inflate;
+                    const Eigen::MatrixXd cov = 0.5 * (raw + raw.transpose());  // symmetric to the bit
                     out.correlation.assign(n, std::vector<double>(n, kNaN));
                     for (Eigen::Index a = 0; a < m; ++a) {
                         const size_t ja = size_t(ident[size_t(a)]);

@@ -86,6 +86,11 @@ struct Evaluation {
     std::array<double, kWheels> residual{};   // distance - radius
     std::array<Vec6, kWheels> gradient{};     // d residual / d q
     std::array<WheelContact, kWheels> wheel{};
+    std::array<uint32_t, kWheels> triangle = [] {  // the closest triangle found (UINT32_MAX: none)
+        std::array<uint32_t, kWheels> a{};
+        a.fill(UINT32_MAX);
+        return a;
+    }();
 };
 
 class ContactSystem {
@@ -97,7 +102,10 @@ public:
         hi_ << 1e300, kPi, kPi, m.rocker_max_rad, m.bogie_max_rad, m.bogie_max_rad;
     }
 
-    void evaluate(const Vec6& q, Evaluation& ev) {
+    // `near`: an evaluation close by (the line search's base); a wheel whose
+    // centre is within SettleOptions::reuse_contact_m of its centre there
+    // is measured against the triangle found there, not searched for again.
+    void evaluate(const Vec6& q, Evaluation& ev, const Evaluation* near = nullptr) {
         const RoverFrameKinematics k = rover_frame_kinematics(m_, q[kRocker], q[kBogieL], q[kBogieR]);
         const Mat3& Rz = Rz_;
         const Mat3 Ry = rot(Vec3::UnitY(), -q[kPitch]);
@@ -111,9 +119,15 @@ public:
             WheelContact& wc = ev.wheel[i];
             wc.centre_m = c;
             SurfacePoint sp;
+            ev.triangle[i] = UINT32_MAX;
             if (!over_hole_[i]) {
-                sp = t_.closest_point(c, reach, scratch_.caches[i]);
+                if (near && probed_[i] && near->triangle[i] != UINT32_MAX &&
+                    (c - near->wheel[i].centre_m).norm() < opt_.reuse_contact_m)
+                    sp = t_.closest_on(near->triangle[i], c);
+                else
+                    sp = t_.closest_point(c, reach, scratch_.caches[i]);
                 if (!probed_[i]) probe(i, c, sp);
+                if (sp.found) ev.triangle[i] = sp.triangle;
             }
             if (over_hole_[i]) {  // unknown terrain: never lean on it
                 wc.has_surface = false;
@@ -224,7 +238,7 @@ public:
             Vec6 q_try;
             for (int ls = 0; ls < 12; ++ls, t *= 0.5) {
                 q_try = (q + t * step).cwiseMax(lo_).cwiseMin(hi_);
-                evaluate(q_try, trial_);
+                evaluate(q_try, trial_, &ev);
                 if (merit(trial_, enabled) < f0 * (1.0 - 1e-4 * t) || merit(trial_, enabled) == 0.0) {
                     accepted = true;
                     break;

@@ -42,6 +42,12 @@ struct SettleOptions {
                                    // wheel falls towards the ground below it (cold starts)
     int max_iterations = 40;       // per solve; a settle that runs out before meeting its contacts
                                    // tries once more with ten times as many (sim/settle.cpp)
+    // A line-search trial that moves a wheel's centre less than this from the
+    // evaluation it starts from measures it against the triangle found there
+    // instead of searching again: a contact that moves onto a neighbouring
+    // triangle within so small a move is off by less than the move (0: always
+    // search; the accuracy against that is tested, Settle.*ReusedContacts*).
+    double reuse_contact_m = 1e-3;
 };
 
 struct WheelContact {

@@ -651,6 +651,28 @@ std::optional<Terrain::Gap> Terrain::gap_along(const Vec2& a, const Vec2& b) con
     return std::nullopt;
 }
 
+SurfacePoint Terrain::closest_on(uint32_t t, const Vec3& p_m) const {
+    SurfacePoint r;
+    const Vec3 p = p_m - origin_;
+    Vec3 q;
+    if (grid_) {
+        Vec3 a, b, c;
+        if (!grid_triangle(t, &a, &b, &c)) return r;
+        q = closest_point_triangle(p, a, b, c);
+    } else {
+        if (t >= tri_.size()) return r;
+        closest_on_triangle(t, p, &q);
+    }
+    const double d = (p - q).norm();
+    r.found = true;
+    r.distance_m = d;
+    r.point_m = q + origin_;
+    r.face_normal = face_normal(t);
+    r.direction = d > 1e-12 ? Vec3((p - q) / d) : r.face_normal;
+    r.triangle = t;
+    return r;
+}
+
 SurfacePoint Terrain::closest_point(const Vec3& p_m, double max_distance_m) const {
     ContactCache cache;
     return closest_point(p_m, max_distance_m, cache);

@@ -136,6 +136,11 @@ public:
                                          const std::function<bool(const Vec3&)>& inside,
                                          std::span<const Slab> slabs = {}) const;
 
+    // The closest point to p on one triangle (an id a query returned), as a
+    // query would report it were that triangle the closest; projects_inside
+    // is not set. found = false for an id this terrain does not have.
+    SurfacePoint closest_on(uint32_t triangle, const Vec3& p_m) const;
+
     // The closest surface point to p within max_distance_m; found = false if none.
     SurfacePoint closest_point(const Vec3& p_m, double max_distance_m) const;
     SurfacePoint closest_point(const Vec3& p_m, double max_distance_m, ContactCache& cache) const;

@@ -199,6 +199,13 @@ TEST_F(EditorCli, ExitCodesAndMessagesFollowTheScriptSpec) {
     r = script("expect violation keepoot\n");
     EXPECT_EQ(r.code, 1) << r.output;
     EXPECT_NE(r.output.find("did you mean 'keepout'?"), std::string::npos) << r.output;
+    // traverse check's rule codes read the events they judge: off the map's
+    // edge is a "terrain" violation and a stop; a clean drive has neither.
+    r = script("text \"ARC length=500\"\nexpect violation terrain\nexpect violation stopped\n");
+    EXPECT_EQ(r.code, 0) << r.output;
+    r = script("text \"ARC length=1\"\nexpect violation stopped\n");
+    EXPECT_EQ(r.code, 1) << r.output;
+    EXPECT_EQ(r.output.find("is no event's or rule's code"), std::string::npos) << r.output;
     // A failed expect: exit 1, "FILE:LINE: expected ..., found ...".
     r = script("append ARC length=1\nexpect commands 5\n");
     EXPECT_EQ(r.code, 1);

@@ -232,7 +232,10 @@ TEST(Obstacles, AFaceTallerThanTheAxleStopsTheFrontWheelsWhereverItFallsBetweenR
                 ASSERT_FALSE(d.events.empty()) << what;
                 const Event& stop = d.events.back();
                 EXPECT_EQ(stop.code, "blocked") << what << ": " << stop.message;
-                EXPECT_NE(stop.message.find("wheel lf"), std::string::npos) << what << ": " << stop.message;
+                // A front wheel (head-on, both meet the face at once).
+                EXPECT_TRUE(stop.message.find("wheel lf") != std::string::npos ||
+                            stop.message.find("wheel rf") != std::string::npos)
+                    << what << ": " << stop.message;
                 // Stopped before the face (within a sub-step), still level on the floor.
                 const Sample& last = d.samples.back();
                 const double front_of_wheel = last.state.pose.x_m + front + r;
@@ -279,8 +282,9 @@ TEST(Obstacles, ALedgeJustHigherThanTheRadiusIsADropAtEveryStepSize) {
                 EXPECT_TRUE(v.completed) << what << ": " << v.stop << " " << v.message;
             } else {
                 EXPECT_EQ(v.stop, "drop") << what << ": " << v.message;
-                EXPECT_NE(v.message.find("wheel lf drops off a " + std::to_string(int(std::lround(100 * h))) + " cm ledge"),
-                          std::string::npos)
+                const std::string ledge = " drops off a " + std::to_string(int(std::lround(100 * h))) + " cm ledge";
+                EXPECT_TRUE(v.message.find("wheel lf" + ledge) != std::string::npos ||
+                            v.message.find("wheel rf" + ledge) != std::string::npos)  // head-on: either front wheel
                     << what << ": " << v.message;
             }
         }

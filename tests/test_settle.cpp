@@ -1,6 +1,7 @@
 // Configuration kinematics obeys the laws it must: level on flat ground,
 // parallel to any plane, mirrored by mirrored terrain, the differential exact.
 #include "assets/rover_io.hpp"
+#include "sim/rehearsal.hpp"
 #include "sim/settle.hpp"
 #include "sim/synthetic_terrain.hpp"
 #include "tests/sanitizer_build.hpp"
@@ -469,4 +470,68 @@ TEST(Settle, OnUndulatingGroundWithStiffJointsEveryMillimetreKeepsThreeWheelsDow
         at_limits += (r.flags & kFlagJointLimit) != 0;
     }
     EXPECT_EQ(at_limits, steps) << "the scene must hold joints at their limits";
+}
+
+// The line search measures a wheel that moved less than reuse_contact_m
+// against the triangle it was on (sim/settle.hpp): every row of a drive over
+// rocky ground stays within the accuracy of the drive that searches
+// every time -- 1 mm in position, 0.05 degree in attitude and suspension --
+// with the same verdicts, and every wheel it puts down touches the terrain
+// (no point of it nearer the wheel's centre than a radius less 1 mm). Where
+// a wheel rests on two features at once either is its contact, so the
+// contact points themselves may differ. The ground: 0.1 m cells, rolling,
+// with rocks 5-15 cm high and 10-30 cm across in the wheels' path; the drive
+// crosses them straight and on a 6 m radius.
+TEST(Settle, ReusedContactsKeepEveryRowWithinAMillimetreOfTheFullSearch) {
+    std::vector<std::array<double, 4>> rocks;  // x, y, radius, height
+    uint64_t seed = 99;
+    auto uniform = [&] {
+        seed = seed * 6364136223846793005ULL + 1442695040888963407ULL;
+        return double(seed >> 11) / double(1ULL << 53);
+    };
+    for (int k = 0; k < 60; ++k) rocks.push_back({-6 + 18 * uniform(), -3 + 6 * uniform(), 0.05 + 0.1 * uniform(), 0.05 + 0.1 * uniform()});
+    const Terrain t = build_or_die(grid_mesh(-8, -6, 220, 120, 0.1, [&](double x, double y) {
+        double z = 0.2 * std::sin(0.3 * x) * std::cos(0.25 * y) + 0.03 * std::sin(1.1 * x + 0.3) * std::sin(0.9 * y);
+        for (const auto& r : rocks) {
+            const double q = ((x - r[0]) * (x - r[0]) + (y - r[1]) * (y - r[1])) / (r[2] * r[2]);
+            if (q < 1) z += r[3] * std::sqrt(1 - q);
+        }
+        return z;
+    }));
+    const RoverModel m = builtin_mer();
+    const std::vector<Command> cmds = {arc_command(8.0), arc_command(6.0, 6.0)};
+    RehearsalOptions exact, reuse;
+    exact.settle.reuse_contact_m = 0.0;
+    ASSERT_GT(reuse.settle.reuse_contact_m, 0.0);
+    const Rehearsal a = rehearse(m, t, cmds, {-6, 0, 0}, exact);
+    const Rehearsal b = rehearse(m, t, cmds, {-6, 0, 0}, reuse);
+    ASSERT_EQ(a.completed, b.completed);
+    ASSERT_EQ(a.samples.size(), b.samples.size());
+    ASSERT_GT(a.samples.size(), 1000u);
+    ASSERT_EQ(a.events.size(), b.events.size());
+    for (size_t i = 0; i < a.events.size(); ++i) EXPECT_EQ(a.events[i].code, b.events[i].code) << i;
+    double worst_m = 0.0, worst_deg = 0.0, worst_sink_m = 0.0, worst_off_m = 0.0;
+    for (size_t i = 0; i < a.samples.size(); ++i) {
+        const RoverState& p = a.samples[i].state;
+        const RoverState& q = b.samples[i].state;
+        worst_m = std::max({worst_m, (p_site_rover(p) - p_site_rover(q)).norm()});
+        const std::array<Vec3, kWheels> centres = wheel_centres(m, q);
+        for (int w = 0; w < kWheels; ++w) {
+            if (!(b.samples[i].contact_mask & (1u << w))) continue;
+            const SurfacePoint nearest = t.closest_point(centres[w], 0.5);
+            ASSERT_TRUE(nearest.found);
+            worst_sink_m = std::max(worst_sink_m, m.wheel_radius_m - nearest.distance_m);
+            worst_off_m = std::max(worst_off_m, std::abs((b.samples[i].contact_m[w] - centres[w]).norm() - m.wheel_radius_m));
+        }
+        for (const double d : {p.roll_rad - q.roll_rad, p.pitch_rad - q.pitch_rad, p.pose.yaw_rad - q.pose.yaw_rad,
+                               p.rocker_rad - q.rocker_rad, p.bogie_left_rad - q.bogie_left_rad,
+                               p.bogie_right_rad - q.bogie_right_rad})
+            worst_deg = std::max(worst_deg, std::abs(rad_to_deg(d)));
+    }
+    std::printf("[ reuse ] worst row difference: %.3g mm, %.3g deg; a wheel sunk %.3g mm, a contact %.3g mm off its rim\n",
+                1000 * worst_m, worst_deg, 1000 * worst_sink_m, 1000 * worst_off_m);
+    EXPECT_LT(worst_m, 1e-3);
+    EXPECT_LT(worst_sink_m, 1e-3);
+    EXPECT_LT(worst_off_m, 1e-3);
+    EXPECT_LT(worst_deg, 0.05);
 }

@@ -117,10 +117,26 @@ std::string check_expectation(const Session& s, const Expectation& e) {
             found += (found.empty() ? "" : ", ") + v.code + " (rule, " +
                      (v.command < 0 ? std::string("start") : "command " + std::to_string(v.command + 1)) + ")";
         }
+        // traverse check's rule codes name the events they judge.
+        static const std::vector<std::pair<std::string, std::vector<std::string>>> kCheckCodes = {
+            {rule::kTerrain, {"hole", "off_terrain"}},
+            {rule::kStability, {"unstable"}},
+            {rule::kClearance, {"high_centre"}},
+            {rule::kStopped, {}},  // any stop
+        };
+        for (const auto& [code, events] : kCheckCodes) {
+            if (code != e.code) continue;
+            for (const Event& ev : r->events) {
+                if (ev.kind != Event::Kind::Violation && ev.kind != Event::Kind::Stop) continue;
+                hit |= events.empty() ? ev.kind == Event::Kind::Stop
+                                      : std::find(events.begin(), events.end(), ev.code) != events.end();
+            }
+        }
         if (hit) return "";
         // A code no event or rule here has (a typing slip) is named as such.
         std::vector<std::string> known = violation_codes();
         known.insert(known.end(), std::begin(kEditorRuleCodes), std::end(kEditorRuleCodes));
+        for (const auto& entry : kCheckCodes) known.push_back(entry.first);
         std::string unknown;
         if (std::find(known.begin(), known.end(), e.code) == known.end()) {
             unknown = " ('" + e.code + "' is no event's or rule's code";
