@@ -471,7 +471,13 @@ private:
             const WheelContact& a = c0.wheels[w];
             const WheelContact& b = last_.wheels[w];
             const bool b_touches = b.in_contact || (b.has_surface && b.gap_m <= opt_.settle.contact_gap_m);
-            if (a.in_contact && a.has_surface && b_touches &&
+            // Leaving the edge: it lies behind the wheel along the drive's
+            // push, and the wheel lands beyond it (not a wheel coming down
+            // beside a wall it touched).
+            const Vec2 push = commanded_motion(s0, m, a.centre_m);
+            const bool leaving = Vec2(a.normal.x(), a.normal.y()).dot(push) > 0.0 &&
+                                 (b.point_m - a.point_m).head<2>().dot(push) > 0.0;
+            if (a.in_contact && a.has_surface && b_touches && leaving &&
                 a.point_m.z() - b.point_m.z() > rover_.wheel_radius_m + kLedgeSlackM && b.centre_m.z() < a.centre_m.z()) {
                 dropped_wheel_ = w;
                 ledge_ = {true, a.point_m};
@@ -572,7 +578,7 @@ private:
                 const Vec2 push = commanded_motion(s0, m, c0.wheels[w].centre_m);
                 if (b.centre_m.z() - climb_from >
                         rover_.wheel_radius_m * (std::cos(kSteepFaceRad) - std::cos(kMaxClimbAngleRad)) + kLedgeSlackM &&
-                    push.dot(nh) < 0.0) {
+                    push.dot(nh) < -0.1 * push.norm() * nh.norm()) {
                     blocked_wheel_ = w;
                     climbed_wall_ = true;
                     continue;
@@ -593,6 +599,9 @@ private:
                     const Vec2 into = -nh.normalized();
                     constexpr double kWalkM = 0.005;
                     const double rise = kWalkM * std::tan(kSteepFaceRad);
+                    // Up the face to where it stops being steep, and down it
+                    // (back towards the wheel) to its foot: on a slope the
+                    // foot is higher than the ground under the wheel.
                     double top = b.point_m.z(), prev = top;
                     for (double d = kWalkM; d <= rover_.wheel_radius_m + 1e-9; d += kWalkM) {
                         const auto h = terrain_.height_at(b.point_m.x() + d * into.x(), b.point_m.y() + d * into.y());
@@ -601,7 +610,16 @@ private:
                         prev = *h;
                         top = std::max(top, *h);
                     }
-                    if (top - ground_before(w) > climb_limit_m() + kLedgeSlackM) {
+                    double foot = b.point_m.z();
+                    prev = std::numeric_limits<double>::quiet_NaN();
+                    for (double d = 0.0; d <= rover_.wheel_radius_m + 1e-9; d += kWalkM) {
+                        const auto h = terrain_.height_at(b.point_m.x() - d * into.x(), b.point_m.y() - d * into.y());
+                        if (!h) break;
+                        if (std::isfinite(prev) && prev - *h < rise && d > kWalkM) break;  // below the foot
+                        prev = *h;
+                        foot = std::min(foot, *h);
+                    }
+                    if (top - foot > climb_limit_m() + kLedgeSlackM) {
                         blocked_wheel_ = w;
                         climbed_wall_ = true;
                         continue;
@@ -617,6 +635,8 @@ private:
             if (push.dot(nh) < -0.1 * push.norm() * nh.norm()) blocked_wheel_ = w;
         }
         driven_ += leaf;
+        // A stop found in this sub-step: the step was driven up to its end.
+        if (blocked_wheel_ >= 0 || dropped_wheel_ >= 0 || jumped_wheel_ >= 0) step_fraction_ = driven_;
     }
 
     // The first surface wheel w sinks into when swept from its centre at the
@@ -965,7 +985,7 @@ public:
                     break;
                 }
             if (last > n) continue;
-            end_event(c.flag, c.code, last == n ? S.size() : last + 1);
+            end_event(c.flag, c.code, last + 1, /*open=*/last == n);
             out_.events.back().at_drive_end = true;
         }
         out_.events.insert(out_.events.end(), tail.begin(), tail.end());
@@ -1027,11 +1047,11 @@ private:
     }
 
     // The end of a condition that was last seen before sample `first_clear`
-    // (one past the last sample: still on at the drive's end).
-    void end_event(uint32_t flag, const char* code, size_t first_clear) {
+    // (open: still on at first_clear - 1, the last sample judged, where the
+    // drive ended).
+    void end_event(uint32_t flag, const char* code, size_t first_clear, bool open = false) {
         const std::vector<Sample>& S = out_.samples;
-        const bool open = first_clear >= S.size();
-        const size_t at = open ? S.size() - 1 : first_clear;
+        const size_t at = open ? first_clear - 1 : first_clear;
         size_t from = first_clear;
         while (from > 0 && (S[from - 1].flags & flag)) --from;
         double worst_tilt = 0.0, worst_clearance = std::numeric_limits<double>::infinity();

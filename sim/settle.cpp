@@ -91,6 +91,7 @@ struct Evaluation {
         a.fill(UINT32_MAX);
         return a;
     }();
+    std::array<Vec3, kWheels> searched_at{};  // where that triangle was searched for (reuse is measured from there)
 };
 
 class ContactSystem {
@@ -121,13 +122,14 @@ public:
             SurfacePoint sp;
             ev.triangle[i] = UINT32_MAX;
             if (!over_hole_[i]) {
-                if (near && probed_[i] && near->triangle[i] != UINT32_MAX &&
-                    (c - near->wheel[i].centre_m).norm() < opt_.reuse_contact_m)
-                    sp = t_.closest_on(near->triangle[i], c);
-                else
-                    sp = t_.closest_point(c, reach, scratch_.caches[i]);
+                const bool reuse = near && probed_[i] && near->triangle[i] != UINT32_MAX &&
+                                   (c - near->searched_at[i]).norm() < opt_.reuse_contact_m;
+                sp = reuse ? t_.closest_on(near->triangle[i], c) : t_.closest_point(c, reach, scratch_.caches[i]);
                 if (!probed_[i]) probe(i, c, sp);
-                if (sp.found) ev.triangle[i] = sp.triangle;
+                if (sp.found) {
+                    ev.triangle[i] = sp.triangle;
+                    ev.searched_at[i] = reuse ? near->searched_at[i] : c;
+                }
             }
             if (over_hole_[i]) {  // unknown terrain: never lean on it
                 wc.has_surface = false;

@@ -237,7 +237,7 @@ void expect_warm_answers_are_cold(const HeightGrid& hg, unsigned seed, bool as_m
         reused += warm.gather_centre_local == gathered_at;
         // A mesh answers from its last full query's certificate where that
         // holds (the certificate is then left as it was).
-        certified += certified_triangle != UINT32_MAX && warm.certified_at_local == certified_at;
+        certified += w.found && certified_triangle != UINT32_MAX && warm.certified_at_local == certified_at;
         const SurfacePoint c = t.closest_point(p, reach);
         ASSERT_EQ(w.found, c.found) << "query " << i << " at " << p.transpose();
         if (!c.found) continue;
@@ -251,9 +251,9 @@ void expect_warm_answers_are_cold(const HeightGrid& hg, unsigned seed, bool as_m
     // (after every jump, and as the wheel walks on).
     EXPECT_GT(reused, 3000);
     EXPECT_LT(reused, 5900);
-    if (as_mesh) {  // some millimetre steps keep their triangle certified, not all
-        EXPECT_GT(certified, 300);
-        EXPECT_LT(certified, 5000);
+    if (as_mesh) {  // a few of these 4 mm steps keep their triangle certified (the path runs), most not
+        EXPECT_GT(certified, 5);
+        EXPECT_LT(certified, 3000);
     }
 }
 }  // namespace

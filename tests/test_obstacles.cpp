@@ -144,6 +144,15 @@ std::vector<Obstacle> obstacles() {
             }));
         };
     };
+    // A low step on a 20-degree upslope: its face is steep but 7.5 cm high,
+    // measured from its foot on the slope (not from the ground under the
+    // wheel, which lies lower).
+    const double tan20 = std::tan(deg_to_rad(20.0));
+    o.push_back({"step up 7.5 cm on a 20-degree slope",
+                 [tan20] {
+                     return profile_terrain({{-4, -5 * tan20}, {1, 0}, {1, 0.075}, {6, 0.075 + 5 * tan20}});
+                 },
+                 -2.0, 0, 5.0, true});
     o.push_back({"block 20 cm, 84-degree faces", block(0.02), -2.0, 0, 5.0, false, "blocked"});
     o.push_back({"block 20 cm, 76-degree faces", block(0.05), -2.0, 0, 5.0, false, "blocked"});
     return o;
