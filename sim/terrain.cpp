@@ -651,6 +651,21 @@ std::optional<Terrain::Gap> Terrain::gap_along(const Vec2& a, const Vec2& b) con
     return std::nullopt;
 }
 
+namespace {
+// What a query reports for triangle t's point q closest to p (both relative
+// to the terrain's origin), at distance d.
+SurfacePoint surface_point(const Terrain& terrain, uint32_t t, const Vec3& p, const Vec3& q, double d) {
+    SurfacePoint r;
+    r.found = true;
+    r.distance_m = d;
+    r.point_m = q + terrain.origin_m();
+    r.face_normal = terrain.face_normal(t);
+    r.direction = d > 1e-12 ? Vec3((p - q) / d) : r.face_normal;
+    r.triangle = t;
+    return r;
+}
+}  // namespace
+
 SurfacePoint Terrain::closest_on(uint32_t t, const Vec3& p_m) const {
     SurfacePoint r;
     const Vec3 p = p_m - origin_;
@@ -663,14 +678,7 @@ SurfacePoint Terrain::closest_on(uint32_t t, const Vec3& p_m) const {
         if (t >= tri_.size()) return r;
         closest_on_triangle(t, p, &q);
     }
-    const double d = (p - q).norm();
-    r.found = true;
-    r.distance_m = d;
-    r.point_m = q + origin_;
-    r.face_normal = face_normal(t);
-    r.direction = d > 1e-12 ? Vec3((p - q) / d) : r.face_normal;
-    r.triangle = t;
-    return r;
+    return surface_point(*this, t, p, q, (p - q).norm());
 }
 
 SurfacePoint Terrain::closest_point(const Vec3& p_m, double max_distance_m) const {
@@ -705,79 +713,77 @@ SurfacePoint Terrain::closest_point(const Vec3& p_m, double max_distance_m, Cont
             best_q = q;
         }
     }
-    if (best_t == UINT32_MAX) {
-    const double shift =
-        cache.gather_radius_m < 0 ? 1e300 : (p - cache.gather_centre_local).norm();
-    // The cache holds every triangle within gather_radius of the gather centre,
-    // so it holds every triangle within (gather_radius - shift) of p.
-    if (shift + max_distance_m > cache.gather_radius_m) {
-        gather(p, max_distance_m + std::max(0.05, 0.5 * max_distance_m), cache);
-    }
-    const double reach = cache.gather_radius_m - (p - cache.gather_centre_local).norm();
-    best = std::min(max_distance_m, reach);
-    // A lower bound of the distance from p to every triangle but best_t:
-    // those outside the cache lie beyond reach; each candidate passed over
-    // gives the bound that ruled it out, each one tested its distance.
-    double others = reach;
-    if (cache.last_triangle != UINT32_MAX && cache.last_triangle < tri_.size()) {
-        const double d = closest_on_triangle(cache.last_triangle, p, &q);
-        if (d <= best) {
-            best = d;
-            best_q = q;
-            best_t = cache.last_triangle;
-        } else {
-            others = std::min(others, d);
+    // The full search over the cached candidates; it leaves its answer as
+    // the next query's certificate. False when nothing is within reach.
+    auto search = [&] {
+        const double shift =
+            cache.gather_radius_m < 0 ? 1e300 : (p - cache.gather_centre_local).norm();
+        // The cache holds every triangle within gather_radius of the gather centre,
+        // so it holds every triangle within (gather_radius - shift) of p.
+        if (shift + max_distance_m > cache.gather_radius_m) {
+            gather(p, max_distance_m + std::max(0.05, 0.5 * max_distance_m), cache);
         }
-    }
-    const double shift_now = (p - cache.gather_centre_local).norm();
-    // Float culling (planes and spheres are stored in float): allow for its
-    // rounding so the bounds stay bounds.
-    const Eigen::Vector4f ph(float(p.x()), float(p.y()), float(p.z()), 1.0f);
-    const double slack = 1e-4 * (1.0 + p.norm() / 100.0);
-    const size_t m = cache.triangles.size();
-    for (size_t i = 0; i < m; ++i) {
-        // distance(p, tri) >= distance(g, tri) - |p - g| >= lower_bound - shift
-        const double lb_cache = double(cache.lower_bound_m[i]) - shift_now;
-        if (lb_cache > best) {
-            others = std::min(others, lb_cache);
-            continue;
+        const double reach = cache.gather_radius_m - (p - cache.gather_centre_local).norm();
+        best = std::min(max_distance_m, reach);
+        // A lower bound of the distance from p to every triangle but best_t:
+        // those outside the cache lie beyond reach; each candidate passed over
+        // gives the bound that ruled it out, each one tested its distance.
+        double others = reach;
+        if (cache.last_triangle != UINT32_MAX && cache.last_triangle < tri_.size()) {
+            const double d = closest_on_triangle(cache.last_triangle, p, &q);
+            if (d <= best) {
+                best = d;
+                best_q = q;
+                best_t = cache.last_triangle;
+            } else {
+                others = std::min(others, d);
+            }
         }
-        const uint32_t t = cache.triangles[i];
-        if (t == best_t) continue;
-        const Eigen::Vector4f& s = sphere_[t];
-        const double lb_sphere = double((ph.head<3>() - s.head<3>()).norm() - s.w()) - slack;
-        if (lb_sphere > best) {
-            others = std::min(others, lb_sphere);
-            continue;
+        const double shift_now = (p - cache.gather_centre_local).norm();
+        // Float culling (planes and spheres are stored in float): allow for its
+        // rounding so the bounds stay bounds.
+        const Eigen::Vector4f ph(float(p.x()), float(p.y()), float(p.z()), 1.0f);
+        const double slack = 1e-4 * (1.0 + p.norm() / 100.0);
+        const size_t m = cache.triangles.size();
+        for (size_t i = 0; i < m; ++i) {
+            // distance(p, tri) >= distance(g, tri) - |p - g| >= lower_bound - shift
+            const double lb_cache = double(cache.lower_bound_m[i]) - shift_now;
+            if (lb_cache > best) {
+                others = std::min(others, lb_cache);
+                continue;
+            }
+            const uint32_t t = cache.triangles[i];
+            if (t == best_t) continue;
+            const Eigen::Vector4f& s = sphere_[t];
+            const double lb_sphere = double((ph.head<3>() - s.head<3>()).norm() - s.w()) - slack;
+            if (lb_sphere > best) {
+                others = std::min(others, lb_sphere);
+                continue;
+            }
+            const double lb_planes = lower_bound(t, ph) - slack;
+            if (lb_planes > best) {
+                others = std::min(others, lb_planes);
+                continue;
+            }
+            const double d = closest_on_triangle(t, p, &q);
+            if (d < best || (d == best && t < best_t)) {
+                if (best_t != UINT32_MAX) others = std::min(others, best);
+                best = d;
+                best_q = q;
+                best_t = t;
+            } else {
+                others = std::min(others, d);
+            }
         }
-        const double lb_planes = lower_bound(t, ph) - slack;
-        if (lb_planes > best) {
-            others = std::min(others, lb_planes);
-            continue;
-        }
-        const double d = closest_on_triangle(t, p, &q);
-        if (d < best || (d == best && t < best_t)) {
-            if (best_t != UINT32_MAX) others = std::min(others, best);
-            best = d;
-            best_q = q;
-            best_t = t;
-        } else {
-            others = std::min(others, d);
-        }
-    }
-    if (best_t == UINT32_MAX) return SurfacePoint{};
-    cache.certified_at_local = p;
-    cache.certified_triangle = best_t;
-    cache.certified_bound_m = others;
-    }
-    SurfacePoint r;
+        if (best_t == UINT32_MAX) return false;
+        cache.certified_at_local = p;
+        cache.certified_triangle = best_t;
+        cache.certified_bound_m = others;
+        return true;
+    };
+    if (best_t == UINT32_MAX && !search()) return SurfacePoint{};
     cache.last_triangle = best_t;
-    r.found = true;
-    r.distance_m = best;
-    r.point_m = best_q + origin_;
-    r.face_normal = face_normal(best_t);
-    r.direction = best > 1e-12 ? Vec3((p - best_q) / best) : r.face_normal;
-    r.triangle = best_t;
+    SurfacePoint r = surface_point(*this, best_t, p, best_q, best);
     // Does p project onto the triangle's interior (so there is surface right under it)?
     const Planes& pl = planes_[best_t];
     const Eigen::Vector4d pd(p.x(), p.y(), p.z(), 1.0);
