@@ -42,6 +42,28 @@ const Condition kConditions[] = {
     {kFlagLiftOff, Event::Kind::Info, "lift_off"},
 };
 
+// An obstacle's size for a message: "20 cm", "3.40 m".
+std::string size_text(double m) {
+    m = std::max(m, 0.0);
+    char buf[64];
+    if (m < 1.0) std::snprintf(buf, sizeof buf, "%.0f cm", 100.0 * m);
+    else if (m < 50.0) std::snprintf(buf, sizeof buf, "%.2f m", m);
+    else std::snprintf(buf, sizeof buf, "%.0f m", m);
+    return buf;
+}
+
+// Beyond 50 m a step is no rock or ledge but most likely a no-data value
+// (-9999, -32768) the DEM does not declare: the message says so, before its
+// "; rehearsal stopped".
+std::string with_nodata_note(std::string message, double size_m) {
+    if (!(size_m >= 50.0)) return message;
+    const std::string note = "; a height step this large is most likely a no-data value (such as -9999) that the "
+                             "terrain file does not declare: declare it as the DEM's nodata";
+    const size_t at = message.rfind("; rehearsal stopped");
+    message.insert(at == std::string::npos ? message.size() : at, note);
+    return message;
+}
+
 bool state_finite(const RoverState& s) {
     return std::isfinite(s.pose.x_m) && std::isfinite(s.pose.y_m) && std::isfinite(s.pose.yaw_rad) &&
            std::isfinite(s.z_m) && std::isfinite(s.roll_rad) && std::isfinite(s.pitch_rad) &&
@@ -66,6 +88,19 @@ public:
         // A cold start may need a second pass from the settled guess.
         if (!last_.converged) last_ = settle(rover_, terrain_, pose, state_, scratch_, opt_.settle);
         record(0, 0.0, 0.0, 0.0);
+        // A wheel placed where there is no terrain (past the map's edge, over
+        // a hole) is the start's problem, whatever the settle made of the
+        // others: with the wheels of one side on the ground it tips the rover
+        // (the settled pose is kept, for the picture).
+        const double c = std::cos(pose.yaw_rad), s = std::sin(pose.yaw_rad);
+        for (int w = 0; w < kWheels; ++w) {
+            const Vec3& mount = rover_.wheels[w].centre_rover_m;
+            const double x = pose.x_m + c * mount.x() - s * mount.y(), y = pose.y_m + s * mount.x() + c * mount.y();
+            if (terrain_.height_at(x, y)) continue;
+            const Vec3 at(x, y, state_.z_m);
+            event_at(Event::Kind::Stop, -1, "hole", hole_message(w, at), at);
+            return false;
+        }
         return check(0, true);
     }
 
@@ -729,13 +764,13 @@ private:
             if (ahead.norm() < 1e-6) ahead = heading_dir();
             const double size = height_range_ahead(centre_before_[w] - Vec3(0, 0, rover_.wheel_radius_m),
                                                    ahead.normalized()).first - ground_before(w);
-            char buf[400];
+            char buf[800];
             std::snprintf(buf, sizeof buf,
-                          "wheel %s is blocked by a %.0f cm step or rock at {at}: the suspension would have to lift it "
+                          "wheel %s is blocked by a %s step or rock at {at}: the suspension would have to lift it "
                           "%.0f cm onto it within a few millimetres of driving, which it cannot do (a discontinuity, "
                           "not a climb); rehearsal stopped",
-                          kWheelNames[w], 100.0 * std::max(size, 0.0), 100.0 * jump_m_);
-            return buf;
+                          kWheelNames[w], size_text(size).c_str(), 100.0 * jump_m_);
+            return with_nodata_note(buf, size);
         }
         if (touch_.set) {  // met within a sub-step (advance()): what it ran into
             wc.point_m = touch_.point_m;
@@ -746,33 +781,33 @@ private:
         if (ahead.norm() < 1e-6) ahead = heading_dir();
         const double size = height_range_ahead(wc.point_m, ahead.normalized()).first - ground_before(w);
         const double angle = std::acos(std::clamp(wc.normal.z(), -1.0, 1.0));
-        char buf[400];
+        char buf[800];
         if (climbed_wall_ && w == blocked_wheel_) {
             std::snprintf(buf, sizeof buf,
-                          "wheel %s is blocked by a %.0f cm step or rock at {at}: its face is steeper than %.0f deg "
+                          "wheel %s is blocked by a %s step or rock at {at}: its face is steeper than %.0f deg "
                           "(contact %.0f deg from straight below the axle) and higher than the %.1f cm this model can "
                           "climb; rehearsal stopped",
-                          kWheelNames[w], 100.0 * std::max(size, 0.0), rad_to_deg(kSteepFaceRad), rad_to_deg(angle),
+                          kWheelNames[w], size_text(size).c_str(), rad_to_deg(kSteepFaceRad), rad_to_deg(angle),
                           100.0 * climb_limit_m());
-            return buf;
+            return with_nodata_note(buf, size);
         }
         if (angle < kMaxClimbAngleRad) {
             std::snprintf(buf, sizeof buf,
-                          "wheel %s is blocked by a %.0f cm step or rock at {at}: pressed %.0f mm into it (contact %.0f "
+                          "wheel %s is blocked by a %s step or rock at {at}: pressed %.0f mm into it (contact %.0f "
                           "deg from straight below the axle), the suspension cannot lift it onto the obstacle while "
                           "the other wheels keep the ground (a kinematic jam: this model has no wheel traction to "
                           "push it up); rehearsal stopped",
-                          kWheelNames[w], 100.0 * std::max(size, 0.0), std::max(0.0, -1000.0 * wc.gap_m) + 0.0,
+                          kWheelNames[w], size_text(size).c_str(), std::max(0.0, -1000.0 * wc.gap_m) + 0.0,
                           rad_to_deg(angle));
-            return buf;
+            return with_nodata_note(buf, size);
         }
         std::snprintf(buf, sizeof buf,
-                      "wheel %s is blocked by a %.0f cm step or rock at {at}: its contact is %.0f deg from straight "
+                      "wheel %s is blocked by a %s step or rock at {at}: its contact is %.0f deg from straight "
                       "below the axle, beyond the %.0f deg this model can roll up (a vertical step of %.1f cm for "
                       "this wheel); rehearsal stopped",
-                      kWheelNames[w], 100.0 * std::max(size, 0.0), rad_to_deg(angle), rad_to_deg(kMaxClimbAngleRad),
+                      kWheelNames[w], size_text(size).c_str(), rad_to_deg(angle), rad_to_deg(kMaxClimbAngleRad),
                       100.0 * climb_limit_m());
-        return buf;
+        return with_nodata_note(buf, size);
     }
 
     // "wheel lf drops off a 20 cm ledge ...": from the edge the wheel hangs
@@ -792,12 +827,12 @@ private:
             if (const auto h = terrain_.height_at(wc.point_m.x() - d * beyond.x(), wc.point_m.y() - d * beyond.y()))
                 top = std::max(top, *h);
         const double depth = top - height_range_ahead(wc.point_m, beyond).second;
-        char buf[400];
+        char buf[800];
         std::snprintf(buf, sizeof buf,
-                      "wheel %s drops off a %.0f cm ledge at {at}: higher than it can roll down (its radius, %.0f "
+                      "wheel %s drops off a %s ledge at {at}: higher than it can roll down (its radius, %.0f "
                       "cm); rehearsal stopped",
-                      kWheelNames[w], 100.0 * std::max(depth, 0.0), 100.0 * rover_.wheel_radius_m);
-        return buf;
+                      kWheelNames[w], size_text(depth).c_str(), 100.0 * rover_.wheel_radius_m);
+        return with_nodata_note(buf, depth);
     }
 
     // "wheel lf is off the edge of the terrain" or "over a hole in it": the

@@ -99,8 +99,12 @@ public:
     ContactSystem(const RoverModel& m, const Terrain& t, Pose2 pose, SettleScratch& scratch,
                   const SettleOptions& opt)
         : m_(m), t_(t), pose_(pose), Rz_(rot(Vec3::UnitZ(), pose.yaw_rad)), scratch_(scratch), opt_(opt) {
-        lo_ << -1e300, -kPi, -kPi, m.rocker_min_rad, m.bogie_min_rad, m.bogie_min_rad;
-        hi_ << 1e300, kPi, kPi, m.rocker_max_rad, m.bogie_max_rad, m.bogie_max_rad;
+        // Roll and pitch within a quarter turn: beyond it the rover is on its
+        // back, which no settle of a rover on its wheels reaches (with only
+        // the wheels of one side on the ground -- the others off the map's
+        // edge -- the descent had rolled it over onto them).
+        lo_ << -1e300, -0.5 * kPi, -0.5 * kPi, m.rocker_min_rad, m.bogie_min_rad, m.bogie_min_rad;
+        hi_ << 1e300, 0.5 * kPi, 0.5 * kPi, m.rocker_max_rad, m.bogie_max_rad, m.bogie_max_rad;
     }
 
     // `near`: an evaluation close by (the line search's base); a wheel whose

@@ -639,7 +639,8 @@ void Terrain::gather(const Vec3& p, double radius, ContactCache& cache) const {
 }
 
 std::optional<Terrain::Gap> Terrain::gap_along(const Vec2& a, const Vec2& b) const {
-    if (!grid_ || !grid_->has_gaps) return std::nullopt;
+    if (!grid_) return mesh_gap_along(a, b);
+    if (!grid_->has_gaps) return std::nullopt;
     const double spacing = 0.5 * std::min(std::abs(grid_->dx), std::abs(grid_->dy));
     const int n = std::clamp(int(std::ceil((b - a).norm() / spacing)), 1, 100000);
     Vec2 before = a;
@@ -648,6 +649,80 @@ std::optional<Terrain::Gap> Terrain::gap_along(const Vec2& a, const Vec2& b) con
         if (!height_at(p.x(), p.y())) return Gap{before, p};
         before = p;
     }
+    return std::nullopt;
+}
+
+// A mesh: the parts of the segment over each triangle's x-y projection (the
+// same barycentric test as height_at), swept in order; the first part over
+// none is a gap. A part of a micrometre or less between two triangles is
+// their shared edge's rounding, and a part height_at finds surface in is
+// not a gap either.
+std::optional<Terrain::Gap> Terrain::mesh_gap_along(const Vec2& a_m, const Vec2& b_m) const {
+    const Vec2 a = a_m - origin_.head<2>(), b = b_m - origin_.head<2>();
+    const double len = (b - a).norm();
+    auto at = [&](double t) { return Vec2(a_m + (b_m - a_m) * t); };
+    if (!(len > 1e-9)) {
+        if (height_at(a_m.x(), a_m.y())) return std::nullopt;
+        return Gap{a_m, a_m};
+    }
+    struct Part {
+        double lo, hi;
+    };
+    std::array<Part, 48> fixed;
+    std::vector<Part> more;
+    size_t n = 0;
+    auto add = [&](Part p) {
+        if (n < fixed.size()) fixed[n] = p;
+        else more.push_back(p);
+        ++n;
+    };
+    const double pad = 1e-6;
+    for_mesh_triangles_in(std::min(a.x(), b.x()) - pad, std::min(a.y(), b.y()) - pad, std::max(a.x(), b.x()) + pad,
+                          std::max(a.y(), b.y()) + pad, [&](uint32_t t) {
+        const Corners& k = tri_[t];
+        const double ax = k.a.x(), ay = k.a.y(), bx = k.b.x(), by = k.b.y(), cx = k.c.x(), cy = k.c.y();
+        const double det = (by - cy) * (ax - cx) + (cx - bx) * (ay - cy);
+        if (std::abs(det) < 1e-14) return;  // vertical: covers nothing (height_at skips it too)
+        auto bary = [&](const Vec2& p) {
+            const double l0 = ((by - cy) * (p.x() - cx) + (cx - bx) * (p.y() - cy)) / det;
+            const double l1 = ((cy - ay) * (p.x() - cx) + (ax - cx) * (p.y() - cy)) / det;
+            return std::array<double, 3>{l0, l1, 1.0 - l0 - l1};
+        };
+        const std::array<double, 3> la = bary(a), lb = bary(b);
+        constexpr double eps = -1e-9;
+        double lo = 0.0, hi = 1.0;
+        for (int j = 0; j < 3 && lo <= hi; ++j) {
+            const double d = lb[j] - la[j];
+            if (d == 0.0) {
+                if (la[j] < eps) hi = -1.0;
+            } else if (d > 0) {
+                lo = std::max(lo, (eps - la[j]) / d);
+            } else {
+                hi = std::min(hi, (eps - la[j]) / d);
+            }
+        }
+        if (lo <= hi) add({lo, hi});
+    });
+    if (n > fixed.size()) more.insert(more.begin(), fixed.begin(), fixed.end());
+    const std::span<Part> parts = n > fixed.size() ? std::span<Part>(more) : std::span<Part>(fixed.data(), n);
+    std::sort(parts.begin(), parts.end(), [](const Part& x, const Part& y) { return x.lo < y.lo; });
+    const double slack = 1e-6 / len;
+    double covered = 0.0;
+    bool started = false;  // a itself is over a part
+    auto open = [&](double from, double to) -> std::optional<Gap> {
+        const Vec2 mid = at(0.5 * (from + to));
+        if (height_at(mid.x(), mid.y())) return std::nullopt;
+        return Gap{at(started ? from : 0.0), mid};
+    };
+    for (const Part& p : parts) {
+        if (p.lo > covered + slack) {
+            if (auto g = open(covered, p.lo)) return g;
+        }
+        if (p.lo <= covered + slack) started = true;
+        covered = std::max(covered, p.hi);
+        if (covered >= 1.0) return std::nullopt;
+    }
+    if (covered < 1.0 - slack) return open(covered, 1.0);
     return std::nullopt;
 }
 

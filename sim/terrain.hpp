@@ -105,10 +105,11 @@ public:
     std::optional<double> height_at(double x_m, double y_m) const;
     // As height_at, with the upward normal of the triangle found.
     std::optional<double> height_at(double x_m, double y_m, Vec3* normal) const;
-    // A height grid with missing cells: where the x-y segment from a to b
-    // first has no surface under it (checked at every half cell), with the
-    // last point checked before it that has one (a itself when a has none),
-    // or nullopt. Meshes and grids without holes: nullopt at no cost.
+    // Where the x-y segment from a to b first has no surface under it, with
+    // the last point before it that has one (a itself when a has none), or
+    // nullopt. A height grid with missing cells is checked at every half
+    // cell (one without: nullopt at no cost); a mesh exactly, from the parts
+    // of the segment over each triangle near it (a hole, or the mesh's edge).
     struct Gap {
         Vec2 before_m;
         Vec2 at_m;
@@ -171,6 +172,7 @@ private:
         Eigen::Vector3f a, b, c;
     };
     void gather(const Vec3& p_local, double radius, ContactCache& cache) const;
+    std::optional<Gap> mesh_gap_along(const Vec2& a_m, const Vec2& b_m) const;
     double closest_on_triangle(uint32_t t, const Vec3& p_local, Vec3* q_local) const;
     template <typename F>
     void for_cells(double x0, double y0, double x1, double y1, F&& f) const;

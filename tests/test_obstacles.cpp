@@ -6,6 +6,7 @@
 #include "tests/sanitizer_build.hpp"
 #include "assets/rover_io.hpp"
 #include "sim/rehearsal.hpp"
+#include "sim/settle.hpp"
 #include "sim/synthetic_terrain.hpp"
 #include "tests/scenes.hpp"
 
@@ -336,6 +337,77 @@ TEST(Obstacles, ASmallGapInADemStopsTheFirstWheelOverItAtEveryStepSize) {
         EXPECT_LT(front_x, 1.0) << step;
         EXPECT_GT(front_x, 1.0 - 0.021 - 0.002) << step;
     }
+}
+
+// A mesh with a 2 cm square hole (two triangles missing) under the left
+// wheels' track: the front wheel stops where its centre reaches the hole at
+// every step size. (A mesh's gaps were found only where a sub-step ended
+// over them: at 5 cm steps the hole was driven over.)
+TEST(Obstacles, ASmallHoleInAMeshStopsTheFirstWheelOverItAtEveryStepSize) {
+    const RoverModel mer = builtin_mer();
+    const double track_y = mer.wheels[0].centre_rover_m.y();
+    // 2 cm cells over x in [-4, 4], y in [-2, 2], with the cell at x in
+    // [1.00, 1.02] over the track left out.
+    const double cell = 0.02;
+    const int nx = 400, ny = 200;
+    TerrainMesh m;
+    for (int i = 0; i <= nx; ++i)
+        for (int j = 0; j <= ny; ++j) m.vertices_m.emplace_back(-4.0 + i * cell, -2.0 + j * cell, 0.0);
+    const int hole_i = int(std::lround((1.0 + 4.0) / cell)), hole_j = int(std::floor((track_y + 2.0) / cell));
+    for (int i = 0; i < nx; ++i)
+        for (int j = 0; j < ny; ++j) {
+            if (i == hole_i && j == hole_j) continue;
+            const uint32_t a = uint32_t(i * (ny + 1) + j), b = uint32_t((i + 1) * (ny + 1) + j);
+            m.triangles.push_back({a, b, b + 1});
+            m.triangles.push_back({a, b + 1, a + 1});
+        }
+    const Terrain t = build_or_die(m);
+    ASSERT_FALSE(t.height_at(1.01, track_y));
+    ASSERT_TRUE(t.height_at(0.99, track_y));
+    for (const double step : {0.005, 0.01, 0.02, 0.05}) {
+        RehearsalOptions o;
+        o.step_m = step;
+        const Rehearsal d = rehearse(mer, t, {arc_command(5.0)}, {-2.0, 0.0, 0.0}, o);
+        ASSERT_FALSE(d.events.empty()) << step;
+        const Event& stop = d.events.back();
+        EXPECT_EQ(stop.code, "hole") << step << ": " << stop.message;
+        EXPECT_NE(stop.message.find("wheel lf"), std::string::npos) << step << ": " << stop.message;
+        EXPECT_NE(stop.message.find("over a hole"), std::string::npos) << step << ": " << stop.message;
+        EXPECT_GE(stop.at_m.x(), 1.0 - 1e-6) << step;
+        EXPECT_LE(stop.at_m.x(), 1.02 + 1e-6) << step;
+        // The wheel's centre has come to the hole's edge, not past it.
+        const double front_x = wheel_centres(mer, d.samples.back().state)[0].x();
+        EXPECT_LT(front_x, 1.0 + 1e-6) << step;
+        EXPECT_GT(front_x, 1.0 - 0.001) << step;
+    }
+    // A gap between two sheets that meet edge to edge is no gap.
+    TerrainMesh two;
+    for (const double x0 : {-4.0, 1.0}) {
+        const uint32_t b = uint32_t(two.vertices_m.size());
+        two.vertices_m.emplace_back(x0, -2.0, 0.0);
+        two.vertices_m.emplace_back(x0 + 5.0, -2.0, 0.0);
+        two.vertices_m.emplace_back(x0 + 5.0, 2.0, 0.0);
+        two.vertices_m.emplace_back(x0, 2.0, 0.0);
+        two.triangles.push_back({b, b + 1, b + 2});
+        two.triangles.push_back({b, b + 2, b + 3});
+    }
+    const Terrain joined = build_or_die(two);
+    const Rehearsal d = rehearse(mer, joined, {arc_command(5.0)}, {-2.0, 0.0, 0.0}, RehearsalOptions{});
+    EXPECT_TRUE(d.completed) << (d.events.empty() ? "" : d.events.back().message);
+}
+
+// A drop's size is in metres once it is a metre or more, and one of tens of
+// metres (a DEM's undeclared -9999 cells read as heights) says what it most
+// likely is: "drops off a 277119 cm ledge" helped no one.
+TEST(Obstacles, ALedgeOfMetresIsGivenInMetresAndAnAbsurdOneIsCalledLikelyNoData) {
+    const Verdict two = drive(profile_terrain({{-4, 2.0}, {1, 2.0}, {1, 0}, {6, 0}}), -2.0, 0, 5.0, 0.01);
+    ASSERT_EQ(two.stop, "drop") << two.message;
+    EXPECT_NE(two.message.find("drops off a 2.00 m ledge"), std::string::npos) << two.message;
+    EXPECT_EQ(two.message.find("no-data"), std::string::npos) << two.message;
+    const Verdict deep = drive(profile_terrain({{-4, 0}, {1, 0}, {1, -120.0}, {6, -120.0}}), -2.0, 0, 5.0, 0.01);
+    ASSERT_EQ(deep.stop, "drop") << deep.message;
+    EXPECT_NE(deep.message.find("drops off a 120 m ledge"), std::string::npos) << deep.message;
+    EXPECT_NE(deep.message.find("no-data value"), std::string::npos) << deep.message;
 }
 
 // Under an overhang the highest surface over the wheel is the ledge above

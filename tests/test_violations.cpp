@@ -418,6 +418,45 @@ TEST(Violations, TheRoverCentreOverAHoleIsOffTheTerrain) {
     EXPECT_EQ(at_start.samples.size(), 1u);
 }
 
+// Side on to the map's edge, the right wheels past it: the rover stays on
+// its wheels and the drive stops with the wheel off the edge. The heights
+// are a 7 x 5 node corner of the Gale crater DEM (1 m cells, its south
+// edge), the start 0.3 m north of the last row as a tester placed it there:
+// with only the left wheels on the ground the settle's descent rolled the
+// rover onto its back (roll 180 degrees, reported as a tilt violation).
+TEST(Violations, ARoverSideOnAtTheMapsEdgeStaysOnItsWheels) {
+    const RoverModel m = builtin_mer();
+    const double z[5][7] = {
+        {-4443.121, -4443.217, -4443.332, -4443.471, -4443.628, -4443.786, -4443.922},
+        {-4443.244, -4443.330, -4443.438, -4443.573, -4443.728, -4443.881, -4444.012},
+        {-4443.401, -4443.480, -4443.580, -4443.706, -4443.850, -4443.989, -4444.100},
+        {-4443.583, -4443.662, -4443.760, -4443.880, -4444.004, -4444.113, -4444.192},
+        {-4443.781, -4443.852, -4443.936, -4444.035, -4444.137, -4444.223, -4444.277}};
+    HeightGrid g;
+    g.cols = 7;
+    g.rows = 5;
+    g.x0_m = -2.5;
+    g.y0_m = 3.7;  // the last row at y = -0.3
+    for (const auto& row : z) g.z_m.insert(g.z_m.end(), row, row + 7);
+    g.valid.assign(g.z_m.size(), 1);
+    std::string err;
+    const std::optional<Terrain> t = Terrain::build(g, &err);
+    ASSERT_TRUE(t) << err;
+    for (const double yaw_deg : {0.0, 180.0}) {  // the right side out, then the left
+        const Rehearsal r = drive(m, *t, {turn_command(90.0, false), arc_command(1.0)}, {0.0, 0.0, deg_to_rad(yaw_deg)});
+        for (const Sample& s : r.samples) {
+            ASSERT_LT(std::abs(rad_to_deg(s.state.roll_rad)), 45.0) << "heading " << yaw_deg;
+            ASSERT_LT(std::abs(rad_to_deg(s.state.pitch_rad)), 45.0) << "heading " << yaw_deg;
+        }
+        EXPECT_EQ(count_code(r, "tilt"), 0) << codes(r);
+        EXPECT_EQ(count_code(r, "high_centre"), 0) << codes(r);
+        EXPECT_FALSE(r.completed);
+        const Event& stop = r.events.back();
+        EXPECT_TRUE(stop.code == "off_terrain" || stop.code == "hole") << codes(r);
+        EXPECT_NE(stop.message.find("off the edge"), std::string::npos) << stop.message;
+    }
+}
+
 // ---- keepout -------------------------------------------------------------------
 
 namespace {
