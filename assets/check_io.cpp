@@ -7,6 +7,7 @@
 #include <Eigen/Eigenvalues>
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -28,25 +29,50 @@ bool ends_with(const std::string& s, const std::string& t) {
     return s.size() >= t.size() && s.compare(s.size() - t.size(), t.size(), t) == 0;
 }
 
-// Files a terrain file names: a DEM descriptor's image, a glTF's external buffers.
-void terrain_parts(const std::string& terrain, std::vector<InputFile>& out) {
-    std::string name = terrain;
-    for (char& c : name) c = char(std::tolower(static_cast<unsigned char>(c)));
-    if (!ends_with(name, ".dem.json") && lower_ext(terrain) != ".gltf") return;
-    Loaded<Json> j = read_json_file(terrain);
-    if (!j.ok() || !j.value->is_object()) return;
-    const std::string dir = directory_of(terrain);
-    if (ends_with(name, ".dem.json")) {
-        if (j.value->contains("dem") && (*j.value)["dem"].is_string())
-            out.push_back({"dem", resolve_path(dir, (*j.value)["dem"].get<std::string>()), "", 0});
-        return;
+// A URI's %XX escapes decoded (a glTF names "my mesh.bin" as "my%20mesh.bin").
+std::string percent_decoded(const std::string& uri) {
+    std::string out;
+    for (size_t i = 0; i < uri.size(); ++i) {
+        if (uri[i] == '%' && i + 2 < uri.size() && std::isxdigit(static_cast<unsigned char>(uri[i + 1])) &&
+            std::isxdigit(static_cast<unsigned char>(uri[i + 2]))) {
+            out += char(std::stoi(uri.substr(i + 1, 2), nullptr, 16));
+            i += 2;
+        } else {
+            out += uri[i];
+        }
     }
+    return out;
+}
+
+// A glTF's external buffers (its geometry: a change to one changes the mesh),
+// under `role`, each once.
+void gltf_buffers(const std::string& gltf, const char* role, std::vector<InputFile>& out) {
+    if (lower_ext(gltf) != ".gltf") return;
+    Loaded<Json> j = read_json_file(gltf);
+    if (!j.ok() || !j.value->is_object()) return;
+    const std::string dir = directory_of(gltf);
     if (j.value->contains("buffers") && (*j.value)["buffers"].is_array())
         for (const Json& b : (*j.value)["buffers"])
             if (b.is_object() && b.contains("uri") && b["uri"].is_string()) {
                 const std::string uri = b["uri"].get<std::string>();
-                if (uri.rfind("data:", 0) != 0) out.push_back({"terrain_buffer", resolve_path(dir, uri), "", 0});
+                if (uri.rfind("data:", 0) == 0) continue;
+                const std::string path = resolve_path(dir, percent_decoded(uri));
+                if (std::none_of(out.begin(), out.end(), [&](const InputFile& f) { return f.path == path; }))
+                    out.push_back({role, path, "", 0});
             }
+}
+
+// Files a terrain file names: a DEM descriptor's image, a glTF's external buffers.
+void terrain_parts(const std::string& terrain, std::vector<InputFile>& out) {
+    std::string name = terrain;
+    for (char& c : name) c = char(std::tolower(static_cast<unsigned char>(c)));
+    if (ends_with(name, ".dem.json")) {
+        Loaded<Json> j = read_json_file(terrain);
+        if (j.ok() && j.value->is_object() && j.value->contains("dem") && (*j.value)["dem"].is_string())
+            out.push_back({"dem", resolve_path(directory_of(terrain), (*j.value)["dem"].get<std::string>()), "", 0});
+        return;
+    }
+    gltf_buffers(terrain, "terrain_buffer", out);
 }
 
 Json proportion_json(const Proportion& p) {
@@ -79,8 +105,10 @@ std::vector<InputFile> scenario_inputs(const Scenario& sc, const RoverModel& rov
             std::filesystem::path p(v.mesh_path);
             if (p.is_relative()) p = std::filesystem::path(directory_of(sc.rover)) / p;
             const std::string s = p.lexically_normal().string();
-            if (std::none_of(out.begin(), out.end(), [&](const InputFile& f) { return f.path == s; }))
+            if (std::none_of(out.begin(), out.end(), [&](const InputFile& f) { return f.path == s; })) {
                 add("rover_mesh", s);
+                gltf_buffers(s, "rover_mesh_buffer", out);
+            }
         }
     }
     add("sequence", sc.sequence_path);

@@ -7,7 +7,9 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include <cstdint>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -184,6 +186,47 @@ TEST_F(CheckCli, RecordRoundTripReproducesAndRefusesAChangedTerrain) {
     r = run_traverse("rehearse " + p("rec/rec.json") + " --out " + p("replay3"));
     EXPECT_EQ(r.code, 2) << r.output;
     EXPECT_NE(r.output.find("missing"), std::string::npos) << r.output;
+}
+
+// A rover visual's glTF keeps its geometry in an external buffer: the record
+// hashes the buffer too, so changing it is refused like a changed terrain.
+// (Only the .gltf was hashed: a stretched wheel mesh replayed as "verified".)
+TEST_F(CheckCli, ARecordRefusesAChangedBufferOfARoverMesh) {
+    // One triangle in "wheel part.bin" (the URI escapes the space).
+    std::string bin(36 + 6, '\0');
+    const float v[9] = {0, 0, 0, 0.1f, 0, 0, 0, 0.1f, 0};
+    std::memcpy(bin.data(), v, sizeof v);
+    const uint16_t idx[3] = {0, 1, 2};
+    std::memcpy(bin.data() + 36, idx, sizeof idx);
+    std::ofstream(dir_ / "wheel part.bin", std::ios::binary) << bin;
+    std::ofstream(dir_ / "wheel.gltf")
+        << R"({"asset": {"version": "2.0"}, "scene": 0, "scenes": [{"nodes": [0]}], "nodes": [{"mesh": 0}],)"
+        << R"( "meshes": [{"primitives": [{"attributes": {"POSITION": 0}, "indices": 1}]}],)"
+        << R"( "accessors": [{"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3", "min": [0, 0, 0], "max": [0.1, 0.1, 0]},)"
+        << R"( {"bufferView": 1, "componentType": 5123, "count": 3, "type": "SCALAR"}],)"
+        << R"( "bufferViews": [{"buffer": 0, "byteOffset": 0, "byteLength": 36}, {"buffer": 0, "byteOffset": 36, "byteLength": 6}],)"
+        << R"( "buffers": [{"uri": "wheel%20part.bin", "byteLength": 42}]})";
+    // The bundled MER model with one wheel drawn from the glTF.
+    json rover = json::parse(slurp(std::string(TRAVERSE_SOURCE_DIR) + "/assets/data/rovers/mer.json"));
+    rover["visuals"] = json::array({{{"link", "wheel"}, {"wheel", "lf"}, {"mesh", "wheel.gltf"}}});
+    std::ofstream(dir_ / "rover.json") << rover.dump();
+    std::ofstream(dir_ / "drive.seq") << "ARC length=1\n";
+    std::ofstream(dir_ / "scenario.json") << R"({"terrain": "flat.obj", "rover": "rover.json", "sequence": "drive.seq",)"
+                                          << R"( "start": {"x": -5, "y": 0, "yaw_deg": 0}})";
+    CliRun r = run_traverse("export " + p("scenario.json") + " --no-slip --out " + p("rec.json"));
+    ASSERT_EQ(r.code, 0) << r.output;
+    const json j = json::parse(slurp(p("rec.json")));
+    bool listed = false;
+    for (const json& in : j["inputs"]) listed |= in["path"].get<std::string>() == "wheel part.bin";
+    EXPECT_TRUE(listed) << j["inputs"].dump();
+    r = run_traverse("rehearse " + p("rec.json") + " --out " + p("replay"));
+    EXPECT_EQ(r.code, 0) << r.output;
+    bin[4] = 0x3f;  // a vertex moved
+    std::ofstream(dir_ / "wheel part.bin", std::ios::binary) << bin;
+    r = run_traverse("rehearse " + p("rec.json") + " --out " + p("replay2"));
+    EXPECT_NE(r.code, 0) << r.output;
+    EXPECT_NE(r.output.find("changed since the record was made"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("wheel part.bin"), std::string::npos) << r.output;
 }
 
 TEST_F(CheckCli, ShardsMergeToTheSingleRunBitForBit) {
