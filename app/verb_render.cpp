@@ -105,10 +105,14 @@ bool parse_camera(const std::string& s, Vec3& eye, Vec3& target, double& fov) {
     return fov > 1.0 && fov < 170.0 && (eye - target).norm() > 1e-6;
 }
 
-// The rover's visual meshes, or empty (the built-in box geometry) when any is
-// missing or broken: read through the safe import (assets/mesh_import.hpp),
-// so a malformed mesh is a warning here, never a crash.
-std::vector<VisualMesh> load_visuals(const RoverModel& rover, const std::string& base_dir) {
+// The rover's visual meshes, read through the safe import
+// (assets/mesh_import.hpp), so a malformed mesh is a warning here, never a
+// crash. One that is missing or broken is left out, with a warning naming
+// the rover file and the path tried, and the rover is drawn without it; when
+// none can be read, empty (the built-in box geometry).
+std::vector<VisualMesh> load_visuals(const RoverModel& rover, const std::string& rover_file) {
+    static const char* const kLinks[] = {"chassis", "rocker_left", "rocker_right", "bogie_left", "bogie_right", "wheel"};
+    const std::string base_dir = std::filesystem::path(rover_file).parent_path().string();
     std::vector<VisualMesh> out;
     for (const RoverVisual& v : rover.visuals) {
         // The readers resolve a mesh against the rover file's folder already
@@ -122,11 +126,13 @@ std::vector<VisualMesh> load_visuals(const RoverModel& rover, const std::string&
             p = std::filesystem::path(base_dir) / p;
         Loaded<MeshData> m = load_mesh(p.string());
         if (!m.ok()) {
-            print_diagnostics(m.errors, "warning");
-            std::fprintf(stderr, "warning: %s: rover mesh missing or unreadable, drawing the built-in rover "
-                                 "geometry instead\n",
-                         p.string().c_str());
-            return {};
+            const std::string why = m.errors.empty() ? std::string("unreadable") : m.errors.front().message;
+            std::string part = kLinks[int(v.link)];
+            if (v.link == VisualLink::Wheel && v.wheel >= 0 && v.wheel < kWheels) part += std::string(" ") + kWheelNames[v.wheel];
+            std::fprintf(stderr, "warning: %s: the %s's visual mesh %s (%s): %s; the rover is drawn without it\n",
+                         rover_file.c_str(), part.c_str(), v.mesh_path.c_str(),
+                         std::filesystem::absolute(p, ec).lexically_normal().string().c_str(), why.c_str());
+            continue;
         }
         VisualMesh vm;
         vm.visual = v;
@@ -135,6 +141,10 @@ std::vector<VisualMesh> load_visuals(const RoverModel& rover, const std::string&
         vm.indices = std::move(m.value->indices);
         out.push_back(std::move(vm));
     }
+    if (out.empty() && !rover.visuals.empty())
+        std::fprintf(stderr, "warning: %s: none of the rover's %zu visual meshes could be read: drawing the built-in "
+                             "rover geometry instead\n",
+                     rover_file.c_str(), rover.visuals.size());
     return out;
 }
 
@@ -234,7 +244,7 @@ int run_render(const RenderArgs& a) {
     in.keepin = &w->keepin;
     in.goal = w->scenario.goal ? &*w->scenario.goal : nullptr;
     const std::vector<VisualMesh> visuals =
-        load_visuals(w->rover, std::filesystem::path(w->scenario.rover).parent_path().string());
+        load_visuals(w->rover, w->scenario.rover);
     in.visual_meshes = &visuals;
     if (with_slip && a.compare_slip) {
         in.drives.push_back({&no_slip, "no slip", palette::kCentrePath, palette::kWheelTrack, false, false});

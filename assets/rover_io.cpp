@@ -144,6 +144,18 @@ Loaded<RoverModel> rover_from_json(const Json& j, const std::string& file) {
             out.warnings.push_back({file, 0, 0, "/joint_axis",
                                     "joint_axis has length " + std::to_string(n) +
                                         ", not 1: its direction is used (a unit vector along the joints' axis)"});
+        // The rockers and bogies of a rocker-bogie turn about the lateral
+        // axis; one along x or z makes the suspension a different machine
+        // (an axis along x had the joints start at their limits and the
+        // rover "blocked" by a 2 cm step).
+        if (const double n = v->norm(); std::isfinite(n) && n > 0 && std::abs(v->y()) < std::cos(deg_to_rad(30.0)) * n) {
+            char buf[96];
+            std::snprintf(buf, sizeof buf, "[%g, %g, %g]", v->x(), v->y(), v->z());
+            r.error("/joint_axis", std::string("joint_axis ") + buf +
+                                       " is not lateral: the rocker and bogie joints of a rocker-bogie turn about the "
+                                       "rover's y axis (x forward, y left, z up); give [0, -1, 0] or [0, 1, 0] (within "
+                                       "30 degrees of it)");
+        }
     }
 
     auto pair = [&](const char* key, std::array<Vec3, 2>& dst) {
@@ -273,6 +285,21 @@ Loaded<RoverModel> rover_from_json(const Json& j, const std::string& file) {
                           mid.x(), mid.y(), mid.z());
             out.warnings.push_back({file, 0, 0, "/wheels", buf});
         }
+        // Neighbouring wheels of a side closer than a diameter overlap: most
+        // likely a radius given in the wrong unit or a diameter as the radius.
+        for (int side = 0; side < 2; ++side)
+            for (int k = 0; k < 2; ++k) {
+                const WheelMount& a = m.wheels[side * 3 + k];
+                const WheelMount& b = m.wheels[side * 3 + k + 1];
+                const double apart = (a.centre_rover_m - b.centre_rover_m).norm();
+                if (!(apart < 2.0 * m.wheel_radius_m)) continue;
+                char buf[300];
+                std::snprintf(buf, sizeof buf,
+                              "wheels %s and %s overlap: their centres are %.3f m apart, less than a wheel diameter "
+                              "(2 x %.3f m): is wheel_radius_m a diameter, or in another unit?",
+                              kWheelNames[side * 3 + k], kWheelNames[side * 3 + k + 1], apart, m.wheel_radius_m);
+                out.warnings.push_back({file, 0, 0, "/wheel_radius_m", buf});
+            }
     }
     if (out.errors.empty()) out.value = std::move(m);
     return out;

@@ -14,6 +14,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <set>
 #include <mutex>
 #include <optional>
 #include <sstream>
@@ -454,6 +455,7 @@ Loaded<RoverModel> urdf_rover_from_string(const std::string& xml, const std::str
         return VisualLink::Chassis;
     };
     int mesh_count = 0, found = 0;
+    std::vector<Diagnostic> missing;  // "mesh not found" warnings, one per visual
     std::map<int, fs::path> wheel_mesh;  // wheel index -> its mesh, for the bounds
     std::vector<std::string> looked_in;
     for (int i = 0; i < int(N.size()); ++i) {
@@ -473,12 +475,14 @@ Loaded<RoverModel> urdf_rover_from_string(const std::string& xml, const std::str
                         else warn(sc.file, "mesh_substitutes: " + p.string() + " does not exist either");
                     }
                 if (!sub) sub = low_res_substitute(cands.front());
+                // Held until the end: when no mesh is found at all, one warning says so.
                 if (sub)
-                    warn(cands.front().string(), "mesh not found (link " + N[i].link->name + "); drawing " +
-                                                     sub->string() + " in its place");
+                    missing.push_back({cands.front().string(), 0, 0, "",
+                                       "mesh not found (link " + N[i].link->name + "); drawing " + sub->string() +
+                                           " in its place"});
                 else
-                    warn(cands.front().string(),
-                         "mesh not found (link " + N[i].link->name + "); that part is not drawn");
+                    missing.push_back({cands.front().string(), 0, 0, "",
+                                       "mesh not found (link " + N[i].link->name + "); that part is not drawn"});
                 if (looked_in.empty() || looked_in.back() != cands.front().parent_path().string())
                     looked_in.push_back(cands.front().parent_path().string());
                 path = sub;
@@ -499,11 +503,24 @@ Loaded<RoverModel> urdf_rover_from_string(const std::string& xml, const std::str
             m.visuals.push_back(rv);
         }
     }
+    if (mesh_count == 0 || found > 0) out.warnings.insert(out.warnings.end(), missing.begin(), missing.end());
     if (mesh_count > 0 && found == 0) {
-        std::string dirs;
+        // One warning, not one a mesh: the files (the first few), where they were looked for.
+        std::string dirs, files;
         for (const std::string& d : looked_in) dirs += (dirs.empty() ? "" : ", ") + d;
+        std::set<std::string> names;
+        for (const Diagnostic& d : missing) names.insert(d.file);
+        int listed = 0;
+        for (const std::string& f : names) {
+            if (listed == 6) {
+                files += ", and " + std::to_string(names.size() - 6) + " more";
+                break;
+            }
+            files += (files.empty() ? "" : ", ") + f;
+            ++listed;
+        }
         warn(urdf_path, "none of the URDF's " + std::to_string(mesh_count) + " visual meshes was found (looked in " +
-                            dirs + "); the rover is drawn with the built-in box geometry");
+                            dirs + "; missing: " + files + "); the rover is drawn with the built-in box geometry");
     } else if (mesh_count == 0) {
         notes.push_back("the URDF has no visual meshes; the rover is drawn with the built-in box geometry");
     }
@@ -535,6 +552,28 @@ Loaded<RoverModel> urdf_rover_from_string(const std::string& xml, const std::str
 
     // ---- wheel radius and width ---------------------------------------------
     double published_radius = known ? 0.5 * known->wheel_diameter_m : 0.0;
+    // A wheel drawn or collided as a cylinder (or a sphere), as most ROS
+    // rovers describe their wheels: the middle-left wheel's, collision first.
+    std::optional<std::pair<double, double>> wheel_cylinder;  // radius, length (0 for a sphere)
+    {
+        const urdf::LinkConstSharedPtr& wl = N[wheel_ids[0][1]].link;
+        auto take = [&](const urdf::GeometrySharedPtr& g) {
+            if (wheel_cylinder || !g) return;
+            if (g->type == urdf::Geometry::CYLINDER) {
+                const auto* c = static_cast<const urdf::Cylinder*>(g.get());
+                if (c->radius > 0 && std::isfinite(c->radius)) wheel_cylinder = {{c->radius, c->length}};
+            } else if (g->type == urdf::Geometry::SPHERE) {
+                const auto* sp = static_cast<const urdf::Sphere*>(g.get());
+                if (sp->radius > 0 && std::isfinite(sp->radius)) wheel_cylinder = {{sp->radius, 0.0}};
+            }
+        };
+        for (const urdf::CollisionSharedPtr& c : wl->collision_array)
+            if (c) take(c->geometry);
+        if (wl->collision && !wheel_cylinder) take(wl->collision->geometry);
+        for (const urdf::VisualSharedPtr& v : wl->visual_array)
+            if (v) take(v->geometry);
+        if (wl->visual && !wheel_cylinder) take(wl->visual->geometry);
+    }
     if (sc.wheel_diameter_m) {
         m.wheel_radius_m = 0.5 * *sc.wheel_diameter_m;
         notes.push_back("wheel radius " + fmt_m(m.wheel_radius_m) + " m from the sidecar's wheel_diameter_m");
@@ -555,11 +594,15 @@ Loaded<RoverModel> urdf_rover_from_string(const std::string& xml, const std::str
     } else if (wheel_extent_m) {
         m.wheel_radius_m = 0.5 * std::max(wheel_extent_m->x(), wheel_extent_m->z());
         notes.push_back("wheel radius " + fmt_m(m.wheel_radius_m) + " m from the wheel mesh's bounds");
+    } else if (wheel_cylinder) {
+        m.wheel_radius_m = wheel_cylinder->first;
+        notes.push_back("wheel radius " + fmt_m(m.wheel_radius_m) + " m from link " + N[wheel_ids[0][1]].link->name +
+                        "'s " + (wheel_cylinder->second > 0 ? "cylinder" : "sphere"));
     } else if (published_radius > 0) {
         m.wheel_radius_m = published_radius;
         notes.push_back("wheel radius " + fmt_m(m.wheel_radius_m) + " m: the published value for " + model->getName());
     } else {
-        error("cannot infer the wheel radius (no navigation frame on the ground, no wheel mesh): give "
+        error("cannot infer the wheel radius (no navigation frame on the ground, no wheel mesh or cylinder): give "
               "wheel_diameter_m in the sidecar " + (sc.file.empty() ? fs::path(urdf_path).stem().string() + ".rover.json" : sc.file));
         return out;
     }
@@ -568,6 +611,10 @@ Loaded<RoverModel> urdf_rover_from_string(const std::string& xml, const std::str
     } else if (wheel_extent_m) {
         m.wheel_width_m = wheel_extent_m->y();
         notes.push_back("wheel width " + fmt_m(m.wheel_width_m) + " m from the wheel mesh's bounds");
+    } else if (wheel_cylinder && wheel_cylinder->second > 0) {
+        m.wheel_width_m = wheel_cylinder->second;
+        notes.push_back("wheel width " + fmt_m(m.wheel_width_m) + " m from link " + N[wheel_ids[0][1]].link->name +
+                        "'s cylinder");
     } else {
         m.wheel_width_m = 0.6 * m.wheel_radius_m;
         notes.push_back("wheel width assumed " + fmt_m(m.wheel_width_m) + " m (0.6 x radius)");

@@ -184,10 +184,22 @@ TEST(MeshImport, BrokenRoverVisualIsAWarningAndThePictureIsDrawn) {
     const CliRun r = run_cli("render " + (dir / "scenario.json").string() + " --size 320x240 --samples 1 --out " +
                              (dir / "o.png").string());
     EXPECT_EQ(r.code, 0) << r.output;
-    EXPECT_NE(r.output.find("warning: " + (dir / "bad.ply").string()), std::string::npos) << r.output;
+    // The warning names the rover file and the mesh it tried.
+    EXPECT_NE(r.output.find("warning: " + (dir / "rover.json").string()), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find((dir / "bad.ply").string()), std::string::npos) << r.output;
     EXPECT_NE(r.output.find("built-in rover geometry"), std::string::npos) << r.output;
     ASSERT_TRUE(fs::exists(dir / "o.png"));
     EXPECT_GT(fs::file_size(dir / "o.png"), 1000u);
+    // With a good wheel mesh beside the broken chassis, only the chassis is
+    // left out (one broken visual had dropped them all).
+    write_file(dir / "wheel.obj", "v 0 -0.1 -0.1\nv 0 0.1 -0.1\nv 0 0 0.1\nf 1 2 3\n");
+    write_file(dir / "rover.json", rover.substr(0, rover.rfind(']')) + R"(, {"link": "wheel", "wheel": "lf", "mesh": "wheel.obj"}]})");
+    const CliRun two = run_cli("render " + (dir / "scenario.json").string() + " --size 320x240 --samples 1 --out " +
+                               (dir / "o2.png").string());
+    EXPECT_EQ(two.code, 0) << two.output;
+    EXPECT_NE(two.output.find((dir / "bad.ply").string()), std::string::npos) << two.output;
+    EXPECT_NE(two.output.find("drawn without it"), std::string::npos) << two.output;
+    EXPECT_EQ(two.output.find("built-in rover geometry"), std::string::npos) << two.output;
 }
 
 // A rover file in another folder than the scenario, both named by relative

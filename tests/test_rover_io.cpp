@@ -189,6 +189,41 @@ TEST(RoverModel, VisualMeshesAreReadWithTheirLinkAndPlacement) {
     EXPECT_EQ(bad.errors[0].where, "/visuals/0/link");
 }
 
+// A joint axis along x or z is not a rocker-bogie's: refused at the field,
+// with the lateral axis to give; 20 degrees off lateral is still read.
+TEST(RoverModel, AJointAxisThatIsNotLateralIsRefused) {
+    for (const Vec3& a : {Vec3(1, 0, 0), Vec3(0, 0, 1), Vec3(1, -1, 0)}) {
+        Json j = rover_to_json(builtin_mer());
+        j["joint_axis"] = {a.x(), a.y(), a.z()};
+        const Loaded<RoverModel> r = rover_from_json(j, "rover.json");
+        ASSERT_FALSE(r.ok()) << a.transpose();
+        EXPECT_EQ(r.errors[0].where, "/joint_axis");
+        EXPECT_NE(r.errors[0].message.find("not lateral"), std::string::npos) << r.errors[0].message;
+        EXPECT_NE(r.errors[0].message.find("[0, -1, 0]"), std::string::npos) << r.errors[0].message;
+    }
+    Json j = rover_to_json(builtin_mer());
+    j["joint_axis"] = {std::sin(deg_to_rad(20.0)), -std::cos(deg_to_rad(20.0)), 0.0};
+    EXPECT_TRUE(rover_from_json(j, "rover.json").ok());
+}
+
+// A radius larger than half the distance between neighbouring wheels makes
+// them overlap (a 5 m radius on a 2.1 m wheelbase was read without a word).
+TEST(RoverModel, WheelsThatOverlapAreWarnedAtTheRadius) {
+    Json j = rover_to_json(builtin_mer());
+    const RoverModel mer = builtin_mer();
+    const double apart = (mer.wheels[0].centre_rover_m - mer.wheels[1].centre_rover_m).norm();
+    j["wheel_radius_m"] = 0.6 * apart;
+    const Loaded<RoverModel> r = rover_from_json(j, "rover.json");
+    ASSERT_TRUE(r.ok());
+    bool said = false;
+    for (const Diagnostic& w : r.warnings) said |= w.where == "/wheel_radius_m" && w.message.find("overlap") != std::string::npos;
+    EXPECT_TRUE(said);
+    j["wheel_radius_m"] = 0.45 * apart;
+    const Loaded<RoverModel> fine = rover_from_json(j, "rover.json");
+    ASSERT_TRUE(fine.ok());
+    for (const Diagnostic& w : fine.warnings) EXPECT_EQ(w.message.find("overlap"), std::string::npos) << w.message;
+}
+
 // Read, but not as written: a joint axis whose length is not 1 (its
 // direction is used) and middle wheels whose midpoint is not the frame's
 // origin (poses would be of another point): each warned at its field.

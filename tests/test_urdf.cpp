@@ -400,7 +400,7 @@ TEST(UrdfRefusal, RobotArmIsNotARockerBogie) {
 namespace {
 // A minimal rocker-bogie in ROS's convention (x forward, y left, z up), its
 // meshes in a folder that does not exist.
-std::string tiny_rover(const std::string& mesh_dir) {
+std::string tiny_rover(const std::string& mesh_dir, const std::string& wheel_geometry = "") {
     std::string s = R"(<robot name="tiny">
   <link name="base_link"><visual><geometry><mesh filename=")" + mesh_dir + R"(/body.stl"/></geometry></visual></link>
 )";
@@ -410,8 +410,9 @@ std::string tiny_rover(const std::string& mesh_dir) {
         s += "  <link name=\"rocker_" + n + "\"><visual><geometry><mesh filename=\"package://tiny/meshes/rocker.dae\"/></geometry></visual></link>\n";
         s += "  <link name=\"bogie_" + n + "\"/>\n";
         for (const char* w : {"f", "m", "r"})
-            s += "  <link name=\"wheel_" + n + w + "\"><visual><geometry><mesh filename=\"" + mesh_dir +
-                 "/wheel.obj\"/></geometry></visual></link>\n";
+            s += "  <link name=\"wheel_" + n + w + "\"><visual><geometry>" +
+                 (wheel_geometry.empty() ? "<mesh filename=\"" + mesh_dir + "/wheel.obj\"/>" : wheel_geometry) +
+                 "</geometry></visual></link>\n";
         s += "  <joint name=\"rocker_" + n + "_joint\" type=\"revolute\"><parent link=\"base_link\"/><child link=\"rocker_" + n +
              "\"/><origin xyz=\"0.05 " + y + " 0.2\"/><axis xyz=\"0 1 0\"/><limit lower=\"-0.4\" upper=\"0.4\" effort=\"1\" velocity=\"1\"/></joint>\n";
         s += "  <joint name=\"bogie_" + n + "_joint\" type=\"revolute\"><parent link=\"rocker_" + n + "\"/><child link=\"bogie_" + n +
@@ -427,6 +428,23 @@ std::string tiny_rover(const std::string& mesh_dir) {
 }
 }  // namespace
 
+// Wheels described as cylinders (as most ROS rovers are): the radius and
+// width are the cylinder's. (It was "cannot infer the wheel radius".)
+TEST(UrdfImport, AWheelCylinderGivesTheRadiusAndWidth) {
+    const auto r = urdf_rover_from_string(tiny_rover("no_such_meshes", R"(<cylinder radius="0.11" length="0.07"/>)"),
+                                          "/tmp/traverse-tiny/tiny.urdf");
+    ASSERT_TRUE(r.ok()) << all(r.errors);
+    EXPECT_DOUBLE_EQ(r.value->wheel_radius_m, 0.11);
+    EXPECT_DOUBLE_EQ(r.value->wheel_width_m, 0.07);
+    bool said = false;
+    for (const std::string& n : r.value->notes) said |= n.find("wheel radius 0.11 m from link wheel_lm's cylinder") != std::string::npos;
+    EXPECT_TRUE(said);
+    const auto sphere = urdf_rover_from_string(tiny_rover("no_such_meshes", R"(<sphere radius="0.09"/>)"),
+                                               "/tmp/traverse-tiny/tiny.urdf");
+    ASSERT_TRUE(sphere.ok()) << all(sphere.errors);
+    EXPECT_DOUBLE_EQ(sphere.value->wheel_radius_m, 0.09);
+}
+
 TEST(UrdfRefusal, AllMeshesMissingIsOneClearWarningAndTheBoxRover) {
     const Json sidecar = {{"wheel_diameter_m", 0.1}};
     const auto r = urdf_rover_from_string(tiny_rover("no_such_meshes"), "/tmp/traverse-tiny/tiny.urdf", &sidecar,
@@ -435,8 +453,10 @@ TEST(UrdfRefusal, AllMeshesMissingIsOneClearWarningAndTheBoxRover) {
     EXPECT_TRUE(r.value->visuals.empty());
     EXPECT_TRUE(any_contains(r.warnings, "none of the URDF's 9 visual meshes was found"));
     EXPECT_TRUE(any_contains(r.warnings, "built-in box geometry"));
-    EXPECT_TRUE(any_contains(r.warnings, "no_such_meshes/wheel.obj"));  // and each file is named
+    EXPECT_TRUE(any_contains(r.warnings, "no_such_meshes/wheel.obj"));  // and the files are named
     EXPECT_TRUE(any_contains(r.warnings, "meshes/rocker.dae"));
+    // In that one warning: not one warning a mesh as well (docs/urdf.md).
+    EXPECT_FALSE(any_contains(r.warnings, "mesh not found")) << all(r.warnings);
     // The geometry still imports (ROS convention: only the origin moves).
     const RoverModel& m = *r.value;
     expect_vec(m.wheels[0].centre_rover_m, Vec3(0.4, 0.3, 0.0), 1e-12, "lf");
