@@ -122,8 +122,9 @@ Loaded<HeightGrid> load_dem_descriptor(const std::string& path, const TerrainLim
     };
     std::array<double, 2> origin{0, 0}, z_range{0, 0};
     pair_of_numbers("origin", "[x, y] of the south-west cell centre in metres", &origin);
-    if (pair_of_numbers("z_range", "[z_min, z_max] in metres", &z_range) && !(z_range[0] < z_range[1]))
-        error_at("/z_range", "expected z_min < z_max, got " + doc["z_range"].dump());
+    // z_min = z_max is a flat DEM (every value maps to that height).
+    if (pair_of_numbers("z_range", "[z_min, z_max] in metres", &z_range) && !(z_range[0] <= z_range[1]))
+        error_at("/z_range", "expected z_min <= z_max, got " + doc["z_range"].dump());
 
     std::optional<uint16_t> nodata;
     if (doc.contains("nodata")) {

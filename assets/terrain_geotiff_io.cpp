@@ -11,6 +11,7 @@
 #include <cctype>
 #include <cstdio>
 #include <cmath>
+#include <fstream>
 #include <memory>
 #include <mutex>
 #include <new>
@@ -56,7 +57,26 @@ Loaded<HeightGrid> load_geotiff(const std::string& path, const TerrainLimits& li
         [](void* h) {
             if (h) GDALClose(h);
         });
-    if (!ds) return failure<HeightGrid>(path, "cannot open as a GeoTIFF: " + errors.last());
+    if (!ds) {
+        // GDAL's reason is often "unknown": say what the bytes are.
+        std::ifstream f(path, std::ios::binary);
+        std::string head(8, '\0');
+        f.read(head.data(), 8);
+        head.resize(size_t(std::max<std::streamsize>(f.gcount(), 0)));
+        const bool tiff = head.size() >= 4 && (head.compare(0, 4, std::string("II*\0", 4)) == 0 ||
+                                               head.compare(0, 4, std::string("MM\0*", 4)) == 0 ||
+                                               head.compare(0, 4, std::string("II+\0", 4)) == 0 ||
+                                               head.compare(0, 4, std::string("MM\0+", 4)) == 0);
+        std::string what;
+        if (head.empty()) what = "the file is empty";
+        else if (head.rfind("\x89PNG", 0) == 0) what = "the file is a PNG image, not a TIFF (a PNG height image needs a *.dem.json descriptor)";
+        else if (head.rfind("\xff\xd8", 0) == 0) what = "the file is a JPEG image, not a TIFF";
+        else if (!tiff) what = "the file does not start as a TIFF does (II* or MM*): it is not a GeoTIFF";
+        else what = "the TIFF is truncated or corrupt";
+        const std::string gdal = errors.last();
+        return failure<HeightGrid>(path, "cannot open as a GeoTIFF: " + what +
+                                             (gdal.empty() || gdal.find("unknown") != std::string::npos ? "" : " (" + gdal + ")"));
+    }
     if (GDALGetRasterCount(ds.get()) < 1) return failure<HeightGrid>(path, "the GeoTIFF has no raster band");
 
     double gt[6] = {0, 1, 0, 0, 0, 1};
@@ -112,7 +132,8 @@ Loaded<HeightGrid> load_geotiff(const std::string& path, const TerrainLimits& li
                                               std::to_string(rows) + " DEM");
     }
     if (GDALRasterIO(band, GF_Read, 0, 0, cols, rows, g.z_m.data(), cols, rows, GDT_Float64, 0, 0) != CE_None)
-        return failure<HeightGrid>(path, "cannot read band 1: " + errors.last());
+        return failure<HeightGrid>(path, "cannot read band 1: the file is truncated or corrupt (GDAL: " + errors.last() +
+                                             "); export the DEM again");
     int has_nodata = 0;
     const double nodata = GDALGetRasterNoDataValue(band, &has_nodata);
     size_t valid = 0;

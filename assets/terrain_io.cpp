@@ -11,8 +11,10 @@
 #include "assets/json_util.hpp"
 #include "assets/terrain_detail.hpp"
 
+#include <algorithm>
 #include <cctype>
 #include <filesystem>
+#include <fstream>
 #include <new>
 
 namespace traverse {
@@ -86,9 +88,49 @@ uint64_t estimate_mesh_bytes(uint64_t vertices, uint64_t triangles) {
 
 namespace {
 
+// The first bytes of a file ("" when it cannot be read).
+std::string file_head(const std::string& path, size_t n) {
+    std::ifstream f(path, std::ios::binary);
+    std::string head(n, '\0');
+    f.read(head.data(), std::streamsize(n));
+    head.resize(size_t(std::max<std::streamsize>(f.gcount(), 0)));
+    return head;
+}
+
+// A TIFF by its magic number (classic or BigTIFF, either byte order), whatever
+// its name: a GeoTIFF saved as .gtiff or .dem is still one.
+bool has_tiff_magic(const std::string& path) {
+    const std::string h = file_head(path, 4);
+    return h == std::string("II*\0", 4) || h == std::string("MM\0*", 4) || h == std::string("II+\0", 4) ||
+           h == std::string("MM\0+", 4);
+}
+
 bool is_dem_file(const std::string& path) {
     const std::string lp = ascii_lower(path);
-    return ends_with(lp, ".dem.json") || ends_with(lp, ".tif") || ends_with(lp, ".tiff");
+    return ends_with(lp, ".dem.json") || ends_with(lp, ".tif") || ends_with(lp, ".tiff") || has_tiff_magic(path);
+}
+
+// A raster DEM in a format other than GeoTIFF (planetary DTMs ship as ISIS3
+// cubes and PDS images): named, with the conversion, rather than assimp's
+// "no suitable reader".
+std::string raster_problem(const std::string& path) {
+    const std::string lp = ascii_lower(path);
+    const std::string head = file_head(path, 4096);
+    const char* what = nullptr;
+    if (head.find("IsisCube") != std::string::npos) what = "an ISIS3 cube";
+    else if (head.rfind("PDS_VERSION_ID", 0) == 0 || head.rfind("ODL_VERSION_ID", 0) == 0) what = "a PDS3 image or label";
+    else if (head.find("Product_Observational") != std::string::npos || head.find("pds.nasa.gov/pds4") != std::string::npos)
+        what = "a PDS4 product label";
+    else if (head.rfind("ENVI", 0) == 0) what = "an ENVI header";
+    else if (ascii_lower(head.substr(0, 5)) == "ncols") what = "an Esri ASCII grid";
+    else if (head.rfind("<VRTDataset", 0) == 0) what = "a GDAL virtual raster";
+    else if (head.size() >= 12 && head.compare(4, 8, "jP  \r\n\x87\n") == 0) what = "a JPEG 2000 image";
+    else if (ends_with(lp, ".cub")) what = "an ISIS3 cube";
+    else if (ends_with(lp, ".img") || ends_with(lp, ".lbl")) what = "a PDS3 or ENVI raster";
+    if (!what) return {};
+    return std::string("looks like ") + what +
+           " (a raster DEM), which this tool does not read: convert it to a GeoTIFF, e.g. `gdal_translate -of GTiff " +
+           std::filesystem::path(path).filename().string() + " dem.tif` (GDAL reads it), and give the .tif as the terrain";
 }
 
 // An image given as the terrain: its heights need the descriptor that says
@@ -100,6 +142,7 @@ std::string image_problem(const std::string& path) {
             return "is an image, not a terrain: a height image needs a DEM descriptor (a *.dem.json naming it, "
                    "with cell_m, origin and z_range; formats.md \"DEM descriptor\") given as the terrain instead, "
                    "or use a GeoTIFF DEM";
+    if (!is_dem_file(path)) return raster_problem(path);
     return {};
 }
 

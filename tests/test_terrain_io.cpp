@@ -16,6 +16,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <random>
 #include <set>
 #include <string>
@@ -308,6 +309,21 @@ TEST(TerrainIoDem, TiltedPlaneMatchesAnalyticHeights) {
     EXPECT_FALSE(r.value->height_at(x0 - 1.0, y0).has_value());
 }
 
+// z_min = z_max describes a flat DEM: every value is that height (it was
+// refused, "expected z_min < z_max").
+TEST(TerrainIoDem, AnEqualZRangeIsAFlatDem) {
+    const fs::path dir = scratch_dir("dem_flat");
+    std::vector<uint16_t> v(12);
+    for (size_t i = 0; i < v.size(); ++i) v[i] = uint16_t(i * 5000);
+    std::string error;
+    ASSERT_TRUE(traverse::write_png16_grey((dir / "h.png").string(), 4, 3, v, &error)) << error;
+    write_text(dir / "t.dem.json", R"({"dem": "h.png", "cell_m": 0.5, "origin": [0, 0], "z_range": [1, 1]})");
+    const auto r = load_terrain((dir / "t.dem.json").string());
+    ASSERT_TRUE(r.ok()) << all_errors(r);
+    for (const double x : {0.1, 0.7, 1.4})
+        for (const double y : {0.1, 0.6, 0.9}) EXPECT_DOUBLE_EQ(*r.value->height_at(x, y), 1.0) << x << ", " << y;
+}
+
 TEST(TerrainIoDem, RowZeroIsNorth) {
     // Raw PNG: row 0 bright (z_max), the other rows dark (z_min): the high
     // edge must be at the largest y.
@@ -401,7 +417,7 @@ TEST(TerrainIoDem, BadDescriptorsSayWhatAndWhere) {
         {"origin_3", R"({"dem": "ok.png", "cell_m": 0.5, "origin": [0, 0, 0], "z_range": [0, 1]})", "/origin", 0,
          "2-element array"},
         {"z_range_order", R"({"dem": "ok.png", "cell_m": 0.5, "origin": [0, 0], "z_range": [2, 1]})", "/z_range", 0,
-         "z_min < z_max"},
+         "z_min <= z_max"},
         {"eight_bit", R"({"dem": "grey8.png", "cell_m": 0.5, "origin": [0, 0], "z_range": [0, 1]})", "/dem", 0,
          "16-bit"},
         {"pgm16", R"({"dem": "heights.pgm", "cell_m": 0.5, "origin": [0, 0], "z_range": [0, 1]})", "/dem", 0,
@@ -482,6 +498,51 @@ TEST(TerrainIoGeoTiff, ProjectedDemHeightsAndHoles) {
     const double px = x0 + 3.3 * cell, py = y_top - 12.2 * cell;
     ASSERT_TRUE(r.value->height_at(px, py).has_value());
     EXPECT_NEAR(*r.value->height_at(px, py), p.z(px, py), 1e-3);
+}
+
+// A GeoTIFF is known by its magic number, not its name (a DEM saved as
+// .gtiff or .dem was "cannot read the mesh: No suitable reader found"); a
+// raster DEM in another format (an ISIS3 cube, a PDS3 image) is named, with
+// the conversion to a GeoTIFF.
+TEST(TerrainIoGeoTiff, AGeoTiffIsKnownByItsBytesAndOtherRasterDemsAreNamed) {
+    const fs::path dir = scratch_dir("geotiff_named");
+    write_geotiff(dir / "dem.gtiff", 32610, 6, 5, 500000.0, 4200000.0, 1.0, std::vector<double>(30, 12.5), -9999.0);
+    const auto r = load_terrain((dir / "dem.gtiff").string());
+    ASSERT_TRUE(r.ok()) << all_errors(r);
+    EXPECT_NEAR(*r.value->height_at(500002.0, 4199998.0), 12.5, 1e-9);
+    std::ofstream(dir / "dtm.cub") << "Object = IsisCube\n  Object = Core\n";
+    std::ofstream(dir / "DTEEC.IMG") << "PDS_VERSION_ID = PDS3\nRECORD_TYPE = FIXED_LENGTH\n";
+    for (const char* name : {"dtm.cub", "DTEEC.IMG"}) {
+        const auto bad = load_terrain((dir / name).string());
+        ASSERT_FALSE(bad.ok()) << name;
+        const std::string e = all_errors(bad);
+        EXPECT_NE(e.find(name), std::string::npos) << e;
+        EXPECT_NE(e.find("gdal_translate -of GTiff"), std::string::npos) << e;
+        EXPECT_NE(e.find(std::string(name) == "dtm.cub" ? "ISIS3 cube" : "PDS3"), std::string::npos) << e;
+    }
+}
+
+// A .tif that is no TIFF, or a cut one, says what is wrong with it (GDAL had
+// "unknown GDAL error" for an empty file or a PNG renamed).
+TEST(TerrainIoGeoTiff, ABrokenTifSaysWhatItIs) {
+    const fs::path dir = scratch_dir("geotiff_broken");
+    write_text(dir / "empty.tif", "");
+    std::string error;
+    ASSERT_TRUE(traverse::write_png16_grey((dir / "png_as.tif").string(), 3, 3, std::vector<uint16_t>(9, 1), &error));
+    write_geotiff(dir / "whole.tif", 32610, 200, 200, 500000.0, 4200000.0, 1.0, std::vector<double>(40000, 3.0), -9999.0);
+    {
+        std::ifstream in(dir / "whole.tif", std::ios::binary);
+        const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+        std::ofstream(dir / "cut.tif", std::ios::binary) << bytes.substr(0, bytes.size() / 2);
+    }
+    const std::pair<const char*, const char*> cases[] = {
+        {"empty.tif", "the file is empty"}, {"png_as.tif", "is a PNG image"}, {"cut.tif", "truncated or corrupt"}};
+    for (const auto& [name, says] : cases) {
+        const auto r = load_terrain((dir / name).string());
+        ASSERT_FALSE(r.ok()) << name;
+        EXPECT_NE(all_errors(r).find(says), std::string::npos) << name << ": " << all_errors(r);
+        EXPECT_EQ(all_errors(r).find("unknown GDAL error"), std::string::npos) << all_errors(r);
+    }
 }
 
 // Other tools write heights as integers with a scale (an Int16 band in
