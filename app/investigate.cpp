@@ -267,6 +267,12 @@ Json metrics_json(const Comparison& c, const World& w, const Rehearsal& r, const
     Json cmds = Json::array();
     for (size_t k = 0; k < c.per_command.size(); ++k) {
         Json e = error_stats_json(c.per_command[k]);
+        // A command without a compared row (the log ends before it or skips
+        // it, or the model stopped before it) has no errors: null, not a
+        // perfect 0.
+        if (c.per_command[k].samples == 0)
+            for (auto& item : e.items())
+                if (item.key() != "samples") item.value() = nullptr;
         e["index"] = k;
         if (k < w.sequence.text.size()) e["text"] = w.sequence.text[k];
         cmds.push_back(e);

@@ -60,9 +60,12 @@ std::string report_md(const CompareArgs& a, const World& w, const Comparison& c,
     o << "## Per command\n\n| # | command | rows | RMS position | final position | RMS heading |\n|---|---|---|---|---|---|\n";
     for (size_t k = 0; k < c.per_command.size(); ++k) {
         const ErrorStats& s = c.per_command[k];
-        o << "| " << k + 1 << " | `" << (k < w.sequence.text.size() ? w.sequence.text[k] : "") << "` | " << s.samples
-          << " | " << cm(s.position_m.rms) << " | " << cm(std::abs(s.position_m.final)) << " | "
-          << deg(s.heading_rad.rms) << " |\n";
+        o << "| " << k + 1 << " | `" << (k < w.sequence.text.size() ? w.sequence.text[k] : "") << "` | " << s.samples;
+        if (s.samples == 0)  // no row compared: no data, not a perfect match
+            o << " | - | - | - |\n";
+        else
+            o << " | " << cm(s.position_m.rms) << " | " << cm(std::abs(s.position_m.final)) << " | "
+              << deg(s.heading_rad.rms) << " |\n";
     }
     o << "\n![errors against the distance driven, command boundaries marked](errors.png)\n\n";
     o << "## Where the error grows\n\nGrowth rate of each error channel over ~1 m segments (the error a segment adds, "

@@ -164,11 +164,57 @@ double telemetry_travel_m(const Telemetry& t) {
     return s;
 }
 
+// "command 4 (...) has" or "commands 4-5 (...) have" (0-based, as the telemetry counts them).
+std::string commands_have(int a, int b) {
+    const std::string note = " (0-based, as the command column counts)";
+    return a == b ? "command " + std::to_string(a) + note + " has"
+                  : "commands " + std::to_string(a) + "-" + std::to_string(b) + note + " have";
+}
+
+// Commands of the sequence that no row reaches: the log begins late, ends
+// early or skips one. They have nothing to compare (compare reports them as
+// having no data), and the driver should know which.
+void warn_commands_without_rows(const Telemetry& t, int commands, std::vector<Diagnostic>& warnings) {
+    if (t.rows.empty() || commands <= 0) return;
+    const int col = column_of(t, "command");
+    const TelemetryRow& first = t.rows.front();
+    const TelemetryRow& last = t.rows.back();
+    if (first.command > 0)
+        warnings.push_back({t.file, first.line, col, "",
+                            "the log begins in command " + std::to_string(first.command) + ": " +
+                                commands_have(0, first.command - 1) + " no rows, so no data to compare"});
+    for (size_t i = 1; i < t.rows.size(); ++i) {
+        const TelemetryRow& a = t.rows[i - 1];
+        const TelemetryRow& b = t.rows[i];
+        if (b.command <= a.command + 1) continue;
+        warnings.push_back({t.file, b.line, col, "",
+                            "the log skips from command " + std::to_string(a.command) + " (line " +
+                                std::to_string(a.line) + ") to command " + std::to_string(b.command) + ": " +
+                                commands_have(a.command + 1, b.command - 1) + " no rows, so no data to compare"});
+    }
+    if (last.command < commands - 1)
+        warnings.push_back({t.file, last.line, col, "",
+                            "the log ends in command " + std::to_string(last.command) + " of the sequence's " +
+                                std::to_string(commands) + ": " + commands_have(last.command + 1, commands - 1) +
+                                " no rows, so no data to compare"});
+}
+
 }  // namespace
 
 void validate_telemetry(const Telemetry& t, const TelemetryExpectations& expect, std::vector<Diagnostic>& errors,
                         std::vector<Diagnostic>& warnings) {
     Errors err(errors);
+    // The unit first: a log in centimetres is also far from the start and
+    // off the terrain, and the unit is what to fix.
+    if (!expect.arc_length_m.empty()) {
+        int line = 0, col = 0;
+        const std::string why = unit_problem(t, expect.arc_length_m, line, col);
+        if (!why.empty()) {
+            err.add({t.file, line, col, "", why});
+            err.finish(t.file);
+            return;
+        }
+    }
     if (expect.commands >= 0) {
         // One error per index beyond the sequence: its first line and how many rows carry it.
         std::map<int, std::pair<int, size_t>> beyond;  // index -> (first line, rows)
@@ -188,6 +234,7 @@ void validate_telemetry(const Telemetry& t, const TelemetryExpectations& expect,
                          (at.second > 1 ? " (" + std::to_string(at.second) + " rows)" : "") +
                          "; is this the telemetry of another sequence?"});
         }
+        if (beyond.empty()) warn_commands_without_rows(t, expect.commands, warnings);
     }
     // Only telemetry that starts in the drive's first command can be checked
     // against the start: one that begins later (a log cut at command 2) is

@@ -17,6 +17,8 @@
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <tuple>
+#include <vector>
 
 namespace {
 
@@ -428,3 +430,154 @@ TEST_F(InvestigateCli, ACampaignListingADriveTwiceIsWarned) {
               std::string::npos)
         << r.output;
 }
+
+// ---- Telemetry broken as real logs are --------------------------------------
+// compare / diagnose / fit against telemetry cut short or with a command
+// missing, in the wrong unit, with an absurd cell, with rows missing
+// mid-drive; a model naming a material the map does not have; and fit's
+// "after" scored as compare scores the model it wrote. The bundled
+// crater-wall investigation is the drive, edited here.
+
+namespace {
+
+namespace fs = std::filesystem;
+using Json = nlohmann::json;
+using traverse::testing_cli::kMakeTruth;
+using traverse::testing_cli::kTraverse;
+using traverse::testing_cli::read_json;
+using traverse::testing_cli::run_command;
+using traverse::testing_cli::ScratchDir;
+using traverse::testing_cli::slurp;
+
+const fs::path kCraterWallDir = fs::path(TRAVERSE_SOURCE_DIR) / "assets/data/investigations/crater-wall";
+
+// The crater-wall telemetry as rows of cells, to edit.
+struct TelemetryTable {
+    std::vector<std::string> header;
+    std::vector<std::vector<std::string>> rows;
+    int col(const std::string& name) const {
+        for (size_t i = 0; i < header.size(); ++i)
+            if (header[i] == name) return int(i);
+        ADD_FAILURE() << "no column " << name;
+        return 0;
+    }
+    double at(size_t r, const std::string& name) const { return std::stod(rows[r][size_t(col(name))]); }
+    void set(size_t r, const std::string& name, double v) {
+        std::ostringstream o;
+        o.precision(17);
+        o << v;
+        rows[r][size_t(col(name))] = o.str();
+    }
+    std::string text() const {
+        std::string s;
+        auto line = [&](const std::vector<std::string>& cells) {
+            for (size_t i = 0; i < cells.size(); ++i) s += (i ? "," : "") + cells[i];
+            s += "\n";
+        };
+        line(header);
+        for (const auto& r : rows) line(r);
+        return s;
+    }
+};
+
+std::vector<std::string> split_cells(const std::string& line) {
+    std::vector<std::string> out;
+    std::stringstream ss(line);
+    std::string cell;
+    while (std::getline(ss, cell, ',')) out.push_back(cell);
+    return out;
+}
+
+TelemetryTable crater_wall_table() {
+    TelemetryTable c;
+    std::ifstream f(kCraterWallDir / "telemetry.csv");
+    std::string line;
+    std::getline(f, line);
+    c.header = split_cells(line);
+    while (std::getline(f, line))
+        if (!line.empty()) c.rows.push_back(split_cells(line));
+    return c;
+}
+
+class CompareCli : public ::testing::Test {
+protected:
+    CompareCli() : dir_("traverse_compare_cli") {
+        for (const char* f : {"scenario.json", "drive.seq", "terrain.dem.json", "heights.png"})
+            fs::copy_file(kCraterWallDir / f, dir_.path() / f);
+    }
+    std::string scenario() const { return dir_.p("scenario.json"); }
+    // Writes the telemetry as NAME and runs `traverse VERB scenario --telemetry NAME EXTRA`.
+    ToolResult run(const std::string& verb, const TelemetryTable& csv, const std::string& name, const std::string& extra = "") {
+        dir_.write(name, csv.text());
+        return run_command(kTraverse + " " + verb + " " + scenario() + " --telemetry " + dir_.p(name) + " " + extra);
+    }
+    ScratchDir dir_;
+};
+
+size_t count_of(const std::string& s, const std::string& what) {
+    size_t n = 0;
+    for (size_t at = s.find(what); at != std::string::npos; at = s.find(what, at + 1)) ++n;
+    return n;
+}
+
+// The report's row of command k (1-based, as the report numbers them).
+std::string report_row_of(const std::string& report, int k) {
+    const std::string key = "\n| " + std::to_string(k) + " | `";
+    const size_t at = report.find(key);
+    if (at == std::string::npos) return "";
+    return report.substr(at + 1, report.find('\n', at + 1) - at - 1);
+}
+
+// ---- 1. Commands the log does not reach have no data, not a perfect match --
+
+TEST_F(CompareCli, CommandsTheLogEndsBeforeHaveNoDataAndAreNamed) {
+    TelemetryTable csv = crater_wall_table();
+    TelemetryTable cut = csv;
+    cut.rows.clear();
+    for (size_t r = 0; r < csv.rows.size(); ++r)
+        if (csv.at(r, "command") <= 2) cut.rows.push_back(csv.rows[r]);
+    const ToolResult r = run("compare", cut, "cut.csv", "--no-history --quiet --out " + dir_.p("out"));
+    ASSERT_EQ(r.code, 0) << r.output;
+    EXPECT_NE(r.output.find("the log ends in command 2"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("commands 3-5"), std::string::npos) << r.output;
+    const Json m = read_json(dir_.path() / "out/metrics.json");
+    ASSERT_EQ(m["commands"].size(), 6u);
+    for (int k = 0; k < 6; ++k) {
+        const Json& c = m["commands"][size_t(k)];
+        if (k <= 2) {
+            EXPECT_GT(c["samples"].get<int>(), 0);
+            EXPECT_TRUE(c["rms_position_m"].is_number()) << c.dump();
+        } else {
+            EXPECT_EQ(c["samples"].get<int>(), 0);
+            EXPECT_TRUE(c["rms_position_m"].is_null()) << c.dump();
+            EXPECT_TRUE(c["rms_heading_deg"].is_null()) << c.dump();
+            EXPECT_TRUE(c["final_position_m"].is_null()) << c.dump();
+        }
+    }
+    const std::string report = slurp(dir_.path() / "out/report.md");
+    for (int k = 4; k <= 6; ++k) {
+        const std::string row = report_row_of(report, k);
+        EXPECT_NE(row.find("| 0 | - | - | - |"), std::string::npos) << row;
+        EXPECT_EQ(row.find("0.0 cm"), std::string::npos) << row;
+    }
+    EXPECT_EQ(report_row_of(report, 1).find(" - "), std::string::npos) << report_row_of(report, 1);
+}
+
+TEST_F(CompareCli, ACommandTheLogSkipsHasNoDataAndIsNamed) {
+    TelemetryTable csv = crater_wall_table();
+    TelemetryTable skip = csv;
+    skip.rows.clear();
+    for (size_t r = 0; r < csv.rows.size(); ++r)
+        if (csv.at(r, "command") != 3) skip.rows.push_back(csv.rows[r]);
+    const ToolResult r = run("compare", skip, "skip.csv", "--no-history --quiet --out " + dir_.p("out"));
+    ASSERT_EQ(r.code, 0) << r.output;
+    EXPECT_NE(r.output.find("the log skips from command 2"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("to command 4: command 3 "), std::string::npos) << r.output;
+    const Json m = read_json(dir_.path() / "out/metrics.json");
+    EXPECT_EQ(m["commands"][3]["samples"].get<int>(), 0);
+    EXPECT_TRUE(m["commands"][3]["rms_position_m"].is_null());
+    EXPECT_TRUE(m["commands"][4]["rms_position_m"].is_number());
+    EXPECT_NE(report_row_of(slurp(dir_.path() / "out/report.md"), 4).find("| 0 | - | - | - |"), std::string::npos);
+}
+
+}  // namespace

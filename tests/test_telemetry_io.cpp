@@ -91,7 +91,9 @@ TEST(TelemetryIo, MerFrameTelemetryLoadsWithFrameMer) {
     const std::string mer = kHeader + "0,0,0,2,1,0,0,0,90\n1,0,0.5,2,2,0,0,0,90\n2,1,0.3,2,3,-0.5,0,0,80\n";
     const auto t = parse_csv(mer, drive_expectations(), FrameConvention::Mer);
     ASSERT_TRUE(t.ok()) << all(t.errors);
-    EXPECT_TRUE(t.warnings.empty()) << all(t.warnings);
+    // Nothing about the frame or the start; only that the log ends in command 1 of 3.
+    ASSERT_EQ(t.warnings.size(), 1u) << all(t.warnings);
+    EXPECT_TRUE(has(t.warnings, "t.csv:4:2: the log ends in command 1 of the sequence's 3: command 2")) << all(t.warnings);
     EXPECT_DOUBLE_EQ(t.value->rows[2].p_m.x(), 3.0);  // east
     EXPECT_DOUBLE_EQ(t.value->rows[2].p_m.y(), 2.0);  // north
     EXPECT_DOUBLE_EQ(t.value->rows[2].p_m.z(), 0.5);  // up
@@ -372,7 +374,9 @@ TEST(TelemetryIo, ALogThatBeginsInALaterCommandIsNotCheckedAgainstTheStart) {
     e.start = Pose2{20.0, -5.0, 0.0};  // far from every row, in both conventions
     const auto t = parse_csv(kHeader + "2,1,0.25,3,2,0,0,0,10\n3,2,1,4,2.5,0,0,0,20\n", e);
     ASSERT_TRUE(t.ok()) << all(t.errors);
-    EXPECT_TRUE(t.warnings.empty()) << all(t.warnings);
+    // Nothing about the start; only that command 0 has no rows.
+    ASSERT_EQ(t.warnings.size(), 1u) << all(t.warnings);
+    EXPECT_TRUE(has(t.warnings, "t.csv:2:2: the log begins in command 1: command 0")) << all(t.warnings);
     // Beginning in command 0, it is checked (a sparse log's first row may be a little way in).
     e.start = Pose2{5.0, -1.0, 0.0};  // 4.24 m from (2, 2): warned
     const auto u = parse_csv(kHeader + "1,0,0.5,2,2,0,0,0,0\n3,2,1,4,2.5,0,0,0,20\n", e);
