@@ -611,7 +611,8 @@ Json fitted_model_json(const FitResult& f, const FitOptions& o, const std::vecto
     fit["rms_position_m_after"] = f.after.overall.position_m.rms;
     fit["rms_heading_deg_before"] = rad_to_deg(f.before.overall.heading_rad.rms);
     fit["rms_heading_deg_after"] = rad_to_deg(f.after.overall.heading_rad.rms);
-    fit["samples"] = f.after.overall.samples;
+    fit["samples"] = f.after.overall.samples;  // the rows "after" is over (compare's, with this model)
+    fit["rows_fitted"] = f.rows_fitted;
     fit["noise"] = {{"position_m", o.noise.position_m}, {"heading_deg", rad_to_deg(o.noise.heading_rad)}};
     fit["converged"] = f.converged;
     fit["termination"] = f.termination;

@@ -6,6 +6,7 @@
 
 #include "assets/trajectory_io.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -97,9 +98,9 @@ int run_fit(const FitArgs& a) {
     if (chatty) std::fprintf(stderr, "\n");
 
     if (!a.drive.quiet) {
-        // The rows the fit used (the model file's fit.samples): those the
+        // The rows the fit used (the model file's fit.rows_fitted): those the
         // starting model never reaches are left out (warned above).
-        const size_t used = size_t(std::max(0, f.after.overall.samples));
+        const size_t used = size_t(std::max(0, f.rows_fitted));
         std::printf("fitted %zu parameter%s to %zu rows of %zu drive%s%s (%d iterations, %d rehearsals, %.1f s): %s\n",
                     free.size(), free.size() == 1 ? "" : "s", used, d->drives.size(), d->drives.size() == 1 ? "" : "s",
                     used < rows ? (" (" + std::to_string(rows - used) + " left out)").c_str() : "", f.iterations,
@@ -111,6 +112,15 @@ int run_fit(const FitArgs& a) {
                     100 * f.before.overall.position_m.rms, 100 * f.after.overall.position_m.rms,
                     rad_to_deg(f.before.overall.heading_rad.rms), rad_to_deg(f.after.overall.heading_rad.rms),
                     100 * o.noise.position_m);
+        auto reached = [](const ModelScore& m) {
+            size_t n = 0;
+            for (const std::vector<char>& r : m.reached) n += size_t(std::count(r.begin(), r.end(), 1));
+            return n;
+        };
+        if (reached(f.after) != reached(f.before))
+            std::printf("  (before: on the %zu rows the starting model reaches; after: on the %zu the fitted model "
+                        "reaches, as compare counts them)\n",
+                        reached(f.before), reached(f.after));
         if (d->drives.size() > 1)
             for (size_t k = 0; k < d->drives.size(); ++k)
                 std::printf("  %-24s %.2f cm -> %.2f cm\n", d->drives[k].name.c_str(),

@@ -758,8 +758,14 @@ FitResult fit_model(const ModelSpec& spec, const std::vector<std::string>& free,
     for (size_t j = 0; j < n; ++j) model->set_param(size_t(index[j]), x[j]);
     out.spec = model->spec();
     out.params = reports;
-    out.after = score_with(e, e.full(x.data()), drives, opt);
-    out.rehearsals = e.rehearsals();
+    // "After" on every row the fitted model reaches -- the rows compare
+    // would use with the model written -- not only those the starting model
+    // reached: a fit that takes the model further along the drive is scored
+    // there too. (Rows the caller asked to leave out stay out.)
+    out.rows_fitted = int(e.rows());
+    Evaluator e_after(spec, index, drives, o);
+    out.after = score_with(e_after, e_after.full(x.data()), drives, o);
+    out.rehearsals = e.rehearsals() + e_after.rehearsals();
     out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     return out;
 }

@@ -102,7 +102,10 @@ struct FitResult {
     ModelSpec spec;               // the model with the fitted values
     std::vector<ParamReport> params;  // the free parameters
     std::vector<std::vector<double>> correlation;  // between free parameters (NaN where undefined)
+    // before: the starting model on the rows it reaches (those the fit uses);
+    // after: the fitted model on every row it reaches, as compare scores it.
     ModelScore before, after;
+    int rows_fitted = 0;          // measured rows the fit's residuals came from
     std::vector<std::string> warnings;  // plain sentences (identifiability, bounds, convergence)
 };
 

@@ -580,4 +580,63 @@ TEST_F(CompareCli, ACommandTheLogSkipsHasNoDataAndIsNamed) {
     EXPECT_NE(report_row_of(slurp(dir_.path() / "out/report.md"), 4).find("| 0 | - | - | - |"), std::string::npos);
 }
 
+// ---- 5 and 3: a drive over sand, made with make_truth ---------------------
+
+class SandDrive : public ::testing::Test {
+protected:
+    SandDrive() : dir_("traverse_sand_drive") {
+        const Json c = {{"terrain", {{"kind", "plains"}, {"slope_deg", 5}}},
+                        {"start", {{"x", 0}, {"y", 0}, {"yaw_deg", 0}}},
+                        {"sequence", {"ARC length=10", "ARC length=8 radius=10", "TURN by=-90", "ARC length=10"}},
+                        {"materials", {{{"material", "sand"}, {"polygon", {{3, -5}, {8, -5}, {8, 20}, {3, 20}}}}}},
+                        {"effects", {{{"effect", "material_slip"}, {"params", {{"sand", 0.25}}}},
+                                     {{"effect", "odometry_scale"}, {"params", {{"scale", 0.97}}}}}},
+                        {"noise", {{"position_m", 0.01}, {"heading_deg", 0.1}, {"seed", 11}}}};
+        dir_.write("case.json", c.dump(2));
+        const ToolResult r = run_command(kMakeTruth + " " + dir_.p("case.json") + " --out " + dir_.p("d") + " --quiet");
+        EXPECT_EQ(r.code, 0) << r.output;
+    }
+    std::string drive() const { return dir_.p("d/scenario.json") + " --telemetry " + dir_.p("d/telemetry.csv"); }
+    ScratchDir dir_;
+};
+
+// The no-slip model runs off the terrain before the log ends; the fitted
+// one goes further. fit's "after" (printed, in the model file and in the
+// history) is what compare finds with the model it wrote: the same rows,
+// the same errors.
+TEST_F(SandDrive, FitsAfterIsWhatCompareFindsWithTheWrittenModel) {
+    ToolResult r = run_command(kTraverse + " fit " + drive() + " --no-slip --add material_slip --out " + dir_.p("m1.json") +
+                           " --history " + dir_.p("h.jsonl"));
+    ASSERT_EQ(r.code, 0) << r.output;
+    const std::string fit_out = r.output;
+    ASSERT_NE(r.output.find("beyond where the starting model stops"), std::string::npos)
+        << "the test needs rows the starting model does not reach:\n" << r.output;
+    const Json fit = read_json(dir_.path() / "m1.json")["fit"];
+    r = run_command(kTraverse + " compare " + drive() + " --model " + dir_.p("m1.json") +
+                    " --no-history --quiet --out " + dir_.p("c"));
+    ASSERT_EQ(r.code, 0) << "the fitted model reaches every row:\n" << r.output;
+    const Json m = read_json(dir_.path() / "c/metrics.json");
+    EXPECT_EQ(fit["samples"].get<int>(), m["samples"].get<int>());
+    EXPECT_NEAR(fit["rms_position_m_after"].get<double>(), m["rms_position_m"].get<double>(),
+                1e-9 * m["rms_position_m"].get<double>());
+    EXPECT_NEAR(fit["rms_heading_deg_after"].get<double>(), m["rms_heading_deg"].get<double>(),
+                1e-9 * m["rms_heading_deg"].get<double>());
+    // The history's fit entry: the same numbers.
+    std::ifstream h(dir_.p("h.jsonl"));
+    std::string line, last;
+    while (std::getline(h, line))
+        if (!line.empty()) last = line;
+    const Json e = Json::parse(last);
+    ASSERT_EQ(e["verb"], "fit");
+    EXPECT_EQ(e["metrics"]["samples"].get<int>(), m["samples"].get<int>());
+    EXPECT_NEAR(e["metrics"]["rms_position_m"].get<double>(), m["rms_position_m"].get<double>(),
+                1e-9 * m["rms_position_m"].get<double>());
+    EXPECT_NEAR(e["metrics"]["final_position_m"].get<double>(), m["final_position_m"].get<double>(),
+                1e-9 * m["final_position_m"].get<double>());
+    // Printed: "RMS position error A cm -> B cm", B as compare's.
+    char want[64];
+    std::snprintf(want, sizeof want, "-> %.2f cm", 100 * m["rms_position_m"].get<double>());
+    EXPECT_NE(fit_out.find(want), std::string::npos) << want << "\n" << fit_out;
+}
+
 }  // namespace
