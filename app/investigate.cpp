@@ -189,6 +189,15 @@ std::optional<ModelChoice> choose_model(const std::string& model_path, bool no_s
     for (const FitDrive& dr : d.drives)
         for (const Zone& z : dr.terrain->materials.zones)
             if (std::find(materials.begin(), materials.end(), z.name) == materials.end()) materials.push_back(z.name);
+    // A material_slip loss for a material no drive's map has does nothing
+    // (a fit then finds it "not identifiable"): warned as rehearse warns it,
+    // against the materials of all the drives (a campaign's maps together).
+    if (!mc.path.empty()) {
+        MaterialMap all;
+        for (const FitDrive& dr : d.drives)
+            all.zones.insert(all.zones.end(), dr.terrain->materials.zones.begin(), dr.terrain->materials.zones.end());
+        print_diagnostics(check_model_materials(mc.file.spec, all, mc.path), "warning");
+    }
     for (const std::string& a : add) {
         std::vector<std::string> taken;
         for (size_t i = 0; i < mc.spec.effects.size(); ++i) taken.push_back(effect_label(mc.spec, i));

@@ -600,6 +600,28 @@ protected:
     ScratchDir dir_;
 };
 
+// A model whose material is "Sand" where the map says "sand": every verb of
+// the investigation says that loss does nothing, as rehearse does.
+TEST_F(SandDrive, AMaterialTheMapDoesNotHaveIsWarnedByEveryVerb) {
+    dir_.write("Sand.json", R"({"effects":[{"effect":"material_slip","params":{"Sand":0.25}}]})");
+    const std::string model = " --model " + dir_.p("Sand.json");
+    const std::string warning = "no polygon of the materials map has material 'Sand'";
+    for (const std::string& cmd :
+         {"rehearse " + dir_.p("d/scenario.json") + model + " --out " + dir_.p("reh"),
+          "compare " + drive() + model + " --no-history --quiet --out " + dir_.p("c"),
+          "diagnose " + drive() + model + " --quiet",
+          "fit " + drive() + model + " --quiet --no-history"}) {
+        const ToolResult r = run_command(kTraverse + " " + cmd);
+        EXPECT_NE(r.output.find(warning), std::string::npos) << cmd << "\n" << r.output;
+        EXPECT_EQ(count_of(r.output, warning), 1u) << cmd << "\n" << r.output;
+    }
+    // The right name: no warning.
+    dir_.write("sand.json", R"({"effects":[{"effect":"material_slip","params":{"sand":0.25}}]})");
+    const ToolResult ok = run_command(kTraverse + " compare " + drive() + " --model " + dir_.p("sand.json") +
+                                  " --no-history --quiet --out " + dir_.p("c2"));
+    EXPECT_EQ(ok.output.find("no polygon"), std::string::npos) << ok.output;
+}
+
 // The no-slip model runs off the terrain before the log ends; the fitted
 // one goes further. fit's "after" (printed, in the model file and in the
 // history) is what compare finds with the model it wrote: the same rows,
