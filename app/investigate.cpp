@@ -743,8 +743,8 @@ void print_jumps(const Comparison& c, const std::string& telemetry) {
     }
     for (const TelemetryJump& j : c.jumps)
         std::fprintf(stderr,
-                     "warning: %s:%d: the measured poses jump %.2f m here and stay (the error is %.2f m just before "
-                     "and %.2f m after): a visual-odometry re-localisation, or two logs joined? Every row after it "
+                     "warning: %s:%d: the measured poses jump %.3g m here and stay (the error is %.3g m just before "
+                     "and %.3g m after): a visual-odometry re-localisation, or two logs joined? Every row after it "
                      "carries the jump, and a fit bends the model towards it: cut the log here, or correct it\n",
                      telemetry.c_str(), c.rows[j.row].measured.line, j.jump_m.norm(), j.before_m, j.after_m);
 }

@@ -127,8 +127,8 @@ int run_compare(const CompareArgs& a) {
     for (const AlignedRow& row : c.rows)
         if (row.outlier)
             std::fprintf(stderr,
-                         "warning: %s:%d: visual-odometry outlier (its error departs %.2f m and %.1f deg from "
-                         "the trend of its neighbours' errors; %.2f m from the model): left out of the statistics, "
+                         "warning: %s:%d: visual-odometry outlier (its error departs %.3g m and %.3g deg from "
+                         "the trend of its neighbours' errors; %.3g m from the model): left out of the statistics, "
                          "the map's framing and, by the robust loss, the fit\n",
                          a.drive.telemetry.c_str(), row.measured.line, row.departure_m, rad_to_deg(row.departure_rad),
                          row.position_m);

@@ -473,6 +473,18 @@ Loaded<Telemetry> parse_telemetry(const std::string& text_in, const std::string&
                      : is_non_finite_number(cell) ? name + " holds a non-finite number \"" + cell + "\""
                                                   : name + " is not a number: \"" + cell + "\""});
         }
+        // Absurd positions are refused here, before any work: a VO glitch
+        // is metres off, not beyond the 10,000 km a terrain may span (the
+        // terrain reader's bound) -- such a number is a broken cell.
+        for (int k = kX; ok && k <= kZ; ++k)
+            if (std::abs(v[k]) > kMaxTelemetryCoordinateM) {
+                err.add({file, line_no, col[k] + 1, "",
+                         std::string("column \"") + kRequiredNames[k] + "\" holds " + fmt(v[k], "%g") +
+                             " m, beyond the " + fmt(kMaxTelemetryCoordinateM, "%g") +
+                             " m any site frame spans: a broken cell? (positions are metres, formats.md "
+                             "\"Telemetry\")"});
+                ok = false;
+            }
         if (ok && (v[kCommand] != std::floor(v[kCommand]) || std::abs(v[kCommand]) > 1e9)) {
             err.add({file, line_no, col[kCommand] + 1, "",
                      "the command index " + f[size_t(col[kCommand])] + " is not a whole number (0-based index)"});

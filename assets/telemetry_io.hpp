@@ -54,6 +54,9 @@ constexpr size_t kMaxTelemetryRows = 1'000'000;
 // Fewer rows than this cannot be compared (a path needs two points); a fit
 // may ask for more (Telemetry::size()).
 constexpr size_t kMinTelemetryRows = 2;
+// A position (x, y or z) beyond this, in metres, is refused (the terrain
+// reader's bound: no site frame spans 10,000 km).
+constexpr double kMaxTelemetryCoordinateM = 1e7;
 // Errors beyond this many are counted in one last error, not listed.
 constexpr size_t kMaxTelemetryErrorsListed = 20;
 
@@ -61,7 +64,8 @@ constexpr size_t kMaxTelemetryErrorsListed = 20;
 // - header: a required column missing (all are listed, each with the closest
 //   header name when one looks like a misspelling), a required column twice
 //   (both positions); an extra column twice is a warning;
-// - cells of the nine columns: empty, not a number, NaN or infinity; a
+// - cells of the nine columns: empty, not a number, NaN or infinity; x, y
+//   or z beyond kMaxTelemetryCoordinateM; a
 //   command index that is not a whole number or is negative; progress
 //   outside 0..1. An extra column's NaN or infinity is refused too, while an
 //   empty or text cell there (e.g. trajectory.csv's flags) is kept as NaN;

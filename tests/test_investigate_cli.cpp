@@ -580,6 +580,28 @@ TEST_F(CompareCli, ACommandTheLogSkipsHasNoDataAndIsNamed) {
     EXPECT_NE(report_row_of(slurp(dir_.path() / "out/report.md"), 4).find("| 0 | - | - | - |"), std::string::npos);
 }
 
+// ---- 4. An absurd coordinate is refused where it is, and printed short -----
+
+TEST_F(CompareCli, AnAbsurdCoordinateIsRefusedAtItsLineAndColumn) {
+    TelemetryTable csv = crater_wall_table();
+    csv.rows[50][size_t(csv.col("x"))] = "1e300";
+    const ToolResult r = run("compare", csv, "huge.csv", "--no-history --quiet --out " + dir_.p("o"));
+    EXPECT_EQ(r.code, 2) << r.output;
+    // Row 50 is line 52 (the header is line 1); x is column 4.
+    EXPECT_NE(r.output.find("huge.csv:52:4: "), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("1e+300"), std::string::npos) << r.output;
+    EXPECT_EQ(r.output.find("0000000000"), std::string::npos) << "a number printed in full:\n" << r.output;
+    EXPECT_EQ(r.output.find("outlier"), std::string::npos) << r.output;
+    // Within the bound it is read, as a VO outlier, and said in few digits.
+    TelemetryTable far = crater_wall_table();
+    far.rows[50][size_t(far.col("x"))] = "5e6";
+    const ToolResult ok = run("compare", far, "far.csv", "--no-history --quiet --out " + dir_.p("o2"));
+    EXPECT_NE(ok.code, 2) << ok.output;
+    EXPECT_NE(ok.output.find("far.csv:52: visual-odometry outlier (its error departs 5e+06 m"), std::string::npos)
+        << ok.output;
+    EXPECT_EQ(ok.output.find("0000000"), std::string::npos) << "a number printed in full:\n" << ok.output;
+}
+
 // ---- 5 and 3: a drive over sand, made with make_truth ---------------------
 
 class SandDrive : public ::testing::Test {
