@@ -126,6 +126,9 @@ std::optional<Drives> load_drives(const DriveArgs& a) {
         TelemetryExpectations ex;
         ex.commands = int(w->sequence.commands.size());
         ex.start = w->scenario.start;
+        for (const Command& c : w->sequence.commands)
+            ex.arc_length_m.push_back(c.kind == Command::Kind::Arc ? std::abs(c.length_m) : 0.0);
+        ex.terrain_xy_m = std::pair<Vec2, Vec2>(w->terrain->min_m().head<2>(), w->terrain->max_m().head<2>());
         Loaded<Telemetry> t = load_telemetry(p.telemetry, p.telemetry_frame, ex);
         print_diagnostics(t.warnings, "warning");
         if (!t.ok()) {

@@ -164,6 +164,79 @@ double telemetry_travel_m(const Telemetry& t) {
     return s;
 }
 
+// Positions in another unit than metres: the measured path against the
+// commanded one, over segments of the ARCs of about kUnitSegmentM commanded
+// travel each (noise and curvature matter little there), their ratios'
+// median (a few outliers do not move it). Returns the error, or "".
+constexpr double kUnitSegmentM = 0.5;
+constexpr double kUnitRatioLarge = 20.0;   // measured / commanded at or above: not metres (cm: 100, mm: 1000)
+constexpr double kUnitRatioSmall = 0.03;   // at or below, with real motion: not metres (km: 0.001)
+
+double median_of(std::vector<double> v) {
+    if (v.empty()) return 0.0;
+    const size_t m = v.size() / 2;
+    std::nth_element(v.begin(), v.begin() + long(m), v.end());
+    return v[m];
+}
+
+std::string unit_problem(const Telemetry& t, const std::vector<double>& arc_length_m, int& line, int& col) {
+    std::vector<double> ratios, measured;
+    double commanded_total = 0.0;
+    int first_line = 0;
+    for (size_t i = 0; i < t.rows.size();) {
+        const int c = t.rows[i].command;
+        size_t e = i;
+        while (e < t.rows.size() && t.rows[e].command == c) ++e;
+        const double len = c >= 0 && size_t(c) < arc_length_m.size() ? arc_length_m[size_t(c)] : 0.0;
+        if (len > 0) {
+            size_t a = i;
+            for (size_t b = i + 1; b < e; ++b) {
+                const double cmd = len * (t.rows[b].progress - t.rows[a].progress);
+                if (cmd < kUnitSegmentM) continue;
+                const double m = (t.rows[b].p_m - t.rows[a].p_m).head<2>().norm();
+                ratios.push_back(m / cmd);
+                measured.push_back(m);
+                commanded_total += cmd;
+                if (first_line == 0) first_line = t.rows[a].line;
+                a = b;
+            }
+        }
+        i = e;
+    }
+    if (ratios.size() < 3 || commanded_total < 1.5) return "";  // too little driving to tell
+    const double ratio = median_of(ratios);
+    line = first_line;
+    col = column_of(t, "x");
+    char what[320];
+    std::snprintf(what, sizeof what,
+                  "over the ARCs the measured path is %.3g times the commanded one (median of %zu segments of "
+                  "about %.1f m commanded, %.3g m commanded in all)",
+                  ratio, ratios.size(), kUnitSegmentM, commanded_total);
+    const std::string metres = " (positions are metres, formats.md \"Telemetry\")";
+    if (ratio >= kUnitRatioLarge) {
+        const std::string unit = ratio < 316.0 ? "centimetres" + metres + ": divide x, y and z by 100"
+                                 : ratio < 5000.0 ? "millimetres" + metres + ": divide x, y and z by 1000"
+                                                  : "another unit than metres" + metres + ": convert x, y and z";
+        return std::string(what) + ", which no slip does: the positions look like " + unit;
+    }
+    // The rows' jitter: the robust spread of the positions' second
+    // differences. A rover stuck in place shows segments of that size;
+    // positions in kilometres show real motion, a thousand times too small.
+    std::vector<double> d2;
+    for (size_t i = 1; i + 1 < t.rows.size(); ++i)
+        d2.push_back((t.rows[i + 1].p_m - 2.0 * t.rows[i].p_m + t.rows[i - 1].p_m).head<2>().norm());
+    const double jitter = median_of(d2);
+    if (ratio <= kUnitRatioSmall && median_of(measured) > 10.0 * jitter) {
+        const std::string unit = ratio > 0.0032 ? "a unit of 100 m" + metres + ": multiply x, y and z by 100"
+                                 : ratio > 0.0002 ? "kilometres" + metres + ": multiply x, y and z by 1000"
+                                                  : "another unit than metres" + metres + ": convert x, y and z";
+        return std::string(what) + ", while the rover clearly moves (far more than the rows' jitter; a stuck "
+                                   "rover shows only noise, a slipping one still covers a good part): the positions "
+                                   "look like " + unit;
+    }
+    return "";
+}
+
 // "command 4 (...) has" or "commands 4-5 (...) have" (0-based, as the telemetry counts them).
 std::string commands_have(int a, int b) {
     const std::string note = " (0-based, as the command column counts)";
@@ -325,6 +398,42 @@ void validate_telemetry(const Telemetry& t, const TelemetryExpectations& expect,
                                     " m read in the other frame convention)" + heading +
                                     "; the comparison will carry that offset (is the log relative to another "
                                     "origin, or the scenario's start not where the drive began?)"});
+        }
+    }
+    // Poses far off the terrain, most of them (a few VO glitches may be):
+    // another unit or frame, which the start checks above did not explain.
+    if (expect.terrain_xy_m && !err.any() && !t.rows.empty()) {
+        const Vec2 lo = expect.terrain_xy_m->first, hi = expect.terrain_xy_m->second;
+        const double margin = std::max(5.0, 0.1 * (hi - lo).maxCoeff());
+        auto off = [&](const Vec3& p) {
+            return p.x() < lo.x() - margin || p.x() > hi.x() + margin || p.y() < lo.y() - margin ||
+                   p.y() > hi.y() + margin;
+        };
+        size_t n_off = 0;
+        const TelemetryRow* first_off = nullptr;
+        for (const TelemetryRow& r : t.rows)
+            if (off(r.p_m)) {
+                ++n_off;
+                if (!first_off) first_off = &r;
+            }
+        if (2 * n_off > t.rows.size()) {
+            std::string hint;
+            for (const auto& [factor, unit] : {std::pair{100.0, "centimetres"}, {1000.0, "millimetres"}}) {
+                size_t off_scaled = 0;
+                for (const TelemetryRow& r : t.rows) off_scaled += off(r.p_m / factor);
+                if (2 * off_scaled <= t.rows.size()) {
+                    hint = std::string(" Divided by ") + fmt(factor, "%g") + " they would be on it: are they " +
+                           unit + "?";
+                    break;
+                }
+            }
+            err.add({t.file, first_off->line, column_of(t, "x"), "",
+                     std::to_string(n_off) + " of the " + std::to_string(t.rows.size()) +
+                         " rows lie far off the terrain (x " + fmt(lo.x(), "%g") + " to " + fmt(hi.x(), "%g") +
+                         ", y " + fmt(lo.y(), "%g") + " to " + fmt(hi.y(), "%g") + " m), the first here at (" +
+                         fmt(first_off->p_m.x(), "%g") + ", " + fmt(first_off->p_m.y(), "%g") +
+                         "): positions in another unit or site frame? They must be site-frame metres (formats.md "
+                         "\"Telemetry\")." + hint});
         }
     }
     err.finish(t.file);

@@ -46,6 +46,12 @@ struct TelemetryExpectations {
     std::optional<Pose2> start;  // the scenario's start, site frame; the first row must be near it
                                  // (when it is in command 0: a log that begins in a later one is elsewhere)
     double start_tolerance_m = 1.0;  // horizontal distance allowed between the first row and `start`
+    // Per command of the sequence: the |length| an ARC commands (0 for a
+    // TURN); empty = the measured path is not checked against it.
+    std::vector<double> arc_length_m;
+    // The terrain's horizontal extent (site frame, min and max corners);
+    // unset = the poses are not checked against it.
+    std::optional<std::pair<Vec2, Vec2>> terrain_xy_m;
 };
 
 // A file with more data rows than this is refused before it is parsed
@@ -89,6 +95,14 @@ Loaded<Telemetry> parse_telemetry(const std::string& text, const std::string& fi
 // runs them when given expectations). Errors name each row's line:
 // - a command index beyond the sequence (one error per index, with its first
 //   line and how many rows carry it);
+// - positions in another unit (before the other checks): the measured path
+//   over the ARCs, segment by segment (~0.5 m commanded each), is a median
+//   20 or more times the commanded one (centimetres, millimetres), or 0.03
+//   or less while the rover clearly moves (far more than the rows' jitter:
+//   kilometres) -- a rover that slips 90 % still travels a tenth, and one
+//   stuck in place shows only noise; "divide x, y and z by 100" is said;
+// - most rows (over half) far off the terrain's extent (max(5 m, 10 % of
+//   its size) beyond it), once the start checks have passed;
 // - the first row far from the start while, read in the other frame
 //   convention, it would be near: "looks like MER frame ...: use --frame mer"
 //   (or site); far in both conventions: a warning.

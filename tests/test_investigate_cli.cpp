@@ -580,6 +580,84 @@ TEST_F(CompareCli, ACommandTheLogSkipsHasNoDataAndIsNamed) {
     EXPECT_NE(report_row_of(slurp(dir_.path() / "out/report.md"), 4).find("| 0 | - | - | - |"), std::string::npos);
 }
 
+// ---- 2. Positions in another unit are refused before any work -------------
+
+// Every position scaled about the site's origin (a log written in another unit).
+TelemetryTable scaled_table(double factor) {
+    TelemetryTable c = crater_wall_table();
+    for (size_t r = 0; r < c.rows.size(); ++r)
+        for (const char* k : {"x", "y", "z"}) c.set(r, k, c.at(r, k) * factor);
+    return c;
+}
+
+TEST_F(CompareCli, PositionsInCentimetresOrMillimetresAreRefusedWithTheConversion) {
+    for (const auto& [factor, unit, fix] : {std::tuple{100.0, "centimetres", "divide x, y and z by 100"},
+                                           std::tuple{1000.0, "millimetres", "divide x, y and z by 1000"},
+                                           std::tuple{0.001, "kilometres", "multiply x, y and z by 1000"}}) {
+        const std::string name = std::string(unit) + ".csv";
+        for (const char* verb : {"compare", "diagnose", "fit"}) {
+            const std::string extra = std::string(verb) == "fit" ? "--no-slip --add downslope_slide --quiet"
+                                      : std::string(verb) == "compare" ? "--no-history --quiet --out " + dir_.p("o")
+                                                                       : "--quiet";
+            const ToolResult r = run(verb, scaled_table(factor), name, extra);
+            EXPECT_EQ(r.code, 2) << verb << " " << unit << "\n" << r.output;
+            EXPECT_NE(r.output.find(dir_.p(name) + ":"), std::string::npos) << r.output;
+            EXPECT_NE(r.output.find(unit), std::string::npos) << r.output;
+            EXPECT_NE(r.output.find(fix), std::string::npos) << r.output;
+        }
+        EXPECT_FALSE(fs::exists(dir_.path() / "o/metrics.json")) << unit;
+    }
+}
+
+// A rover slipping hard travels much less than commanded, but not a
+// hundredth: its log, a few VO glitches in it, and a rover stuck in place
+// are all compared.
+TEST_F(CompareCli, StrongSlipOutliersAndAStuckRoverAreNotTakenForAnotherUnit) {
+    const TelemetryTable csv = crater_wall_table();
+    const double x0 = csv.at(0, "x"), y0 = csv.at(0, "y");
+    for (double kept : {0.5, 0.25, 0.1}) {  // 50, 75 and 90 % slip: the path shrunk towards the start
+        TelemetryTable slip = csv;
+        for (size_t r = 0; r < slip.rows.size(); ++r) {
+            slip.set(r, "x", x0 + kept * (csv.at(r, "x") - x0));
+            slip.set(r, "y", y0 + kept * (csv.at(r, "y") - y0));
+        }
+        const ToolResult r = run("compare", slip, "slip.csv", "--no-history --quiet --out " + dir_.p("o"));
+        EXPECT_NE(r.code, 2) << kept << "\n" << r.output;
+        EXPECT_TRUE(fs::exists(dir_.path() / "o/metrics.json"));
+        fs::remove_all(dir_.path() / "o");
+    }
+    TelemetryTable glitches = csv;
+    for (size_t r : {40u, 120u, 200u}) glitches.set(r, "x", csv.at(r, "x") + 6.0);
+    ToolResult r = run("compare", glitches, "glitches.csv", "--no-history --quiet --out " + dir_.p("o"));
+    EXPECT_NE(r.code, 2) << r.output;
+    EXPECT_GE(count_of(r.output, "visual-odometry outlier"), 3u) << r.output;
+    // Stuck: the start pose with centimetre noise (deterministic), every row.
+    TelemetryTable stuck = csv;
+    for (size_t r2 = 0; r2 < stuck.rows.size(); ++r2) {
+        stuck.set(r2, "x", x0 + 0.01 * std::sin(1.7 * double(r2)));
+        stuck.set(r2, "y", y0 + 0.01 * std::cos(2.3 * double(r2)));
+    }
+    r = run("compare", stuck, "stuck.csv", "--no-history --quiet --out " + dir_.p("o2"));
+    EXPECT_NE(r.code, 2) << r.output;
+    EXPECT_EQ(r.output.find("kilometres"), std::string::npos) << r.output;
+}
+
+// A log that starts in a later command (so not checked against the start)
+// with every pose a kilometre away is refused: it is not on this terrain.
+TEST_F(CompareCli, PosesFarOffTheTerrainAreRefused) {
+    TelemetryTable csv = crater_wall_table();
+    TelemetryTable off;
+    off.header = csv.header;
+    for (size_t r = 0; r < csv.rows.size(); ++r)
+        if (csv.at(r, "command") >= 1) off.rows.push_back(csv.rows[r]);
+    for (size_t r = 0; r < off.rows.size(); ++r) off.set(r, "x", off.at(r, "x") + 1000.0);
+    const ToolResult r = run("compare", off, "off.csv", "--no-history --quiet --out " + dir_.p("o"));
+    EXPECT_EQ(r.code, 2) << r.output;
+    EXPECT_NE(r.output.find("off.csv:2:"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("far off the terrain"), std::string::npos) << r.output;
+    EXPECT_FALSE(fs::exists(dir_.path() / "o/metrics.json"));
+}
+
 // ---- 4. An absurd coordinate is refused where it is, and printed short -----
 
 TEST_F(CompareCli, AnAbsurdCoordinateIsRefusedAtItsLineAndColumn) {
