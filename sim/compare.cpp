@@ -147,6 +147,18 @@ Comparison compare(const Rehearsal& model, int commands, const std::vector<Measu
     // neighbours lie on one side, and an error that grows steadily (another
     // drive's log, a missing effect) put the first row far from their median.
     const int n = int(c.rows.size());
+    // Where each row is along the drive: the model's motion from row to row
+    // (metres driven, and kTurnM per radian turned in place), so that the
+    // outlier and jump tests see a gap in the log (rows missing) as the
+    // distance it is, not as one row's step.
+    constexpr double kTurnM = 0.5;
+    std::vector<double> along_s(size_t(n), 0.0);
+    for (int i = 1; i < n; ++i) {
+        const ModelPoint& a = c.rows[size_t(i - 1)].model;
+        const ModelPoint& b = c.rows[size_t(i)].model;
+        along_s[size_t(i)] = along_s[size_t(i - 1)] + (b.p_m - a.p_m).head<2>().norm() +
+                             kTurnM * std::abs(wrap_angle_rad(b.yaw_rad - a.yaw_rad));
+    }
     if (n >= 5) {
         std::vector<double> dev_p(size_t(n), 0.0), dev_h(size_t(n), 0.0);
         std::vector<double> ex, ey, eh, t, slopes;
@@ -154,7 +166,8 @@ Comparison compare(const Rehearsal& model, int commands, const std::vector<Measu
         auto trend_at_row = [&](const std::vector<double>& v) {
             slopes.clear();
             for (size_t a = 0; a < v.size(); ++a)
-                for (size_t b = a + 1; b < v.size(); ++b) slopes.push_back((v[b] - v[a]) / (t[b] - t[a]));
+                for (size_t b = a + 1; b < v.size(); ++b)
+                    if (std::abs(t[b] - t[a]) > 1e-12) slopes.push_back((v[b] - v[a]) / (t[b] - t[a]));
             const double k = median(slopes);
             std::vector<double> at(v.size());
             for (size_t a = 0; a < v.size(); ++a) at[a] = v[a] - k * t[a];
@@ -172,7 +185,7 @@ Comparison compare(const Rehearsal& model, int commands, const std::vector<Measu
                 ex.push_back(ek.x() - e.x());  // relative to the row: far from the site's origin, no cancellation
                 ey.push_back(ek.y() - e.y());
                 eh.push_back(wrap_angle_rad(c.rows[size_t(k)].heading_rad - c.rows[size_t(i)].heading_rad));
-                t.push_back(double(k - i));
+                t.push_back(along_s[size_t(k)] - along_s[size_t(i)]);
             }
             dev_p[size_t(i)] = std::hypot(trend_at_row(ex), trend_at_row(ey));
             dev_h[size_t(i)] = std::abs(trend_at_row(eh));
@@ -259,12 +272,66 @@ Comparison compare(const Rehearsal& model, int commands, const std::vector<Measu
             for (size_t k = a; k < b; ++k) s2 = std::max(s2, (err(k) - mid).norm());
             return s2;
         };
+        // A gap in the log (rows missing: the step from the row before is
+        // many times the usual spacing) carries the error's growth over the
+        // distance missed, and its rate may change there (a turn in the gap
+        // turns the error's growth too). There the step is what no such
+        // growth explains: each side's error is a line over its last
+        // kGapSideM of rows (at least the window's), and the jump is their
+        // smallest difference anywhere in the gap, beyond what the change of
+        // rate between the sides could bend.
+        constexpr double kGapSideM = 2.0;
+        auto s_of = [&](size_t k) { return along_s[in[k]]; };
+        std::vector<double> spacing;
+        for (size_t k = 1; k < in.size(); ++k) spacing.push_back(s_of(k) - s_of(k - 1));
+        const double usual = median(spacing);
+        struct Line {
+            Vec2 at0{0, 0}, slope{0, 0};  // the error at s = s0, and per metre
+        };
+        auto line_of = [&](size_t a, size_t b, double s0) {  // least squares of err over [a, b) against s - s0
+            double ms = 0;
+            Vec2 me(0, 0);
+            for (size_t k = a; k < b; ++k) {
+                ms += s_of(k) - s0;
+                me += err(k);
+            }
+            ms /= double(b - a);
+            me /= double(b - a);
+            double ss = 0;
+            Vec2 se(0, 0);
+            for (size_t k = a; k < b; ++k) {
+                ss += (s_of(k) - s0 - ms) * (s_of(k) - s0 - ms);
+                se += (s_of(k) - s0 - ms) * (err(k) - me);
+            }
+            Line l;
+            if (ss > 1e-12) l.slope = se / ss;
+            l.at0 = me - l.slope * ms;
+            return l;
+        };
         for (size_t i = w; i + w <= in.size(); ++i) {
             const Vec2 before = median_of(i - w, i), after = median_of(i, i + w);
-            const Vec2 jump = after - before;
+            Vec2 jump = after - before;
+            double allow_m = 0.0;
+            const double gap_m = s_of(i) - s_of(i - 1);
+            const bool gap = gap_m > 3.0 * usual && gap_m > 0.3;
+            if (gap) {
+                size_t a = i - w, b = i + w;
+                while (a > 0 && s_of(a - 1) >= s_of(i - 1) - kGapSideM && s_of(a) - s_of(a - 1) <= 3.0 * usual) --a;
+                while (b < in.size() && s_of(b) <= s_of(i) + kGapSideM && s_of(b) - s_of(b - 1) <= 3.0 * usual) ++b;
+                // The difference after - before is d0 + u t, t in [0, gap_m] from the gap's start.
+                const double s0 = s_of(i - 1);
+                const Line lb = line_of(a, i, s0), la = line_of(i, b, s0);
+                const Vec2 d0 = la.at0 - lb.at0, u = la.slope - lb.slope;
+                const double t = u.squaredNorm() > 1e-18 ? std::clamp(-d0.dot(u) / u.squaredNorm(), 0.0, gap_m) : 0.0;
+                jump = d0 + t * u;
+                // Rates that differ by u may bend the error by up to u times
+                // half the gap, wherever in it the change came: allowed too.
+                allow_m = 0.5 * u.norm() * gap_m;
+            }
             const double size = jump.norm();
-            if (!(size > floor_m)) continue;
-            if ((err(i) - err(i - 1)).dot(jump) < 0.7 * size * size) continue;  // spread over rows: growth
+            if (!(size > floor_m + allow_m)) continue;
+            // Spread over rows: growth (across a gap, allowed for above).
+            if (!gap && (err(i) - err(i - 1)).dot(jump) < 0.7 * size * size) continue;
             if (spread(i - w, i, before) > 0.3 * size || spread(i, i + w, after) > 0.3 * size) continue;
             c.jumps.push_back({in[i], jump, before.norm(), after.norm()});
             i += w - 1;

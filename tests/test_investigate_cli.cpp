@@ -680,6 +680,30 @@ TEST_F(CompareCli, AnAbsurdCoordinateIsRefusedAtItsLineAndColumn) {
     EXPECT_EQ(ok.output.find("0000000"), std::string::npos) << "a number printed in full:\n" << ok.output;
 }
 
+// ---- 6. Rows missing mid-drive are a gap, not an outlier or a jump ---------
+
+TEST_F(CompareCli, AGapInTheLogIsNeitherAnOutlierNorAJump) {
+    TelemetryTable csv = crater_wall_table();
+    TelemetryTable gap;
+    gap.header = csv.header;
+    for (size_t r = 0; r < csv.rows.size(); ++r)
+        if (r < 100 || r >= 180) gap.rows.push_back(csv.rows[r]);
+    const ToolResult r = run("compare", gap, "gap.csv", "--no-history --quiet --out " + dir_.p("o"));
+    ASSERT_EQ(r.code, 0) << r.output;
+    EXPECT_EQ(r.output.find("outlier"), std::string::npos) << r.output;
+    EXPECT_EQ(r.output.find("jump"), std::string::npos) << r.output;
+    const Json m = read_json(dir_.path() / "o/metrics.json");
+    EXPECT_TRUE(m["outliers"].empty()) << m["outliers"].dump();
+    EXPECT_TRUE(m["jumps"].empty()) << m["jumps"].dump();
+    // A re-localisation in the same gap larger than the error's growth over
+    // it could be still is one: every row after it a metre off to the east.
+    TelemetryTable jumped = gap;
+    for (size_t k = 100; k < jumped.rows.size(); ++k) jumped.set(k, "x", jumped.at(k, "x") + 1.0);
+    const ToolResult j = run("compare", jumped, "jumped.csv", "--no-history --quiet --out " + dir_.p("o2"));
+    EXPECT_NE(j.output.find("jumped.csv:" + std::to_string(102) + ": the measured poses jump"), std::string::npos)
+        << j.output;
+}
+
 // ---- 5 and 3: a drive over sand, made with make_truth ---------------------
 
 class SandDrive : public ::testing::Test {
