@@ -260,6 +260,12 @@ Json error_stats_json(const ErrorStats& s) {
     j["rms_heading_deg"] = rad_to_deg(s.heading_rad.rms);
     j["final_heading_deg"] = rad_to_deg(s.heading_rad.final);
     j["max_heading_deg"] = rad_to_deg(s.heading_rad.max);
+    for (const auto& [name, c] : {std::pair<const char*, const ChannelStats*>{"roll", &s.roll_rad},
+                                  {"pitch", &s.pitch_rad}}) {
+        j[std::string("rms_") + name + "_deg"] = rad_to_deg(c->rms);
+        j[std::string("final_") + name + "_deg"] = rad_to_deg(c->final);
+        j[std::string("max_") + name + "_deg"] = rad_to_deg(c->max);
+    }
     for (const auto& [name, c] : {std::pair<const char*, const ChannelStats*>{"along", &s.along_m},
                                   {"cross", &s.cross_m}, {"height", &s.height_m}}) {
         j[std::string("rms_") + name + "_m"] = c->rms;
@@ -728,6 +734,8 @@ void record_history(const std::string& history_path, const std::string& verb, co
 }
 
 void print_jumps(const Comparison& c, const std::string& telemetry) {
+    for (const std::string& w : start_attitude_problems(c))
+        std::fprintf(stderr, "warning: %s:%d: %s\n", telemetry.c_str(), c.rows.front().measured.line, w.c_str());
     if (!c.clustered.empty()) {
         // Runs of lines, "401-403, 405-407".
         std::string lines;

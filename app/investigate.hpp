@@ -121,7 +121,8 @@ void record_history(const std::string& history_path, const std::string& verb, co
 std::vector<MeasuredPose> measured_poses(const struct Telemetry& t);
 
 // Warns of each step in the error that stays (Comparison::jumps), at its
-// line of `telemetry`.
+// line of `telemetry`, and of a first row whose roll or pitch disagrees with
+// the settled start (start_attitude_problems).
 void print_jumps(const Comparison& c, const std::string& telemetry);
 
 }  // namespace traverse

@@ -56,6 +56,8 @@ std::string report_md(const CompareArgs& a, const World& w, const Comparison& c,
     row("cross-track", c.overall.cross_m, false);
     row("height", c.overall.height_m, false);
     row("heading", c.overall.heading_rad, true);
+    row("roll", c.overall.roll_rad, true);
+    row("pitch", c.overall.pitch_rad, true);
     o << "\n![map: measured (magenta) and modelled paths, error whiskers coloured by size](map.png)\n\n";
     o << "## Per command\n\n| # | command | rows | RMS position | final position | RMS heading |\n|---|---|---|---|---|---|\n";
     for (size_t k = 0; k < c.per_command.size(); ++k) {

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cassert>
 #include <cmath>
+#include <cstdio>
 
 namespace traverse {
 
@@ -89,7 +90,7 @@ std::optional<ModelPoint> model_at(const Rehearsal& r, int command, double progr
 
 ErrorStats error_stats(const std::vector<AlignedRow>& rows) {
     ErrorStats s;
-    double sp = 0, sa = 0, sc = 0, sh = 0, sy = 0;
+    double sp = 0, sa = 0, sc = 0, sh = 0, sy = 0, sr = 0, sq = 0;
     for (const AlignedRow& r : rows) {
         if (r.outlier) continue;
         ++s.samples;
@@ -98,6 +99,8 @@ ErrorStats error_stats(const std::vector<AlignedRow>& rows) {
         add(s.cross_m, r.cross_m, sc);
         add(s.height_m, r.height_m, sh);
         add(s.heading_rad, r.heading_rad, sy);
+        add(s.roll_rad, r.roll_rad, sr);
+        add(s.pitch_rad, r.pitch_rad, sq);
     }
     if (s.samples > 0) {
         const double n = s.samples;
@@ -106,6 +109,8 @@ ErrorStats error_stats(const std::vector<AlignedRow>& rows) {
         s.cross_m.rms = std::sqrt(sc / n);
         s.height_m.rms = std::sqrt(sh / n);
         s.heading_rad.rms = std::sqrt(sy / n);
+        s.roll_rad.rms = std::sqrt(sr / n);
+        s.pitch_rad.rms = std::sqrt(sq / n);
     }
     return s;
 }
@@ -123,7 +128,38 @@ AlignedRow align(const ModelPoint& mp, const MeasuredPose& m) {
     a.height_m = d.z();
     a.heading_rad = wrap_angle_rad(m.yaw_rad - mp.yaw_rad);
     a.position_m = std::hypot(a.along_m, a.cross_m);
+    a.roll_rad = wrap_angle_rad(m.roll_rad - mp.roll_rad);
+    a.pitch_rad = wrap_angle_rad(m.pitch_rad - mp.pitch_rad);
     return a;
+}
+
+std::vector<std::string> start_attitude_problems(const Comparison& c) {
+    std::vector<std::string> out;
+    if (c.rows.empty()) return out;
+    const AlignedRow& r = c.rows.front();
+    if (r.command != 0 || r.progress > 0.01) return out;  // the rover has moved: its attitude has changed
+    auto check = [&](const char* column, double measured_rad, double settled_rad) {
+        const double m = rad_to_deg(measured_rad), s = rad_to_deg(settled_rad);  // as the file wrote them
+        const double tol = std::max(1.0, 0.2 * std::abs(s));
+        if (std::abs(s) < 3.0 || std::abs(m - s) <= tol) return;  // level, or they agree
+        char b[400];
+        if (std::abs(m + s) <= tol)
+            std::snprintf(b, sizeof b,
+                          "the first row's %s is %.3g but the rover settled at the start has %.3g: the other sign "
+                          "(formats.md: pitch nose-up positive, roll right side down positive); negate the column",
+                          column, m, s);
+        else if (std::abs(m - deg_to_rad(s)) <= 0.2 * std::abs(deg_to_rad(s)))
+            std::snprintf(b, sizeof b,
+                          "the first row's %s is %.3g but the rover settled at the start has %.3g degrees (%.3g "
+                          "radians): the column looks like radians; %s is degrees (multiply by 57.2958)",
+                          column, m, s, deg_to_rad(s), column);
+        else
+            return;
+        out.push_back(b);
+    };
+    check("roll_deg", r.measured.roll_rad, r.model.roll_rad);
+    check("pitch_deg", r.measured.pitch_rad, r.model.pitch_rad);
+    return out;
 }
 
 Comparison compare(const Rehearsal& model, int commands, const std::vector<MeasuredPose>& measured,

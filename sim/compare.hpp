@@ -53,6 +53,7 @@ struct AlignedRow {
     MeasuredPose measured;
     double along_m = 0.0, cross_m = 0.0, height_m = 0.0, heading_rad = 0.0;
     double position_m = 0.0;         // hypot(along, cross)
+    double roll_rad = 0.0, pitch_rad = 0.0;  // measured minus model attitude (the ground decides them)
     bool outlier = false;            // a visual-odometry outlier: kept out of the statistics
     double departure_m = 0.0;        // how far its error departs from its neighbours' trend (outliers' reason)
     double departure_rad = 0.0;      // the same for the heading error
@@ -66,6 +67,7 @@ struct ChannelStats {
 struct ErrorStats {
     int samples = 0;  // rows counted (outliers excluded)
     ChannelStats position_m, along_m, cross_m, height_m, heading_rad;
+    ChannelStats roll_rad, pitch_rad;
 };
 
 // The noise of the measurements, estimated from the rows themselves (the
@@ -120,6 +122,12 @@ Comparison compare(const Rehearsal& model, int commands, const std::vector<Measu
 
 // The errors of one measured pose against the model's point (no outlier test).
 AlignedRow align(const ModelPoint& model, const MeasuredPose& measured);
+
+// The first row's roll or pitch against the settled start's, when the first
+// row is at the start of command 0 (the rover has not moved): a sign
+// flipped, or radians written as degrees, as the telemetry reader says of
+// the heading. Plain sentences naming the column; empty when they agree.
+std::vector<std::string> start_attitude_problems(const Comparison& c);
 
 // Statistics of a subset of aligned rows (outliers are skipped).
 ErrorStats error_stats(const std::vector<AlignedRow>& rows);

@@ -704,6 +704,41 @@ TEST_F(CompareCli, AGapInTheLogIsNeitherAnOutlierNorAJump) {
         << j.output;
 }
 
+// ---- 7. Roll and pitch are compared, and a flipped or radian column said ---
+
+TEST_F(CompareCli, RollAndPitchErrorsAreReportedAndABadColumnAtTheStartIsWarned) {
+    const TelemetryTable csv = crater_wall_table();
+    ToolResult r = run("compare", csv, "t.csv", "--no-history --quiet --out " + dir_.p("o"));
+    ASSERT_EQ(r.code, 0) << r.output;
+    EXPECT_EQ(r.output.find("roll_deg"), std::string::npos) << r.output;
+    EXPECT_EQ(r.output.find("pitch_deg"), std::string::npos) << r.output;
+    const Json good = read_json(dir_.path() / "o/metrics.json");
+    ASSERT_TRUE(good["rms_roll_deg"].is_number() && good["rms_pitch_deg"].is_number()) << good.dump();
+    ASSERT_TRUE(good["commands"][0]["rms_roll_deg"].is_number());
+    const std::string report = slurp(dir_.path() / "o/report.md");
+    EXPECT_NE(report.find("\n| roll | "), std::string::npos);
+    EXPECT_NE(report.find("\n| pitch | "), std::string::npos);
+    // On the 18-degree wall the rover starts rolled about 18 degrees: that
+    // roll with the other sign, and the pitch in radians, are said at line 2
+    // and show in the errors.
+    TelemetryTable bad = csv;
+    for (size_t k = 0; k < bad.rows.size(); ++k) {
+        bad.set(k, "roll_deg", -csv.at(k, "roll_deg"));
+        bad.set(k, "pitch_deg", csv.at(k, "pitch_deg") * M_PI / 180.0);
+    }
+    ASSERT_GT(std::abs(csv.at(0, "roll_deg")), 10.0);
+    ASSERT_GT(std::abs(csv.at(0, "pitch_deg")), 3.0);
+    r = run("compare", bad, "bad.csv", "--no-history --quiet --out " + dir_.p("o2"));
+    EXPECT_NE(r.output.find("bad.csv:2: the first row's roll_deg"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("the other sign"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("bad.csv:2: the first row's pitch_deg"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("looks like radians"), std::string::npos) << r.output;
+    const Json m = read_json(dir_.path() / "o2/metrics.json");
+    // Flipped, the roll error is about twice the roll: far above the true log's.
+    EXPECT_GT(m["rms_roll_deg"].get<double>(), 10.0 * good["rms_roll_deg"].get<double>() + 10.0);
+    EXPECT_GT(m["rms_pitch_deg"].get<double>(), good["rms_pitch_deg"].get<double>() + 2.0);
+}
+
 // ---- 5 and 3: a drive over sand, made with make_truth ---------------------
 
 class SandDrive : public ::testing::Test {
