@@ -126,6 +126,9 @@ std::optional<Drives> load_drives(const DriveArgs& a) {
         TelemetryExpectations ex;
         ex.commands = int(w->sequence.commands.size());
         ex.start = w->scenario.start;
+        for (const Command& c : w->sequence.commands)
+            ex.arc_length_m.push_back(c.kind == Command::Kind::Arc ? std::abs(c.length_m) : 0.0);
+        ex.terrain_xy_m = std::pair<Vec2, Vec2>(w->terrain->min_m().head<2>(), w->terrain->max_m().head<2>());
         Loaded<Telemetry> t = load_telemetry(p.telemetry, p.telemetry_frame, ex);
         print_diagnostics(t.warnings, "warning");
         if (!t.ok()) {
@@ -189,6 +192,15 @@ std::optional<ModelChoice> choose_model(const std::string& model_path, bool no_s
     for (const FitDrive& dr : d.drives)
         for (const Zone& z : dr.terrain->materials.zones)
             if (std::find(materials.begin(), materials.end(), z.name) == materials.end()) materials.push_back(z.name);
+    // A material_slip loss for a material no drive's map has does nothing
+    // (a fit then finds it "not identifiable"): warned as rehearse warns it,
+    // against the materials of all the drives (a campaign's maps together).
+    if (!mc.path.empty()) {
+        MaterialMap all;
+        for (const FitDrive& dr : d.drives)
+            all.zones.insert(all.zones.end(), dr.terrain->materials.zones.begin(), dr.terrain->materials.zones.end());
+        print_diagnostics(check_model_materials(mc.file.spec, all, mc.path), "warning");
+    }
     for (const std::string& a : add) {
         std::vector<std::string> taken;
         for (size_t i = 0; i < mc.spec.effects.size(); ++i) taken.push_back(effect_label(mc.spec, i));
@@ -248,6 +260,12 @@ Json error_stats_json(const ErrorStats& s) {
     j["rms_heading_deg"] = rad_to_deg(s.heading_rad.rms);
     j["final_heading_deg"] = rad_to_deg(s.heading_rad.final);
     j["max_heading_deg"] = rad_to_deg(s.heading_rad.max);
+    for (const auto& [name, c] : {std::pair<const char*, const ChannelStats*>{"roll", &s.roll_rad},
+                                  {"pitch", &s.pitch_rad}}) {
+        j[std::string("rms_") + name + "_deg"] = rad_to_deg(c->rms);
+        j[std::string("final_") + name + "_deg"] = rad_to_deg(c->final);
+        j[std::string("max_") + name + "_deg"] = rad_to_deg(c->max);
+    }
     for (const auto& [name, c] : {std::pair<const char*, const ChannelStats*>{"along", &s.along_m},
                                   {"cross", &s.cross_m}, {"height", &s.height_m}}) {
         j[std::string("rms_") + name + "_m"] = c->rms;
@@ -267,6 +285,12 @@ Json metrics_json(const Comparison& c, const World& w, const Rehearsal& r, const
     Json cmds = Json::array();
     for (size_t k = 0; k < c.per_command.size(); ++k) {
         Json e = error_stats_json(c.per_command[k]);
+        // A command without a compared row (the log ends before it or skips
+        // it, or the model stopped before it) has no errors: null, not a
+        // perfect 0.
+        if (c.per_command[k].samples == 0)
+            for (auto& item : e.items())
+                if (item.key() != "samples") item.value() = nullptr;
         e["index"] = k;
         if (k < w.sequence.text.size()) e["text"] = w.sequence.text[k];
         cmds.push_back(e);
@@ -605,7 +629,8 @@ Json fitted_model_json(const FitResult& f, const FitOptions& o, const std::vecto
     fit["rms_position_m_after"] = f.after.overall.position_m.rms;
     fit["rms_heading_deg_before"] = rad_to_deg(f.before.overall.heading_rad.rms);
     fit["rms_heading_deg_after"] = rad_to_deg(f.after.overall.heading_rad.rms);
-    fit["samples"] = f.after.overall.samples;
+    fit["samples"] = f.after.overall.samples;  // the rows "after" is over (compare's, with this model)
+    fit["rows_fitted"] = f.rows_fitted;
     fit["noise"] = {{"position_m", o.noise.position_m}, {"heading_deg", rad_to_deg(o.noise.heading_rad)}};
     fit["converged"] = f.converged;
     fit["termination"] = f.termination;
@@ -709,6 +734,8 @@ void record_history(const std::string& history_path, const std::string& verb, co
 }
 
 void print_jumps(const Comparison& c, const std::string& telemetry) {
+    for (const std::string& w : start_attitude_problems(c))
+        std::fprintf(stderr, "warning: %s:%d: %s\n", telemetry.c_str(), c.rows.front().measured.line, w.c_str());
     if (!c.clustered.empty()) {
         // Runs of lines, "401-403, 405-407".
         std::string lines;
@@ -727,8 +754,8 @@ void print_jumps(const Comparison& c, const std::string& telemetry) {
     }
     for (const TelemetryJump& j : c.jumps)
         std::fprintf(stderr,
-                     "warning: %s:%d: the measured poses jump %.2f m here and stay (the error is %.2f m just before "
-                     "and %.2f m after): a visual-odometry re-localisation, or two logs joined? Every row after it "
+                     "warning: %s:%d: the measured poses jump %.3g m here and stay (the error is %.3g m just before "
+                     "and %.3g m after): a visual-odometry re-localisation, or two logs joined? Every row after it "
                      "carries the jump, and a fit bends the model towards it: cut the log here, or correct it\n",
                      telemetry.c_str(), c.rows[j.row].measured.line, j.jump_m.norm(), j.before_m, j.after_m);
 }

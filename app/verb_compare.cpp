@@ -56,13 +56,18 @@ std::string report_md(const CompareArgs& a, const World& w, const Comparison& c,
     row("cross-track", c.overall.cross_m, false);
     row("height", c.overall.height_m, false);
     row("heading", c.overall.heading_rad, true);
+    row("roll", c.overall.roll_rad, true);
+    row("pitch", c.overall.pitch_rad, true);
     o << "\n![map: measured (magenta) and modelled paths, error whiskers coloured by size](map.png)\n\n";
     o << "## Per command\n\n| # | command | rows | RMS position | final position | RMS heading |\n|---|---|---|---|---|---|\n";
     for (size_t k = 0; k < c.per_command.size(); ++k) {
         const ErrorStats& s = c.per_command[k];
-        o << "| " << k + 1 << " | `" << (k < w.sequence.text.size() ? w.sequence.text[k] : "") << "` | " << s.samples
-          << " | " << cm(s.position_m.rms) << " | " << cm(std::abs(s.position_m.final)) << " | "
-          << deg(s.heading_rad.rms) << " |\n";
+        o << "| " << k + 1 << " | `" << (k < w.sequence.text.size() ? w.sequence.text[k] : "") << "` | " << s.samples;
+        if (s.samples == 0)  // no row compared: no data, not a perfect match
+            o << " | - | - | - |\n";
+        else
+            o << " | " << cm(s.position_m.rms) << " | " << cm(std::abs(s.position_m.final)) << " | "
+              << deg(s.heading_rad.rms) << " |\n";
     }
     o << "\n![errors against the distance driven, command boundaries marked](errors.png)\n\n";
     o << "## Where the error grows\n\nGrowth rate of each error channel over ~1 m segments (the error a segment adds, "
@@ -124,8 +129,8 @@ int run_compare(const CompareArgs& a) {
     for (const AlignedRow& row : c.rows)
         if (row.outlier)
             std::fprintf(stderr,
-                         "warning: %s:%d: visual-odometry outlier (its error departs %.2f m and %.1f deg from "
-                         "the trend of its neighbours' errors; %.2f m from the model): left out of the statistics, "
+                         "warning: %s:%d: visual-odometry outlier (its error departs %.3g m and %.3g deg from "
+                         "the trend of its neighbours' errors; %.3g m from the model): left out of the statistics, "
                          "the map's framing and, by the robust loss, the fit\n",
                          a.drive.telemetry.c_str(), row.measured.line, row.departure_m, rad_to_deg(row.departure_rad),
                          row.position_m);

@@ -17,6 +17,8 @@
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <tuple>
+#include <vector>
 
 namespace {
 
@@ -428,3 +430,394 @@ TEST_F(InvestigateCli, ACampaignListingADriveTwiceIsWarned) {
               std::string::npos)
         << r.output;
 }
+
+// ---- Telemetry broken as real logs are --------------------------------------
+// compare / diagnose / fit against telemetry cut short or with a command
+// missing, in the wrong unit, with an absurd cell, with rows missing
+// mid-drive; a model naming a material the map does not have; and fit's
+// "after" scored as compare scores the model it wrote. The bundled
+// crater-wall investigation is the drive, edited here.
+
+namespace {
+
+namespace fs = std::filesystem;
+using Json = nlohmann::json;
+using traverse::testing_cli::kMakeTruth;
+using traverse::testing_cli::kTraverse;
+using traverse::testing_cli::read_json;
+using traverse::testing_cli::run_command;
+using traverse::testing_cli::ScratchDir;
+using traverse::testing_cli::slurp;
+
+const fs::path kCraterWallDir = fs::path(TRAVERSE_SOURCE_DIR) / "assets/data/investigations/crater-wall";
+
+// The crater-wall telemetry as rows of cells, to edit.
+struct TelemetryTable {
+    std::vector<std::string> header;
+    std::vector<std::vector<std::string>> rows;
+    int col(const std::string& name) const {
+        for (size_t i = 0; i < header.size(); ++i)
+            if (header[i] == name) return int(i);
+        ADD_FAILURE() << "no column " << name;
+        return 0;
+    }
+    double at(size_t r, const std::string& name) const { return std::stod(rows[r][size_t(col(name))]); }
+    void set(size_t r, const std::string& name, double v) {
+        std::ostringstream o;
+        o.precision(17);
+        o << v;
+        rows[r][size_t(col(name))] = o.str();
+    }
+    std::string text() const {
+        std::string s;
+        auto line = [&](const std::vector<std::string>& cells) {
+            for (size_t i = 0; i < cells.size(); ++i) s += (i ? "," : "") + cells[i];
+            s += "\n";
+        };
+        line(header);
+        for (const auto& r : rows) line(r);
+        return s;
+    }
+};
+
+std::vector<std::string> split_cells(const std::string& line) {
+    std::vector<std::string> out;
+    std::stringstream ss(line);
+    std::string cell;
+    while (std::getline(ss, cell, ',')) out.push_back(cell);
+    return out;
+}
+
+TelemetryTable crater_wall_table() {
+    TelemetryTable c;
+    std::ifstream f(kCraterWallDir / "telemetry.csv");
+    std::string line;
+    std::getline(f, line);
+    c.header = split_cells(line);
+    while (std::getline(f, line))
+        if (!line.empty()) c.rows.push_back(split_cells(line));
+    return c;
+}
+
+class CompareCli : public ::testing::Test {
+protected:
+    CompareCli() : dir_("traverse_compare_cli") {
+        for (const char* f : {"scenario.json", "drive.seq", "terrain.dem.json", "heights.png"})
+            fs::copy_file(kCraterWallDir / f, dir_.path() / f);
+    }
+    std::string scenario() const { return dir_.p("scenario.json"); }
+    // Writes the telemetry as NAME and runs `traverse VERB scenario --telemetry NAME EXTRA`.
+    ToolResult run(const std::string& verb, const TelemetryTable& csv, const std::string& name, const std::string& extra = "") {
+        dir_.write(name, csv.text());
+        return run_command(kTraverse + " " + verb + " " + scenario() + " --telemetry " + dir_.p(name) + " " + extra);
+    }
+    ScratchDir dir_;
+};
+
+size_t count_of(const std::string& s, const std::string& what) {
+    size_t n = 0;
+    for (size_t at = s.find(what); at != std::string::npos; at = s.find(what, at + 1)) ++n;
+    return n;
+}
+
+// The report's row of command k (1-based, as the report numbers them).
+std::string report_row_of(const std::string& report, int k) {
+    const std::string key = "\n| " + std::to_string(k) + " | `";
+    const size_t at = report.find(key);
+    if (at == std::string::npos) return "";
+    return report.substr(at + 1, report.find('\n', at + 1) - at - 1);
+}
+
+// ---- 1. Commands the log does not reach have no data, not a perfect match --
+
+TEST_F(CompareCli, CommandsTheLogEndsBeforeHaveNoDataAndAreNamed) {
+    TelemetryTable csv = crater_wall_table();
+    TelemetryTable cut = csv;
+    cut.rows.clear();
+    for (size_t r = 0; r < csv.rows.size(); ++r)
+        if (csv.at(r, "command") <= 2) cut.rows.push_back(csv.rows[r]);
+    const ToolResult r = run("compare", cut, "cut.csv", "--no-history --quiet --out " + dir_.p("out"));
+    ASSERT_EQ(r.code, 0) << r.output;
+    EXPECT_NE(r.output.find("the log ends in command 2"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("commands 3-5"), std::string::npos) << r.output;
+    const Json m = read_json(dir_.path() / "out/metrics.json");
+    ASSERT_EQ(m["commands"].size(), 6u);
+    for (int k = 0; k < 6; ++k) {
+        const Json& c = m["commands"][size_t(k)];
+        if (k <= 2) {
+            EXPECT_GT(c["samples"].get<int>(), 0);
+            EXPECT_TRUE(c["rms_position_m"].is_number()) << c.dump();
+        } else {
+            EXPECT_EQ(c["samples"].get<int>(), 0);
+            EXPECT_TRUE(c["rms_position_m"].is_null()) << c.dump();
+            EXPECT_TRUE(c["rms_heading_deg"].is_null()) << c.dump();
+            EXPECT_TRUE(c["final_position_m"].is_null()) << c.dump();
+        }
+    }
+    const std::string report = slurp(dir_.path() / "out/report.md");
+    for (int k = 4; k <= 6; ++k) {
+        const std::string row = report_row_of(report, k);
+        EXPECT_NE(row.find("| 0 | - | - | - |"), std::string::npos) << row;
+        EXPECT_EQ(row.find("0.0 cm"), std::string::npos) << row;
+    }
+    EXPECT_EQ(report_row_of(report, 1).find(" - "), std::string::npos) << report_row_of(report, 1);
+}
+
+TEST_F(CompareCli, ACommandTheLogSkipsHasNoDataAndIsNamed) {
+    TelemetryTable csv = crater_wall_table();
+    TelemetryTable skip = csv;
+    skip.rows.clear();
+    for (size_t r = 0; r < csv.rows.size(); ++r)
+        if (csv.at(r, "command") != 3) skip.rows.push_back(csv.rows[r]);
+    const ToolResult r = run("compare", skip, "skip.csv", "--no-history --quiet --out " + dir_.p("out"));
+    ASSERT_EQ(r.code, 0) << r.output;
+    EXPECT_NE(r.output.find("the log skips from command 2"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("to command 4: command 3 "), std::string::npos) << r.output;
+    const Json m = read_json(dir_.path() / "out/metrics.json");
+    EXPECT_EQ(m["commands"][3]["samples"].get<int>(), 0);
+    EXPECT_TRUE(m["commands"][3]["rms_position_m"].is_null());
+    EXPECT_TRUE(m["commands"][4]["rms_position_m"].is_number());
+    EXPECT_NE(report_row_of(slurp(dir_.path() / "out/report.md"), 4).find("| 0 | - | - | - |"), std::string::npos);
+}
+
+// ---- 2. Positions in another unit are refused before any work -------------
+
+// Every position scaled about the site's origin (a log written in another unit).
+TelemetryTable scaled_table(double factor) {
+    TelemetryTable c = crater_wall_table();
+    for (size_t r = 0; r < c.rows.size(); ++r)
+        for (const char* k : {"x", "y", "z"}) c.set(r, k, c.at(r, k) * factor);
+    return c;
+}
+
+TEST_F(CompareCli, PositionsInCentimetresOrMillimetresAreRefusedWithTheConversion) {
+    for (const auto& [factor, unit, fix] : {std::tuple{100.0, "centimetres", "divide x, y and z by 100"},
+                                           std::tuple{1000.0, "millimetres", "divide x, y and z by 1000"},
+                                           std::tuple{0.001, "kilometres", "multiply x, y and z by 1000"}}) {
+        const std::string name = std::string(unit) + ".csv";
+        for (const char* verb : {"compare", "diagnose", "fit"}) {
+            const std::string extra = std::string(verb) == "fit" ? "--no-slip --add downslope_slide --quiet"
+                                      : std::string(verb) == "compare" ? "--no-history --quiet --out " + dir_.p("o")
+                                                                       : "--quiet";
+            const ToolResult r = run(verb, scaled_table(factor), name, extra);
+            EXPECT_EQ(r.code, 2) << verb << " " << unit << "\n" << r.output;
+            EXPECT_NE(r.output.find(dir_.p(name) + ":"), std::string::npos) << r.output;
+            EXPECT_NE(r.output.find(unit), std::string::npos) << r.output;
+            EXPECT_NE(r.output.find(fix), std::string::npos) << r.output;
+        }
+        EXPECT_FALSE(fs::exists(dir_.path() / "o/metrics.json")) << unit;
+    }
+}
+
+// A rover slipping hard travels much less than commanded, but not a
+// hundredth: its log, a few VO glitches in it, and a rover stuck in place
+// are all compared.
+TEST_F(CompareCli, StrongSlipOutliersAndAStuckRoverAreNotTakenForAnotherUnit) {
+    const TelemetryTable csv = crater_wall_table();
+    const double x0 = csv.at(0, "x"), y0 = csv.at(0, "y");
+    for (double kept : {0.5, 0.25, 0.1}) {  // 50, 75 and 90 % slip: the path shrunk towards the start
+        TelemetryTable slip = csv;
+        for (size_t r = 0; r < slip.rows.size(); ++r) {
+            slip.set(r, "x", x0 + kept * (csv.at(r, "x") - x0));
+            slip.set(r, "y", y0 + kept * (csv.at(r, "y") - y0));
+        }
+        const ToolResult r = run("compare", slip, "slip.csv", "--no-history --quiet --out " + dir_.p("o"));
+        EXPECT_NE(r.code, 2) << kept << "\n" << r.output;
+        EXPECT_TRUE(fs::exists(dir_.path() / "o/metrics.json"));
+        fs::remove_all(dir_.path() / "o");
+    }
+    TelemetryTable glitches = csv;
+    for (size_t r : {40u, 120u, 200u}) glitches.set(r, "x", csv.at(r, "x") + 6.0);
+    ToolResult r = run("compare", glitches, "glitches.csv", "--no-history --quiet --out " + dir_.p("o"));
+    EXPECT_NE(r.code, 2) << r.output;
+    EXPECT_GE(count_of(r.output, "visual-odometry outlier"), 3u) << r.output;
+    // Stuck: the start pose with centimetre noise (deterministic), every row.
+    TelemetryTable stuck = csv;
+    for (size_t r2 = 0; r2 < stuck.rows.size(); ++r2) {
+        stuck.set(r2, "x", x0 + 0.01 * std::sin(1.7 * double(r2)));
+        stuck.set(r2, "y", y0 + 0.01 * std::cos(2.3 * double(r2)));
+    }
+    r = run("compare", stuck, "stuck.csv", "--no-history --quiet --out " + dir_.p("o2"));
+    EXPECT_NE(r.code, 2) << r.output;
+    EXPECT_EQ(r.output.find("kilometres"), std::string::npos) << r.output;
+}
+
+// A log that starts in a later command (so not checked against the start)
+// with every pose a kilometre away is refused: it is not on this terrain.
+TEST_F(CompareCli, PosesFarOffTheTerrainAreRefused) {
+    TelemetryTable csv = crater_wall_table();
+    TelemetryTable off;
+    off.header = csv.header;
+    for (size_t r = 0; r < csv.rows.size(); ++r)
+        if (csv.at(r, "command") >= 1) off.rows.push_back(csv.rows[r]);
+    for (size_t r = 0; r < off.rows.size(); ++r) off.set(r, "x", off.at(r, "x") + 1000.0);
+    const ToolResult r = run("compare", off, "off.csv", "--no-history --quiet --out " + dir_.p("o"));
+    EXPECT_EQ(r.code, 2) << r.output;
+    EXPECT_NE(r.output.find("off.csv:2:"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("far off the terrain"), std::string::npos) << r.output;
+    EXPECT_FALSE(fs::exists(dir_.path() / "o/metrics.json"));
+}
+
+// ---- 4. An absurd coordinate is refused where it is, and printed short -----
+
+TEST_F(CompareCli, AnAbsurdCoordinateIsRefusedAtItsLineAndColumn) {
+    TelemetryTable csv = crater_wall_table();
+    csv.rows[50][size_t(csv.col("x"))] = "1e300";
+    const ToolResult r = run("compare", csv, "huge.csv", "--no-history --quiet --out " + dir_.p("o"));
+    EXPECT_EQ(r.code, 2) << r.output;
+    // Row 50 is line 52 (the header is line 1); x is column 4.
+    EXPECT_NE(r.output.find("huge.csv:52:4: "), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("1e+300"), std::string::npos) << r.output;
+    EXPECT_EQ(r.output.find("0000000000"), std::string::npos) << "a number printed in full:\n" << r.output;
+    EXPECT_EQ(r.output.find("outlier"), std::string::npos) << r.output;
+    // Within the bound it is read, as a VO outlier, and said in few digits.
+    TelemetryTable far = crater_wall_table();
+    far.rows[50][size_t(far.col("x"))] = "5e6";
+    const ToolResult ok = run("compare", far, "far.csv", "--no-history --quiet --out " + dir_.p("o2"));
+    EXPECT_NE(ok.code, 2) << ok.output;
+    EXPECT_NE(ok.output.find("far.csv:52: visual-odometry outlier (its error departs 5e+06 m"), std::string::npos)
+        << ok.output;
+    EXPECT_EQ(ok.output.find("0000000"), std::string::npos) << "a number printed in full:\n" << ok.output;
+}
+
+// ---- 6. Rows missing mid-drive are a gap, not an outlier or a jump ---------
+
+TEST_F(CompareCli, AGapInTheLogIsNeitherAnOutlierNorAJump) {
+    TelemetryTable csv = crater_wall_table();
+    TelemetryTable gap;
+    gap.header = csv.header;
+    for (size_t r = 0; r < csv.rows.size(); ++r)
+        if (r < 100 || r >= 180) gap.rows.push_back(csv.rows[r]);
+    const ToolResult r = run("compare", gap, "gap.csv", "--no-history --quiet --out " + dir_.p("o"));
+    ASSERT_EQ(r.code, 0) << r.output;
+    EXPECT_EQ(r.output.find("outlier"), std::string::npos) << r.output;
+    EXPECT_EQ(r.output.find("jump"), std::string::npos) << r.output;
+    const Json m = read_json(dir_.path() / "o/metrics.json");
+    EXPECT_TRUE(m["outliers"].empty()) << m["outliers"].dump();
+    EXPECT_TRUE(m["jumps"].empty()) << m["jumps"].dump();
+    // A re-localisation in the same gap larger than the error's growth over
+    // it could be still is one: every row after it a metre off to the east.
+    TelemetryTable jumped = gap;
+    for (size_t k = 100; k < jumped.rows.size(); ++k) jumped.set(k, "x", jumped.at(k, "x") + 1.0);
+    const ToolResult j = run("compare", jumped, "jumped.csv", "--no-history --quiet --out " + dir_.p("o2"));
+    EXPECT_NE(j.output.find("jumped.csv:" + std::to_string(102) + ": the measured poses jump"), std::string::npos)
+        << j.output;
+}
+
+// ---- 7. Roll and pitch are compared, and a flipped or radian column said ---
+
+TEST_F(CompareCli, RollAndPitchErrorsAreReportedAndABadColumnAtTheStartIsWarned) {
+    const TelemetryTable csv = crater_wall_table();
+    ToolResult r = run("compare", csv, "t.csv", "--no-history --quiet --out " + dir_.p("o"));
+    ASSERT_EQ(r.code, 0) << r.output;
+    EXPECT_EQ(r.output.find("roll_deg"), std::string::npos) << r.output;
+    EXPECT_EQ(r.output.find("pitch_deg"), std::string::npos) << r.output;
+    const Json good = read_json(dir_.path() / "o/metrics.json");
+    ASSERT_TRUE(good["rms_roll_deg"].is_number() && good["rms_pitch_deg"].is_number()) << good.dump();
+    ASSERT_TRUE(good["commands"][0]["rms_roll_deg"].is_number());
+    const std::string report = slurp(dir_.path() / "o/report.md");
+    EXPECT_NE(report.find("\n| roll | "), std::string::npos);
+    EXPECT_NE(report.find("\n| pitch | "), std::string::npos);
+    // On the 18-degree wall the rover starts rolled about 18 degrees: that
+    // roll with the other sign, and the pitch in radians, are said at line 2
+    // and show in the errors.
+    TelemetryTable bad = csv;
+    for (size_t k = 0; k < bad.rows.size(); ++k) {
+        bad.set(k, "roll_deg", -csv.at(k, "roll_deg"));
+        bad.set(k, "pitch_deg", csv.at(k, "pitch_deg") * M_PI / 180.0);
+    }
+    ASSERT_GT(std::abs(csv.at(0, "roll_deg")), 10.0);
+    ASSERT_GT(std::abs(csv.at(0, "pitch_deg")), 3.0);
+    r = run("compare", bad, "bad.csv", "--no-history --quiet --out " + dir_.p("o2"));
+    EXPECT_NE(r.output.find("bad.csv:2: the first row's roll_deg"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("the other sign"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("bad.csv:2: the first row's pitch_deg"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("looks like radians"), std::string::npos) << r.output;
+    const Json m = read_json(dir_.path() / "o2/metrics.json");
+    // Flipped, the roll error is about twice the roll: far above the true log's.
+    EXPECT_GT(m["rms_roll_deg"].get<double>(), 10.0 * good["rms_roll_deg"].get<double>() + 10.0);
+    EXPECT_GT(m["rms_pitch_deg"].get<double>(), good["rms_pitch_deg"].get<double>() + 2.0);
+}
+
+// ---- 5 and 3: a drive over sand, made with make_truth ---------------------
+
+class SandDrive : public ::testing::Test {
+protected:
+    SandDrive() : dir_("traverse_sand_drive") {
+        const Json c = {{"terrain", {{"kind", "plains"}, {"slope_deg", 5}}},
+                        {"start", {{"x", 0}, {"y", 0}, {"yaw_deg", 0}}},
+                        {"sequence", {"ARC length=10", "ARC length=8 radius=10", "TURN by=-90", "ARC length=10"}},
+                        {"materials", {{{"material", "sand"}, {"polygon", {{3, -5}, {8, -5}, {8, 20}, {3, 20}}}}}},
+                        {"effects", {{{"effect", "material_slip"}, {"params", {{"sand", 0.25}}}},
+                                     {{"effect", "odometry_scale"}, {"params", {{"scale", 0.97}}}}}},
+                        {"noise", {{"position_m", 0.01}, {"heading_deg", 0.1}, {"seed", 11}}}};
+        dir_.write("case.json", c.dump(2));
+        const ToolResult r = run_command(kMakeTruth + " " + dir_.p("case.json") + " --out " + dir_.p("d") + " --quiet");
+        EXPECT_EQ(r.code, 0) << r.output;
+    }
+    std::string drive() const { return dir_.p("d/scenario.json") + " --telemetry " + dir_.p("d/telemetry.csv"); }
+    ScratchDir dir_;
+};
+
+// A model whose material is "Sand" where the map says "sand": every verb of
+// the investigation says that loss does nothing, as rehearse does.
+TEST_F(SandDrive, AMaterialTheMapDoesNotHaveIsWarnedByEveryVerb) {
+    dir_.write("Sand.json", R"({"effects":[{"effect":"material_slip","params":{"Sand":0.25}}]})");
+    const std::string model = " --model " + dir_.p("Sand.json");
+    const std::string warning = "no polygon of the materials map has material 'Sand'";
+    for (const std::string& cmd :
+         {"rehearse " + dir_.p("d/scenario.json") + model + " --out " + dir_.p("reh"),
+          "compare " + drive() + model + " --no-history --quiet --out " + dir_.p("c"),
+          "diagnose " + drive() + model + " --quiet",
+          "fit " + drive() + model + " --quiet --no-history"}) {
+        const ToolResult r = run_command(kTraverse + " " + cmd);
+        EXPECT_NE(r.output.find(warning), std::string::npos) << cmd << "\n" << r.output;
+        EXPECT_EQ(count_of(r.output, warning), 1u) << cmd << "\n" << r.output;
+    }
+    // The right name: no warning.
+    dir_.write("sand.json", R"({"effects":[{"effect":"material_slip","params":{"sand":0.25}}]})");
+    const ToolResult ok = run_command(kTraverse + " compare " + drive() + " --model " + dir_.p("sand.json") +
+                                  " --no-history --quiet --out " + dir_.p("c2"));
+    EXPECT_EQ(ok.output.find("no polygon"), std::string::npos) << ok.output;
+}
+
+// The no-slip model runs off the terrain before the log ends; the fitted
+// one goes further. fit's "after" (printed, in the model file and in the
+// history) is what compare finds with the model it wrote: the same rows,
+// the same errors.
+TEST_F(SandDrive, FitsAfterIsWhatCompareFindsWithTheWrittenModel) {
+    ToolResult r = run_command(kTraverse + " fit " + drive() + " --no-slip --add material_slip --out " + dir_.p("m1.json") +
+                           " --history " + dir_.p("h.jsonl"));
+    ASSERT_EQ(r.code, 0) << r.output;
+    const std::string fit_out = r.output;
+    ASSERT_NE(r.output.find("beyond where the starting model stops"), std::string::npos)
+        << "the test needs rows the starting model does not reach:\n" << r.output;
+    const Json fit = read_json(dir_.path() / "m1.json")["fit"];
+    r = run_command(kTraverse + " compare " + drive() + " --model " + dir_.p("m1.json") +
+                    " --no-history --quiet --out " + dir_.p("c"));
+    ASSERT_EQ(r.code, 0) << "the fitted model reaches every row:\n" << r.output;
+    const Json m = read_json(dir_.path() / "c/metrics.json");
+    EXPECT_EQ(fit["samples"].get<int>(), m["samples"].get<int>());
+    EXPECT_NEAR(fit["rms_position_m_after"].get<double>(), m["rms_position_m"].get<double>(),
+                1e-9 * m["rms_position_m"].get<double>());
+    EXPECT_NEAR(fit["rms_heading_deg_after"].get<double>(), m["rms_heading_deg"].get<double>(),
+                1e-9 * m["rms_heading_deg"].get<double>());
+    // The history's fit entry: the same numbers.
+    std::ifstream h(dir_.p("h.jsonl"));
+    std::string line, last;
+    while (std::getline(h, line))
+        if (!line.empty()) last = line;
+    const Json e = Json::parse(last);
+    ASSERT_EQ(e["verb"], "fit");
+    EXPECT_EQ(e["metrics"]["samples"].get<int>(), m["samples"].get<int>());
+    EXPECT_NEAR(e["metrics"]["rms_position_m"].get<double>(), m["rms_position_m"].get<double>(),
+                1e-9 * m["rms_position_m"].get<double>());
+    EXPECT_NEAR(e["metrics"]["final_position_m"].get<double>(), m["final_position_m"].get<double>(),
+                1e-9 * m["final_position_m"].get<double>());
+    // Printed: "RMS position error A cm -> B cm", B as compare's.
+    char want[64];
+    std::snprintf(want, sizeof want, "-> %.2f cm", 100 * m["rms_position_m"].get<double>());
+    EXPECT_NE(fit_out.find(want), std::string::npos) << want << "\n" << fit_out;
+}
+
+}  // namespace
