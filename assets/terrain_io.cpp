@@ -117,9 +117,14 @@ std::string raster_problem(const std::string& path) {
     const std::string lp = ascii_lower(path);
     const std::string head = file_head(path, 4096);
     const char* what = nullptr;
-    if (head.find("IsisCube") != std::string::npos) what = "an ISIS3 cube";
+    // Only labels that open the file: a mesh may name its ISIS or PDS source in a comment.
+    const size_t text = head.find_first_not_of(" \t\r\n");
+    const std::string lead = text == std::string::npos ? std::string() : head.substr(text, 200);
+    const bool xml_label = ends_with(lp, ".xml") || ends_with(lp, ".lblx");
+    if (lead.rfind("Object = IsisCube", 0) == 0 || lead.rfind("Object=IsisCube", 0) == 0) what = "an ISIS3 cube";
     else if (head.rfind("PDS_VERSION_ID", 0) == 0 || head.rfind("ODL_VERSION_ID", 0) == 0) what = "a PDS3 image or label";
-    else if (head.find("Product_Observational") != std::string::npos || head.find("pds.nasa.gov/pds4") != std::string::npos)
+    else if (xml_label && (head.find("Product_Observational") != std::string::npos ||
+                           head.find("pds.nasa.gov/pds4") != std::string::npos))
         what = "a PDS4 product label";
     else if (head.rfind("ENVI", 0) == 0) what = "an ENVI header";
     else if (ascii_lower(head.substr(0, 5)) == "ncols") what = "an Esri ASCII grid";

@@ -594,13 +594,13 @@ Loaded<RoverModel> urdf_rover_from_string(const std::string& xml, const std::str
     } else if (wheel_extent_m) {
         m.wheel_radius_m = 0.5 * std::max(wheel_extent_m->x(), wheel_extent_m->z());
         notes.push_back("wheel radius " + fmt_m(m.wheel_radius_m) + " m from the wheel mesh's bounds");
+    } else if (published_radius > 0) {
+        m.wheel_radius_m = published_radius;
+        notes.push_back("wheel radius " + fmt_m(m.wheel_radius_m) + " m: the published value for " + model->getName());
     } else if (wheel_cylinder) {
         m.wheel_radius_m = wheel_cylinder->first;
         notes.push_back("wheel radius " + fmt_m(m.wheel_radius_m) + " m from link " + N[wheel_ids[0][1]].link->name +
                         "'s " + (wheel_cylinder->second > 0 ? "cylinder" : "sphere"));
-    } else if (published_radius > 0) {
-        m.wheel_radius_m = published_radius;
-        notes.push_back("wheel radius " + fmt_m(m.wheel_radius_m) + " m: the published value for " + model->getName());
     } else {
         error("cannot infer the wheel radius (no navigation frame on the ground, no wheel mesh or cylinder): give "
               "wheel_diameter_m in the sidecar " + (sc.file.empty() ? fs::path(urdf_path).stem().string() + ".rover.json" : sc.file));

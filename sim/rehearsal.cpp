@@ -93,7 +93,8 @@ public:
         // others: with the wheels of one side on the ground it tips the rover
         // (the settled pose is kept, for the picture).
         const double c = std::cos(pose.yaw_rad), s = std::sin(pose.yaw_rad);
-        for (int w = 0; w < kWheels; ++w) {
+        const bool centre_on = terrain_.height_at(pose.x_m, pose.y_m).has_value();  // else check() says off_terrain
+        for (int w = 0; w < kWheels && centre_on; ++w) {
             const Vec3& mount = rover_.wheels[w].centre_rover_m;
             const double x = pose.x_m + c * mount.x() - s * mount.y(), y = pose.y_m + s * mount.x() + c * mount.y();
             if (terrain_.height_at(x, y)) continue;
@@ -481,18 +482,30 @@ private:
         // gap (a single missing 2 cm cell was driven over at 5 cm steps).
         // The rover stops where the wheel's centre reaches the gap (the
         // sub-step cut there), so the stop is the same at every step size.
+        // Of several wheels, the one that reaches its gap first.
         const double leaf = std::ldexp(1.0, -depth);  // of the whole step
+        int first_gap = -1;
+        double first_f = 2.0;
+        Vec2 first_at(0, 0);
         for (int w = 0; w < kWheels; ++w) {
             const Vec2 from = c0.wheels[w].centre_m.head<2>(), to = last_.wheels[w].centre_m.head<2>();
-            const std::optional<Terrain::Gap> gap = terrain_.gap_along(from, to);
+            const std::optional<Terrain::Gap> gap = terrain_.gap_along(from, to, &gap_hint_[w]);
             if (!gap) continue;
             const double f = (to - from).norm() > 0 ? (gap->before_m - from).norm() / (to - from).norm() : 0.0;
+            if (f < first_f) {
+                first_f = f;
+                first_gap = w;
+                first_at = gap->at_m;
+            }
+        }
+        if (first_gap >= 0) {
+            const double f = first_f;
             state_ = s0;
             last_ = c0;
             if (f > 0) move_and_settle({f * m.along_m, f * m.left_m, f * m.dyaw_rad});
             step_fraction_ = driven_ + f * leaf;
-            hole_wheel_ = w;
-            hole_at_ = Vec3(gap->at_m.x(), gap->at_m.y(), c0.wheels[w].centre_m.z() - rover_.wheel_radius_m);
+            hole_wheel_ = first_gap;
+            hole_at_ = Vec3(first_at.x(), first_at.y(), c0.wheels[first_gap].centre_m.z() - rover_.wheel_radius_m);
             return;
         }
         // Off a ledge higher than its radius a wheel leaves the edge for
@@ -1159,6 +1172,13 @@ private:
         std::array<double, 2 * kWheels> a{};
         a.fill(std::numeric_limits<double>::quiet_NaN());
         return a;
+    }();
+    // Per wheel, a mesh triangle under its centre (gap_along's hint: only
+    // makes the check cheaper, never changes its answer).
+    std::array<uint32_t, kWheels> gap_hint_ = [] {
+        std::array<uint32_t, kWheels> h;
+        h.fill(UINT32_MAX);
+        return h;
     }();
     // The rover rocking onto another set of wheels, each time within the step
     // (found at the finest sub-step, so the same at any step size).

@@ -638,8 +638,8 @@ void Terrain::gather(const Vec3& p, double radius, ContactCache& cache) const {
     });
 }
 
-std::optional<Terrain::Gap> Terrain::gap_along(const Vec2& a, const Vec2& b) const {
-    if (!grid_) return mesh_gap_along(a, b);
+std::optional<Terrain::Gap> Terrain::gap_along(const Vec2& a, const Vec2& b, uint32_t* hint) const {
+    if (!grid_) return mesh_gap_along(a, b, hint);
     if (!grid_->has_gaps) return std::nullopt;
     const double spacing = 0.5 * std::min(std::abs(grid_->dx), std::abs(grid_->dy));
     const int n = std::clamp(int(std::ceil((b - a).norm() / spacing)), 1, 100000);
@@ -653,20 +653,39 @@ std::optional<Terrain::Gap> Terrain::gap_along(const Vec2& a, const Vec2& b) con
 }
 
 // A mesh: the parts of the segment over each triangle's x-y projection (the
-// same barycentric test as height_at), swept in order; the first part over
-// none is a gap. A part of a micrometre or less between two triangles is
-// their shared edge's rounding, and a part height_at finds surface in is
-// not a gap either.
-std::optional<Terrain::Gap> Terrain::mesh_gap_along(const Vec2& a_m, const Vec2& b_m) const {
+// same barycentric test as height_at), swept in order; the first stretch
+// over none is a gap. A crack narrower than kMinMeshGapM between triangles
+// (an unwelded seam, a T-junction, float rounding far from the origin) is no
+// hole for a wheel, and a stretch height_at finds surface in is not one either.
+constexpr double kMinMeshGapM = 1e-3;
+std::optional<Terrain::Gap> Terrain::mesh_gap_along(const Vec2& a_m, const Vec2& b_m, uint32_t* hint) const {
     const Vec2 a = a_m - origin_.head<2>(), b = b_m - origin_.head<2>();
     const double len = (b - a).norm();
+    constexpr double eps = -1e-9;  // height_at's barycentric tolerance
+    // Triangle t's barycentric coordinates of p (none for a vertical one).
+    auto bary = [&](uint32_t t, const Vec2& p) -> std::optional<std::array<double, 3>> {
+        const Corners& k = tri_[t];
+        const double ax = k.a.x(), ay = k.a.y(), bx = k.b.x(), by = k.b.y(), cx = k.c.x(), cy = k.c.y();
+        const double det = (by - cy) * (ax - cx) + (cx - bx) * (ay - cy);
+        if (std::abs(det) < 1e-14) return std::nullopt;  // vertical: covers nothing (height_at skips it too)
+        const double l0 = ((by - cy) * (p.x() - cx) + (cx - bx) * (p.y() - cy)) / det;
+        const double l1 = ((cy - ay) * (p.x() - cx) + (ax - cx) * (p.y() - cy)) / det;
+        return std::array<double, 3>{l0, l1, 1.0 - l0 - l1};
+    };
+    auto inside = [&](const std::array<double, 3>& l) { return l[0] >= eps && l[1] >= eps && l[2] >= eps; };
+    if (hint && *hint < tri_.size()) {
+        const auto la = bary(*hint, a), lb = bary(*hint, b);
+        if (la && lb && inside(*la) && inside(*lb)) return std::nullopt;
+    }
     auto at = [&](double t) { return Vec2(a_m + (b_m - a_m) * t); };
-    if (!(len > 1e-9)) {
-        if (height_at(a_m.x(), a_m.y())) return std::nullopt;
-        return Gap{a_m, a_m};
+    // Shorter than the narrowest gap that counts: what is under its end.
+    if (!(len > kMinMeshGapM)) {
+        if (height_at(b_m.x(), b_m.y())) return std::nullopt;
+        return Gap{a_m, b_m};
     }
     struct Part {
         double lo, hi;
+        uint32_t triangle;
     };
     std::array<Part, 48> fixed;
     std::vector<Part> more;
@@ -679,17 +698,10 @@ std::optional<Terrain::Gap> Terrain::mesh_gap_along(const Vec2& a_m, const Vec2&
     const double pad = 1e-6;
     for_mesh_triangles_in(std::min(a.x(), b.x()) - pad, std::min(a.y(), b.y()) - pad, std::max(a.x(), b.x()) + pad,
                           std::max(a.y(), b.y()) + pad, [&](uint32_t t) {
-        const Corners& k = tri_[t];
-        const double ax = k.a.x(), ay = k.a.y(), bx = k.b.x(), by = k.b.y(), cx = k.c.x(), cy = k.c.y();
-        const double det = (by - cy) * (ax - cx) + (cx - bx) * (ay - cy);
-        if (std::abs(det) < 1e-14) return;  // vertical: covers nothing (height_at skips it too)
-        auto bary = [&](const Vec2& p) {
-            const double l0 = ((by - cy) * (p.x() - cx) + (cx - bx) * (p.y() - cy)) / det;
-            const double l1 = ((cy - ay) * (p.x() - cx) + (ax - cx) * (p.y() - cy)) / det;
-            return std::array<double, 3>{l0, l1, 1.0 - l0 - l1};
-        };
-        const std::array<double, 3> la = bary(a), lb = bary(b);
-        constexpr double eps = -1e-9;
+        const auto oa = bary(t, a), ob = bary(t, b);
+        if (!oa || !ob) return;
+        const std::array<double, 3>& la = *oa;
+        const std::array<double, 3>& lb = *ob;
         double lo = 0.0, hi = 1.0;
         for (int j = 0; j < 3 && lo <= hi; ++j) {
             const double d = lb[j] - la[j];
@@ -701,28 +713,31 @@ std::optional<Terrain::Gap> Terrain::mesh_gap_along(const Vec2& a_m, const Vec2&
                 hi = std::min(hi, (eps - la[j]) / d);
             }
         }
-        if (lo <= hi) add({lo, hi});
+        if (lo <= hi) add({lo, hi, t});
     });
     if (n > fixed.size()) more.insert(more.begin(), fixed.begin(), fixed.end());
     const std::span<Part> parts = n > fixed.size() ? std::span<Part>(more) : std::span<Part>(fixed.data(), n);
     std::sort(parts.begin(), parts.end(), [](const Part& x, const Part& y) { return x.lo < y.lo; });
-    const double slack = 1e-6 / len;
+    // The next call's hint: a triangle under b.
+    if (hint)
+        for (const Part& p : parts)
+            if (p.hi >= 1.0) *hint = p.triangle;
+    // Swept in order; the gap starts where the parts so far end (a itself
+    // when none covers it). A stretch height_at finds surface in is no gap.
+    const double slack = kMinMeshGapM / len;
     double covered = 0.0;
-    bool started = false;  // a itself is over a part
-    auto open = [&](double from, double to) -> std::optional<Gap> {
+    auto gap_in = [&](double from, double to) -> std::optional<Gap> {
         const Vec2 mid = at(0.5 * (from + to));
         if (height_at(mid.x(), mid.y())) return std::nullopt;
-        return Gap{at(started ? from : 0.0), mid};
+        return Gap{at(from), mid};
     };
     for (const Part& p : parts) {
-        if (p.lo > covered + slack) {
-            if (auto g = open(covered, p.lo)) return g;
-        }
-        if (p.lo <= covered + slack) started = true;
+        if (p.lo > covered + slack)
+            if (auto g = gap_in(covered, p.lo)) return g;
         covered = std::max(covered, p.hi);
         if (covered >= 1.0) return std::nullopt;
     }
-    if (covered < 1.0 - slack) return open(covered, 1.0);
+    if (covered < 1.0 - slack) return gap_in(covered, 1.0);
     return std::nullopt;
 }
 

@@ -114,7 +114,10 @@ public:
         Vec2 before_m;
         Vec2 at_m;
     };
-    std::optional<Gap> gap_along(const Vec2& a_m, const Vec2& b_m) const;
+    // `hint` (meshes; may be null): a triangle found under b by the last call
+    // for this wheel, kept up to date; a segment over it alone is answered
+    // from it (a triangle is convex), without the search.
+    std::optional<Gap> gap_along(const Vec2& a_m, const Vec2& b_m, uint32_t* hint = nullptr) const;
 
     // Calls f(v) with the site-frame vertices of the surface over
     // [x0, x1] x [y0, y1] (a superset; a mesh vertex may come more than once).
@@ -172,7 +175,7 @@ private:
         Eigen::Vector3f a, b, c;
     };
     void gather(const Vec3& p_local, double radius, ContactCache& cache) const;
-    std::optional<Gap> mesh_gap_along(const Vec2& a_m, const Vec2& b_m) const;
+    std::optional<Gap> mesh_gap_along(const Vec2& a_m, const Vec2& b_m, uint32_t* hint) const;
     double closest_on_triangle(uint32_t t, const Vec3& p_local, Vec3* q_local) const;
     template <typename F>
     void for_cells(double x0, double y0, double x1, double y1, F&& f) const;

@@ -375,25 +375,36 @@ TEST(Obstacles, ASmallHoleInAMeshStopsTheFirstWheelOverItAtEveryStepSize) {
         EXPECT_NE(stop.message.find("over a hole"), std::string::npos) << step << ": " << stop.message;
         EXPECT_GE(stop.at_m.x(), 1.0 - 1e-6) << step;
         EXPECT_LE(stop.at_m.x(), 1.02 + 1e-6) << step;
-        // The wheel's centre has come to the hole's edge, not past it.
+        // The wheel's centre has come to the hole's edge, not past it by
+        // more than the narrowest gap that counts as one (1 mm: less is a
+        // crack between triangles).
         const double front_x = wheel_centres(mer, d.samples.back().state)[0].x();
-        EXPECT_LT(front_x, 1.0 + 1e-6) << step;
+        EXPECT_LT(front_x, 1.0 + 1e-3 + 1e-6) << step;
         EXPECT_GT(front_x, 1.0 - 0.001) << step;
     }
-    // A gap between two sheets that meet edge to edge is no gap.
-    TerrainMesh two;
-    for (const double x0 : {-4.0, 1.0}) {
-        const uint32_t b = uint32_t(two.vertices_m.size());
-        two.vertices_m.emplace_back(x0, -2.0, 0.0);
-        two.vertices_m.emplace_back(x0 + 5.0, -2.0, 0.0);
-        two.vertices_m.emplace_back(x0 + 5.0, 2.0, 0.0);
-        two.vertices_m.emplace_back(x0, 2.0, 0.0);
-        two.triangles.push_back({b, b + 1, b + 2});
-        two.triangles.push_back({b, b + 2, b + 3});
+    // Two sheets that meet edge to edge, or leave a 0.3 mm crack between
+    // them (an unwelded seam), are no hole for a wheel, at any step.
+    for (const double crack : {0.0, 0.0003}) {
+        TerrainMesh two;
+        for (const double x0 : {-4.0, 1.0 + crack}) {
+            const uint32_t b = uint32_t(two.vertices_m.size());
+            const double x1 = x0 < 0 ? 1.0 : 6.0;
+            two.vertices_m.emplace_back(x0, -2.0, 0.0);
+            two.vertices_m.emplace_back(x1, -2.0, 0.0);
+            two.vertices_m.emplace_back(x1, 2.0, 0.0);
+            two.vertices_m.emplace_back(x0, 2.0, 0.0);
+            two.triangles.push_back({b, b + 1, b + 2});
+            two.triangles.push_back({b, b + 2, b + 3});
+        }
+        const Terrain joined = build_or_die(two);
+        for (const double step : {0.0071, 0.01, 0.0137, 0.05}) {
+            RehearsalOptions o;
+            o.step_m = step;
+            const Rehearsal d = rehearse(mer, joined, {arc_command(5.0)}, {-2.0, 0.0, 0.0}, o);
+            EXPECT_TRUE(d.completed) << crack << " m crack, step " << step << ": "
+                                     << (d.events.empty() ? "" : d.events.back().message);
+        }
     }
-    const Terrain joined = build_or_die(two);
-    const Rehearsal d = rehearse(mer, joined, {arc_command(5.0)}, {-2.0, 0.0, 0.0}, RehearsalOptions{});
-    EXPECT_TRUE(d.completed) << (d.events.empty() ? "" : d.events.back().message);
 }
 
 // A drop's size is in metres once it is a metre or more, and one of tens of

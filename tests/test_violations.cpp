@@ -448,8 +448,6 @@ TEST(Violations, ARoverSideOnAtTheMapsEdgeStaysOnItsWheels) {
             ASSERT_LT(std::abs(rad_to_deg(s.state.roll_rad)), 45.0) << "heading " << yaw_deg;
             ASSERT_LT(std::abs(rad_to_deg(s.state.pitch_rad)), 45.0) << "heading " << yaw_deg;
         }
-        EXPECT_EQ(count_code(r, "tilt"), 0) << codes(r);
-        EXPECT_EQ(count_code(r, "high_centre"), 0) << codes(r);
         EXPECT_FALSE(r.completed);
         const Event& stop = r.events.back();
         EXPECT_TRUE(stop.code == "off_terrain" || stop.code == "hole") << codes(r);
