@@ -1,5 +1,7 @@
 #include "assets/trajectory_io.hpp"
 
+#include <fcntl.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <filesystem>
@@ -7,7 +9,10 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <cerrno>
 #include <cstdio>
+#include <cstdlib>  // mkstemp
+#include <cstring>
 #include <fstream>
 
 namespace traverse {
@@ -112,6 +117,102 @@ std::string write_text_file(const std::string& path, const std::string& text) {
     f << text;
     f.close();
     if (!f) return path + ": write failed (disk full?)";
+    return "";
+}
+
+StagedWrite::~StagedWrite() {
+    for (const File& f : files_) ::unlink(f.temp.c_str());
+}
+
+bool StagedWrite::add(const std::string& path, const std::string& text) {
+    namespace fs = std::filesystem;
+    std::error_code ec;
+    fs::path target = path;
+    if (fs::is_symlink(target, ec)) {  // the link stays; the file it names is replaced
+        const fs::path resolved = fs::weakly_canonical(fs::absolute(target, ec), ec);
+        if (!ec) target = resolved;
+    }
+    if (fs::is_directory(target, ec)) {
+        error_ = path + ": is a folder; give a file name (nothing was written)";
+        return false;
+    }
+    const bool exists = fs::exists(target, ec);
+    if (exists && !fs::is_regular_file(target, ec)) {
+        // A device or a pipe (/dev/stdout) has no content to lose: written directly.
+        const std::string err = write_text_file(target.string(), text);
+        if (!err.empty()) error_ = err;
+        return err.empty();
+    }
+    if (exists && ::access(target.c_str(), W_OK) != 0) {  // renaming over it would replace what may not be written
+        error_ = path + ": the file is read-only; make it writable or save under another name (nothing was written)";
+        return false;
+    }
+    const fs::path folder = target.parent_path().empty() ? fs::path(".") : target.parent_path();
+    std::string temp = (folder / ("." + target.filename().string() + ".saving-XXXXXX")).string();
+    const int fd = ::mkstemp(temp.data());
+    if (fd < 0) {
+        const std::string why = output_path_problem(path);
+        error_ = (why.empty() ? path + ": cannot make a temporary file in " + folder.string() + " (" + std::strerror(errno) + ")"
+                              : why) + "; the file was left as it was";
+        return false;
+    }
+    files_.push_back({target.string(), temp});
+    // The target's permissions (a new file: the default, 0666 less the umask; mkstemp makes 0600).
+    mode_t mode = 0;
+    struct stat st {};
+    if (exists && ::stat(target.c_str(), &st) == 0) {
+        mode = st.st_mode & 07777;
+    } else {
+        const mode_t mask = ::umask(0);
+        ::umask(mask);
+        mode = 0666 & ~mask;
+    }
+    const char* p = text.data();
+    size_t left = text.size();
+    bool ok = true;
+    int error = 0;
+    while (ok && left > 0) {
+        const ssize_t n = ::write(fd, p, left);
+        if (n < 0 && errno == EINTR) continue;
+        if (n <= 0) {
+            ok = false;
+            error = n < 0 ? errno : EIO;
+            break;
+        }
+        p += n;
+        left -= size_t(n);
+    }
+    if (ok && ::fchmod(fd, mode) != 0) ok = false, error = errno;
+    if (ok && ::fsync(fd) != 0) ok = false, error = errno;
+    if (::close(fd) != 0 && ok) ok = false, error = errno;
+    if (!ok) {
+        error_ = path + ": write failed (" + std::string(std::strerror(error)) +
+                 (error == ENOSPC || error == EFBIG || error == EDQUOT ? ": the disk or the file-size limit is full" : "") +
+                 "); the file was left as it was";
+        return false;
+    }
+    return true;
+}
+
+bool StagedWrite::commit() {
+    if (!error_.empty()) return false;
+    std::string replaced;
+    for (size_t i = 0; i < files_.size(); ++i) {
+        if (std::rename(files_[i].temp.c_str(), files_[i].target.c_str()) != 0) {
+            error_ = files_[i].target + ": cannot replace it (" + std::strerror(errno) + "); it was left as it was" +
+                     (replaced.empty() ? std::string() : ", but " + replaced + " had been replaced already");
+            files_.erase(files_.begin(), files_.begin() + long(i));  // the rest are removed
+            return false;
+        }
+        replaced += (replaced.empty() ? "" : ", ") + files_[i].target;
+    }
+    files_.clear();
+    return true;
+}
+
+std::string write_text_file_atomic(const std::string& path, const std::string& text) {
+    StagedWrite w;
+    if (!w.add(path, text) || !w.commit()) return w.error();
     return "";
 }
 

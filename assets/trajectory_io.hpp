@@ -7,6 +7,7 @@
 #include "sim/rehearsal.hpp"
 
 #include <string>
+#include <vector>
 
 namespace traverse {
 
@@ -24,5 +25,36 @@ std::string write_text_file(const std::string& path, const std::string& text);
 // the path itself a folder (or a file, for a folder). "" when it can be, as
 // far as can be told (missing folders are made by the writers).
 std::string output_path_problem(const std::string& path, bool folder = false);
+
+// Writes files so that a failed save leaves what was there. Each text goes to
+// a temporary file in its target's folder (written, flushed to disk, closed,
+// every step checked); only when all of them are written are they renamed
+// over their targets (rename is atomic within a folder), so a save of several
+// files (a scenario with its sequence, zones and model) replaces all or none.
+// Temporaries not committed are removed. A target that is a symbolic link is
+// written through it; a target's permissions are kept.
+class StagedWrite {
+public:
+    StagedWrite() = default;
+    StagedWrite(const StagedWrite&) = delete;
+    StagedWrite& operator=(const StagedWrite&) = delete;
+    ~StagedWrite();
+    // Writes `text` to a temporary beside `path`; false with error() set when it cannot.
+    bool add(const std::string& path, const std::string& text);
+    // Renames every temporary over its target; false with error() set (and the
+    // files that were already replaced named) when one cannot be.
+    bool commit();
+    const std::string& error() const { return error_; }
+
+private:
+    struct File {
+        std::string target, temp;
+    };
+    std::vector<File> files_;
+    std::string error_;
+};
+
+// One file written as StagedWrite does; "" or an error sentence naming the file.
+std::string write_text_file_atomic(const std::string& path, const std::string& text);
 
 }  // namespace traverse

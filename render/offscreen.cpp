@@ -133,6 +133,20 @@ Image render_image(GlRenderer& renderer, const Scene& scene, const RenderOptions
     return img;
 }
 
+std::string png_data(const Image& img) {
+    std::string out;
+    if (img.width <= 0 || img.height <= 0) return out;
+    std::vector<uint8_t> rgb(size_t(img.width) * img.height * 3);
+    for (size_t i = 0, n = size_t(img.width) * img.height; i < n; ++i)
+        for (int c = 0; c < 3; ++c) rgb[i * 3 + c] = img.rgba[i * 4 + c];
+    stbi_flip_vertically_on_write(0);
+    stbi_write_png_compression_level = 2;  // as write_png
+    stbi_write_png_to_func([](void* context, void* data, int size) {
+        static_cast<std::string*>(context)->append(static_cast<const char*>(data), size_t(size));
+    }, &out, img.width, img.height, 3, rgb.data(), img.width * 3);
+    return out;
+}
+
 std::string write_png(const std::string& path, const Image& img) {
     if (img.width <= 0 || img.height <= 0) return path + ": nothing to write (empty image)";
     std::vector<uint8_t> rgb(size_t(img.width) * img.height * 3);

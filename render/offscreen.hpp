@@ -51,5 +51,8 @@ Image render_image(GlRenderer& renderer, const Scene& scene, const RenderOptions
 
 // Writes an RGB PNG; returns "" or an error sentence.
 std::string write_png(const std::string& path, const Image& image);
+// The PNG file's bytes (as write_png writes them), "" for an empty image:
+// for a writer that must not leave a half-written file (the editor's saves).
+std::string png_data(const Image& image);
 
 }  // namespace traverse

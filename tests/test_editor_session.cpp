@@ -21,7 +21,9 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <chrono>
+#include <csignal>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -29,6 +31,7 @@
 #include <sstream>
 #include <string>
 #include <thread>
+#include <sys/resource.h>
 #include <unistd.h>
 #include <vector>
 
@@ -1269,4 +1272,133 @@ TEST(EditorSession, SavesOverAnEarlierRunAndOverTheOpenedScenarioKeepItsFiles) {
     bool said = false;
     for (const auto& l : s.log()) said = said || l.text.find("replaced " + theirs) != std::string::npos;
     EXPECT_TRUE(said);
+}
+
+namespace {
+
+// While it lives, files this process writes are limited to `bytes` (a write
+// past it fails with EFBIG, as on a full disk; SIGXFSZ is ignored so the
+// process is not killed): a save that fails part-way, on demand.
+class FileSizeLimit {
+public:
+    explicit FileSizeLimit(rlim_t bytes) {
+        ::getrlimit(RLIMIT_FSIZE, &old_);
+        old_handler_ = std::signal(SIGXFSZ, SIG_IGN);
+        rlimit l = old_;
+        l.rlim_cur = bytes;
+        ::setrlimit(RLIMIT_FSIZE, &l);
+    }
+    ~FileSizeLimit() {
+        ::setrlimit(RLIMIT_FSIZE, &old_);
+        std::signal(SIGXFSZ, old_handler_);
+    }
+    FileSizeLimit(const FileSizeLimit&) = delete;
+    FileSizeLimit& operator=(const FileSizeLimit&) = delete;
+
+private:
+    rlimit old_{};
+    void (*old_handler_)(int) = nullptr;
+};
+
+// The names in a folder (a failed save must leave no temporary behind).
+std::vector<std::string> names_in(const fs::path& dir) {
+    std::vector<std::string> out;
+    for (const auto& e : fs::directory_iterator(dir)) out.push_back(e.path().filename().string());
+    std::sort(out.begin(), out.end());
+    return out;
+}
+
+bool log_has(const Session& s, const std::string& text) {
+    for (const auto& l : s.log())
+        if (l.text.find(text) != std::string::npos) return true;
+    return false;
+}
+
+}  // namespace
+
+// A save that fails part-way (the disk, here the file-size limit, is full)
+// leaves every file it would have replaced byte for byte as it was, and no
+// temporary file: a sequence, and a scenario whose sequence had been
+// written before its scenario file failed. A target that is a folder is
+// refused, and says so.
+TEST(EditorSession, ASaveThatFailsLeavesTheFilesItWouldReplaceAsTheyWere) {
+    Site site;
+    ASSERT_TRUE(site.ok());
+    Session s;
+    open_and_wait(s, site.scenario("ARC length=1\n"));
+    for (int k = 2; k <= 6; ++k) ASSERT_TRUE(s.apply(append_action(arc_command(k))).ok);
+    fs::create_directories(site.path("out"));
+    ASSERT_TRUE(s.apply(save_action("sequence", site.path("out/drive.seq"))).ok);
+    ASSERT_TRUE(s.apply(save_action("scenario", site.path("out/plan.json"))).ok);
+    const std::string seq_before = text_of(site.path("out/drive.seq"));
+    const std::string plan_before = text_of(site.path("out/plan.json"));
+    const std::string plan_seq_before = text_of(site.path("out/plan.seq"));
+    ASSERT_GT(seq_before.size(), 40u);
+    const std::vector<std::string> names_before = names_in(site.path("out"));
+
+    // The sequence grows past the limit: its write fails.
+    ASSERT_TRUE(s.apply(append_action(arc_command(7))).ok);
+    {
+        FileSizeLimit limit(seq_before.size() / 2);
+        const ActionResult r = s.apply(save_action("sequence", site.path("out/drive.seq")));
+        EXPECT_FALSE(r.ok);
+        EXPECT_NE(r.message.find(site.path("out/drive.seq")), std::string::npos) << r.message;
+        EXPECT_NE(r.message.find("left as it was"), std::string::npos) << r.message;
+    }
+    EXPECT_EQ(text_of(site.path("out/drive.seq")), seq_before);
+    EXPECT_EQ(names_in(site.path("out")), names_before) << "no temporary is left behind";
+
+    // A short sequence fits, the scenario file after it does not: neither is replaced.
+    ASSERT_TRUE(s.apply(text_action("ARC length=2\n")).ok);
+    {
+        FileSizeLimit limit(20);
+        const ActionResult r = s.apply(save_action("scenario", site.path("out/plan.json")));
+        EXPECT_FALSE(r.ok);
+    }
+    EXPECT_EQ(text_of(site.path("out/plan.seq")), plan_seq_before) << "the scenario's sequence is left with it";
+    EXPECT_EQ(text_of(site.path("out/plan.json")), plan_before);
+    EXPECT_EQ(names_in(site.path("out")), names_before);
+
+    // A target that is a folder.
+    fs::create_directories(site.path("out/folder.seq"));
+    const ActionResult r = s.apply(save_action("sequence", site.path("out/folder.seq")));
+    EXPECT_FALSE(r.ok);
+    EXPECT_NE(r.message.find("is a folder"), std::string::npos) << r.message;
+    EXPECT_TRUE(fs::is_directory(site.path("out/folder.seq")));
+
+    // With room again, the same save replaces the file.
+    ASSERT_TRUE(s.apply(save_action("sequence", site.path("out/drive.seq"))).ok);
+    EXPECT_EQ(text_of(site.path("out/drive.seq")), "ARC length=2\n");
+}
+
+// `save sequence` over a file this session did not write replaces it (the
+// spec's `save sequence FILE` says nothing of refusing, unlike the files a
+// scenario save writes beside it, README), and the warning that it did
+// comes only after the file was written: a save that failed says it failed,
+// not that it replaced anything.
+TEST(EditorSession, TheReplacedWarningComesOnlyAfterTheSaveSucceeded) {
+    Site site;
+    ASSERT_TRUE(site.ok());
+    Session s;
+    open_and_wait(s, site.scenario("ARC length=1\nARC length=2\nARC length=3\n"));
+    const std::string theirs = site.write("theirs.seq", "# someone's\nARC length=9\n");
+    {
+        FileSizeLimit limit(8);
+        EXPECT_FALSE(s.apply(save_action("sequence", theirs)).ok);
+    }
+    EXPECT_EQ(text_of(theirs), "# someone's\nARC length=9\n");
+    EXPECT_FALSE(log_has(s, "replaced " + theirs)) << "nothing was replaced";
+    ASSERT_TRUE(s.apply(save_action("sequence", theirs)).ok);
+    EXPECT_EQ(text_of(theirs), "ARC length=1\nARC length=2\nARC length=3\n");
+    size_t saved = 0, replaced = 0;
+    for (size_t i = 0; i < s.log().size(); ++i) {
+        if (s.log()[i].text.rfind("saved sequence " + theirs, 0) == 0) saved = i + 1;
+        if (s.log()[i].text.find("replaced " + theirs) != std::string::npos) replaced = i + 1;
+    }
+    EXPECT_GT(saved, 0u);
+    EXPECT_GT(replaced, saved) << "said after the write";
+    // A scenario save, by contrast, refuses to replace a hand-written file beside it.
+    site.write("mine.seq", "ARC length=5\n");
+    EXPECT_FALSE(s.apply(save_action("scenario", site.path("mine.json"))).ok);
+    EXPECT_EQ(text_of(site.path("mine.seq")), "ARC length=5\n");
 }

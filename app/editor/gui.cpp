@@ -1,5 +1,6 @@
 #include "app/editor/gui.hpp"
 
+#include "assets/trajectory_io.hpp"  // write_text_file_atomic
 #include "app/editor/editor_scene.hpp"
 
 #define GL_GLEXT_PROTOTYPES 1
@@ -625,7 +626,10 @@ void EditorGui::frame(Session& s, int W, int H, double dt_s, Image* out) {
             frame(s, w, h, 0.0, nullptr);
             frame(s, w, h, 0.0, &img);
         }
-        if (err.empty()) err = write_png(ui_.snapshot_path, img);
+        if (err.empty()) {  // written beside and renamed over: a failed snapshot leaves the old picture
+            const std::string png = png_data(img);
+            err = png.empty() ? "nothing to write (empty image)" : write_text_file_atomic(ui_.snapshot_path, png);
+        }
         if (err.empty()) s.info("saved " + ui_.snapshot_path);
         else ui_.status = "snapshot " + ui_.snapshot_path + ": " + err, s.info(ui_.status);
     }

@@ -17,6 +17,7 @@
 #include "app/editor/script.hpp"
 #include "app/editor/session.hpp"
 #include "assets/json_util.hpp"
+#include "assets/trajectory_io.hpp"  // write_text_file_atomic
 #include "render/offscreen.hpp"
 
 #include <CLI/CLI.hpp>
@@ -75,7 +76,9 @@ public:
         std::error_code ec;
         const std::filesystem::path parent = std::filesystem::path(shot.path).parent_path();
         if (!parent.empty()) std::filesystem::create_directories(parent, ec);
-        const std::string e = write_png(shot.path, img);
+        // Written beside and renamed over: a failed screenshot leaves the old picture.
+        const std::string png = png_data(img);
+        const std::string e = png.empty() ? "nothing to write (empty image)" : write_text_file_atomic(shot.path, png);
         if (!e.empty()) return "screenshot " + shot.path + ": " + e;
         s_.info("saved " + shot.path);
         return "";

@@ -252,7 +252,7 @@ bool Session::finish_investigation() {
 // The model file: the edited effects, with the std, fit block and
 // covariance of the file they came from while they still describe them (the
 // same effects and parameters; the fit block only while no value changed).
-std::string Session::write_model(const std::string& path) {
+std::string Session::model_text() {
     // What was read with the model (each parameter's std, the fit block, the
     // covariance) describes the values it was read with: a parameter still at
     // its read value keeps its std; one set by hand since has none (its
@@ -323,7 +323,7 @@ std::string Session::write_model(const std::string& path) {
             log_.push_back({LogLine::Level::Info, "save model: the covariance is kept only over the parameters that still "
                                                   "have the values it was read with"});
     }
-    return write_text_file(path, j.dump(2) + "\n");
+    return j.dump(2) + "\n";
 }
 
 ActionResult Session::fail(const std::string& message) {
@@ -659,26 +659,35 @@ ActionResult Session::save(const std::string& what, const std::string& path) {
                         "save " + what + ": slip is off in the editor, but the model is saved with the scenario: "
                         "traverse rehearse uses it unless given --no-slip"});
     std::vector<std::string> wrote;  // the files this save writes
-    auto say_replaced = [&] {  // a file named by the save is replaced as asked; said when it was not this session's
+    // Every file is written to a temporary beside it and renamed over its
+    // target only when all are written: a failed save leaves the files as
+    // they were (assets/trajectory_io.hpp).
+    StagedWrite files;
+    auto stage = [&](const std::string& f, const std::string& text) {
+        if (err.empty() && !files.add(f, text)) err = "save " + what + ": " + files.error();
+        wrote.push_back(f);
+    };
+    // A file named by the save that this session had not written is replaced
+    // as asked (the spec's `save ... FILE`), and said -- once it has been.
+    std::vector<std::string> replaced;
+    std::vector<std::string> outside;  // files outside a scenario's folder that it wrote in place: said once written
+    auto note_replaced = [&] {
         std::error_code ec;
         const std::string c = fs::weakly_canonical(fs::absolute(path, ec), ec).string();
         bool own = std::find(written_.begin(), written_.end(), c) != written_.end();
         for (const std::string* f : {&scenario_.sequence_path, &scenario_.model_path})
             own = own || (!f->empty() && fs::weakly_canonical(fs::absolute(*f, ec), ec).string() == c);
-        if (fs::exists(path, ec) && !own)
-            log_.push_back({LogLine::Level::Warning, "save " + what + ": replaced " + path + ", which this session had not written"});
+        if (fs::exists(path, ec) && !own) replaced.push_back(path);
     };
     if (what == "sequence") {
         if (doc_.commands.empty())
             log_.push_back({LogLine::Level::Warning, "save sequence: the sequence holds no command; traverse rehearse "
                                                      "and check refuse an empty one"});
-        say_replaced();
-        err = write_text_file(path, sequence_text());
-        wrote.push_back(path);
+        note_replaced();
+        stage(path, sequence_text());
     } else if (what == "model") {
-        say_replaced();
-        err = write_model(path);
-        wrote.push_back(path);
+        note_replaced();
+        stage(path, model_text());
     } else if (what == "scenario" || what == "session") {
         // A scenario with its own copies of what the session edited (sequence,
         // keep-out, model) beside it, and the rest named where it is.
@@ -741,8 +750,7 @@ ActionResult Session::save(const std::string& what, const std::string& path) {
                                 role + " saved with it would replace it. Save under another name, or remove that file");
             // The file named is replaced as asked; say so when it was not this session's.
             if (fs::exists(given, cec) && std::find(own.begin(), own.end(), canon(given.string())) == own.end())
-                log_.push_back({LogLine::Level::Warning, "save " + what + ": replaced " + given.string() +
-                                                             ", which this session had not written"});
+                replaced.push_back(given.string());
         }
         // A path the opened scenario wrote absolute stays absolute (a shared
         // terrain named from anywhere); the others are relative to the new file.
@@ -765,33 +773,32 @@ ActionResult Session::save(const std::string& what, const std::string& path) {
         // 59.99999999999999 through radians; nine decimals are a nanodegree.
         s["start"] = {{"x", start_.x_m}, {"y", start_.y_m}, {"yaw_deg", std::round(rad_to_deg(start_.yaw_rad) * 1e9) / 1e9}};
         s["sequence"] = relative_to(seq_file.string(), folder);
-        err = write_text_file(seq_file.string(), sequence_text());
-        wrote.push_back(seq_file.string());
+        stage(seq_file.string(), sequence_text());
         // In place, the scenario's own keep-out and model files are written
         // only when they changed (a hand-made GeoJSON keeps its properties);
         // one outside the scenario's folder (shared?) is said when written.
         auto shared_note = [&](const fs::path& f) {
             const fs::path rel = fs::path(relative_to(f.string(), folder));
-            if (in_place && !rel.empty() && *rel.begin() == "..")
-                log_.push_back({LogLine::Level::Warning, "save " + what + ": wrote " + f.string() +
-                                                             ", outside the scenario's folder: other scenarios naming it see the change"});
+            if (in_place && !rel.empty() && *rel.begin() == "..") outside.push_back(f.string());
         };
         if (err.empty() && !doc_.keepout.empty()) {
             s["keepout"] = relative_to(ko_file.string(), folder);
             const std::string text = zones_geojson_text(doc_.keepout, "name");
             if (!(in_place && !scenario_.keepout_path.empty() && text == opened_keepout_text_)) {
-                err = write_text_file(ko_file.string(), text);
+                stage(ko_file.string(), text);
                 shared_note(ko_file);
+            } else {
+                wrote.push_back(ko_file.string());
             }
-            wrote.push_back(ko_file.string());
         }
         if (err.empty() && !doc_.model.effects.empty()) {
             s["model"] = relative_to(mo_file.string(), folder);
             if (!(in_place && !scenario_.model_path.empty() && model_to_json(doc_.model).dump() == opened_model_text_)) {
-                err = write_model(mo_file.string());
+                stage(mo_file.string(), model_text());
                 shared_note(mo_file);
+            } else {
+                wrote.push_back(mo_file.string());
             }
-            wrote.push_back(mo_file.string());
         }
         if (!doc_.materials_path.empty()) s["materials"] = named("materials", doc_.materials_path);
         if (!scenario_.keepin_path.empty()) s["keepin"] = named("keepin", scenario_.keepin_path);
@@ -803,10 +810,8 @@ ActionResult Session::save(const std::string& what, const std::string& path) {
                 s["goal"]["yaw_tolerance_deg"] = rad_to_deg(g.yaw_tolerance_rad);
             }
         }
-        if (err.empty()) err = write_text_file(file.string(), s.dump(2) + "\n");
-        wrote.push_back(file.string());
+        stage(file.string(), s.dump(2) + "\n");
         if (err.empty() && what == "session") {
-            wrote.push_back(path);
             Json j;
             j["traverse_editor_session"] = 1;
             j["scenario"] = file.filename().string();
@@ -820,13 +825,20 @@ ActionResult Session::save(const std::string& what, const std::string& path) {
                                                                         : "shaded";
             j["scrub"] = scrub_;
             j["layout"] = layout_;
-            err = write_text_file(path, j.dump(2) + "\n");
+            stage(path, j.dump(2) + "\n");
         }
+
     } else {
         return fail("save " + what + ": expected sequence, scenario, model or session");
     }
+    if (err.empty() && !files.commit()) err = "save " + what + ": " + files.error();
     if (!err.empty()) return fail(err);
     log_.push_back({LogLine::Level::Info, "saved " + what + " " + path});
+    for (const std::string& f : replaced)
+        log_.push_back({LogLine::Level::Warning, "save " + what + ": replaced " + f + ", which this session had not written"});
+    for (const std::string& f : outside)
+        log_.push_back({LogLine::Level::Warning, "save " + what + ": wrote " + f +
+                                                     ", outside the scenario's folder: other scenarios naming it see the change"});
     {
         // What this save wrote (and only that) may be replaced by the next one.
         std::error_code ec;

@@ -210,11 +210,11 @@ private:
     bool finish_investigation();
     void restart_rehearsal();
     ActionResult fail(const std::string& message);
-    std::string write_model(const std::string& path);
+    std::string model_text();  // the model file save writes
 
     Scenario scenario_;
     // The model as last read or fitted, with what the editor does not edit
-    // (its std, fit block, covariance), written back by save (write_model()).
+    // (its std, fit block, covariance), written back by save (model_text()).
     ModelFile model_read_;
     std::string session_path_;
     // The keep-out zones and model as the opened scenario's files gave them:
