@@ -411,4 +411,57 @@ std::string to_seq_text_keeping(std::string_view source, const Sequence& was, co
     return same ? out : to_seq_text(now);
 }
 
+std::string to_seq_text_keeping(std::string_view source, const Sequence& was, const std::vector<Command>& now,
+                                const std::vector<int>& origin) {
+    const size_t n = was.commands.size(), m = now.size();
+    bool fits = origin.size() == m && was.locations.size() == n && n > 0;
+    std::vector<bool> taken(n, false);
+    for (size_t j = 0; fits && j < m; ++j) {
+        const int k = origin[j];
+        if (k < -1 || k >= int(n) || (k >= 0 && taken[size_t(k)])) fits = false;
+        else if (k >= 0) taken[size_t(k)] = true;
+    }
+    if (!fits) return to_seq_text_keeping(source, was, now);
+    std::vector<std::string_view> lines;  // 1-based line numbers, as the parser counts them
+    for (size_t b = 0; b <= source.size();) {
+        size_t e = source.find('\n', b);
+        if (e == std::string_view::npos) e = source.size();
+        lines.push_back(source.substr(b, e - b));
+        b = e + 1;
+    }
+    if (!lines.empty() && lines.back().empty()) lines.pop_back();
+    auto line_of = [&](size_t k) { return size_t(std::max(1, was.locations[k].line)); };
+    auto text_of = [&](size_t l) {  // line l without its '\r'
+        std::string_view t = l >= 1 && l <= lines.size() ? lines[l - 1] : std::string_view();
+        if (!t.empty() && t.back() == '\r') t.remove_suffix(1);
+        return std::string(t);
+    };
+    std::string out;
+    auto emit_lines = [&](size_t from, size_t to) {  // lines [from, to), 1-based
+        for (size_t l = from; l < to && l <= lines.size(); ++l) out += text_of(l) + "\n";
+    };
+    emit_lines(1, line_of(0));  // the header stays at the top
+    for (size_t j = 0; j < m; ++j) {
+        const int k = origin[j];
+        if (k < 0) {
+            out += canonical_text(now[j]) + "\n";
+            continue;
+        }
+        const size_t i = size_t(k), l = line_of(i);
+        if (i > 0) emit_lines(line_of(i - 1) + 1, l);  // the comment and blank lines above it
+        if (same_command_bits(was.commands[i], now[j])) {
+            emit_lines(l, l + 1);  // as written
+        } else {  // edited: its canonical text, with its own comment
+            const std::string t = text_of(l);
+            const size_t hash = t.find('#');
+            out += canonical_text(now[j]) + (hash == std::string::npos ? "" : "  " + t.substr(hash)) + "\n";
+        }
+    }
+    emit_lines(line_of(n - 1) + 1, lines.size() + 1);  // what follows the last command
+    const Loaded<Sequence> back = parse_sequence(out, "");
+    bool same = back.ok() && back.value->commands.size() == m;
+    for (size_t k = 0; same && k < m; ++k) same = same_command_bits(back.value->commands[k], now[k]);
+    return same ? out : to_seq_text(now);
+}
+
 }  // namespace traverse

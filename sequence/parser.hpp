@@ -51,6 +51,15 @@ std::string to_seq_text(const std::vector<Command>& commands);
 // (checked; failing that, the canonical text of `now`).
 std::string to_seq_text_keeping(std::string_view source, const Sequence& was, const std::vector<Command>& now);
 
+// The same, when the caller knows which command is which: origin[j] is the
+// index in `was` of the command now[j] came from (moved or edited, it is
+// still that command), or -1 for a new one. Each command keeps its own
+// comments (the lines above it and its `#`) wherever it moves; a new command
+// takes none; a deleted command's go with it. An origin that does not fit
+// (the wrong size, out of range, repeated) falls back to the matching above.
+std::string to_seq_text_keeping(std::string_view source, const Sequence& was, const std::vector<Command>& now,
+                                const std::vector<int>& origin);
+
 // A command's canonical text: the keyword in capitals, parameters in a fixed
 // order, numbers in their shortest form that parses back to the same double
 // ("ARC length=2.5 radius=-4", "TURN by=-30"), so parsing the canonical text

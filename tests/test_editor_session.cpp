@@ -1402,3 +1402,53 @@ TEST(EditorSession, TheReplacedWarningComesOnlyAfterTheSaveSucceeded) {
     EXPECT_FALSE(s.apply(save_action("scenario", site.path("mine.json"))).ok);
     EXPECT_EQ(text_of(site.path("mine.seq")), "ARC length=5\n");
 }
+// Each comment stays with its own command: a deleted command's comments go
+// with it (the command added where it was takes none, appended or
+// inserted), a moved command takes its comments along, an edited one keeps
+// its own.
+TEST(EditorSession, CommentsStayWithTheirOwnCommand) {
+    Site site;
+    ASSERT_TRUE(site.ok());
+    const std::string source = "# head\nARC length=1  # one\n# above two\nARC length=2  # two\nTURN by=30  # three\n";
+    const std::string scenario = site.scenario(source);
+    {
+        SCOPED_TRACE("delete the last, append");
+        Session s;
+        open_and_wait(s, scenario);
+        ASSERT_TRUE(s.apply(delete_action(3)).ok);
+        ASSERT_TRUE(s.apply(append_action(arc_command(5))).ok);
+        EXPECT_EQ(s.sequence_text(), "# head\nARC length=1  # one\n# above two\nARC length=2  # two\nARC length=5\n");
+    }
+    {
+        SCOPED_TRACE("delete, insert at its place");
+        Session s;
+        open_and_wait(s, scenario);
+        ASSERT_TRUE(s.apply(delete_action(2)).ok);
+        Action ins = make(K::Insert);
+        ins.index = 2;
+        ins.command = turn_command(-25, false);
+        ASSERT_TRUE(s.apply(ins).ok);
+        EXPECT_EQ(s.sequence_text(), "# head\nARC length=1  # one\nTURN by=-25\nTURN by=30  # three\n");
+    }
+    {
+        SCOPED_TRACE("move");
+        Session s;
+        open_and_wait(s, scenario);
+        ASSERT_TRUE(s.apply(move_action(3, 1)).ok);
+        EXPECT_EQ(s.sequence_text(), "# head\nTURN by=30  # three\nARC length=1  # one\n# above two\nARC length=2  # two\n");
+        ASSERT_TRUE(s.apply(move_action(3, 1)).ok);
+        EXPECT_EQ(s.sequence_text(), "# head\n# above two\nARC length=2  # two\nTURN by=30  # three\nARC length=1  # one\n");
+    }
+    {
+        SCOPED_TRACE("edit, then move the edited command");
+        Session s;
+        open_and_wait(s, scenario);
+        ASSERT_TRUE(s.apply(edit_action(2, {{"length", "4"}})).ok);
+        ASSERT_TRUE(s.apply(move_action(2, 3)).ok);
+        EXPECT_EQ(s.sequence_text(), "# head\nARC length=1  # one\nTURN by=30  # three\n# above two\nARC length=4  # two\n");
+        // Undone, the text is as it was written.
+        ASSERT_TRUE(s.apply(make(K::Undo)).ok);
+        ASSERT_TRUE(s.apply(make(K::Undo)).ok);
+        EXPECT_EQ(s.sequence_text(), source);
+    }
+}

@@ -39,6 +39,13 @@ std::string crossing_problem(const Ring& ring) {
            std::to_string(k + 1) + "); a self-crossing outline has no clear inside -- order the vertices round the zone";
 }
 
+// Each command is the one of the text it was read from at its own place (Document::origin).
+std::vector<int> each_its_own(size_t n) {
+    std::vector<int> o(n);
+    for (size_t i = 0; i < n; ++i) o[i] = int(i);
+    return o;
+}
+
 std::string number(double v) {
     std::ostringstream s;
     s.precision(10);
@@ -338,7 +345,7 @@ bool Session::result_is_current() const { return result_ && result_->generation 
 bool Session::slip_shown() const { return result_ && result_->slip != nullptr; }
 
 std::string Session::sequence_text() const {
-    return to_seq_text_keeping(doc_.seq_source, doc_.seq_parsed, doc_.commands);
+    return to_seq_text_keeping(doc_.seq_source, doc_.seq_parsed, doc_.commands, doc_.origin);
 }
 
 bool Session::busy() const {
@@ -533,6 +540,7 @@ ActionResult Session::open(const std::string& path) {
     d.terrain_path = world.scenario.terrain_path;
     d.terrain = std::make_shared<const Terrain>(std::move(*world.terrain));
     d.commands = world.sequence.commands;
+    d.origin.assign(d.commands.size(), -1);
     if (Loaded<std::string> text = read_text_file(world.scenario.sequence_path); text.ok())
         if (Loaded<Sequence> seq = parse_sequence(*text.value, world.scenario.sequence_path); seq.ok()) {
             // The commands as typed: the world's absolute headings are
@@ -541,6 +549,7 @@ ActionResult Session::open(const std::string& path) {
             d.seq_source = *text.value;
             d.seq_parsed = *seq.value;
             d.commands = seq.value->commands;
+            d.origin = each_its_own(d.commands.size());
         }
     d.keepout = world.keepout;
     d.keepin = world.keepin;
@@ -580,6 +589,7 @@ ActionResult Session::load(const std::string& what, const std::string& path) {
         Loaded<Sequence> seq = parse_sequence(*text.value, path);
         if (!seq.ok()) return fail(errors_text(seq.errors));
         d.commands = seq.value->commands;
+        d.origin = each_its_own(d.commands.size());
         d.seq_source = *text.value;
         d.seq_parsed = *seq.value;
     } else if (what == "keepout") {
@@ -975,6 +985,7 @@ std::optional<Vec3> Session::pick(const Camera& camera, float aspect, double x01
 
 ActionResult Session::edit_document(const Action& a, Document& d) {
     const int n = int(d.commands.size());
+    if (d.origin.size() != d.commands.size()) d.origin.assign(d.commands.size(), -1);  // never indexed past
     auto check_index = [&](int i, int hi, const char* what) -> std::string {
         if (i < 1 || i > hi)
             return std::string(what) + " " + std::to_string(i) + ": the sequence has " + std::to_string(n) +
@@ -984,14 +995,17 @@ ActionResult Session::edit_document(const Action& a, Document& d) {
     switch (a.kind) {
     case Action::Kind::Append:
         d.commands.push_back(a.command);
+        d.origin.push_back(-1);  // a new command: no comment of another's
         return {};
     case Action::Kind::Insert:
         if (std::string e = check_index(a.index, n + 1, "insert"); !e.empty()) return {false, e};
         d.commands.insert(d.commands.begin() + (a.index - 1), a.command);
+        d.origin.insert(d.origin.begin() + (a.index - 1), -1);
         return {};
     case Action::Kind::Delete:
         if (std::string e = check_index(a.index, n, "delete"); !e.empty()) return {false, e};
         d.commands.erase(d.commands.begin() + (a.index - 1));
+        d.origin.erase(d.origin.begin() + (a.index - 1));  // its comments go with it
         return {};
     case Action::Kind::Move: {
         if (std::string e = check_index(a.index, n, "move"); !e.empty()) return {false, e};
@@ -999,6 +1013,9 @@ ActionResult Session::edit_document(const Action& a, Document& d) {
         const Command c = d.commands[a.index - 1];
         d.commands.erase(d.commands.begin() + (a.index - 1));
         d.commands.insert(d.commands.begin() + (a.index2 - 1), c);
+        const int o = d.origin[a.index - 1];  // its comments move with it
+        d.origin.erase(d.origin.begin() + (a.index - 1));
+        d.origin.insert(d.origin.begin() + (a.index2 - 1), o);
         return {};
     }
     case Action::Kind::Edit: {
@@ -1045,6 +1062,7 @@ ActionResult Session::edit_document(const Action& a, Document& d) {
         }
         if (blank) {
             d.commands.clear();
+            d.origin.clear();
             d.seq_source = a.text;
             d.seq_parsed = {};
             return {};
@@ -1056,6 +1074,7 @@ ActionResult Session::edit_document(const Action& a, Document& d) {
             return {false, msg};
         }
         d.commands = s.value->commands;
+        d.origin = each_its_own(d.commands.size());
         d.seq_source = a.text;
         d.seq_parsed = *s.value;
         return {};
@@ -1065,6 +1084,7 @@ ActionResult Session::edit_document(const Action& a, Document& d) {
         std::vector<Command> add = commands_to_reach(a.point, &error);
         if (add.empty()) return {false, error};
         d.commands.insert(d.commands.end(), add.begin(), add.end());
+        d.origin.resize(d.commands.size(), -1);
         return {};
     }
     case Action::Kind::KeepoutAdd: {

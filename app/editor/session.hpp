@@ -50,6 +50,10 @@ struct Document {
     // commands that are still there (to_seq_text_keeping).
     std::string seq_source;
     Sequence seq_parsed;
+    // For each command, the index in seq_parsed of the command it is (moved
+    // or edited, it is still that one and keeps its comments), or -1 for one
+    // added since (which takes no comment).
+    std::vector<int> origin;
     std::vector<Zone> keepout;
     std::vector<Zone> keepin;  // the scenario's keep-in corridors: drawn, not edited
     ModelSpec model;                            // the effects switched on
