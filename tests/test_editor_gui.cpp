@@ -13,6 +13,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 #include <unistd.h>
 
 namespace fs = std::filesystem;
@@ -176,4 +177,34 @@ TEST_F(EditorGuiInput, ALeftDragInNavigateOrbitsAboutTheTargetAtTheSameDistance)
     EXPECT_NEAR((after.target_m - before.target_m).norm(), 0.0, 1e-9) << "an orbit keeps the target";
     EXPECT_NEAR((after.eye_m - after.target_m).norm(), (before.eye_m - before.target_m).norm(), 1e-3);  // float camera
     EXPECT_GT((after.eye_m - before.eye_m).norm(), 1.0) << "the eye moved round the target";
+}
+
+// A Save button with no path typed saves to the file the session opened for
+// it (the scenario's sequence), says where in the log, and writes nothing in
+// the working directory; a kind the session opened no file for asks for a path.
+TEST_F(EditorGuiInput, SaveWithNoPathTypedWritesTheOpenedFileNotTheWorkingDirectory) {
+    EXPECT_TRUE(gui_.state().save_path.empty()) << "no made-up name in the working directory";
+    const bool edited_was_there = fs::exists("edited.seq");
+    Action add;
+    add.kind = Action::Kind::Append;
+    add.command = arc_command(3.0);
+    ASSERT_TRUE(session_.apply(add).ok);
+    EXPECT_TRUE(session_.unsaved());
+    save_to_default(gui_, session_, "sequence");
+    std::ifstream in(dir_ / "drive.seq");
+    std::stringstream text;
+    text << in.rdbuf();
+    EXPECT_EQ(text.str(), "ARC length=2\nARC length=3\n");
+    EXPECT_FALSE(session_.unsaved());
+    ASSERT_FALSE(session_.log().empty());
+    EXPECT_NE(session_.log().back().text.find("saved sequence "), std::string::npos) << session_.log().back().text;
+    EXPECT_NE(session_.log().back().text.find("drive.seq"), std::string::npos) << session_.log().back().text;
+    EXPECT_EQ(fs::exists("edited.seq"), edited_was_there);
+    save_to_default(gui_, session_, "model");
+    EXPECT_NE(gui_.state().status.find("type a path"), std::string::npos) << gui_.state().status;
+    EXPECT_FALSE(fs::exists("edited.model.json") && !edited_was_there);
+    EXPECT_NE(window_title(session_).find("scenario.json"), std::string::npos);
+    EXPECT_EQ(window_title(session_).find('*'), std::string::npos);
+    session_.apply(add);
+    EXPECT_NE(window_title(session_).find(" *"), std::string::npos) << "unsaved edits show in the title";
 }

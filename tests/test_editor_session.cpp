@@ -1452,3 +1452,57 @@ TEST(EditorSession, CommentsStayWithTheirOwnCommand) {
         EXPECT_EQ(s.sequence_text(), source);
     }
 }
+// The session knows what is not saved: nothing after opening; an edit makes
+// its part unsaved, a save of it (or of the scenario) saves it, and an edit
+// undone back to the saved state is saved again. (The window's title and
+// its close dialog read this; a script never asks.)
+TEST(EditorSession, EditsAreUnsavedUntilSavedAndUndoingBackToTheSavedStateIsSaved) {
+    Site site;
+    ASSERT_TRUE(site.ok());
+    Session s;
+    EXPECT_FALSE(s.unsaved()) << "nothing open";
+    open_and_wait(s, site.scenario("ARC length=1\n"));
+    EXPECT_FALSE(s.unsaved());
+    ASSERT_TRUE(s.apply(append_action(arc_command(2))).ok);
+    EXPECT_EQ(s.unsaved_parts(), std::vector<std::string>{"sequence"});
+    ASSERT_TRUE(s.apply(make(K::Undo)).ok);
+    EXPECT_FALSE(s.unsaved()) << "undone back to what was opened";
+    ASSERT_TRUE(s.apply(make(K::Redo)).ok);
+    EXPECT_TRUE(s.unsaved());
+    ASSERT_TRUE(s.apply(save_action("sequence", site.path("saved.seq"))).ok);
+    EXPECT_FALSE(s.unsaved());
+    ASSERT_TRUE(s.apply(keepout_add("pit", {Vec2(3, 3), Vec2(4, 3), Vec2(4, 4)})).ok);
+    Action on = make(K::EffectOn);
+    on.name = "downslope_slide";
+    ASSERT_TRUE(s.apply(on).ok);
+    EXPECT_EQ(s.unsaved_parts(), (std::vector<std::string>{"keep-out zones", "model"}));
+    ASSERT_TRUE(s.apply(save_action("model", site.path("m.json"))).ok);
+    EXPECT_EQ(s.unsaved_parts(), std::vector<std::string>{"keep-out zones"});
+    ASSERT_TRUE(s.apply(save_action("scenario", site.path("all.json"))).ok);
+    EXPECT_FALSE(s.unsaved());
+    // A save that fails saves nothing.
+    ASSERT_TRUE(s.apply(append_action(arc_command(3))).ok);
+    fs::create_directories(site.path("folder.seq"));
+    EXPECT_FALSE(s.apply(save_action("sequence", site.path("folder.seq"))).ok);
+    EXPECT_TRUE(s.unsaved());
+    // Opening another scenario starts saved.
+    open_and_wait(s, site.scenario("ARC length=2\n", 0, 0, 0, "", "other"));
+    EXPECT_FALSE(s.unsaved());
+}
+
+// With no path typed, a save goes to the file the session opened for it
+// (the scenario's sequence, the scenario, its model), never to the working
+// directory; a kind the session opened no file for has none.
+TEST(EditorSession, TheDefaultSavePathsAreTheFilesTheSessionOpened) {
+    Site site;
+    ASSERT_TRUE(site.ok());
+    Session s;
+    const std::string scenario = site.scenario("ARC length=1\n");
+    open_and_wait(s, scenario);
+    ASSERT_FALSE(s.default_save_path("sequence").empty());
+    EXPECT_TRUE(fs::equivalent(s.default_save_path("sequence"), site.path("scenario.seq")));
+    ASSERT_FALSE(s.default_save_path("scenario").empty());
+    EXPECT_TRUE(fs::equivalent(s.default_save_path("scenario"), scenario));
+    EXPECT_EQ(s.default_save_path("model"), "") << "the scenario names no model";
+    EXPECT_EQ(s.default_save_path("session"), "");
+}

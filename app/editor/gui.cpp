@@ -571,6 +571,7 @@ void EditorGui::frame(Session& s, int W, int H, double dt_s, Image* out) {
         ImGui::End();
     }
     if (ui_.show_help) draw_help_window(*this);
+    if (ui_.close_requested) draw_close_dialog(*this, s);
     // The window's layout travels with a saved session: taken from one just
     // opened, else the window's own is what a save will write.
     if (s.layout_serial() != ui_.layout_serial) {

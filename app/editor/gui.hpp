@@ -41,7 +41,7 @@ struct GuiState {
     std::string custom_formula = "custom:yaw_rate=k*curvature";
     std::string custom_error;
     std::array<std::string, 8> paths;   // typed paths: scenario, terrain, rover, sequence, keepout, materials, model, telemetry
-    std::string save_path = "edited";
+    std::string save_path;              // empty: each Save goes to the file the session opened for it
     std::string snapshot_path = "snapshot.png";
     int snapshot_w = 1920, snapshot_h = 1080;
     bool snapshot_viewport = true;
@@ -52,6 +52,10 @@ struct GuiState {
     bool second_viewport = false;
     int second_view = 2;                // 0 top, 1 oblique, 2 chase
     bool show_help = false;
+    // Closing with unsaved edits: the window asked to close (the Save /
+    // Discard / Cancel dialog is up), and the driver's answer to close.
+    bool close_requested = false;
+    bool close_confirmed = false;
     bool contours = true;
     // The main viewport as last drawn: its camera, scene origin and place on screen (pixels).
     Camera viewport_camera;
@@ -109,6 +113,13 @@ void draw_validation_panel(EditorGui& gui, Session& s);
 void draw_measurement_panel(EditorGui& gui, Session& s);
 void draw_timeline_panel(EditorGui& gui, Session& s, double dt_s);
 void draw_help_window(EditorGui& gui);
+// The dialog shown when the window is closed with unsaved edits (GuiState::close_requested).
+void draw_close_dialog(EditorGui& gui, Session& s);
+// What a Save button with no path typed does: saves `what` to the file the
+// session opened for it, or says that there is none; the log says where.
+void save_to_default(EditorGui& gui, Session& s, const std::string& what);
+// The window title: the scenario, and a star while edits are unsaved.
+std::string window_title(const Session& s);
 
 // Keyboard shortcuts, listed in the help window.
 struct Shortcut {

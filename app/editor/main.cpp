@@ -293,7 +293,17 @@ int run(const Args& a) {
             code = run_script(session, steps, a.script, &host, stderr);
         }
         if (window && (steps.empty() || a.stay)) {
-            while (!glfwWindowShouldClose(window)) {
+            std::string title;
+            for (;;) {
+                GuiState& ui = gui.state();
+                if (ui.close_confirmed) break;
+                if (glfwWindowShouldClose(window)) {
+                    if (!session.unsaved()) break;
+                    // Edits not saved: asked first (Save / Discard / Cancel), the window stays.
+                    glfwSetWindowShouldClose(window, GLFW_FALSE);
+                    ui.close_requested = true;
+                }
+                if (const std::string t = window_title(session); t != title) glfwSetWindowTitle(window, (title = t).c_str());
                 glfwWaitEventsTimeout(session.busy() || gui.state().playing ? 0.01 : 1.0 / 30.0);
                 for (const std::string& p : g_dropped) gui.act(session, action_for_file(p));
                 g_dropped.clear();

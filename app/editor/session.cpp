@@ -333,6 +333,41 @@ std::string Session::model_text() {
     return j.dump(2) + "\n";
 }
 
+Session::SavedParts Session::parts_now() const {
+    return {sequence_text(), zones_geojson_text(doc_.keepout, "name"), model_to_json(doc_.model).dump(),
+            doc_.terrain_path + "\n" + doc_.materials_path + "\n" + doc_.rover_spec};
+}
+
+void Session::mark_saved(const std::string& what) {
+    const SavedParts now = parts_now();
+    if (what == "sequence") saved_.sequence = now.sequence;
+    else if (what == "model") saved_.model = now.model;
+    else saved_ = now;
+    unsaved_generation_ = ~0ull;
+}
+
+std::vector<std::string> Session::unsaved_parts() const {
+    if (!has_world()) return {};
+    if (unsaved_generation_ != generation_) {
+        const SavedParts now = parts_now();
+        unsaved_.clear();
+        if (now.sequence != saved_.sequence) unsaved_.push_back("sequence");
+        if (now.keepout != saved_.keepout) unsaved_.push_back("keep-out zones");
+        if (now.model != saved_.model) unsaved_.push_back("model");
+        if (now.inputs != saved_.inputs) unsaved_.push_back("terrain, rover or materials");
+        unsaved_generation_ = generation_;
+    }
+    return unsaved_;
+}
+
+std::string Session::default_save_path(const std::string& what) const {
+    if (what == "sequence") return scenario_.sequence_path;
+    if (what == "scenario") return scenario_.file;
+    if (what == "model") return scenario_.model_path;
+    if (what == "session") return session_path_;
+    return "";
+}
+
 ActionResult Session::fail(const std::string& message) {
     log_.push_back({LogLine::Level::Error, message});
     return {false, message};
@@ -454,6 +489,7 @@ ActionResult Session::open(const std::string& path) {
             ActionResult m = load("model", resolve_path(dir, r.model));
             if (!m.ok) return fail(path + ": the record's model: " + m.message);
             undo_.clear();
+            mark_saved("all");  // the model is the record's, not an edit
         }
         std::vector<std::string> changed;
         for (const RecordInput& in : r.inputs) {
@@ -497,6 +533,7 @@ ActionResult Session::open(const std::string& path) {
         layout_ = s.contains("layout") && s["layout"].is_object() ? s["layout"] : Json::object();
         ++layout_serial_;
         session_path_ = path;
+        mark_saved("all");  // as the session file has it
         ++view_revision_;
         return {};
     }
@@ -567,6 +604,7 @@ ActionResult Session::open(const std::string& path) {
                                               " triangles, " + std::to_string(doc_.commands.size()) + " command" +
                                               (doc_.commands.size() == 1 ? "" : "s") + ")"});
     restart_rehearsal();
+    mark_saved("all");
     if (!model_message.empty()) return fail(model_message + " (the scenario is open without its model)");
     return {};
 }
@@ -843,7 +881,12 @@ ActionResult Session::save(const std::string& what, const std::string& path) {
     }
     if (err.empty() && !files.commit()) err = "save " + what + ": " + files.error();
     if (!err.empty()) return fail(err);
-    log_.push_back({LogLine::Level::Info, "saved " + what + " " + path});
+    {
+        std::error_code ec;  // where it went, when the path given does not say (a relative one)
+        const std::string abs = fs::absolute(path, ec).lexically_normal().string();
+        log_.push_back({LogLine::Level::Info, "saved " + what + " " + path + (ec || abs == path ? "" : " (" + abs + ")")});
+    }
+    mark_saved(what == "sequence" || what == "model" ? what : "all");
     for (const std::string& f : replaced)
         log_.push_back({LogLine::Level::Warning, "save " + what + ": replaced " + f + ", which this session had not written"});
     for (const std::string& f : outside)

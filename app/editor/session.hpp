@@ -199,6 +199,18 @@ public:
     // top left) for a camera and aspect, by ray casting the terrain.
     std::optional<Vec3> pick(const Camera& camera, float aspect, double x01, double y01) const;
 
+    // Edits not saved yet: the parts of the document that differ from what
+    // was opened or last saved ("sequence", "keep-out zones", "model",
+    // "terrain, rover or materials"); empty when everything is saved. An edit
+    // undone back to the saved state is saved again. The window's title shows
+    // it and closing asks first; scripts are not affected.
+    std::vector<std::string> unsaved_parts() const;
+    bool unsaved() const { return !unsaved_parts().empty(); }
+    // Where a save with no path typed goes: the file this session opened for
+    // it (the scenario's sequence, the scenario, its model, the session
+    // file), or "" when there is none.
+    std::string default_save_path(const std::string& what) const;
+
     const Json& layout() const { return layout_; }
     void set_layout(Json layout) { layout_ = std::move(layout); }
     uint64_t layout_serial() const { return layout_serial_; }  // changes when a session file brings a layout
@@ -215,6 +227,12 @@ private:
     void restart_rehearsal();
     ActionResult fail(const std::string& message);
     std::string model_text();  // the model file save writes
+    // What unsaved_parts() compares: the document's parts as last opened or saved.
+    struct SavedParts {
+        std::string sequence, keepout, model, inputs;
+    };
+    SavedParts parts_now() const;
+    void mark_saved(const std::string& what);  // "sequence", "model", or "all"
 
     Scenario scenario_;
     // The model as last read or fitted, with what the editor does not edit
@@ -225,6 +243,9 @@ private:
     // saved over that scenario, a file whose content did not change is left
     // as it was written (its own properties and layout kept).
     std::string opened_keepout_text_, opened_model_text_;
+    SavedParts saved_;
+    mutable uint64_t unsaved_generation_ = ~0ull;  // the generation unsaved_ was worked out for
+    mutable std::vector<std::string> unsaved_;
     std::vector<std::string> written_;  // files this session saved (canonical): a save may replace them
     Json layout_ = Json::object();                 // the window's layout, kept in session files
     uint64_t layout_serial_ = 0;
