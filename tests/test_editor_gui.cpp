@@ -24,6 +24,23 @@ namespace {
 
 constexpr int kW = 1280, kH = 720;
 
+// The tests never write the user's config (the editor keeps its recent files
+// in $XDG_CONFIG_HOME/traverse): before any test runs, this process and the
+// programs it starts get a config folder of their own, removed at exit.
+struct OwnConfigHome {
+    fs::path dir = fs::temp_directory_path() / ("traverse_tests_config_" + std::to_string(::getpid()));
+    OwnConfigHome() {
+        std::error_code ec;
+        fs::create_directories(dir, ec);
+        ::setenv("XDG_CONFIG_HOME", dir.c_str(), 1);
+    }
+    ~OwnConfigHome() {
+        std::error_code ec;
+        fs::remove_all(dir, ec);
+    }
+};
+const OwnConfigHome kOwnConfigHome;
+
 class EditorGuiInput : public ::testing::Test {
 protected:
     void SetUp() override {
@@ -177,6 +194,25 @@ TEST_F(EditorGuiInput, ALeftDragInNavigateOrbitsAboutTheTargetAtTheSameDistance)
     EXPECT_NEAR((after.target_m - before.target_m).norm(), 0.0, 1e-9) << "an orbit keeps the target";
     EXPECT_NEAR((after.eye_m - after.target_m).norm(), (before.eye_m - before.target_m).norm(), 1e-3);  // float camera
     EXPECT_GT((after.eye_m - before.eye_m).norm(), 1.0) << "the eye moved round the target";
+}
+
+// The tests' recent-files list goes to a config folder of their own, never
+// the user's ~/.config (XDG_CONFIG_HOME points elsewhere for every test).
+TEST(EditorGuiConfig, TheTestsWriteTheirRecentFilesOutsideTheUsersConfig) {
+    const char* xdg = std::getenv("XDG_CONFIG_HOME");
+    ASSERT_NE(xdg, nullptr) << "the tests would use $HOME/.config";
+    const fs::path config = xdg;
+    if (const char* home = std::getenv("HOME")) {
+        EXPECT_NE(fs::weakly_canonical(config), fs::weakly_canonical(fs::path(home) / ".config"));
+    }
+    EXPECT_EQ(config.string().rfind(fs::temp_directory_path().string(), 0), 0u) << config;
+    EditorGui gui;
+    const std::string opened = (fs::temp_directory_path() / "traverse_recent_probe.json").string();
+    gui.remember_recent(opened);
+    std::ifstream in(config / "traverse" / "editor-recent.txt");
+    std::string first;
+    ASSERT_TRUE(std::getline(in, first)) << "written under XDG_CONFIG_HOME";
+    EXPECT_EQ(first, opened);
 }
 
 // A Save button with no path typed saves to the file the session opened for
