@@ -587,3 +587,29 @@ TEST(EditorScript, TheKeepInCorridorAndTheGoalAreJudgedAsCheckJudgesThem) {
     EXPECT_NEAR(s.result()->rule_violations.back().value, std::hypot(2.0 * std::sin(1.5), 2.0 - 2.0 * std::cos(1.5)), 0.02)
         << "the end's distance to the goal";
 }
+
+// `edit` is checked with append's rules before the script runs (exit 2 with
+// FILE:LINE:COL at the pair at fault), not when the line runs: one command
+// kind's keys, each once, values the .seq reader takes.
+TEST(EditorScript, EditIsCheckedWithAppendsRulesBeforeTheScriptRuns) {
+    struct Case {
+        std::string line, at;
+    };
+    for (const Case& c : std::vector<Case>{{"edit 3 heading=10 by=5", "by=5"},
+                                           {"edit 1 length=2 length=3", "length=3"},
+                                           {"edit 2 radius=inf", "radius=inf"},
+                                           {"edit 2 radius=0", "radius=0"},
+                                           {"edit 2 length=abc", "length=abc"},
+                                           {"edit 2 length=1e9", "length=1e9"},
+                                           {"edit 2 length=2 heading=5", "heading=5"},
+                                           {"edit 2 speed=2", "speed=2"}}) {
+        const Diagnostic d = only_error(c.line);
+        EXPECT_EQ(at_column(c.line, d).rfind(c.at, 0), 0u) << c.line << ": column " << d.column << ": " << d.message;
+        EXPECT_FALSE(d.message.empty());
+    }
+    // What append takes, edit takes (radius=straight: the list's way to drive an ARC straight).
+    for (const std::string line : {"edit 2 length=3 radius=-8", "edit 1 by=-30", "edit 1 HEADING=90", "edit 2 radius=straight"}) {
+        const Loaded<std::vector<ScriptStep>> r = parse_script(line + "\n", "t.script", "/base");
+        EXPECT_TRUE(r.ok()) << line << "\n" << errors_of(r);
+    }
+}

@@ -1506,3 +1506,28 @@ TEST(EditorSession, TheDefaultSavePathsAreTheFilesTheSessionOpened) {
     EXPECT_EQ(s.default_save_path("model"), "") << "the scenario names no model";
     EXPECT_EQ(s.default_save_path("session"), "");
 }
+// edit takes what append takes: one kind's keys, each once, values by the
+// .seq reader's rules; radius=straight (the list's own word) drives straight.
+TEST(EditorSession, EditRefusesWhatAppendRefuses) {
+    Site site;
+    ASSERT_TRUE(site.ok());
+    Session s;
+    open_and_wait(s, site.scenario("ARC length=1\nARC length=2 radius=5\nTURN heading=30\n"));
+    const std::string before = s.sequence_text();
+    for (const auto& [index, params] : std::vector<std::pair<int, std::vector<std::pair<std::string, std::string>>>>{
+             {3, {{"heading", "10"}, {"by", "5"}}},
+             {1, {{"length", "2"}, {"length", "3"}}},
+             {2, {{"radius", "inf"}}},
+             {2, {{"radius", "none"}}},
+             {1, {{"length", "2"}, {"by", "5"}}},
+             {1, {{"speed", "2"}}}}) {
+        const ActionResult r = s.apply(edit_action(index, params));
+        EXPECT_FALSE(r.ok) << "edit " << index << " " << params.front().first << "=" << params.front().second;
+        EXPECT_EQ(r.message.rfind("edit " + std::to_string(index) + ": ", 0), 0u) << r.message;
+    }
+    EXPECT_EQ(s.sequence_text(), before);
+    ASSERT_TRUE(s.apply(edit_action(2, {{"radius", "straight"}})).ok);
+    EXPECT_FALSE(std::isfinite(s.commands()[1].radius_m));
+    ASSERT_TRUE(s.apply(edit_action(3, {{"by", "5"}})).ok);
+    EXPECT_FALSE(s.commands()[2].turn_absolute);
+}

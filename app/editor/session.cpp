@@ -126,6 +126,41 @@ std::optional<CameraState> camera_from_json(const Json& j) {
 
 std::string command_label(const Command& c) { return canonical_text(c); }
 
+std::string edit_params_problem(const std::vector<std::pair<std::string, std::string>>& params, size_t* which) {
+    size_t at = 0;
+    auto bad = [&](size_t i, const std::string& why) {
+        at = i;
+        if (which) *which = at;
+        return why;
+    };
+    bool arc = false, turn = false;
+    for (size_t i = 0; i < params.size(); ++i) {
+        std::string key = params[i].first;
+        for (char& ch : key) ch = char(std::tolower(static_cast<unsigned char>(ch)));
+        const std::string& v = params[i].second;
+        for (size_t j = 0; j < i; ++j) {
+            std::string other = params[j].first;
+            for (char& ch : other) ch = char(std::tolower(static_cast<unsigned char>(ch)));
+            if (other == key) return bad(i, "'" + key + "' given twice");
+            if ((key == "heading" && other == "by") || (key == "by" && other == "heading"))
+                return bad(i, "a TURN takes heading= or by=, not both");
+        }
+        std::string probe;  // the key alone in a command of its kind: the reader's rules and words
+        if (key == "length") probe = "ARC length=" + v;
+        else if (key == "radius") probe = v == "straight" ? "" : "ARC length=1 radius=" + v;
+        else if (key == "heading" || key == "by") probe = "TURN " + key + "=" + v;
+        else return bad(i, "unknown parameter '" + params[i].first + "' (an ARC has length and radius, a TURN heading or by)");
+        (key == "length" || key == "radius" ? arc : turn) = true;
+        if (arc && turn)
+            return bad(i, "'" + key + "' is " + (key == "length" || key == "radius" ? "an ARC's" : "a TURN's") +
+                              ", and the other keys are the other kind's: a command is an ARC or a TURN");
+        if (probe.empty()) continue;
+        const Loaded<Sequence> s = parse_sequence(probe, "edit");
+        if (!s.ok()) return bad(i, s.errors.empty() ? "not a value" : s.errors.front().message);
+    }
+    return "";
+}
+
 // A diagnosis or a fit, on its own thread (seconds of rehearsals), with what
 // it was started from.
 struct Session::Job {
@@ -1063,6 +1098,8 @@ ActionResult Session::edit_document(const Action& a, Document& d) {
     }
     case Action::Kind::Edit: {
         if (std::string e = check_index(a.index, n, "edit"); !e.empty()) return {false, e};
+        if (std::string e = edit_params_problem(a.params, nullptr); !e.empty())
+            return {false, "edit " + std::to_string(a.index) + ": " + e};
         // The command's canonical text with the edited keys replaced, parsed
         // again: the same rules and messages as a typed sequence.
         const Command& c = d.commands[a.index - 1];
@@ -1086,7 +1123,7 @@ ActionResult Session::edit_document(const Action& a, Document& d) {
         }
         std::string text = keyword;
         for (const auto& [k, v] : kv)
-            if (!(k == "radius" && (v == "inf" || v == "straight" || v == "none"))) text += " " + k + "=" + v;
+            if (!(k == "radius" && v == "straight")) text += " " + k + "=" + v;
         Loaded<Sequence> s = parse_sequence(text, "edit " + std::to_string(a.index));
         if (!s.ok() || s.value->commands.size() != 1) {
             std::string msg = s.errors.empty() ? "not one command" : s.errors.front().message;

@@ -270,6 +270,14 @@ private:
     std::unique_ptr<Rehearser> rehearser_;
 };
 
+// Why an `edit N key=value...` list is not one a command takes, or "": the
+// keys of an ARC (length, radius) or of a TURN (heading or by, not both),
+// each once, each value as `append` and the .seq reader take it
+// (radius=straight, the editor's own word, drives the ARC straight).
+// *which: the index of the pair at fault. A script checks its edits with
+// this before it runs; the session again when it applies one.
+std::string edit_params_problem(const std::vector<std::pair<std::string, std::string>>& params, size_t* which);
+
 // Short text of a command for lists ("ARC length=3 radius=5").
 std::string command_label(const Command& c);
 
