@@ -1402,6 +1402,7 @@ TEST(EditorSession, TheReplacedWarningComesOnlyAfterTheSaveSucceeded) {
     EXPECT_FALSE(s.apply(save_action("scenario", site.path("mine.json"))).ok);
     EXPECT_EQ(text_of(site.path("mine.seq")), "ARC length=5\n");
 }
+
 // Each comment stays with its own command: a deleted command's comments go
 // with it (the command added where it was takes none, appended or
 // inserted), a moved command takes its comments along, an edited one keeps
@@ -1452,6 +1453,7 @@ TEST(EditorSession, CommentsStayWithTheirOwnCommand) {
         EXPECT_EQ(s.sequence_text(), source);
     }
 }
+
 // The session knows what is not saved: nothing after opening; an edit makes
 // its part unsaved, a save of it (or of the scenario) saves it, and an edit
 // undone back to the saved state is saved again. (The window's title and
@@ -1506,6 +1508,7 @@ TEST(EditorSession, TheDefaultSavePathsAreTheFilesTheSessionOpened) {
     EXPECT_EQ(s.default_save_path("model"), "") << "the scenario names no model";
     EXPECT_EQ(s.default_save_path("session"), "");
 }
+
 // edit takes what append takes: one kind's keys, each once, values by the
 // .seq reader's rules; radius=straight (the list's own word) drives straight.
 TEST(EditorSession, EditRefusesWhatAppendRefuses) {
@@ -1530,4 +1533,24 @@ TEST(EditorSession, EditRefusesWhatAppendRefuses) {
     EXPECT_FALSE(std::isfinite(s.commands()[1].radius_m));
     ASSERT_TRUE(s.apply(edit_action(3, {{"by", "5"}})).ok);
     EXPECT_FALSE(s.commands()[2].turn_absolute);
+}
+
+// A goto after a drive that halts (a keep-out zone in the way) appends a
+// TURN and ARC the drive never reaches: said, naming where the drive stops.
+TEST(EditorSession, AGotoAfterAHaltedDriveWarnsThatItIsNeverReached) {
+    Site site;
+    ASSERT_TRUE(site.ok());
+    site.rock_zone();
+    Session s;
+    open_and_wait(s, site.scenario("ARC length=1\nARC length=4\n", 0, 1.5, 0, R"("keepout": "keepout.geojson", )"));
+    ASSERT_FALSE(s.current()->completed) << "the drive halts at the rock";
+    ASSERT_TRUE(s.apply(goto_action(0, -3)).ok);
+    EXPECT_EQ(s.commands().size(), 4u);
+    EXPECT_TRUE(log_has(s, "never reached")) << (s.log().empty() ? "" : s.log().back().text);
+    // A completed drive's goto says nothing of the kind.
+    Session t;
+    open_and_wait(t, site.scenario("ARC length=1\n", 0, -1, 0, "", "clear"));
+    ASSERT_TRUE(t.current()->completed);
+    ASSERT_TRUE(t.apply(goto_action(0, -3)).ok);
+    EXPECT_FALSE(log_has(t, "never reached"));
 }

@@ -1163,6 +1163,23 @@ ActionResult Session::edit_document(const Action& a, Document& d) {
         std::string error;
         std::vector<Command> add = commands_to_reach(a.point, &error);
         if (add.empty()) return {false, error};
+        // The TURN and ARC start where the drive as shown ends; when it halts
+        // (a keep-out zone, an obstacle) they come after the command it stops
+        // in, and a rover driving the sequence never gets to them.
+        if (const Rehearsal* r = current(); r && !r->completed && !r->samples.empty()) {
+            const Event* stop = nullptr;
+            for (const Event& e : r->events)
+                if (e.kind == Event::Kind::Stop) stop = &e;
+            const Pose2 end = r->samples.back().state.pose;
+            const int in = stop && stop->command >= 0 ? stop->command + 1 : int(r->command_start.size());
+            log_.push_back({LogLine::Level::Warning,
+                            "goto " + number(a.point.x()) + " " + number(a.point.y()) + ": the drive stops in command " +
+                                std::to_string(in) + " at (" + number(std::round(end.x_m * 1000) / 1000) + ", " +
+                                number(std::round(end.y_m * 1000) / 1000) + ")" + (stop ? " (" + stop->code + ")" : "") +
+                                ", before the end of the sequence: the TURN and ARC appended after command " +
+                                std::to_string(d.commands.size()) + " are never reached -- edit or delete the commands "
+                                "from " + std::to_string(in) + " on first"});
+        }
         d.commands.insert(d.commands.end(), add.begin(), add.end());
         d.origin.resize(d.commands.size(), -1);
         return {};
