@@ -1520,8 +1520,9 @@ TEST(EditorSession, EditRefusesWhatAppendRefuses) {
     for (const auto& [index, params] : std::vector<std::pair<int, std::vector<std::pair<std::string, std::string>>>>{
              {3, {{"heading", "10"}, {"by", "5"}}},
              {1, {{"length", "2"}, {"length", "3"}}},
-             {2, {{"radius", "inf"}}},
-             {2, {{"radius", "none"}}},
+             {3, {{"radius", "straight"}}},
+             {3, {{"length", "2"}}},
+             {2, {{"by", "5"}}},
              {1, {{"length", "2"}, {"by", "5"}}},
              {1, {{"speed", "2"}}}}) {
         const ActionResult r = s.apply(edit_action(index, params));
@@ -1529,8 +1530,17 @@ TEST(EditorSession, EditRefusesWhatAppendRefuses) {
         EXPECT_EQ(r.message.rfind("edit " + std::to_string(index) + ": ", 0), 0u) << r.message;
     }
     EXPECT_EQ(s.sequence_text(), before);
-    ASSERT_TRUE(s.apply(edit_action(2, {{"radius", "straight"}})).ok);
-    EXPECT_FALSE(std::isfinite(s.commands()[1].radius_m));
+    // A TURN is told it takes no ARC key (radius=straight on it once changed nothing, silently).
+    const ActionResult turn = s.apply(edit_action(3, {{"radius", "straight"}}));
+    EXPECT_NE(turn.message.find("is a TURN"), std::string::npos) << turn.message;
+    // radius=inf (the window's radius field), none and straight drive the ARC straight, as on main.
+    for (const std::string word : {"inf", "none", "straight"}) {
+        SCOPED_TRACE(word);
+        ASSERT_TRUE(s.apply(edit_action(2, {{"radius", "5"}})).ok);
+        ASSERT_TRUE(std::isfinite(s.commands()[1].radius_m));
+        ASSERT_TRUE(s.apply(edit_action(2, {{"radius", word}})).ok);
+        EXPECT_FALSE(std::isfinite(s.commands()[1].radius_m));
+    }
     ASSERT_TRUE(s.apply(edit_action(3, {{"by", "5"}})).ok);
     EXPECT_FALSE(s.commands()[2].turn_absolute);
 }

@@ -126,6 +126,10 @@ std::optional<CameraState> camera_from_json(const Json& j) {
 
 std::string command_label(const Command& c) { return canonical_text(c); }
 
+// An edit's radius words for "drive straight" (no radius): the window's
+// radius field sends "inf"; "none" and "straight" as main always took them.
+static bool straight_radius(const std::string& v) { return v == "inf" || v == "none" || v == "straight"; }
+
 std::string edit_params_problem(const std::vector<std::pair<std::string, std::string>>& params, size_t* which) {
     size_t at = 0;
     auto bad = [&](size_t i, const std::string& why) {
@@ -147,7 +151,7 @@ std::string edit_params_problem(const std::vector<std::pair<std::string, std::st
         }
         std::string probe;  // the key alone in a command of its kind: the reader's rules and words
         if (key == "length") probe = "ARC length=" + v;
-        else if (key == "radius") probe = v == "straight" ? "" : "ARC length=1 radius=" + v;
+        else if (key == "radius") probe = straight_radius(v) ? "" : "ARC length=1 radius=" + v;
         else if (key == "heading" || key == "by") probe = "TURN " + key + "=" + v;
         else return bad(i, "unknown parameter '" + params[i].first + "' (an ARC has length and radius, a TURN heading or by)");
         (key == "length" || key == "radius" ? arc : turn) = true;
@@ -1103,6 +1107,20 @@ ActionResult Session::edit_document(const Action& a, Document& d) {
         // The command's canonical text with the edited keys replaced, parsed
         // again: the same rules and messages as a typed sequence.
         const Command& c = d.commands[a.index - 1];
+        // Keys of the other kind would be dropped or refused by the reader
+        // with a puzzling message (a TURN's radius=straight changed nothing):
+        // said here, as the command's kind.
+        for (const auto& [k, v] : a.params) {
+            std::string key = k;
+            for (char& ch : key) ch = char(std::tolower(static_cast<unsigned char>(ch)));
+            const bool arc_key = key == "length" || key == "radius";
+            if (c.kind == Command::Kind::Turn && arc_key)
+                return {false, "edit " + std::to_string(a.index) + ": command " + std::to_string(a.index) +
+                                   " is a TURN, which takes heading= or by=; '" + key + "' is an ARC's"};
+            if (c.kind != Command::Kind::Turn && !arc_key)
+                return {false, "edit " + std::to_string(a.index) + ": command " + std::to_string(a.index) +
+                                   " is an ARC, which takes length= and radius=; '" + key + "' is a TURN's"};
+        }
         std::vector<std::pair<std::string, std::string>> kv;
         std::istringstream in(canonical_text(c));
         std::string keyword, tok;
@@ -1123,7 +1141,7 @@ ActionResult Session::edit_document(const Action& a, Document& d) {
         }
         std::string text = keyword;
         for (const auto& [k, v] : kv)
-            if (!(k == "radius" && v == "straight")) text += " " + k + "=" + v;
+            if (!(k == "radius" && straight_radius(v))) text += " " + k + "=" + v;
         Loaded<Sequence> s = parse_sequence(text, "edit " + std::to_string(a.index));
         if (!s.ok() || s.value->commands.size() != 1) {
             std::string msg = s.errors.empty() ? "not one command" : s.errors.front().message;
