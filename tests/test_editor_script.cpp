@@ -588,27 +588,47 @@ TEST(EditorScript, TheKeepInCorridorAndTheGoalAreJudgedAsCheckJudgesThem) {
         << "the end's distance to the goal";
 }
 
-// `edit` is checked with append's rules before the script runs (exit 2 with
-// FILE:LINE:COL at the pair at fault), not when the line runs: one command
-// kind's keys, each once, values the .seq reader takes.
-TEST(EditorScript, EditIsCheckedWithAppendsRulesBeforeTheScriptRuns) {
-    struct Case {
-        std::string line, at;
-    };
-    for (const Case& c : std::vector<Case>{{"edit 3 heading=10 by=5", "by=5"},
-                                           {"edit 1 length=2 length=3", "length=3"},
-                                           {"edit 2 radius=inf", "radius=inf"},
-                                           {"edit 2 radius=0", "radius=0"},
-                                           {"edit 2 length=abc", "length=abc"},
-                                           {"edit 2 length=1e9", "length=1e9"},
-                                           {"edit 2 length=2 heading=5", "heading=5"},
-                                           {"edit 2 speed=2", "speed=2"}}) {
-        const Diagnostic d = only_error(c.line);
-        EXPECT_EQ(at_column(c.line, d).rfind(c.at, 0), 0u) << c.line << ": column " << d.column << ": " << d.message;
-        EXPECT_FALSE(d.message.empty());
+// A bad `edit` value (a bad number, a key twice, two kinds' keys) is a
+// failed action when its line runs, with append's clear message, and
+// `expect error` catches it (the spec's "a bad value"); only the line's
+// structure (N, key=value pairs) is checked before the script runs.
+TEST(EditorScript, ABadEditValueIsAFailedActionThatExpectErrorCatches) {
+    for (const std::string line : {"edit 3 heading=10 by=5", "edit 1 length=2 length=3", "edit 2 radius=0",
+                                   "edit 2 length=abc", "edit 2 length=1e9", "edit 2 length=2 heading=5", "edit 2 speed=2"}) {
+        const Loaded<std::vector<ScriptStep>> r = parse_script(line + "\n", "t.script", "/base");
+        EXPECT_TRUE(r.ok()) << line << "\n" << errors_of(r);
     }
-    // What append takes, edit takes (radius=straight: the list's way to drive an ARC straight).
-    for (const std::string line : {"edit 2 length=3 radius=-8", "edit 1 by=-30", "edit 1 HEADING=90", "edit 2 radius=straight"}) {
+    for (const std::string line : {"edit", "edit x length=2", "edit 1", "edit 1 length"}) {
+        const Loaded<std::vector<ScriptStep>> r = parse_script(line + "\n", "t.script", "/base");
+        EXPECT_FALSE(r.ok()) << line << ": the line's structure is still checked up front";
+    }
+    ScriptSite site;
+    ASSERT_TRUE(site.ok());
+    RecordingHost host;
+    {
+        Session s;
+        const ScriptRun r = run(s,
+                                "open scenario.json\n"
+                                "edit 1 length=abc\nexpect error\n"
+                                "edit 1 length=2 length=3\nexpect error\n"
+                                "edit 1 length=2 by=5\nexpect error\n"
+                                "edit 1 length=3\n"
+                                "expect end 3 0\n",
+                                &host, site.dir());
+        EXPECT_EQ(r.code, 0) << r.messages;
+        EXPECT_NE(r.messages.find("drive.script:2: "), std::string::npos) << r.messages;
+        EXPECT_NE(r.messages.find("given twice"), std::string::npos) << r.messages;
+    }
+    {  // Not caught: exit 1 at the line, nothing after it runs.
+        Session s;
+        const ScriptRun r = run(s, "open scenario.json\nedit 1 length=abc\nappend ARC length=1\n", &host, site.dir());
+        EXPECT_EQ(r.code, 1);
+        EXPECT_EQ(r.messages.rfind("drive.script:2: ", 0), 0u) << r.messages;
+        EXPECT_EQ(s.commands().size(), 1u);
+    }
+    // What append takes, edit takes; radius=inf|none|straight drive the ARC straight.
+    for (const std::string line : {"edit 2 length=3 radius=-8", "edit 1 by=-30", "edit 1 HEADING=90", "edit 2 radius=straight",
+                                   "edit 2 radius=inf", "edit 2 radius=none"}) {
         const Loaded<std::vector<ScriptStep>> r = parse_script(line + "\n", "t.script", "/base");
         EXPECT_TRUE(r.ok()) << line << "\n" << errors_of(r);
     }

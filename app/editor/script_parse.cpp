@@ -198,11 +198,8 @@ bool LineParser::parse(ScriptStep& step) {
         a.kind = K::Edit;
         if (!integer(1, a.index, "the command number N")) return false;
         if (!need(3, "edit N key=value...") || !key_values(2, a.params)) return false;
-        // The same rules as append's, here, so a bad value stops the script
-        // before it runs (exit 2); whether the keys fit command N's kind is
-        // known only when the line runs.
-        size_t which = 0;
-        if (std::string e = edit_params_problem(a.params, &which); !e.empty()) return fail(2 + which, e);
+        // The values are checked when the line runs (append's rules, in the
+        // session): a bad value is a failed action that `expect error` catches.
     } else if (verb == "delete") {
         a.kind = K::Delete;
         if (!integer(1, a.index, "the command number N") || !at_most(2, "delete N")) return false;
