@@ -1472,7 +1472,10 @@ TEST(EditorSession, EditsAreUnsavedUntilSavedAndUndoingBackToTheSavedStateIsSave
     ASSERT_TRUE(s.apply(make(K::Redo)).ok);
     EXPECT_TRUE(s.unsaved());
     ASSERT_TRUE(s.apply(save_action("sequence", site.path("saved.seq"))).ok);
-    EXPECT_FALSE(s.unsaved());
+    EXPECT_FALSE(s.unsaved()) << "saved.seq is the sequence's file now, as after Save As";
+    ASSERT_FALSE(s.default_save_path("sequence").empty());
+    EXPECT_TRUE(fs::equivalent(s.default_save_path("sequence"), site.path("saved.seq")))
+        << "the next default Save goes to saved.seq, not the scenario's original";
     ASSERT_TRUE(s.apply(keepout_add("pit", {Vec2(3, 3), Vec2(4, 3), Vec2(4, 4)})).ok);
     Action on = make(K::EffectOn);
     on.name = "downslope_slide";
@@ -1507,6 +1510,42 @@ TEST(EditorSession, TheDefaultSavePathsAreTheFilesTheSessionOpened) {
     EXPECT_TRUE(fs::equivalent(s.default_save_path("scenario"), scenario));
     EXPECT_EQ(s.default_save_path("model"), "") << "the scenario names no model";
     EXPECT_EQ(s.default_save_path("session"), "");
+}
+
+// A part's default save path is the file it was last loaded from or saved
+// to: after `load sequence B.seq` a default Save writes B.seq, never the
+// scenario's own sequence; after `load model M.json`, M.json.
+TEST(EditorSession, TheDefaultSavePathFollowsTheLastLoadOrSaveOfThePart) {
+    Site site;
+    ASSERT_TRUE(site.ok());
+    auto read = [](const std::string& f) {
+        std::ifstream in(f, std::ios::binary);
+        return std::string(std::istreambuf_iterator<char>(in), {});
+    };
+    Session s;
+    open_and_wait(s, site.scenario("ARC length=1\n"));
+    const std::string a_text = read(site.path("scenario.seq"));
+    const std::string b = site.write("b.seq", "ARC length=2\n");
+    ASSERT_TRUE(s.apply(load_action("sequence", b)).ok);
+    EXPECT_FALSE(s.unsaved()) << "the sequence is B's, as B has it";
+    ASSERT_TRUE(fs::equivalent(s.default_save_path("sequence"), b));
+    ASSERT_TRUE(s.apply(append_action(arc_command(3))).ok);
+    ASSERT_TRUE(s.apply(save_action("sequence", s.default_save_path("sequence"))).ok);
+    EXPECT_EQ(read(site.path("scenario.seq")), a_text) << "the scenario's sequence is not overwritten with B's";
+    EXPECT_EQ(read(b), "ARC length=2\nARC length=3\n");
+    EXPECT_FALSE(s.unsaved());
+    // The model: saved to one file, loaded from another, each becomes the default.
+    ASSERT_TRUE(s.apply(effect_on("wheel_slip", {{"alpha", "0.45"}})).ok);
+    EXPECT_EQ(s.default_save_path("model"), "");
+    ASSERT_TRUE(s.apply(save_action("model", site.path("m1.json"))).ok);
+    ASSERT_TRUE(fs::equivalent(s.default_save_path("model"), site.path("m1.json")));
+    fs::copy_file(site.path("m1.json"), site.path("m2.json"));
+    ASSERT_TRUE(s.apply(load_action("model", site.path("m2.json"))).ok);
+    ASSERT_TRUE(fs::equivalent(s.default_save_path("model"), site.path("m2.json")));
+    // Another scenario: its own files again.
+    open_and_wait(s, site.scenario("ARC length=2\n", 0, 0, 0, "", "other"));
+    EXPECT_FALSE(fs::equivalent(s.default_save_path("sequence"), b));
+    EXPECT_EQ(s.default_save_path("model"), "");
 }
 
 // edit takes what append takes: one kind's keys, each once, values by the

@@ -206,9 +206,9 @@ public:
     // it and closing asks first; scripts are not affected.
     std::vector<std::string> unsaved_parts() const;
     bool unsaved() const { return !unsaved_parts().empty(); }
-    // Where a save with no path typed goes: the file this session opened for
-    // it (the scenario's sequence, the scenario, its model, the session
-    // file), or "" when there is none.
+    // Where a save with no path typed goes: for the sequence and the model,
+    // the file it was last loaded from or saved to (at first the scenario's);
+    // the scenario, the session file; or "" when there is none.
     std::string default_save_path(const std::string& what) const;
 
     const Json& layout() const { return layout_; }
@@ -239,6 +239,11 @@ private:
     // (its std, fit block, covariance), written back by save (model_text()).
     ModelFile model_read_;
     std::string session_path_;
+    // Where the sequence and the model go with no path typed: the file each
+    // was last loaded from or saved to (the scenario's own at first; `load
+    // sequence B.seq` makes it B.seq, `save sequence C.seq` C.seq), so a
+    // default Save never writes one part's content over another's file.
+    std::string sequence_file_, model_file_;
     // The keep-out zones and model as the opened scenario's files gave them:
     // saved over that scenario, a file whose content did not change is left
     // as it was written (its own properties and layout kept).
