@@ -11,7 +11,8 @@
 #include <limits>
 #include <cerrno>
 #include <cstdio>
-#include <cstdlib>  // mkstemp
+#include <chrono>
+#include <cstdlib>
 #include <cstring>
 #include <fstream>
 
@@ -121,16 +122,50 @@ std::string write_text_file(const std::string& path, const std::string& text) {
 }
 
 StagedWrite::~StagedWrite() {
-    for (const File& f : files_) ::unlink(f.temp.c_str());
+    for (const File& f : files_)
+        if (!f.temp.empty()) ::unlink(f.temp.c_str());
 }
+
+namespace {
+
+// Errors for which a rename over the target (or a temporary beside it) is
+// impossible where writing the target itself works: a folder one may not
+// write, a sticky folder's file of another user, a file bind-mounted alone.
+bool in_place_would_work(int error) {
+    return error == EACCES || error == EPERM || error == EBUSY || error == EXDEV || error == EROFS;
+}
+
+// A temporary beside `target`, made with open(O_CREAT|O_EXCL, 0666) so the
+// umask applies to it as to any new file; -1 with errno set when it cannot be.
+int make_temp(const std::filesystem::path& folder, const std::string& name, std::string* temp) {
+    static const char digits[] = "0123456789abcdefghijklmnopqrstuvwxyz";
+    static unsigned long long counter = 0;
+    for (int attempt = 0; attempt < 100; ++attempt) {
+        unsigned long long v = (static_cast<unsigned long long>(::getpid()) << 32) ^
+                               static_cast<unsigned long long>(std::chrono::steady_clock::now().time_since_epoch().count()) ^
+                               (++counter * 0x9e3779b97f4a7c15ull);
+        std::string suffix;
+        for (int i = 0; i < 8; ++i, v /= 36) suffix += digits[v % 36];
+        *temp = (folder / ("." + name + ".saving-" + suffix)).string();
+        const int fd = ::open(temp->c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
+        if (fd >= 0 || errno != EEXIST) return fd;
+    }
+    errno = EEXIST;
+    return -1;
+}
+
+}  // namespace
 
 bool StagedWrite::add(const std::string& path, const std::string& text) {
     namespace fs = std::filesystem;
     std::error_code ec;
     fs::path target = path;
-    if (fs::is_symlink(target, ec)) {  // the link stays; the file it names is replaced
-        const fs::path resolved = fs::weakly_canonical(fs::absolute(target, ec), ec);
-        if (!ec) target = resolved;
+    // The link stays; the file it names is written, even one that does not
+    // exist yet (a dangling link): followed link by link, as open() would.
+    for (int hops = 0; hops < 40 && fs::is_symlink(target, ec); ++hops) {
+        const fs::path to = fs::read_symlink(target, ec);
+        if (ec) break;
+        target = to.is_absolute() ? to : target.parent_path() / to;
     }
     if (fs::is_directory(target, ec)) {
         error_ = path + ": is a folder; give a file name (nothing was written)";
@@ -148,25 +183,25 @@ bool StagedWrite::add(const std::string& path, const std::string& text) {
         return false;
     }
     const fs::path folder = target.parent_path().empty() ? fs::path(".") : target.parent_path();
-    std::string temp = (folder / ("." + target.filename().string() + ".saving-XXXXXX")).string();
-    const int fd = ::mkstemp(temp.data());
+    std::string temp;
+    const int fd = make_temp(folder, target.filename().string(), &temp);
     if (fd < 0) {
+        const int why_errno = errno;
+        // No temporary in a folder one may not write, but the file itself may
+        // be: written in place when committed (what a plain write does).
+        if (exists && in_place_would_work(why_errno)) {
+            files_.push_back({target.string(), "", text});
+            return true;
+        }
         const std::string why = output_path_problem(path);
-        error_ = (why.empty() ? path + ": cannot make a temporary file in " + folder.string() + " (" + std::strerror(errno) + ")"
+        error_ = (why.empty() ? path + ": cannot make a temporary file in " + folder.string() + " (" + std::strerror(why_errno) + ")"
                               : why) + "; the file was left as it was";
         return false;
     }
-    files_.push_back({target.string(), temp});
-    // The target's permissions (a new file: the default, 0666 less the umask; mkstemp makes 0600).
-    mode_t mode = 0;
+    files_.push_back({target.string(), temp, text});
+    // An existing target's permissions are kept; a new file has 0666 less the umask, from open().
     struct stat st {};
-    if (exists && ::stat(target.c_str(), &st) == 0) {
-        mode = st.st_mode & 07777;
-    } else {
-        const mode_t mask = ::umask(0);
-        ::umask(mask);
-        mode = 0666 & ~mask;
-    }
+    const bool keep_mode = exists && ::stat(target.c_str(), &st) == 0;
     const char* p = text.data();
     size_t left = text.size();
     bool ok = true;
@@ -182,7 +217,7 @@ bool StagedWrite::add(const std::string& path, const std::string& text) {
         p += n;
         left -= size_t(n);
     }
-    if (ok && ::fchmod(fd, mode) != 0) ok = false, error = errno;
+    if (ok && keep_mode && ::fchmod(fd, st.st_mode & 07777) != 0) ok = false, error = errno;
     if (ok && ::fsync(fd) != 0) ok = false, error = errno;
     if (::close(fd) != 0 && ok) ok = false, error = errno;
     if (!ok) {
@@ -198,13 +233,26 @@ bool StagedWrite::commit() {
     if (!error_.empty()) return false;
     std::string replaced;
     for (size_t i = 0; i < files_.size(); ++i) {
-        if (std::rename(files_[i].temp.c_str(), files_[i].target.c_str()) != 0) {
-            error_ = files_[i].target + ": cannot replace it (" + std::strerror(errno) + "); it was left as it was" +
-                     (replaced.empty() ? std::string() : ", but " + replaced + " had been replaced already");
+        File& f = files_[i];
+        std::string err;
+        if (f.temp.empty() || std::rename(f.temp.c_str(), f.target.c_str()) != 0) {
+            const int why = f.temp.empty() ? EACCES : errno;
+            if (in_place_would_work(why)) {
+                // Renaming over it is not allowed here, writing it is: written in place, as a plain write would.
+                err = write_text_file(f.target, f.text);
+                if (!f.temp.empty()) ::unlink(f.temp.c_str());
+                f.temp.clear();
+            } else {
+                err = f.target + ": cannot replace it (" + std::strerror(why) + "); it was left as it was";
+            }
+        }
+        if (!err.empty()) {
+            error_ = err + (replaced.empty() ? std::string() : ", but " + replaced + " had been replaced already");
             files_.erase(files_.begin(), files_.begin() + long(i));  // the rest are removed
             return false;
         }
-        replaced += (replaced.empty() ? "" : ", ") + files_[i].target;
+        replaced += (replaced.empty() ? "" : ", ") + f.target;
+        f.temp.clear();
     }
     files_.clear();
     return true;

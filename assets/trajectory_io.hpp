@@ -32,7 +32,11 @@ std::string output_path_problem(const std::string& path, bool folder = false);
 // over their targets (rename is atomic within a folder), so a save of several
 // files (a scenario with its sequence, zones and model) replaces all or none.
 // Temporaries not committed are removed. A target that is a symbolic link is
-// written through it; a target's permissions are kept.
+// written where the link points (a dangling one too); a target's permissions
+// are kept. Where the folder refuses a temporary or the rename (a folder one
+// may not write, another user's file in a sticky folder, a file mounted on
+// its own) but the file itself is writable, it is written in place, as a
+// plain write would, without an error.
 class StagedWrite {
 public:
     StagedWrite() = default;
@@ -48,7 +52,8 @@ public:
 
 private:
     struct File {
-        std::string target, temp;
+        std::string target, temp;  // temp "": written in place when committed (no temporary could be made)
+        std::string text;
     };
     std::vector<File> files_;
     std::string error_;

@@ -14,6 +14,7 @@
 #include "assets/dem_write.hpp"
 #include "assets/model_io.hpp"
 #include "assets/scenario_io.hpp"
+#include "assets/trajectory_io.hpp"
 #include "sequence/parser.hpp"
 #include "sim/effects.hpp"
 #include "sim/rehearsal.hpp"
@@ -26,6 +27,7 @@
 #include <csignal>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -1510,6 +1512,38 @@ TEST(EditorSession, TheDefaultSavePathsAreTheFilesTheSessionOpened) {
     EXPECT_TRUE(fs::equivalent(s.default_save_path("scenario"), scenario));
     EXPECT_EQ(s.default_save_path("model"), "") << "the scenario names no model";
     EXPECT_EQ(s.default_save_path("session"), "");
+}
+
+// A save through a dangling symbolic link writes the file the link names
+// (the link stays a link), as a plain write would.
+TEST(EditorSession, ASaveThroughADanglingLinkWritesWhereItPoints) {
+    Site site;
+    ASSERT_TRUE(site.ok());
+    const fs::path link = fs::path(site.path("link.seq"));
+    fs::create_symlink("real.seq", link);
+    ASSERT_EQ(write_text_file_atomic(link.string(), "ARC length=1\n"), "");
+    EXPECT_TRUE(fs::is_symlink(link)) << "the link was replaced by a file";
+    ASSERT_TRUE(fs::is_regular_file(site.path("real.seq")));
+    std::ifstream in(site.path("real.seq"));
+    EXPECT_EQ(std::string(std::istreambuf_iterator<char>(in), {}), "ARC length=1\n");
+}
+
+// Where a rename over the target cannot work but writing it does (here a
+// file bind-mounted on its own: EBUSY), the save writes it in place, with no
+// error. Needs mount rights; skipped without them.
+TEST(EditorSession, ASaveOverAFileMountedOnItsOwnWritesItInPlace) {
+    Site site;
+    ASSERT_TRUE(site.ok());
+    const std::string target = site.write("target.seq", "ARC length=1\n");
+    const std::string source = site.write("source.seq", "ARC length=2\n");
+    if (std::system(("mount --bind '" + source + "' '" + target + "' 2>/dev/null").c_str()) != 0)
+        GTEST_SKIP() << "cannot bind-mount here";
+    const std::string err = write_text_file_atomic(target, "ARC length=3\n");
+    std::ifstream in(source);
+    const std::string now = std::string(std::istreambuf_iterator<char>(in), {});
+    std::system(("umount '" + target + "'").c_str());
+    EXPECT_EQ(err, "");
+    EXPECT_EQ(now, "ARC length=3\n");
 }
 
 // A part's default save path is the file it was last loaded from or saved
