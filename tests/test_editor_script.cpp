@@ -587,3 +587,49 @@ TEST(EditorScript, TheKeepInCorridorAndTheGoalAreJudgedAsCheckJudgesThem) {
     EXPECT_NEAR(s.result()->rule_violations.back().value, std::hypot(2.0 * std::sin(1.5), 2.0 - 2.0 * std::cos(1.5)), 0.02)
         << "the end's distance to the goal";
 }
+
+// A bad `edit` value (a bad number, a key twice, two kinds' keys) is a
+// failed action when its line runs, with append's clear message, and
+// `expect error` catches it (the spec's "a bad value"); only the line's
+// structure (N, key=value pairs) is checked before the script runs.
+TEST(EditorScript, ABadEditValueIsAFailedActionThatExpectErrorCatches) {
+    for (const std::string line : {"edit 3 heading=10 by=5", "edit 1 length=2 length=3", "edit 2 radius=0",
+                                   "edit 2 length=abc", "edit 2 length=1e9", "edit 2 length=2 heading=5", "edit 2 speed=2"}) {
+        const Loaded<std::vector<ScriptStep>> r = parse_script(line + "\n", "t.script", "/base");
+        EXPECT_TRUE(r.ok()) << line << "\n" << errors_of(r);
+    }
+    for (const std::string line : {"edit", "edit x length=2", "edit 1", "edit 1 length"}) {
+        const Loaded<std::vector<ScriptStep>> r = parse_script(line + "\n", "t.script", "/base");
+        EXPECT_FALSE(r.ok()) << line << ": the line's structure is still checked up front";
+    }
+    ScriptSite site;
+    ASSERT_TRUE(site.ok());
+    RecordingHost host;
+    {
+        Session s;
+        const ScriptRun r = run(s,
+                                "open scenario.json\n"
+                                "edit 1 length=abc\nexpect error\n"
+                                "edit 1 length=2 length=3\nexpect error\n"
+                                "edit 1 length=2 by=5\nexpect error\n"
+                                "edit 1 length=3\n"
+                                "expect end 3 0\n",
+                                &host, site.dir());
+        EXPECT_EQ(r.code, 0) << r.messages;
+        EXPECT_NE(r.messages.find("drive.script:2: "), std::string::npos) << r.messages;
+        EXPECT_NE(r.messages.find("given twice"), std::string::npos) << r.messages;
+    }
+    {  // Not caught: exit 1 at the line, nothing after it runs.
+        Session s;
+        const ScriptRun r = run(s, "open scenario.json\nedit 1 length=abc\nappend ARC length=1\n", &host, site.dir());
+        EXPECT_EQ(r.code, 1);
+        EXPECT_EQ(r.messages.rfind("drive.script:2: ", 0), 0u) << r.messages;
+        EXPECT_EQ(s.commands().size(), 1u);
+    }
+    // What append takes, edit takes; radius=inf|none|straight drive the ARC straight.
+    for (const std::string line : {"edit 2 length=3 radius=-8", "edit 1 by=-30", "edit 1 HEADING=90", "edit 2 radius=straight",
+                                   "edit 2 radius=inf", "edit 2 radius=none"}) {
+        const Loaded<std::vector<ScriptStep>> r = parse_script(line + "\n", "t.script", "/base");
+        EXPECT_TRUE(r.ok()) << line << "\n" << errors_of(r);
+    }
+}

@@ -14,6 +14,7 @@
 #include "assets/dem_write.hpp"
 #include "assets/model_io.hpp"
 #include "assets/scenario_io.hpp"
+#include "assets/trajectory_io.hpp"
 #include "sequence/parser.hpp"
 #include "sim/effects.hpp"
 #include "sim/rehearsal.hpp"
@@ -21,14 +22,18 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <chrono>
+#include <csignal>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <string>
 #include <thread>
+#include <sys/resource.h>
 #include <unistd.h>
 #include <vector>
 
@@ -1269,4 +1274,366 @@ TEST(EditorSession, SavesOverAnEarlierRunAndOverTheOpenedScenarioKeepItsFiles) {
     bool said = false;
     for (const auto& l : s.log()) said = said || l.text.find("replaced " + theirs) != std::string::npos;
     EXPECT_TRUE(said);
+}
+
+namespace {
+
+// While it lives, files this process writes are limited to `bytes` (a write
+// past it fails with EFBIG, as on a full disk; SIGXFSZ is ignored so the
+// process is not killed): a save that fails part-way, on demand.
+class FileSizeLimit {
+public:
+    explicit FileSizeLimit(rlim_t bytes) {
+        ::getrlimit(RLIMIT_FSIZE, &old_);
+        old_handler_ = std::signal(SIGXFSZ, SIG_IGN);
+        rlimit l = old_;
+        l.rlim_cur = bytes;
+        ::setrlimit(RLIMIT_FSIZE, &l);
+    }
+    ~FileSizeLimit() {
+        ::setrlimit(RLIMIT_FSIZE, &old_);
+        std::signal(SIGXFSZ, old_handler_);
+    }
+    FileSizeLimit(const FileSizeLimit&) = delete;
+    FileSizeLimit& operator=(const FileSizeLimit&) = delete;
+
+private:
+    rlimit old_{};
+    void (*old_handler_)(int) = nullptr;
+};
+
+// The names in a folder (a failed save must leave no temporary behind).
+std::vector<std::string> names_in(const fs::path& dir) {
+    std::vector<std::string> out;
+    for (const auto& e : fs::directory_iterator(dir)) out.push_back(e.path().filename().string());
+    std::sort(out.begin(), out.end());
+    return out;
+}
+
+bool log_has(const Session& s, const std::string& text) {
+    for (const auto& l : s.log())
+        if (l.text.find(text) != std::string::npos) return true;
+    return false;
+}
+
+}  // namespace
+
+// A save that fails part-way (the disk, here the file-size limit, is full)
+// leaves every file it would have replaced byte for byte as it was, and no
+// temporary file: a sequence, and a scenario whose sequence had been
+// written before its scenario file failed. A target that is a folder is
+// refused, and says so.
+TEST(EditorSession, ASaveThatFailsLeavesTheFilesItWouldReplaceAsTheyWere) {
+    Site site;
+    ASSERT_TRUE(site.ok());
+    Session s;
+    open_and_wait(s, site.scenario("ARC length=1\n"));
+    for (int k = 2; k <= 6; ++k) ASSERT_TRUE(s.apply(append_action(arc_command(k))).ok);
+    fs::create_directories(site.path("out"));
+    ASSERT_TRUE(s.apply(save_action("sequence", site.path("out/drive.seq"))).ok);
+    ASSERT_TRUE(s.apply(save_action("scenario", site.path("out/plan.json"))).ok);
+    const std::string seq_before = text_of(site.path("out/drive.seq"));
+    const std::string plan_before = text_of(site.path("out/plan.json"));
+    const std::string plan_seq_before = text_of(site.path("out/plan.seq"));
+    ASSERT_GT(seq_before.size(), 40u);
+    const std::vector<std::string> names_before = names_in(site.path("out"));
+
+    // The sequence grows past the limit: its write fails.
+    ASSERT_TRUE(s.apply(append_action(arc_command(7))).ok);
+    {
+        FileSizeLimit limit(seq_before.size() / 2);
+        const ActionResult r = s.apply(save_action("sequence", site.path("out/drive.seq")));
+        EXPECT_FALSE(r.ok);
+        EXPECT_NE(r.message.find(site.path("out/drive.seq")), std::string::npos) << r.message;
+        EXPECT_NE(r.message.find("left as it was"), std::string::npos) << r.message;
+    }
+    EXPECT_EQ(text_of(site.path("out/drive.seq")), seq_before);
+    EXPECT_EQ(names_in(site.path("out")), names_before) << "no temporary is left behind";
+
+    // A short sequence fits, the scenario file after it does not: neither is replaced.
+    ASSERT_TRUE(s.apply(text_action("ARC length=2\n")).ok);
+    {
+        FileSizeLimit limit(20);
+        const ActionResult r = s.apply(save_action("scenario", site.path("out/plan.json")));
+        EXPECT_FALSE(r.ok);
+    }
+    EXPECT_EQ(text_of(site.path("out/plan.seq")), plan_seq_before) << "the scenario's sequence is left with it";
+    EXPECT_EQ(text_of(site.path("out/plan.json")), plan_before);
+    EXPECT_EQ(names_in(site.path("out")), names_before);
+
+    // A target that is a folder.
+    fs::create_directories(site.path("out/folder.seq"));
+    const ActionResult r = s.apply(save_action("sequence", site.path("out/folder.seq")));
+    EXPECT_FALSE(r.ok);
+    EXPECT_NE(r.message.find("is a folder"), std::string::npos) << r.message;
+    EXPECT_TRUE(fs::is_directory(site.path("out/folder.seq")));
+
+    // With room again, the same save replaces the file.
+    ASSERT_TRUE(s.apply(save_action("sequence", site.path("out/drive.seq"))).ok);
+    EXPECT_EQ(text_of(site.path("out/drive.seq")), "ARC length=2\n");
+}
+
+// `save sequence` over a file this session did not write replaces it (the
+// spec's `save sequence FILE` says nothing of refusing, unlike the files a
+// scenario save writes beside it, README), and the warning that it did
+// comes only after the file was written: a save that failed says it failed,
+// not that it replaced anything.
+TEST(EditorSession, TheReplacedWarningComesOnlyAfterTheSaveSucceeded) {
+    Site site;
+    ASSERT_TRUE(site.ok());
+    Session s;
+    open_and_wait(s, site.scenario("ARC length=1\nARC length=2\nARC length=3\n"));
+    const std::string theirs = site.write("theirs.seq", "# someone's\nARC length=9\n");
+    {
+        FileSizeLimit limit(8);
+        EXPECT_FALSE(s.apply(save_action("sequence", theirs)).ok);
+    }
+    EXPECT_EQ(text_of(theirs), "# someone's\nARC length=9\n");
+    EXPECT_FALSE(log_has(s, "replaced " + theirs)) << "nothing was replaced";
+    ASSERT_TRUE(s.apply(save_action("sequence", theirs)).ok);
+    EXPECT_EQ(text_of(theirs), "ARC length=1\nARC length=2\nARC length=3\n");
+    size_t saved = 0, replaced = 0;
+    for (size_t i = 0; i < s.log().size(); ++i) {
+        if (s.log()[i].text.rfind("saved sequence " + theirs, 0) == 0) saved = i + 1;
+        if (s.log()[i].text.find("replaced " + theirs) != std::string::npos) replaced = i + 1;
+    }
+    EXPECT_GT(saved, 0u);
+    EXPECT_GT(replaced, saved) << "said after the write";
+    // A scenario save, by contrast, refuses to replace a hand-written file beside it.
+    site.write("mine.seq", "ARC length=5\n");
+    EXPECT_FALSE(s.apply(save_action("scenario", site.path("mine.json"))).ok);
+    EXPECT_EQ(text_of(site.path("mine.seq")), "ARC length=5\n");
+}
+
+// Each comment stays with its own command: a deleted command's comments go
+// with it (the command added where it was takes none, appended or
+// inserted), a moved command takes its comments along, an edited one keeps
+// its own.
+TEST(EditorSession, CommentsStayWithTheirOwnCommand) {
+    Site site;
+    ASSERT_TRUE(site.ok());
+    const std::string source = "# head\nARC length=1  # one\n# above two\nARC length=2  # two\nTURN by=30  # three\n";
+    const std::string scenario = site.scenario(source);
+    {
+        SCOPED_TRACE("delete the last, append");
+        Session s;
+        open_and_wait(s, scenario);
+        ASSERT_TRUE(s.apply(delete_action(3)).ok);
+        ASSERT_TRUE(s.apply(append_action(arc_command(5))).ok);
+        EXPECT_EQ(s.sequence_text(), "# head\nARC length=1  # one\n# above two\nARC length=2  # two\nARC length=5\n");
+    }
+    {
+        SCOPED_TRACE("delete, insert at its place");
+        Session s;
+        open_and_wait(s, scenario);
+        ASSERT_TRUE(s.apply(delete_action(2)).ok);
+        Action ins = make(K::Insert);
+        ins.index = 2;
+        ins.command = turn_command(-25, false);
+        ASSERT_TRUE(s.apply(ins).ok);
+        EXPECT_EQ(s.sequence_text(), "# head\nARC length=1  # one\nTURN by=-25\nTURN by=30  # three\n");
+    }
+    {
+        SCOPED_TRACE("move");
+        Session s;
+        open_and_wait(s, scenario);
+        ASSERT_TRUE(s.apply(move_action(3, 1)).ok);
+        EXPECT_EQ(s.sequence_text(), "# head\nTURN by=30  # three\nARC length=1  # one\n# above two\nARC length=2  # two\n");
+        ASSERT_TRUE(s.apply(move_action(3, 1)).ok);
+        EXPECT_EQ(s.sequence_text(), "# head\n# above two\nARC length=2  # two\nTURN by=30  # three\nARC length=1  # one\n");
+    }
+    {
+        SCOPED_TRACE("edit, then move the edited command");
+        Session s;
+        open_and_wait(s, scenario);
+        ASSERT_TRUE(s.apply(edit_action(2, {{"length", "4"}})).ok);
+        ASSERT_TRUE(s.apply(move_action(2, 3)).ok);
+        EXPECT_EQ(s.sequence_text(), "# head\nARC length=1  # one\nTURN by=30  # three\n# above two\nARC length=4  # two\n");
+        // Undone, the text is as it was written.
+        ASSERT_TRUE(s.apply(make(K::Undo)).ok);
+        ASSERT_TRUE(s.apply(make(K::Undo)).ok);
+        EXPECT_EQ(s.sequence_text(), source);
+    }
+}
+
+// The session knows what is not saved: nothing after opening; an edit makes
+// its part unsaved, a save of it (or of the scenario) saves it, and an edit
+// undone back to the saved state is saved again. (The window's title and
+// its close dialog read this; a script never asks.)
+TEST(EditorSession, EditsAreUnsavedUntilSavedAndUndoingBackToTheSavedStateIsSaved) {
+    Site site;
+    ASSERT_TRUE(site.ok());
+    Session s;
+    EXPECT_FALSE(s.unsaved()) << "nothing open";
+    open_and_wait(s, site.scenario("ARC length=1\n"));
+    EXPECT_FALSE(s.unsaved());
+    ASSERT_TRUE(s.apply(append_action(arc_command(2))).ok);
+    EXPECT_EQ(s.unsaved_parts(), std::vector<std::string>{"sequence"});
+    ASSERT_TRUE(s.apply(make(K::Undo)).ok);
+    EXPECT_FALSE(s.unsaved()) << "undone back to what was opened";
+    ASSERT_TRUE(s.apply(make(K::Redo)).ok);
+    EXPECT_TRUE(s.unsaved());
+    ASSERT_TRUE(s.apply(save_action("sequence", site.path("saved.seq"))).ok);
+    EXPECT_FALSE(s.unsaved()) << "saved.seq is the sequence's file now, as after Save As";
+    ASSERT_FALSE(s.default_save_path("sequence").empty());
+    EXPECT_TRUE(fs::equivalent(s.default_save_path("sequence"), site.path("saved.seq")))
+        << "the next default Save goes to saved.seq, not the scenario's original";
+    ASSERT_TRUE(s.apply(keepout_add("pit", {Vec2(3, 3), Vec2(4, 3), Vec2(4, 4)})).ok);
+    Action on = make(K::EffectOn);
+    on.name = "downslope_slide";
+    ASSERT_TRUE(s.apply(on).ok);
+    EXPECT_EQ(s.unsaved_parts(), (std::vector<std::string>{"keep-out zones", "model"}));
+    ASSERT_TRUE(s.apply(save_action("model", site.path("m.json"))).ok);
+    EXPECT_EQ(s.unsaved_parts(), std::vector<std::string>{"keep-out zones"});
+    ASSERT_TRUE(s.apply(save_action("scenario", site.path("all.json"))).ok);
+    EXPECT_FALSE(s.unsaved());
+    // A save that fails saves nothing.
+    ASSERT_TRUE(s.apply(append_action(arc_command(3))).ok);
+    fs::create_directories(site.path("folder.seq"));
+    EXPECT_FALSE(s.apply(save_action("sequence", site.path("folder.seq"))).ok);
+    EXPECT_TRUE(s.unsaved());
+    // Opening another scenario starts saved.
+    open_and_wait(s, site.scenario("ARC length=2\n", 0, 0, 0, "", "other"));
+    EXPECT_FALSE(s.unsaved());
+}
+
+// With no path typed, a save goes to the file the session opened for it
+// (the scenario's sequence, the scenario, its model), never to the working
+// directory; a kind the session opened no file for has none.
+TEST(EditorSession, TheDefaultSavePathsAreTheFilesTheSessionOpened) {
+    Site site;
+    ASSERT_TRUE(site.ok());
+    Session s;
+    const std::string scenario = site.scenario("ARC length=1\n");
+    open_and_wait(s, scenario);
+    ASSERT_FALSE(s.default_save_path("sequence").empty());
+    EXPECT_TRUE(fs::equivalent(s.default_save_path("sequence"), site.path("scenario.seq")));
+    ASSERT_FALSE(s.default_save_path("scenario").empty());
+    EXPECT_TRUE(fs::equivalent(s.default_save_path("scenario"), scenario));
+    EXPECT_EQ(s.default_save_path("model"), "") << "the scenario names no model";
+    EXPECT_EQ(s.default_save_path("session"), "");
+}
+
+// A save through a dangling symbolic link writes the file the link names
+// (the link stays a link), as a plain write would.
+TEST(EditorSession, ASaveThroughADanglingLinkWritesWhereItPoints) {
+    Site site;
+    ASSERT_TRUE(site.ok());
+    const fs::path link = fs::path(site.path("link.seq"));
+    fs::create_symlink("real.seq", link);
+    ASSERT_EQ(write_text_file_atomic(link.string(), "ARC length=1\n"), "");
+    EXPECT_TRUE(fs::is_symlink(link)) << "the link was replaced by a file";
+    ASSERT_TRUE(fs::is_regular_file(site.path("real.seq")));
+    std::ifstream in(site.path("real.seq"));
+    EXPECT_EQ(std::string(std::istreambuf_iterator<char>(in), {}), "ARC length=1\n");
+}
+
+// Where a rename over the target cannot work but writing it does (here a
+// file bind-mounted on its own: EBUSY), the save writes it in place, with no
+// error. Needs mount rights; skipped without them.
+TEST(EditorSession, ASaveOverAFileMountedOnItsOwnWritesItInPlace) {
+    Site site;
+    ASSERT_TRUE(site.ok());
+    const std::string target = site.write("target.seq", "ARC length=1\n");
+    const std::string source = site.write("source.seq", "ARC length=2\n");
+    if (std::system(("mount --bind '" + source + "' '" + target + "' 2>/dev/null").c_str()) != 0)
+        GTEST_SKIP() << "cannot bind-mount here";
+    const std::string err = write_text_file_atomic(target, "ARC length=3\n");
+    std::ifstream in(source);
+    const std::string now = std::string(std::istreambuf_iterator<char>(in), {});
+    std::system(("umount '" + target + "'").c_str());
+    EXPECT_EQ(err, "");
+    EXPECT_EQ(now, "ARC length=3\n");
+}
+
+// A part's default save path is the file it was last loaded from or saved
+// to: after `load sequence B.seq` a default Save writes B.seq, never the
+// scenario's own sequence; after `load model M.json`, M.json.
+TEST(EditorSession, TheDefaultSavePathFollowsTheLastLoadOrSaveOfThePart) {
+    Site site;
+    ASSERT_TRUE(site.ok());
+    auto read = [](const std::string& f) {
+        std::ifstream in(f, std::ios::binary);
+        return std::string(std::istreambuf_iterator<char>(in), {});
+    };
+    Session s;
+    open_and_wait(s, site.scenario("ARC length=1\n"));
+    const std::string a_text = read(site.path("scenario.seq"));
+    const std::string b = site.write("b.seq", "ARC length=2\n");
+    ASSERT_TRUE(s.apply(load_action("sequence", b)).ok);
+    EXPECT_FALSE(s.unsaved()) << "the sequence is B's, as B has it";
+    ASSERT_TRUE(fs::equivalent(s.default_save_path("sequence"), b));
+    ASSERT_TRUE(s.apply(append_action(arc_command(3))).ok);
+    ASSERT_TRUE(s.apply(save_action("sequence", s.default_save_path("sequence"))).ok);
+    EXPECT_EQ(read(site.path("scenario.seq")), a_text) << "the scenario's sequence is not overwritten with B's";
+    EXPECT_EQ(read(b), "ARC length=2\nARC length=3\n");
+    EXPECT_FALSE(s.unsaved());
+    // The model: saved to one file, loaded from another, each becomes the default.
+    ASSERT_TRUE(s.apply(effect_on("wheel_slip", {{"alpha", "0.45"}})).ok);
+    EXPECT_EQ(s.default_save_path("model"), "");
+    ASSERT_TRUE(s.apply(save_action("model", site.path("m1.json"))).ok);
+    ASSERT_TRUE(fs::equivalent(s.default_save_path("model"), site.path("m1.json")));
+    fs::copy_file(site.path("m1.json"), site.path("m2.json"));
+    ASSERT_TRUE(s.apply(load_action("model", site.path("m2.json"))).ok);
+    ASSERT_TRUE(fs::equivalent(s.default_save_path("model"), site.path("m2.json")));
+    // Another scenario: its own files again.
+    open_and_wait(s, site.scenario("ARC length=2\n", 0, 0, 0, "", "other"));
+    EXPECT_FALSE(fs::equivalent(s.default_save_path("sequence"), b));
+    EXPECT_EQ(s.default_save_path("model"), "");
+}
+
+// edit takes what append takes: one kind's keys, each once, values by the
+// .seq reader's rules; radius=straight (the list's own word) drives straight.
+TEST(EditorSession, EditRefusesWhatAppendRefuses) {
+    Site site;
+    ASSERT_TRUE(site.ok());
+    Session s;
+    open_and_wait(s, site.scenario("ARC length=1\nARC length=2 radius=5\nTURN heading=30\n"));
+    const std::string before = s.sequence_text();
+    for (const auto& [index, params] : std::vector<std::pair<int, std::vector<std::pair<std::string, std::string>>>>{
+             {3, {{"heading", "10"}, {"by", "5"}}},
+             {1, {{"length", "2"}, {"length", "3"}}},
+             {3, {{"radius", "straight"}}},
+             {3, {{"length", "2"}}},
+             {2, {{"by", "5"}}},
+             {1, {{"length", "2"}, {"by", "5"}}},
+             {1, {{"speed", "2"}}}}) {
+        const ActionResult r = s.apply(edit_action(index, params));
+        EXPECT_FALSE(r.ok) << "edit " << index << " " << params.front().first << "=" << params.front().second;
+        EXPECT_EQ(r.message.rfind("edit " + std::to_string(index) + ": ", 0), 0u) << r.message;
+    }
+    EXPECT_EQ(s.sequence_text(), before);
+    // A TURN is told it takes no ARC key (radius=straight on it once changed nothing, silently).
+    const ActionResult turn = s.apply(edit_action(3, {{"radius", "straight"}}));
+    EXPECT_NE(turn.message.find("is a TURN"), std::string::npos) << turn.message;
+    // radius=inf (the window's radius field), none and straight drive the ARC straight, as on main.
+    for (const std::string word : {"inf", "none", "straight"}) {
+        SCOPED_TRACE(word);
+        ASSERT_TRUE(s.apply(edit_action(2, {{"radius", "5"}})).ok);
+        ASSERT_TRUE(std::isfinite(s.commands()[1].radius_m));
+        ASSERT_TRUE(s.apply(edit_action(2, {{"radius", word}})).ok);
+        EXPECT_FALSE(std::isfinite(s.commands()[1].radius_m));
+    }
+    ASSERT_TRUE(s.apply(edit_action(3, {{"by", "5"}})).ok);
+    EXPECT_FALSE(s.commands()[2].turn_absolute);
+}
+
+// A goto after a drive that halts (a keep-out zone in the way) appends a
+// TURN and ARC the drive never reaches: said, naming where the drive stops.
+TEST(EditorSession, AGotoAfterAHaltedDriveWarnsThatItIsNeverReached) {
+    Site site;
+    ASSERT_TRUE(site.ok());
+    site.rock_zone();
+    Session s;
+    open_and_wait(s, site.scenario("ARC length=1\nARC length=4\n", 0, 1.5, 0, R"("keepout": "keepout.geojson", )"));
+    ASSERT_FALSE(s.current()->completed) << "the drive halts at the rock";
+    ASSERT_TRUE(s.apply(goto_action(0, -3)).ok);
+    EXPECT_EQ(s.commands().size(), 4u);
+    EXPECT_TRUE(log_has(s, "never reached")) << (s.log().empty() ? "" : s.log().back().text);
+    // A completed drive's goto says nothing of the kind.
+    Session t;
+    open_and_wait(t, site.scenario("ARC length=1\n", 0, -1, 0, "", "clear"));
+    ASSERT_TRUE(t.current()->completed);
+    ASSERT_TRUE(t.apply(goto_action(0, -3)).ok);
+    EXPECT_FALSE(log_has(t, "never reached"));
 }

@@ -39,6 +39,13 @@ std::string crossing_problem(const Ring& ring) {
            std::to_string(k + 1) + "); a self-crossing outline has no clear inside -- order the vertices round the zone";
 }
 
+// Each command is the one of the text it was read from at its own place (Document::origin).
+std::vector<int> each_its_own(size_t n) {
+    std::vector<int> o(n);
+    for (size_t i = 0; i < n; ++i) o[i] = int(i);
+    return o;
+}
+
 std::string number(double v) {
     std::ostringstream s;
     s.precision(10);
@@ -118,6 +125,45 @@ std::optional<CameraState> camera_from_json(const Json& j) {
 }  // namespace
 
 std::string command_label(const Command& c) { return canonical_text(c); }
+
+// An edit's radius words for "drive straight" (no radius): the window's
+// radius field sends "inf"; "none" and "straight" as main always took them.
+static bool straight_radius(const std::string& v) { return v == "inf" || v == "none" || v == "straight"; }
+
+std::string edit_params_problem(const std::vector<std::pair<std::string, std::string>>& params, size_t* which) {
+    size_t at = 0;
+    auto bad = [&](size_t i, const std::string& why) {
+        at = i;
+        if (which) *which = at;
+        return why;
+    };
+    bool arc = false, turn = false;
+    for (size_t i = 0; i < params.size(); ++i) {
+        std::string key = params[i].first;
+        for (char& ch : key) ch = char(std::tolower(static_cast<unsigned char>(ch)));
+        const std::string& v = params[i].second;
+        for (size_t j = 0; j < i; ++j) {
+            std::string other = params[j].first;
+            for (char& ch : other) ch = char(std::tolower(static_cast<unsigned char>(ch)));
+            if (other == key) return bad(i, "'" + key + "' given twice");
+            if ((key == "heading" && other == "by") || (key == "by" && other == "heading"))
+                return bad(i, "a TURN takes heading= or by=, not both");
+        }
+        std::string probe;  // the key alone in a command of its kind: the reader's rules and words
+        if (key == "length") probe = "ARC length=" + v;
+        else if (key == "radius") probe = straight_radius(v) ? "" : "ARC length=1 radius=" + v;
+        else if (key == "heading" || key == "by") probe = "TURN " + key + "=" + v;
+        else return bad(i, "unknown parameter '" + params[i].first + "' (an ARC has length and radius, a TURN heading or by)");
+        (key == "length" || key == "radius" ? arc : turn) = true;
+        if (arc && turn)
+            return bad(i, "'" + key + "' is " + (key == "length" || key == "radius" ? "an ARC's" : "a TURN's") +
+                              ", and the other keys are the other kind's: a command is an ARC or a TURN");
+        if (probe.empty()) continue;
+        const Loaded<Sequence> s = parse_sequence(probe, "edit");
+        if (!s.ok()) return bad(i, s.errors.empty() ? "not a value" : s.errors.front().message);
+    }
+    return "";
+}
 
 // A diagnosis or a fit, on its own thread (seconds of rehearsals), with what
 // it was started from.
@@ -252,7 +298,7 @@ bool Session::finish_investigation() {
 // The model file: the edited effects, with the std, fit block and
 // covariance of the file they came from while they still describe them (the
 // same effects and parameters; the fit block only while no value changed).
-std::string Session::write_model(const std::string& path) {
+std::string Session::model_text() {
     // What was read with the model (each parameter's std, the fit block, the
     // covariance) describes the values it was read with: a parameter still at
     // its read value keeps its std; one set by hand since has none (its
@@ -323,7 +369,42 @@ std::string Session::write_model(const std::string& path) {
             log_.push_back({LogLine::Level::Info, "save model: the covariance is kept only over the parameters that still "
                                                   "have the values it was read with"});
     }
-    return write_text_file(path, j.dump(2) + "\n");
+    return j.dump(2) + "\n";
+}
+
+Session::SavedParts Session::parts_now() const {
+    return {sequence_text(), zones_geojson_text(doc_.keepout, "name"), model_to_json(doc_.model).dump(),
+            doc_.terrain_path + "\n" + doc_.materials_path + "\n" + doc_.rover_spec};
+}
+
+void Session::mark_saved(const std::string& what) {
+    const SavedParts now = parts_now();
+    if (what == "sequence") saved_.sequence = now.sequence;
+    else if (what == "model") saved_.model = now.model;
+    else saved_ = now;
+    unsaved_generation_ = ~0ull;
+}
+
+std::vector<std::string> Session::unsaved_parts() const {
+    if (!has_world()) return {};
+    if (unsaved_generation_ != generation_) {
+        const SavedParts now = parts_now();
+        unsaved_.clear();
+        if (now.sequence != saved_.sequence) unsaved_.push_back("sequence");
+        if (now.keepout != saved_.keepout) unsaved_.push_back("keep-out zones");
+        if (now.model != saved_.model) unsaved_.push_back("model");
+        if (now.inputs != saved_.inputs) unsaved_.push_back("terrain, rover or materials");
+        unsaved_generation_ = generation_;
+    }
+    return unsaved_;
+}
+
+std::string Session::default_save_path(const std::string& what) const {
+    if (what == "sequence") return sequence_file_;
+    if (what == "scenario") return scenario_.file;
+    if (what == "model") return model_file_;
+    if (what == "session") return session_path_;
+    return "";
 }
 
 ActionResult Session::fail(const std::string& message) {
@@ -338,7 +419,7 @@ bool Session::result_is_current() const { return result_ && result_->generation 
 bool Session::slip_shown() const { return result_ && result_->slip != nullptr; }
 
 std::string Session::sequence_text() const {
-    return to_seq_text_keeping(doc_.seq_source, doc_.seq_parsed, doc_.commands);
+    return to_seq_text_keeping(doc_.seq_source, doc_.seq_parsed, doc_.commands, doc_.origin);
 }
 
 bool Session::busy() const {
@@ -447,6 +528,7 @@ ActionResult Session::open(const std::string& path) {
             ActionResult m = load("model", resolve_path(dir, r.model));
             if (!m.ok) return fail(path + ": the record's model: " + m.message);
             undo_.clear();
+            mark_saved("all");  // the model is the record's, not an edit
         }
         std::vector<std::string> changed;
         for (const RecordInput& in : r.inputs) {
@@ -490,6 +572,7 @@ ActionResult Session::open(const std::string& path) {
         layout_ = s.contains("layout") && s["layout"].is_object() ? s["layout"] : Json::object();
         ++layout_serial_;
         session_path_ = path;
+        mark_saved("all");  // as the session file has it
         ++view_revision_;
         return {};
     }
@@ -524,6 +607,8 @@ ActionResult Session::open(const std::string& path) {
     history_pending_ = false;
     written_.clear();  // another scenario: what the last one saved is not its own
     scenario_ = world.scenario;
+    sequence_file_ = scenario_.sequence_path;
+    model_file_ = scenario_.model_path;
     opened_keepout_text_ = zones_geojson_text(world.keepout, "name");
     opened_model_text_ = model_to_json(d.model).dump();
     d.rover = std::make_shared<const RoverModel>(world.rover);
@@ -533,6 +618,7 @@ ActionResult Session::open(const std::string& path) {
     d.terrain_path = world.scenario.terrain_path;
     d.terrain = std::make_shared<const Terrain>(std::move(*world.terrain));
     d.commands = world.sequence.commands;
+    d.origin.assign(d.commands.size(), -1);
     if (Loaded<std::string> text = read_text_file(world.scenario.sequence_path); text.ok())
         if (Loaded<Sequence> seq = parse_sequence(*text.value, world.scenario.sequence_path); seq.ok()) {
             // The commands as typed: the world's absolute headings are
@@ -541,6 +627,7 @@ ActionResult Session::open(const std::string& path) {
             d.seq_source = *text.value;
             d.seq_parsed = *seq.value;
             d.commands = seq.value->commands;
+            d.origin = each_its_own(d.commands.size());
         }
     d.keepout = world.keepout;
     d.keepin = world.keepin;
@@ -558,6 +645,7 @@ ActionResult Session::open(const std::string& path) {
                                               " triangles, " + std::to_string(doc_.commands.size()) + " command" +
                                               (doc_.commands.size() == 1 ? "" : "s") + ")"});
     restart_rehearsal();
+    mark_saved("all");
     if (!model_message.empty()) return fail(model_message + " (the scenario is open without its model)");
     return {};
 }
@@ -580,6 +668,7 @@ ActionResult Session::load(const std::string& what, const std::string& path) {
         Loaded<Sequence> seq = parse_sequence(*text.value, path);
         if (!seq.ok()) return fail(errors_text(seq.errors));
         d.commands = seq.value->commands;
+        d.origin = each_its_own(d.commands.size());
         d.seq_source = *text.value;
         d.seq_parsed = *seq.value;
     } else if (what == "keepout") {
@@ -635,6 +724,9 @@ ActionResult Session::load(const std::string& what, const std::string& path) {
     }
     log_.push_back({LogLine::Level::Info, "loaded " + what + " " + fs::path(path).lexically_normal().string()});
     commit(std::move(d), "");
+    // The part is now that file's: saved as it is, and saved back to it by default.
+    if (what == "sequence") sequence_file_ = path, mark_saved("sequence");
+    if (what == "model") model_file_ = path, mark_saved("model");
     return {};
 }
 
@@ -659,26 +751,40 @@ ActionResult Session::save(const std::string& what, const std::string& path) {
                         "save " + what + ": slip is off in the editor, but the model is saved with the scenario: "
                         "traverse rehearse uses it unless given --no-slip"});
     std::vector<std::string> wrote;  // the files this save writes
-    auto say_replaced = [&] {  // a file named by the save is replaced as asked; said when it was not this session's
+    // Every file is written to a temporary beside it and renamed over its
+    // target only when all are written: a failed save leaves the files as
+    // they were (assets/trajectory_io.hpp).
+    StagedWrite files;
+    auto stage = [&](const std::string& f, const std::string& text) {
+        if (err.empty() && !files.add(f, text)) err = "save " + what + ": " + files.error();
+        wrote.push_back(f);
+    };
+    // A file named by the save that this session had not written is replaced
+    // as asked (the spec's `save ... FILE`), and said -- once it has been.
+    std::vector<std::string> replaced;
+    std::vector<std::string> outside;  // files outside a scenario's folder that it wrote in place: said once written
+    // The files the sequence and the model are saved to: theirs from now on, as after an editor's "Save As".
+    std::string saved_sequence_file, saved_model_file;
+    std::vector<std::string> loaded_over;  // a scenario's own file given a part loaded from another: said once written
+    auto note_replaced = [&] {
         std::error_code ec;
         const std::string c = fs::weakly_canonical(fs::absolute(path, ec), ec).string();
         bool own = std::find(written_.begin(), written_.end(), c) != written_.end();
-        for (const std::string* f : {&scenario_.sequence_path, &scenario_.model_path})
+        for (const std::string* f : {&scenario_.sequence_path, &scenario_.model_path, &sequence_file_, &model_file_})
             own = own || (!f->empty() && fs::weakly_canonical(fs::absolute(*f, ec), ec).string() == c);
-        if (fs::exists(path, ec) && !own)
-            log_.push_back({LogLine::Level::Warning, "save " + what + ": replaced " + path + ", which this session had not written"});
+        if (fs::exists(path, ec) && !own) replaced.push_back(path);
     };
     if (what == "sequence") {
         if (doc_.commands.empty())
             log_.push_back({LogLine::Level::Warning, "save sequence: the sequence holds no command; traverse rehearse "
                                                      "and check refuse an empty one"});
-        say_replaced();
-        err = write_text_file(path, sequence_text());
-        wrote.push_back(path);
+        note_replaced();
+        stage(path, sequence_text());
+        saved_sequence_file = path;
     } else if (what == "model") {
-        say_replaced();
-        err = write_model(path);
-        wrote.push_back(path);
+        note_replaced();
+        stage(path, model_text());
+        saved_model_file = path;
     } else if (what == "scenario" || what == "session") {
         // A scenario with its own copies of what the session edited (sequence,
         // keep-out, model) beside it, and the rest named where it is.
@@ -741,8 +847,7 @@ ActionResult Session::save(const std::string& what, const std::string& path) {
                                 role + " saved with it would replace it. Save under another name, or remove that file");
             // The file named is replaced as asked; say so when it was not this session's.
             if (fs::exists(given, cec) && std::find(own.begin(), own.end(), canon(given.string())) == own.end())
-                log_.push_back({LogLine::Level::Warning, "save " + what + ": replaced " + given.string() +
-                                                             ", which this session had not written"});
+                replaced.push_back(given.string());
         }
         // A path the opened scenario wrote absolute stays absolute (a shared
         // terrain named from anywhere); the others are relative to the new file.
@@ -765,33 +870,41 @@ ActionResult Session::save(const std::string& what, const std::string& path) {
         // 59.99999999999999 through radians; nine decimals are a nanodegree.
         s["start"] = {{"x", start_.x_m}, {"y", start_.y_m}, {"yaw_deg", std::round(rad_to_deg(start_.yaw_rad) * 1e9) / 1e9}};
         s["sequence"] = relative_to(seq_file.string(), folder);
-        err = write_text_file(seq_file.string(), sequence_text());
-        wrote.push_back(seq_file.string());
+        stage(seq_file.string(), sequence_text());
+        saved_sequence_file = seq_file.string();
+        if (!doc_.model.effects.empty()) saved_model_file = mo_file.string();
+        // The scenario's own file gets the sequence (or model) loaded from
+        // elsewhere: said once written, never silent.
+        auto same_file = [&](const std::string& a, const std::string& b) { return canon(a) == canon(b); };
+        if (in_place && !sequence_file_.empty() && !same_file(sequence_file_, seq_file.string()))
+            loaded_over.push_back("wrote the sequence loaded from " + sequence_file_ + " to the scenario's " + seq_file.string());
+        if (in_place && !doc_.model.effects.empty() && !model_file_.empty() && !same_file(model_file_, mo_file.string()))
+            loaded_over.push_back("wrote the model loaded from " + model_file_ + " to the scenario's " + mo_file.string());
         // In place, the scenario's own keep-out and model files are written
         // only when they changed (a hand-made GeoJSON keeps its properties);
         // one outside the scenario's folder (shared?) is said when written.
         auto shared_note = [&](const fs::path& f) {
             const fs::path rel = fs::path(relative_to(f.string(), folder));
-            if (in_place && !rel.empty() && *rel.begin() == "..")
-                log_.push_back({LogLine::Level::Warning, "save " + what + ": wrote " + f.string() +
-                                                             ", outside the scenario's folder: other scenarios naming it see the change"});
+            if (in_place && !rel.empty() && *rel.begin() == "..") outside.push_back(f.string());
         };
         if (err.empty() && !doc_.keepout.empty()) {
             s["keepout"] = relative_to(ko_file.string(), folder);
             const std::string text = zones_geojson_text(doc_.keepout, "name");
             if (!(in_place && !scenario_.keepout_path.empty() && text == opened_keepout_text_)) {
-                err = write_text_file(ko_file.string(), text);
+                stage(ko_file.string(), text);
                 shared_note(ko_file);
+            } else {
+                wrote.push_back(ko_file.string());
             }
-            wrote.push_back(ko_file.string());
         }
         if (err.empty() && !doc_.model.effects.empty()) {
             s["model"] = relative_to(mo_file.string(), folder);
             if (!(in_place && !scenario_.model_path.empty() && model_to_json(doc_.model).dump() == opened_model_text_)) {
-                err = write_model(mo_file.string());
+                stage(mo_file.string(), model_text());
                 shared_note(mo_file);
+            } else {
+                wrote.push_back(mo_file.string());
             }
-            wrote.push_back(mo_file.string());
         }
         if (!doc_.materials_path.empty()) s["materials"] = named("materials", doc_.materials_path);
         if (!scenario_.keepin_path.empty()) s["keepin"] = named("keepin", scenario_.keepin_path);
@@ -803,10 +916,8 @@ ActionResult Session::save(const std::string& what, const std::string& path) {
                 s["goal"]["yaw_tolerance_deg"] = rad_to_deg(g.yaw_tolerance_rad);
             }
         }
-        if (err.empty()) err = write_text_file(file.string(), s.dump(2) + "\n");
-        wrote.push_back(file.string());
+        stage(file.string(), s.dump(2) + "\n");
         if (err.empty() && what == "session") {
-            wrote.push_back(path);
             Json j;
             j["traverse_editor_session"] = 1;
             j["scenario"] = file.filename().string();
@@ -820,13 +931,28 @@ ActionResult Session::save(const std::string& what, const std::string& path) {
                                                                         : "shaded";
             j["scrub"] = scrub_;
             j["layout"] = layout_;
-            err = write_text_file(path, j.dump(2) + "\n");
+            stage(path, j.dump(2) + "\n");
         }
+
     } else {
         return fail("save " + what + ": expected sequence, scenario, model or session");
     }
+    if (err.empty() && !files.commit()) err = "save " + what + ": " + files.error();
     if (!err.empty()) return fail(err);
-    log_.push_back({LogLine::Level::Info, "saved " + what + " " + path});
+    {
+        std::error_code ec;  // where it went, when the path given does not say (a relative one)
+        const std::string abs = fs::absolute(path, ec).lexically_normal().string();
+        log_.push_back({LogLine::Level::Info, "saved " + what + " " + path + (ec || abs == path ? "" : " (" + abs + ")")});
+    }
+    mark_saved(what == "sequence" || what == "model" ? what : "all");
+    if (!saved_sequence_file.empty()) sequence_file_ = saved_sequence_file;
+    if (!saved_model_file.empty()) model_file_ = saved_model_file;
+    for (const std::string& f : replaced)
+        log_.push_back({LogLine::Level::Warning, "save " + what + ": replaced " + f + ", which this session had not written"});
+    for (const std::string& m : loaded_over) log_.push_back({LogLine::Level::Warning, "save " + what + ": " + m});
+    for (const std::string& f : outside)
+        log_.push_back({LogLine::Level::Warning, "save " + what + ": wrote " + f +
+                                                     ", outside the scenario's folder: other scenarios naming it see the change"});
     {
         // What this save wrote (and only that) may be replaced by the next one.
         std::error_code ec;
@@ -963,6 +1089,7 @@ std::optional<Vec3> Session::pick(const Camera& camera, float aspect, double x01
 
 ActionResult Session::edit_document(const Action& a, Document& d) {
     const int n = int(d.commands.size());
+    if (d.origin.size() != d.commands.size()) d.origin.assign(d.commands.size(), -1);  // never indexed past
     auto check_index = [&](int i, int hi, const char* what) -> std::string {
         if (i < 1 || i > hi)
             return std::string(what) + " " + std::to_string(i) + ": the sequence has " + std::to_string(n) +
@@ -972,14 +1099,17 @@ ActionResult Session::edit_document(const Action& a, Document& d) {
     switch (a.kind) {
     case Action::Kind::Append:
         d.commands.push_back(a.command);
+        d.origin.push_back(-1);  // a new command: no comment of another's
         return {};
     case Action::Kind::Insert:
         if (std::string e = check_index(a.index, n + 1, "insert"); !e.empty()) return {false, e};
         d.commands.insert(d.commands.begin() + (a.index - 1), a.command);
+        d.origin.insert(d.origin.begin() + (a.index - 1), -1);
         return {};
     case Action::Kind::Delete:
         if (std::string e = check_index(a.index, n, "delete"); !e.empty()) return {false, e};
         d.commands.erase(d.commands.begin() + (a.index - 1));
+        d.origin.erase(d.origin.begin() + (a.index - 1));  // its comments go with it
         return {};
     case Action::Kind::Move: {
         if (std::string e = check_index(a.index, n, "move"); !e.empty()) return {false, e};
@@ -987,13 +1117,32 @@ ActionResult Session::edit_document(const Action& a, Document& d) {
         const Command c = d.commands[a.index - 1];
         d.commands.erase(d.commands.begin() + (a.index - 1));
         d.commands.insert(d.commands.begin() + (a.index2 - 1), c);
+        const int o = d.origin[a.index - 1];  // its comments move with it
+        d.origin.erase(d.origin.begin() + (a.index - 1));
+        d.origin.insert(d.origin.begin() + (a.index2 - 1), o);
         return {};
     }
     case Action::Kind::Edit: {
         if (std::string e = check_index(a.index, n, "edit"); !e.empty()) return {false, e};
+        if (std::string e = edit_params_problem(a.params, nullptr); !e.empty())
+            return {false, "edit " + std::to_string(a.index) + ": " + e};
         // The command's canonical text with the edited keys replaced, parsed
         // again: the same rules and messages as a typed sequence.
         const Command& c = d.commands[a.index - 1];
+        // Keys of the other kind would be dropped or refused by the reader
+        // with a puzzling message (a TURN's radius=straight changed nothing):
+        // said here, as the command's kind.
+        for (const auto& [k, v] : a.params) {
+            std::string key = k;
+            for (char& ch : key) ch = char(std::tolower(static_cast<unsigned char>(ch)));
+            const bool arc_key = key == "length" || key == "radius";
+            if (c.kind == Command::Kind::Turn && arc_key)
+                return {false, "edit " + std::to_string(a.index) + ": command " + std::to_string(a.index) +
+                                   " is a TURN, which takes heading= or by=; '" + key + "' is an ARC's"};
+            if (c.kind != Command::Kind::Turn && !arc_key)
+                return {false, "edit " + std::to_string(a.index) + ": command " + std::to_string(a.index) +
+                                   " is an ARC, which takes length= and radius=; '" + key + "' is a TURN's"};
+        }
         std::vector<std::pair<std::string, std::string>> kv;
         std::istringstream in(canonical_text(c));
         std::string keyword, tok;
@@ -1014,7 +1163,7 @@ ActionResult Session::edit_document(const Action& a, Document& d) {
         }
         std::string text = keyword;
         for (const auto& [k, v] : kv)
-            if (!(k == "radius" && (v == "inf" || v == "straight" || v == "none"))) text += " " + k + "=" + v;
+            if (!(k == "radius" && straight_radius(v))) text += " " + k + "=" + v;
         Loaded<Sequence> s = parse_sequence(text, "edit " + std::to_string(a.index));
         if (!s.ok() || s.value->commands.size() != 1) {
             std::string msg = s.errors.empty() ? "not one command" : s.errors.front().message;
@@ -1033,6 +1182,7 @@ ActionResult Session::edit_document(const Action& a, Document& d) {
         }
         if (blank) {
             d.commands.clear();
+            d.origin.clear();
             d.seq_source = a.text;
             d.seq_parsed = {};
             return {};
@@ -1044,6 +1194,7 @@ ActionResult Session::edit_document(const Action& a, Document& d) {
             return {false, msg};
         }
         d.commands = s.value->commands;
+        d.origin = each_its_own(d.commands.size());
         d.seq_source = a.text;
         d.seq_parsed = *s.value;
         return {};
@@ -1052,7 +1203,25 @@ ActionResult Session::edit_document(const Action& a, Document& d) {
         std::string error;
         std::vector<Command> add = commands_to_reach(a.point, &error);
         if (add.empty()) return {false, error};
+        // The TURN and ARC start where the drive as shown ends; when it halts
+        // (a keep-out zone, an obstacle) they come after the command it stops
+        // in, and a rover driving the sequence never gets to them.
+        if (const Rehearsal* r = current(); r && !r->completed && !r->samples.empty()) {
+            const Event* stop = nullptr;
+            for (const Event& e : r->events)
+                if (e.kind == Event::Kind::Stop) stop = &e;
+            const Pose2 end = r->samples.back().state.pose;
+            const int in = stop && stop->command >= 0 ? stop->command + 1 : int(r->command_start.size());
+            log_.push_back({LogLine::Level::Warning,
+                            "goto " + number(a.point.x()) + " " + number(a.point.y()) + ": the drive stops in command " +
+                                std::to_string(in) + " at (" + number(std::round(end.x_m * 1000) / 1000) + ", " +
+                                number(std::round(end.y_m * 1000) / 1000) + ")" + (stop ? " (" + stop->code + ")" : "") +
+                                ", before the end of the sequence: the TURN and ARC appended after command " +
+                                std::to_string(d.commands.size()) + " are never reached -- edit or delete the commands "
+                                "from " + std::to_string(in) + " on first"});
+        }
         d.commands.insert(d.commands.end(), add.begin(), add.end());
+        d.origin.resize(d.commands.size(), -1);
         return {};
     }
     case Action::Kind::KeepoutAdd: {

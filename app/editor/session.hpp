@@ -50,6 +50,10 @@ struct Document {
     // commands that are still there (to_seq_text_keeping).
     std::string seq_source;
     Sequence seq_parsed;
+    // For each command, the index in seq_parsed of the command it is (moved
+    // or edited, it is still that one and keeps its comments), or -1 for one
+    // added since (which takes no comment).
+    std::vector<int> origin;
     std::vector<Zone> keepout;
     std::vector<Zone> keepin;  // the scenario's keep-in corridors: drawn, not edited
     ModelSpec model;                            // the effects switched on
@@ -195,6 +199,18 @@ public:
     // top left) for a camera and aspect, by ray casting the terrain.
     std::optional<Vec3> pick(const Camera& camera, float aspect, double x01, double y01) const;
 
+    // Edits not saved yet: the parts of the document that differ from what
+    // was opened or last saved ("sequence", "keep-out zones", "model",
+    // "terrain, rover or materials"); empty when everything is saved. An edit
+    // undone back to the saved state is saved again. The window's title shows
+    // it and closing asks first; scripts are not affected.
+    std::vector<std::string> unsaved_parts() const;
+    bool unsaved() const { return !unsaved_parts().empty(); }
+    // Where a save with no path typed goes: for the sequence and the model,
+    // the file it was last loaded from or saved to (at first the scenario's);
+    // the scenario, the session file; or "" when there is none.
+    std::string default_save_path(const std::string& what) const;
+
     const Json& layout() const { return layout_; }
     void set_layout(Json layout) { layout_ = std::move(layout); }
     uint64_t layout_serial() const { return layout_serial_; }  // changes when a session file brings a layout
@@ -210,17 +226,31 @@ private:
     bool finish_investigation();
     void restart_rehearsal();
     ActionResult fail(const std::string& message);
-    std::string write_model(const std::string& path);
+    std::string model_text();  // the model file save writes
+    // What unsaved_parts() compares: the document's parts as last opened or saved.
+    struct SavedParts {
+        std::string sequence, keepout, model, inputs;
+    };
+    SavedParts parts_now() const;
+    void mark_saved(const std::string& what);  // "sequence", "model", or "all"
 
     Scenario scenario_;
     // The model as last read or fitted, with what the editor does not edit
-    // (its std, fit block, covariance), written back by save (write_model()).
+    // (its std, fit block, covariance), written back by save (model_text()).
     ModelFile model_read_;
     std::string session_path_;
+    // Where the sequence and the model go with no path typed: the file each
+    // was last loaded from or saved to (the scenario's own at first; `load
+    // sequence B.seq` makes it B.seq, `save sequence C.seq` C.seq), so a
+    // default Save never writes one part's content over another's file.
+    std::string sequence_file_, model_file_;
     // The keep-out zones and model as the opened scenario's files gave them:
     // saved over that scenario, a file whose content did not change is left
     // as it was written (its own properties and layout kept).
     std::string opened_keepout_text_, opened_model_text_;
+    SavedParts saved_;
+    mutable uint64_t unsaved_generation_ = ~0ull;  // the generation unsaved_ was worked out for
+    mutable std::vector<std::string> unsaved_;
     std::vector<std::string> written_;  // files this session saved (canonical): a save may replace them
     Json layout_ = Json::object();                 // the window's layout, kept in session files
     uint64_t layout_serial_ = 0;
@@ -244,6 +274,14 @@ private:
     bool history_pending_ = false; // record the next comparison as the investigation's start
     std::unique_ptr<Rehearser> rehearser_;
 };
+
+// Why an `edit N key=value...` list is not one a command takes, or "": the
+// keys of an ARC (length, radius) or of a TURN (heading or by, not both),
+// each once, each value as `append` and the .seq reader take it
+// (radius=straight, the editor's own word, drives the ARC straight).
+// *which: the index of the pair at fault. A script checks its edits with
+// this before it runs; the session again when it applies one.
+std::string edit_params_problem(const std::vector<std::pair<std::string, std::string>>& params, size_t* which);
 
 // Short text of a command for lists ("ARC length=3 radius=5").
 std::string command_label(const Command& c);
