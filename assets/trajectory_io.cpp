@@ -15,6 +15,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <fstream>
+#include <iterator>
 
 namespace traverse {
 
@@ -167,6 +168,11 @@ bool StagedWrite::add(const std::string& path, const std::string& text) {
         if (ec) break;
         target = to.is_absolute() ? to : target.parent_path() / to;
     }
+    if (fs::is_symlink(target, ec)) {  // a loop, or more links than open() follows
+        error_ = path + ": a symbolic link that leads round in a loop (or through more than 40 links); nothing "
+                        "was written";
+        return false;
+    }
     if (fs::is_directory(target, ec)) {
         error_ = path + ": is a folder; give a file name (nothing was written)";
         return false;
@@ -238,8 +244,26 @@ bool StagedWrite::commit() {
         if (f.temp.empty() || std::rename(f.temp.c_str(), f.target.c_str()) != 0) {
             const int why = f.temp.empty() ? EACCES : errno;
             if (in_place_would_work(why)) {
-                // Renaming over it is not allowed here, writing it is: written in place, as a plain write would.
+                // Renaming over it is not allowed here, writing it is: written
+                // in place, as a plain write would. Should that write fail
+                // part-way, the old content is written back; only if that
+                // fails too is the file damaged, and the new content is then
+                // kept in the temporary, which the error names.
+                std::string old_text;
+                {
+                    std::ifstream in(f.target, std::ios::binary);
+                    old_text.assign(std::istreambuf_iterator<char>(in), {});
+                }
                 err = write_text_file(f.target, f.text);
+                if (!err.empty()) {
+                    if (write_text_file(f.target, old_text).empty()) {
+                        err += "; the file was left as it was";
+                    } else {
+                        err += "; the file may be damaged" +
+                               (f.temp.empty() ? std::string() : ": the new content is kept in " + f.temp);
+                        if (!f.temp.empty()) f.temp.clear();  // kept, not removed
+                    }
+                }
                 if (!f.temp.empty()) ::unlink(f.temp.c_str());
                 f.temp.clear();
             } else {

@@ -1526,6 +1526,14 @@ TEST(EditorSession, ASaveThroughADanglingLinkWritesWhereItPoints) {
     ASSERT_TRUE(fs::is_regular_file(site.path("real.seq")));
     std::ifstream in(site.path("real.seq"));
     EXPECT_EQ(std::string(std::istreambuf_iterator<char>(in), {}), "ARC length=1\n");
+    // Links that lead round in a loop are refused, and stay links (the last
+    // one tried had been replaced by a file).
+    fs::create_symlink("loop_b.seq", site.path("loop_a.seq"));
+    fs::create_symlink("loop_a.seq", site.path("loop_b.seq"));
+    const std::string err = write_text_file_atomic(site.path("loop_a.seq"), "ARC length=1\n");
+    EXPECT_NE(err.find("loop"), std::string::npos) << err;
+    EXPECT_TRUE(fs::is_symlink(site.path("loop_a.seq")));
+    EXPECT_TRUE(fs::is_symlink(site.path("loop_b.seq")));
 }
 
 // Where a rename over the target cannot work but writing it does (here a
@@ -1568,6 +1576,17 @@ TEST(EditorSession, TheDefaultSavePathFollowsTheLastLoadOrSaveOfThePart) {
     EXPECT_EQ(read(site.path("scenario.seq")), a_text) << "the scenario's sequence is not overwritten with B's";
     EXPECT_EQ(read(b), "ARC length=2\nARC length=3\n");
     EXPECT_FALSE(s.unsaved());
+    // Undone past the load, the sequence is the scenario's again, and so is
+    // its default file (it stayed B's: a default save wrote A's commands over B).
+    Action undo, redo;
+    undo.kind = Action::Kind::Undo;
+    redo.kind = Action::Kind::Redo;
+    ASSERT_TRUE(s.apply(undo).ok);
+    ASSERT_TRUE(s.apply(undo).ok);
+    ASSERT_TRUE(fs::equivalent(s.default_save_path("sequence"), site.path("scenario.seq")));
+    ASSERT_TRUE(s.apply(redo).ok);
+    ASSERT_TRUE(s.apply(redo).ok);
+    ASSERT_TRUE(fs::equivalent(s.default_save_path("sequence"), b));
     // The model: saved to one file, loaded from another, each becomes the default.
     ASSERT_TRUE(s.apply(effect_on("wheel_slip", {{"alpha", "0.45"}})).ok);
     EXPECT_EQ(s.default_save_path("model"), "");

@@ -400,9 +400,9 @@ std::vector<std::string> Session::unsaved_parts() const {
 }
 
 std::string Session::default_save_path(const std::string& what) const {
-    if (what == "sequence") return sequence_file_;
+    if (what == "sequence") return doc_.sequence_file;
     if (what == "scenario") return scenario_.file;
-    if (what == "model") return model_file_;
+    if (what == "model") return doc_.model_file;
     if (what == "session") return session_path_;
     return "";
 }
@@ -607,8 +607,8 @@ ActionResult Session::open(const std::string& path) {
     history_pending_ = false;
     written_.clear();  // another scenario: what the last one saved is not its own
     scenario_ = world.scenario;
-    sequence_file_ = scenario_.sequence_path;
-    model_file_ = scenario_.model_path;
+    d.sequence_file = scenario_.sequence_path;
+    d.model_file = scenario_.model_path;
     opened_keepout_text_ = zones_geojson_text(world.keepout, "name");
     opened_model_text_ = model_to_json(d.model).dump();
     d.rover = std::make_shared<const RoverModel>(world.rover);
@@ -725,8 +725,8 @@ ActionResult Session::load(const std::string& what, const std::string& path) {
     log_.push_back({LogLine::Level::Info, "loaded " + what + " " + fs::path(path).lexically_normal().string()});
     commit(std::move(d), "");
     // The part is now that file's: saved as it is, and saved back to it by default.
-    if (what == "sequence") sequence_file_ = path, mark_saved("sequence");
-    if (what == "model") model_file_ = path, mark_saved("model");
+    if (what == "sequence") doc_.sequence_file = path, mark_saved("sequence");
+    if (what == "model") doc_.model_file = path, mark_saved("model");
     return {};
 }
 
@@ -770,7 +770,7 @@ ActionResult Session::save(const std::string& what, const std::string& path) {
         std::error_code ec;
         const std::string c = fs::weakly_canonical(fs::absolute(path, ec), ec).string();
         bool own = std::find(written_.begin(), written_.end(), c) != written_.end();
-        for (const std::string* f : {&scenario_.sequence_path, &scenario_.model_path, &sequence_file_, &model_file_})
+        for (const std::string* f : {&scenario_.sequence_path, &scenario_.model_path, &doc_.sequence_file, &doc_.model_file})
             own = own || (!f->empty() && fs::weakly_canonical(fs::absolute(*f, ec), ec).string() == c);
         if (fs::exists(path, ec) && !own) replaced.push_back(path);
     };
@@ -876,10 +876,10 @@ ActionResult Session::save(const std::string& what, const std::string& path) {
         // The scenario's own file gets the sequence (or model) loaded from
         // elsewhere: said once written, never silent.
         auto same_file = [&](const std::string& a, const std::string& b) { return canon(a) == canon(b); };
-        if (in_place && !sequence_file_.empty() && !same_file(sequence_file_, seq_file.string()))
-            loaded_over.push_back("wrote the sequence loaded from " + sequence_file_ + " to the scenario's " + seq_file.string());
-        if (in_place && !doc_.model.effects.empty() && !model_file_.empty() && !same_file(model_file_, mo_file.string()))
-            loaded_over.push_back("wrote the model loaded from " + model_file_ + " to the scenario's " + mo_file.string());
+        if (in_place && !doc_.sequence_file.empty() && !same_file(doc_.sequence_file, seq_file.string()))
+            loaded_over.push_back("wrote the sequence loaded from " + doc_.sequence_file + " to the scenario's " + seq_file.string());
+        if (in_place && !doc_.model.effects.empty() && !doc_.model_file.empty() && !same_file(doc_.model_file, mo_file.string()))
+            loaded_over.push_back("wrote the model loaded from " + doc_.model_file + " to the scenario's " + mo_file.string());
         // In place, the scenario's own keep-out and model files are written
         // only when they changed (a hand-made GeoJSON keeps its properties);
         // one outside the scenario's folder (shared?) is said when written.
@@ -945,8 +945,8 @@ ActionResult Session::save(const std::string& what, const std::string& path) {
         log_.push_back({LogLine::Level::Info, "saved " + what + " " + path + (ec || abs == path ? "" : " (" + abs + ")")});
     }
     mark_saved(what == "sequence" || what == "model" ? what : "all");
-    if (!saved_sequence_file.empty()) sequence_file_ = saved_sequence_file;
-    if (!saved_model_file.empty()) model_file_ = saved_model_file;
+    if (!saved_sequence_file.empty()) doc_.sequence_file = saved_sequence_file;
+    if (!saved_model_file.empty()) doc_.model_file = saved_model_file;
     for (const std::string& f : replaced)
         log_.push_back({LogLine::Level::Warning, "save " + what + ": replaced " + f + ", which this session had not written"});
     for (const std::string& m : loaded_over) log_.push_back({LogLine::Level::Warning, "save " + what + ": " + m});

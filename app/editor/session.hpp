@@ -63,6 +63,12 @@ struct Document {
     // Where the terrain, materials and telemetry came from (what a saved scenario or session names).
     std::string terrain_path, materials_path, telemetry_path;
     std::string rover_spec;                     // a built-in name or a rover file
+    // Where the sequence and the model go with no path typed: the file each
+    // was last loaded from or saved to (the scenario's own at first; `load
+    // sequence B.seq` makes it B.seq, `save sequence C.seq` C.seq), so a
+    // default Save never writes one part's content over another's file.
+    // Part of the document, so an undo past a load takes it back too.
+    std::string sequence_file, model_file;
 };
 
 // The viewport's camera: a framed view, or an explicit eye and target (orbit, pan, zoom, `camera`).
@@ -239,11 +245,6 @@ private:
     // (its std, fit block, covariance), written back by save (model_text()).
     ModelFile model_read_;
     std::string session_path_;
-    // Where the sequence and the model go with no path typed: the file each
-    // was last loaded from or saved to (the scenario's own at first; `load
-    // sequence B.seq` makes it B.seq, `save sequence C.seq` C.seq), so a
-    // default Save never writes one part's content over another's file.
-    std::string sequence_file_, model_file_;
     // The keep-out zones and model as the opened scenario's files gave them:
     // saved over that scenario, a file whose content did not change is left
     // as it was written (its own properties and layout kept).
