@@ -330,6 +330,21 @@ bool same_command_bits(const Command& a, const Command& b) {
 
 }  // namespace
 
+namespace {
+// A .seq text's lines, without their '\n' (a last empty one dropped).
+std::vector<std::string_view> source_lines(std::string_view source) {
+    std::vector<std::string_view> lines;
+    for (size_t b = 0; b <= source.size();) {
+        size_t e = source.find('\n', b);
+        if (e == std::string_view::npos) e = source.size();
+        lines.push_back(source.substr(b, e - b));
+        b = e + 1;
+    }
+    if (!lines.empty() && lines.back().empty()) lines.pop_back();
+    return lines;
+}
+}  // namespace
+
 std::string to_seq_text_keeping(std::string_view source, const Sequence& was, const std::vector<Command>& now) {
     const size_t n = was.commands.size(), m = now.size();
     if (was.locations.size() != n) return to_seq_text(now);
@@ -346,14 +361,7 @@ std::string to_seq_text_keeping(std::string_view source, const Sequence& was, co
         return out + to_seq_text(now);
     }
     // The source's lines (1-based line numbers, as the parser counts them).
-    std::vector<std::string_view> lines;
-    for (size_t b = 0; b <= source.size();) {
-        size_t e = source.find('\n', b);
-        if (e == std::string_view::npos) e = source.size();
-        lines.push_back(source.substr(b, e - b));
-        b = e + 1;
-    }
-    if (!lines.empty() && lines.back().empty()) lines.pop_back();
+    const std::vector<std::string_view> lines = source_lines(source);
     auto line_of = [&](size_t k) { return size_t(std::max(1, was.locations[k].line)); };
     // Longest common subsequence of the old and new commands.
     if (n * m > 4'000'000) return to_seq_text(now);  // a huge sequence: not worth the table
@@ -422,14 +430,7 @@ std::string to_seq_text_keeping(std::string_view source, const Sequence& was, co
         else if (k >= 0) taken[size_t(k)] = true;
     }
     if (!fits) return to_seq_text_keeping(source, was, now);
-    std::vector<std::string_view> lines;  // 1-based line numbers, as the parser counts them
-    for (size_t b = 0; b <= source.size();) {
-        size_t e = source.find('\n', b);
-        if (e == std::string_view::npos) e = source.size();
-        lines.push_back(source.substr(b, e - b));
-        b = e + 1;
-    }
-    if (!lines.empty() && lines.back().empty()) lines.pop_back();
+    const std::vector<std::string_view> lines = source_lines(source);  // 1-based line numbers, as the parser counts them
     auto line_of = [&](size_t k) { return size_t(std::max(1, was.locations[k].line)); };
     auto text_of = [&](size_t l) {  // line l without its '\r'
         std::string_view t = l >= 1 && l <= lines.size() ? lines[l - 1] : std::string_view();
